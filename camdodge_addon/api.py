@@ -1,0 +1,15 @@
+"""The CamDodge Python API: everything the panel does, as plain functions.
+
+    import camdodge_addon.api as cd          # or: from bl_ext.user_default.camdodge import api
+    fragments = cd.fracture(bpy.context.object, method="VORONOI", count=512, seed=1)
+    cd.explode(fragments, speed=6.0)
+    cd.bake(bpy.context.scene)
+    result = cd.dodge(bpy.context.scene)
+
+Every function raises ``CamDodgeError`` (a ``ValueError``) with a message meant for people on
+bad input, and then leaves the scene as it was.
+"""
+
+from .errors import CamDodgeError
+
+__all__ = ["CamDodgeError"]

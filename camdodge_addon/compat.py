@@ -1,0 +1,94 @@
+"""Differences between the Blender versions we support (4.2 LTS to 5.x), in one place.
+
+Blender 4.4 introduced layered ("slotted") actions and 5.0 removed ``Action.fcurves``:
+F-curves now live in a channelbag of the action's layer/strip for one slot. Everything
+that reads or writes keys goes through these helpers.
+"""
+
+import bpy
+
+LAYERED_ACTIONS = bpy.app.version >= (4, 4, 0)
+
+
+def ensure_action(id_data, name=None):
+    """Return ``id_data``'s action, creating and assigning one (and its slot) when missing."""
+    anim = id_data.animation_data or id_data.animation_data_create()
+    action = anim.action
+    if action is None:
+        action = bpy.data.actions.new(name or f"{id_data.name}Action")
+        anim.action = action
+    if LAYERED_ACTIONS and anim.action_slot is None:
+        slot = action.slots.new(id_type=id_data.id_type, name=id_data.name)
+        anim.action_slot = slot
+    return action
+
+
+def fcurve_collection(id_data, create=False):
+    """The F-curve collection that animates ``id_data`` (None when it has none)."""
+    anim = id_data.animation_data
+    if anim is None or anim.action is None:
+        if not create:
+            return None
+        ensure_action(id_data)
+        anim = id_data.animation_data
+    action = anim.action
+    if not LAYERED_ACTIONS:
+        return action.fcurves
+    from bpy_extras import anim_utils
+
+    if anim.action_slot is None:
+        if not create:
+            return None
+        ensure_action(id_data)
+    if create:
+        return anim_utils.action_ensure_channelbag_for_slot(action, anim.action_slot).fcurves
+    bag = anim_utils.action_get_channelbag_for_slot(action, anim.action_slot)
+    return None if bag is None else bag.fcurves
+
+
+def find_fcurve(id_data, data_path, index=0):
+    fcurves = fcurve_collection(id_data)
+    return None if fcurves is None else fcurves.find(data_path, index=index)
+
+
+def ensure_fcurve(id_data, data_path, index=0):
+    """The F-curve for ``data_path[index]`` on ``id_data``, created when missing."""
+    fcurves = fcurve_collection(id_data, create=True)
+    fcurve = fcurves.find(data_path, index=index)
+    if fcurve is None:
+        fcurve = fcurves.new(data_path, index=index)
+    return fcurve
+
+
+def remove_fcurve(id_data, data_path, index=0):
+    """Remove the F-curve for ``data_path[index]``; True when one was removed."""
+    fcurves = fcurve_collection(id_data)
+    if fcurves is None:
+        return False
+    fcurve = fcurves.find(data_path, index=index)
+    if fcurve is None:
+        return False
+    fcurves.remove(fcurve)
+    return True
+
+
+def set_keys(fcurve, frames, values, interpolation="LINEAR"):
+    """Replace all keys of ``fcurve`` by (frames, values) in bulk (no keyframe_insert loop)."""
+    import numpy as np
+
+    frames = np.asarray(frames, dtype=np.float32).ravel()
+    values = np.asarray(values, dtype=np.float32).ravel()
+    if frames.shape != values.shape:
+        raise ValueError("set_keys: frames and values must have the same length")
+    points = fcurve.keyframe_points
+    points.clear()
+    points.add(len(frames))
+    co = np.empty(2 * len(frames), dtype=np.float32)
+    co[0::2] = frames
+    co[1::2] = values
+    points.foreach_set("co", co)
+    interp_id = (
+        bpy.types.Keyframe.bl_rna.properties["interpolation"].enum_items[interpolation].value
+    )
+    points.foreach_set("interpolation", np.full(len(frames), interp_id, dtype=np.int32))
+    fcurve.update()

@@ -1,0 +1,1 @@
+"""bpy-free numeric core: prediction, steering and metrics over all fragments at once."""
