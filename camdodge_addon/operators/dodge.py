@@ -1,7 +1,88 @@
-"""Operators of the dodge step (filled in by that step's work)."""
+"""Operators of the camera-dodge step: dodge, clear, live on/off."""
 
 import bpy
 
-classes = ()
+from .common import run_reported
+
+
+def _dodge_poll(cls, context):
+    scene = context.scene
+    if scene.rigidbody_world is None:
+        cls.poll_message_set("No rigid body world: run Explode first")
+        return False
+    if scene.camera is None:
+        cls.poll_message_set("The scene has no active camera")
+        return False
+    return True
+
+
+class CAMDODGE_OT_dodge(bpy.types.Operator):
+    """Steer fragments flying at the camera out past the nearest frame edge, and bake"""
+
+    bl_idname = "camdodge.dodge"
+    bl_label = "Dodge Camera"
+    bl_options = {"REGISTER", "UNDO"}
+
+    verify: bpy.props.BoolProperty(
+        name="Verify Re-bake",
+        description="Re-bake from the keys alone and report the largest difference",
+        default=True,
+    )
+
+    poll = classmethod(_dodge_poll)
+
+    def execute(self, context):
+        from ..dodge import dodge
+
+        status, result = run_reported(self, dodge, context.scene, verify=self.verify)
+        if result is not None:
+            self.report(
+                {"INFO"},
+                f"Dodged: hits {result.hits_before} -> {result.hits_after}, clip intrusions "
+                f"{result.clip_before} -> {result.clip_after}, {result.touched} fragment(s) pushed",
+            )
+        return status
+
+
+class CAMDODGE_OT_clear_dodge(bpy.types.Operator):
+    """Remove the dodge's motors and keys and re-bake the plain shot"""
+
+    bl_idname = "camdodge.clear_dodge"
+    bl_label = "Clear Dodge"
+    bl_options = {"REGISTER", "UNDO"}
+
+    def execute(self, context):
+        from ..dodge import clear_dodge
+
+        status, removed = run_reported(self, clear_dodge, context.scene)
+        if status == {"FINISHED"} and not removed:
+            self.report({"INFO"}, "Nothing to clear")
+        return status
+
+
+class CAMDODGE_OT_live(bpy.types.Operator):
+    """Steer live while the timeline plays (the camera may be moved); again to switch off"""
+
+    bl_idname = "camdodge.live"
+    bl_label = "Live Dodge"
+    bl_options = {"REGISTER", "UNDO"}
+
+    poll = classmethod(_dodge_poll)
+
+    def execute(self, context):
+        from ..dodge import start_live, stop_live
+
+        scene = context.scene
+        if scene.camdodge.dodge.live:
+            status, _ = run_reported(self, stop_live, scene)
+            self.report({"INFO"}, "Live dodge off")
+            return status
+        status, _ = run_reported(self, start_live, scene)
+        if status == {"FINISHED"}:
+            self.report({"INFO"}, "Live dodge on: play the timeline from the start")
+        return status
+
+
+classes = (CAMDODGE_OT_dodge, CAMDODGE_OT_clear_dodge, CAMDODGE_OT_live)
 
 register, unregister = bpy.utils.register_classes_factory(classes)

@@ -1,0 +1,214 @@
+"""Force actuators: three saturated MOTOR constraints per steered fragment.
+
+Why motors and not force fields (measured, BLENDER_NOTES.md and scripts/bench_dodge.py):
+Blender evaluates every force field for every body on every substep, so one field per
+fragment made a 512-fragment bake 13x slower. A MOTOR constraint between a far passive
+anchor and the fragment, with its target velocity saturated at +-1e4 m/s, pushes with
+exactly ``motor_lin_max_impulse`` newtons along the constraint's X axis, costs about 20 us
+per motor per frame whatever the body count, and touches nothing else in the shot.
+
+Each fragment gets motors along world X, Y and Z. The sign of the push is the sign of the
+keyed target velocity (-1e4 pushes along +X), its size the keyed max impulse. Keys are
+CONSTANT and written only when a value changes, directly on the F-curves: setting the RNA
+property from a handler while the world simulates crashes Blender, keys do not, and they
+stay so that a later plain bake reproduces the pass.
+"""
+
+import math
+
+import bpy
+import numpy as np
+
+from . import compat
+
+ANCHOR_NAME = "CamDodge Anchor"
+COLLECTION_NAME = "CamDodge Actuators"
+IMPULSE_PATH = "rigid_body_constraint.motor_lin_max_impulse"
+VELOCITY_PATH = "rigid_body_constraint.motor_lin_target_velocity"
+SATURATED_VELOCITY = 1e4
+# Rotations that turn a constraint's local +X into world +X, +Y, +Z.
+AXIS_ROTATIONS = ((0.0, 0.0, 0.0), (0.0, 0.0, math.pi / 2), (0.0, -math.pi / 2, 0.0))
+# The anchor lives alone on the last collision layer, far below the shot.
+ANCHOR_LAYER = 19
+ANCHOR_LOCATION = (0.0, 0.0, -10000.0)
+
+
+def _is_actuator(obj):
+    return obj.get("camdodge_actuator") is not None
+
+
+def actuator_objects(scene):
+    """Every object CamDodge made to push fragments in ``scene`` (motors and the anchor)."""
+    return [obj for obj in scene.objects if _is_actuator(obj)]
+
+
+def _ensure_collection(scene):
+    collection = bpy.data.collections.get(COLLECTION_NAME)
+    if collection is None:
+        collection = bpy.data.collections.new(COLLECTION_NAME)
+    if collection.name not in scene.collection.children:
+        scene.collection.children.link(collection)
+    collection.hide_render = True
+    return collection
+
+
+def _make_anchor(scene, collection, rigidbody_world):
+    mesh = bpy.data.meshes.new(ANCHOR_NAME)
+    mesh.from_pydata([(-0.5, -0.5, 0), (0.5, -0.5, 0), (0, 0.5, 0), (0, 0, 0.5)], [],
+                     [(0, 1, 2), (0, 1, 3), (1, 2, 3), (2, 0, 3)])  # fmt: skip
+    anchor = bpy.data.objects.new(ANCHOR_NAME, mesh)
+    anchor.location = ANCHOR_LOCATION
+    anchor["camdodge_actuator"] = "anchor"
+    anchor.hide_render = True
+    collection.objects.link(anchor)
+    rigidbody_world.collection.objects.link(anchor)  # creates the rigid body data
+    body = anchor.rigid_body
+    body.type = "PASSIVE"
+    body.collision_collections = [i == ANCHOR_LAYER for i in range(20)]
+    return anchor
+
+
+class MotorBank:
+    """Motors for ``fragments`` (M objects): ``write(frame, forces)`` keys (M,3) newtons."""
+
+    def __init__(self, scene, fragments):
+        self.scene = scene
+        self.fragments = list(fragments)
+        self.anchor = None
+        self.motors = []  # (M, 3) nested list of empties
+        self._impulse_curves = []
+        self._velocity_curves = []
+        self._last = np.full((len(self.fragments), 3), np.nan)
+
+    @classmethod
+    def create(cls, scene, fragments):
+        """Create anchor and motors in ``scene``; the rigid body world must exist."""
+        bank = cls(scene, fragments)
+        world = scene.rigidbody_world
+        collection = _ensure_collection(scene)
+        if world.constraints is None:
+            world.constraints = bpy.data.collections.new("RigidBodyConstraints")
+        bank.anchor = _make_anchor(scene, collection, world)
+        for fragment in bank.fragments:
+            row = []
+            for axis, rotation in enumerate(AXIS_ROTATIONS):
+                empty = bpy.data.objects.new(f"CamDodge Motor {fragment.name} {'XYZ'[axis]}", None)
+                empty["camdodge_actuator"] = "motor"
+                empty["camdodge_fragment"] = fragment.name
+                empty.empty_display_size = 0.05
+                empty.location = fragment.matrix_world.translation
+                empty.rotation_euler = rotation
+                empty.hide_viewport = True
+                collection.objects.link(empty)
+                world.constraints.objects.link(empty)  # creates the constraint data
+                constraint = empty.rigid_body_constraint
+                constraint.type = "MOTOR"
+                constraint.object1 = bank.anchor
+                constraint.object2 = fragment
+                constraint.use_motor_lin = True
+                constraint.use_motor_ang = False
+                constraint.motor_lin_target_velocity = -SATURATED_VELOCITY
+                constraint.motor_lin_max_impulse = 0.0
+                constraint.disable_collisions = True
+                row.append(empty)
+            bank.motors.append(row)
+        bank._bind_curves(reset=True)
+        return bank
+
+    @classmethod
+    def find(cls, scene):
+        """The bank already in ``scene`` (from an earlier pass or a saved file), or None."""
+        anchor = next(
+            (o for o in actuator_objects(scene) if o["camdodge_actuator"] == "anchor"), None
+        )
+        if anchor is None:
+            return None
+        by_fragment = {}
+        for obj in actuator_objects(scene):
+            if obj["camdodge_actuator"] == "motor" and obj.rigid_body_constraint is not None:
+                by_fragment.setdefault(obj["camdodge_fragment"], []).append(obj)
+        fragments = [scene.objects.get(name) for name in by_fragment]
+        bank = cls(scene, [f for f in fragments if f is not None])
+        bank.anchor = anchor
+        bank.motors = [sorted(by_fragment[f.name], key=lambda o: o.name) for f in bank.fragments]
+        bank._bind_curves(reset=False)
+        return bank
+
+    def _bind_curves(self, reset):
+        self._impulse_curves, self._velocity_curves = [], []
+        for row in self.motors:
+            impulse_row, velocity_row = [], []
+            for empty in row:
+                impulse = compat.ensure_fcurve(empty, IMPULSE_PATH)
+                velocity = compat.ensure_fcurve(empty, VELOCITY_PATH)
+                if reset:
+                    start = self.scene.frame_start
+                    compat.set_keys(impulse, [start], [0.0], "CONSTANT")
+                    compat.set_keys(velocity, [start], [-SATURATED_VELOCITY], "CONSTANT")
+                impulse_row.append(impulse)
+                velocity_row.append(velocity)
+            self._impulse_curves.append(impulse_row)
+            self._velocity_curves.append(velocity_row)
+        self._last = (
+            np.zeros((len(self.fragments), 3))
+            if reset
+            else np.full((len(self.fragments), 3), np.nan)
+        )
+
+    def reset_keys(self):
+        """Back to idle: one zero key per motor, as right after ``create``."""
+        self._bind_curves(reset=True)
+
+    def write(self, frame, forces):
+        """Key world-space ``forces`` (M,3) in newtons at ``frame`` (acts on the step into it).
+
+        Only changed values get a key: idle motors cost nothing to write.
+        """
+        forces = np.asarray(forces, dtype=np.float64)
+        changed = np.argwhere(~np.isclose(forces, self._last, rtol=1e-6, atol=1e-9))
+        for row, axis in changed:
+            value = float(forces[row, axis])
+            impulse = self._impulse_curves[row][axis].keyframe_points.insert(
+                frame, abs(value), options={"FAST"}
+            )
+            impulse.interpolation = "CONSTANT"
+            velocity = self._velocity_curves[row][axis].keyframe_points.insert(
+                frame, -SATURATED_VELOCITY if value >= 0 else SATURATED_VELOCITY, options={"FAST"}
+            )
+            velocity.interpolation = "CONSTANT"
+        self._last[changed[:, 0], changed[:, 1]] = forces[changed[:, 0], changed[:, 1]]
+        return len(changed)
+
+    def keyed_forces(self, frame):
+        """(M,3) forces the keys give at ``frame``: what a plain re-bake will apply."""
+        out = np.zeros((len(self.fragments), 3))
+        for row in range(len(self.fragments)):
+            for axis in range(3):
+                size = self._impulse_curves[row][axis].evaluate(frame)
+                sign = -np.sign(self._velocity_curves[row][axis].evaluate(frame))
+                out[row, axis] = size * sign
+        return out
+
+
+def remove_actuators(scene):
+    """Delete every motor, the anchor and their keys; True when anything was removed."""
+    objects = actuator_objects(scene)
+    for obj in objects:
+        anim = obj.animation_data
+        action = anim.action if anim else None
+        data = obj.data
+        bpy.data.objects.remove(obj, do_unlink=True)
+        if action is not None and action.users == 0:
+            bpy.data.actions.remove(action)
+        if data is not None and data.users == 0:
+            bpy.data.meshes.remove(data)
+    collection = bpy.data.collections.get(COLLECTION_NAME)
+    if collection is not None and not collection.all_objects:
+        bpy.data.collections.remove(collection)
+    world = scene.rigidbody_world
+    if world is not None and world.constraints is not None and not world.constraints.objects:
+        constraints = world.constraints
+        world.constraints = None
+        if constraints.users == 0:
+            bpy.data.collections.remove(constraints)
+    return bool(objects)

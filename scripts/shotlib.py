@@ -1,0 +1,133 @@
+"""Shared machinery of the shot CLI, the evaluation and the demo (repository side).
+
+Loads shot files from ``scenes/``, builds them in an empty file, and runs the add-on's
+pipeline with the shot's defaults merged with overrides. Works under ``blender -b --python``
+and under plain Python with the bpy wheel.
+"""
+
+import importlib.util
+import sys
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parent.parent
+SCENES = ROOT / "scenes"
+for path in (ROOT, SCENES):
+    if str(path) not in sys.path:
+        sys.path.insert(0, str(path))
+
+import bpy  # noqa: E402
+
+from camdodge_addon.errors import CamDodgeError  # noqa: E402
+
+
+class ShotError(CamDodgeError):
+    """Bad input to a script: unknown scene, missing object, bad option value."""
+
+
+def ensure_registered():
+    """Register the add-on from this source tree unless a copy is already registered."""
+    if not hasattr(bpy.types.Scene, "camdodge"):
+        import camdodge_addon
+
+        camdodge_addon.register()
+
+
+def shipped_scenes():
+    return sorted(p.stem for p in SCENES.glob("*.py") if not p.stem.startswith("_"))
+
+
+def load_shot(name_or_path):
+    """The shot module for a name in scenes/ or a path to a .py file defining build and SHOT."""
+    path = Path(name_or_path)
+    if path.suffix != ".py":
+        path = SCENES / f"{name_or_path}.py"
+    if not path.is_file():
+        raise ShotError(f"unknown scene '{name_or_path}' (shipped: {', '.join(shipped_scenes())})")
+    spec = importlib.util.spec_from_file_location(f"camdodge_shot_{path.stem}", path)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    if not callable(getattr(module, "build", None)) or not isinstance(
+        getattr(module, "SHOT", None), dict
+    ):
+        raise ShotError(f"{path} must define build(context) and a dict SHOT")
+    return module
+
+
+def build_shot(module):
+    """Empty the file, build the shot; returns (scene, object to destroy)."""
+    ensure_registered()
+    bpy.ops.wm.read_homefile(use_empty=True)
+    context = bpy.context
+    obj = module.build(context)
+    obj = obj or context.view_layer.objects.active
+    if obj is None:
+        raise ShotError(f"{module.__name__}.build left no active object to destroy")
+    return context.scene, obj
+
+
+def open_blend(path, object_name):
+    """Open a .blend and find the object to destroy; returns (scene, object)."""
+    path = Path(path)
+    if not path.is_file():
+        raise ShotError(f"no such .blend file: {path}")
+    ensure_registered()
+    bpy.ops.wm.open_mainfile(filepath=str(path))
+    obj = bpy.data.objects.get(object_name)
+    if obj is None:
+        raise ShotError(f"no object named '{object_name}' in {path.name}")
+    return bpy.context.scene, obj
+
+
+def parse_frames(text):
+    """'START:END' -> (start, end) with START < END."""
+    try:
+        start, end = (int(part) for part in text.split(":"))
+    except ValueError:
+        raise ShotError(f"bad frame range '{text}': use START:END, e.g. 1:72") from None
+    if end <= start:
+        raise ShotError(f"bad frame range '{text}': END must be greater than START")
+    return start, end
+
+
+def run_shot(scene, obj, shot, *, dodge=True, progress=True):
+    """Fracture, explode, bake and (``dodge``) dodge with the SHOT dict's settings.
+
+    Returns a metrics dict with the keys of metrics.json.
+    """
+    from camdodge_addon import api
+
+    scene.frame_start = shot.get("frame_start", scene.frame_start)
+    scene.frame_end = shot.get("frame_end", scene.frame_end)
+    if "fps" in shot:
+        scene.render.fps, scene.render.fps_base = int(shot["fps"]), 1.0
+    explosion = {"frame_end": scene.frame_end, **shot.get("explosion", {})}
+    report = api.make_camera_safe(
+        obj,
+        scene,
+        fracture_options=shot.get("fracture", {}),
+        explosion_options=explosion,
+        dodge_options=shot.get("dodge", {}),
+        run_dodge=dodge,
+        progress=progress,
+    )
+    began = time.perf_counter()
+    metrics = api.evaluate(scene, **_evaluate_options(shot))
+    metrics["evaluate_seconds"] = time.perf_counter() - began
+    metrics["fracture_seconds"] = report.fracture_seconds
+    metrics["bake_seconds"] = report.bake_seconds
+    metrics["dodge_seconds"] = report.dodge_seconds
+    result = report.dodge
+    metrics["control_seconds"] = result.control_seconds if result else 0.0
+    metrics["verify_seconds"] = result.verify_seconds if result else 0.0
+    metrics["rebake_max_deviation_m"] = result.rebake_max_deviation_m if result else None
+    metrics["hits_before"] = result.hits_before if result else metrics["hits"]
+    metrics["clip_intrusions_before"] = result.clip_before if result else metrics["clip_intrusions"]
+    metrics["actuated"] = result.actuated if result else 0
+    metrics["warnings"] = report.warnings
+    return metrics
+
+
+def _evaluate_options(shot):
+    dodge = shot.get("dodge", {})
+    return {k: dodge[k] for k in ("safety_radius", "mode", "camera_speed") if k in dodge}
