@@ -11,5 +11,6 @@ bad input, and then leaves the scene as it was.
 """
 
 from .errors import CamDodgeError
+from .explosion import bake, explode, free_bake, read_transforms
 
-__all__ = ["CamDodgeError"]
+__all__ = ["CamDodgeError", "explode", "bake", "free_bake", "read_transforms"]

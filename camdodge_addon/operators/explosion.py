@@ -1,7 +1,126 @@
-"""Operators of the explosion step (filled in by that step's work)."""
+"""Operators of the explosion step: Explode (set up the blast) and Bake (fill the cache)."""
 
 import bpy
 
-classes = ()
+from .common import run_reported
+
+
+def _fragments(context):
+    """Selected CamDodge fragments, or else all fragments in the scene."""
+    selected = [o for o in context.selected_objects if o.camdodge.role == "FRAGMENT"]
+    if selected:
+        return selected
+    return [o for o in context.scene.objects if o.camdodge.role == "FRAGMENT"]
+
+
+class CAMDODGE_OT_explode(bpy.types.Operator):
+    """Turn the fragments into a rigid-body explosion with exact launch velocities"""
+
+    bl_idname = "camdodge.explode"
+    bl_label = "Explode"
+    bl_options = {"REGISTER", "UNDO"}
+
+    @classmethod
+    def poll(cls, context):
+        if context.scene is None or not _fragments(context):
+            cls.poll_message_set("No fragments in the scene: fracture an object first")
+            return False
+        return True
+
+    def execute(self, context):
+        from .. import explosion
+
+        scene = context.scene
+        settings = scene.camdodge.explosion
+        center = tuple(scene.cursor.location) if settings.use_cursor_center else None
+        status, result = run_reported(
+            self,
+            explosion.explode,
+            _fragments(context),
+            center=center,
+            speed=settings.speed,
+            falloff=settings.falloff,
+            randomness=settings.randomness,
+            up_bias=settings.up_bias,
+            spin=settings.spin,
+            start_frame=settings.start_frame,
+            method=settings.method,
+            collision_shape=settings.collision_shape,
+            add_ground=settings.add_ground,
+            ground_z=settings.ground_z,
+            substeps=settings.substeps,
+            iterations=settings.iterations,
+            scene=scene,
+        )
+        if result is not None:
+            self.report(
+                {"INFO"},
+                f"Exploded {len(result.fragments)} fragments at frame {result.start_frame}",
+            )
+        return status
+
+
+class CAMDODGE_OT_bake(bpy.types.Operator):
+    """Bake the rigid body simulation (Esc cancels in the UI; frames are saved in the file)"""
+
+    bl_idname = "camdodge.bake"
+    bl_label = "Bake Explosion"
+    bl_options = {"REGISTER", "UNDO"}
+
+    @classmethod
+    def poll(cls, context):
+        world = context.scene.rigidbody_world if context.scene else None
+        if world is None:
+            cls.poll_message_set("No rigid body world: run Explode first")
+            return False
+        if not world.enabled:
+            cls.poll_message_set("The rigid body world is disabled")
+            return False
+        return True
+
+    def invoke(self, context, event):
+        if bpy.app.background:
+            return self.execute(context)
+        from .. import explosion
+
+        # Blender's own bake job: progress bar in the status bar, cancellable with Esc.
+        status, cache = run_reported(self, explosion._bake_target, context.scene, None, None)
+        if cache is None:
+            return status
+        with context.temp_override(point_cache=cache):
+            return bpy.ops.ptcache.bake("INVOKE_DEFAULT", bake=True)
+
+    def execute(self, context):
+        from .. import explosion
+
+        status, result = run_reported(self, explosion.bake, context.scene)
+        if result is not None:
+            self.report({"INFO"}, f"Baked {result.frames} frames in {result.seconds:.1f} s")
+        return status
+
+
+class CAMDODGE_OT_free_bake(bpy.types.Operator):
+    """Free the baked rigid body simulation so it can be changed and baked again"""
+
+    bl_idname = "camdodge.free_bake"
+    bl_label = "Free Bake"
+    bl_options = {"REGISTER", "UNDO"}
+
+    @classmethod
+    def poll(cls, context):
+        world = context.scene.rigidbody_world if context.scene else None
+        if world is None or not world.point_cache.is_baked:
+            cls.poll_message_set("Nothing is baked")
+            return False
+        return True
+
+    def execute(self, context):
+        from .. import explosion
+
+        explosion.free_bake(context.scene)
+        return {"FINISHED"}
+
+
+classes = (CAMDODGE_OT_explode, CAMDODGE_OT_bake, CAMDODGE_OT_free_bake)
 
 register, unregister = bpy.utils.register_classes_factory(classes)

@@ -1,0 +1,91 @@
+"""Scene builders shared by the bpy tests (import inside a test that has the ``scene`` fixture)."""
+
+import numpy as np
+
+
+def make_grid_fragments(
+    n=3, size=1.0, center=(0.0, 0.0, 1.0), density=1000.0, gap=0.0, scene=None, name="Frag"
+):
+    """An n x n x n grid of cube fragments filling a cube of edge ``size`` around ``center``.
+
+    Each is what the fracture step makes: origin at its centre of mass, identity rotation and
+    scale, role FRAGMENT, custom property ``camdodge_mass`` = volume x density, and
+    ``camdodge.source`` pointing at a hidden source cube. ``gap`` spreads the cells apart
+    (extra metres between neighbours) so that they do not touch.
+    """
+    import bmesh
+    import bpy
+
+    scene = scene or bpy.context.scene
+    cell = size / n
+    pitch = cell + gap
+    center = np.asarray(center, dtype=float)
+
+    source_mesh = bpy.data.meshes.new(f"{name}Source")
+    bm = bmesh.new()
+    bmesh.ops.create_cube(bm, size=size)
+    bm.to_mesh(source_mesh)
+    bm.free()
+    source = bpy.data.objects.new(f"{name}Source", source_mesh)
+    source.location = center
+    scene.collection.objects.link(source)
+    source.camdodge.role = "SOURCE"
+    source.hide_set(True)
+    source.hide_render = True
+
+    fragments = []
+    offsets = (np.arange(n) - (n - 1) / 2.0) * pitch
+    for ix, x in enumerate(offsets):
+        for iy, y in enumerate(offsets):
+            for iz, z in enumerate(offsets):
+                mesh = bpy.data.meshes.new(f"{name}_{ix}{iy}{iz}")
+                bm = bmesh.new()
+                bmesh.ops.create_cube(bm, size=cell)
+                bm.to_mesh(mesh)
+                bm.free()
+                obj = bpy.data.objects.new(mesh.name, mesh)
+                obj.location = center + (x, y, z)
+                scene.collection.objects.link(obj)
+                obj.camdodge.role = "FRAGMENT"
+                obj.camdodge.source = source
+                obj.camdodge.fragment_index = len(fragments)
+                obj.camdodge.volume = cell**3
+                obj["camdodge_mass"] = cell**3 * density
+                fragments.append(obj)
+    return fragments
+
+
+def scene_signature(scene):
+    """What explode/bake may change, as comparable plain data (for 'scene unchanged' checks)."""
+    import bpy
+
+    world = scene.rigidbody_world
+    world_state = None
+    if world is not None:
+        cache = world.point_cache
+        world_state = (
+            world.enabled,
+            world.collection.name if world.collection else None,
+            sorted(o.name for o in world.collection.objects) if world.collection else None,
+            world.substeps_per_frame,
+            world.solver_iterations,
+            cache.frame_start,
+            cache.frame_end,
+            cache.is_baked,
+        )
+    bodies = sorted(
+        (o.name, o.rigid_body.type, round(o.rigid_body.mass, 6), o.rigid_body.kinematic)
+        for o in bpy.data.objects
+        if o.rigid_body is not None
+    )
+    return {
+        "objects": sorted(o.name for o in bpy.data.objects),
+        "collections": sorted(c.name for c in bpy.data.collections),
+        "actions": sorted(a.name for a in bpy.data.actions),
+        "world": world_state,
+        "bodies": bodies,
+        "locations": sorted(
+            (o.name, tuple(round(v, 6) for v in o.location)) for o in bpy.data.objects
+        ),
+        "frame": scene.frame_current,
+    }
