@@ -1,0 +1,611 @@
+"""Convex cells by half-space clipping: Voronoi and grid fracture without Blender.
+
+A batch of convex polyhedra ("cells") is one polygon soup: each polygon's corners are
+stored in order (counter-clockwise seen from outside) and the polygons of all cells share
+flat arrays. A clipping round cuts every cell by its own plane at once (Sutherland-Hodgman
+on all polygons of the cut cells, then one cap polygon per cut cell), so Python loops over
+rounds (about the number of neighbours a cell has), never over cells.
+
+Exactness. A Voronoi cell is clipped by the bisectors of its seed's nearest neighbours in
+order of distance until the next neighbour is at least twice as far as the cell's farthest
+vertex (the "security radius": a farther bisector cannot touch the cell). Vertices are
+classified against a plane with a tolerance ``eps``; intersection points are computed from
+the inside end of an edge, so both polygons that share the edge get bitwise the same point
+and welding by exact coordinates gives closed manifold meshes.
+
+Polygon tags: ``>= 0`` a surface plane of the source mesh (an outer face), ``INTERIOR`` a
+wall between cells (or a bounding-box wall that is not on the surface).
+"""
+
+from dataclasses import dataclass
+
+import numpy as np
+
+INTERIOR = -1
+
+# Box corner i has x = bit 0, y = bit 1, z = bit 2; faces counter-clockwise seen from
+# outside, in the order -x, +x, -y, +y, -z, +z.
+_BOX_FACES = np.array(
+    [[0, 4, 6, 2], [1, 3, 7, 5], [0, 1, 5, 4], [2, 6, 7, 3], [0, 2, 3, 1], [4, 5, 7, 6]]
+)
+_BOX_CORNER_BITS = np.array([[(i >> axis) & 1 for axis in range(3)] for i in range(8)])
+BOX_NORMALS = np.array(
+    [[-1.0, 0, 0], [1.0, 0, 0], [0, -1.0, 0], [0, 1.0, 0], [0, 0, -1.0], [0, 0, 1.0]]
+)
+
+
+@dataclass
+class Cells:
+    """Convex polyhedra as a polygon soup; ``polygon_cell`` holds global cell indices."""
+
+    corners: np.ndarray  # (C, 3) float64, polygon after polygon
+    polygon_sizes: np.ndarray  # (P,) int64
+    polygon_cell: np.ndarray  # (P,) int64
+    polygon_tag: np.ndarray  # (P,) int64
+
+    @property
+    def polygon_starts(self):
+        return np.cumsum(self.polygon_sizes) - self.polygon_sizes
+
+    @property
+    def corner_cell(self):
+        return np.repeat(self.polygon_cell, self.polygon_sizes)
+
+    def select(self, cell_mask):
+        """The polygons of the cells where ``cell_mask`` (indexed by cell) is True."""
+        keep = cell_mask[self.polygon_cell]
+        return Cells(
+            self.corners[np.repeat(keep, self.polygon_sizes)],
+            self.polygon_sizes[keep],
+            self.polygon_cell[keep],
+            self.polygon_tag[keep],
+        )
+
+    def sorted_by_cell(self):
+        order = np.argsort(self.polygon_cell, kind="stable")
+        sizes = self.polygon_sizes[order]
+        starts = self.polygon_starts[order]
+        corner_index = np.repeat(starts - (np.cumsum(sizes) - sizes), sizes) + np.arange(
+            sizes.sum()
+        )
+        return Cells(self.corners[corner_index], sizes, self.polygon_cell[order],
+                     self.polygon_tag[order])  # fmt: skip
+
+    @staticmethod
+    def concatenate(parts):
+        parts = [p for p in parts if len(p.polygon_sizes)]
+        if not parts:
+            return empty_cells()
+        return Cells(
+            np.concatenate([p.corners for p in parts]),
+            np.concatenate([p.polygon_sizes for p in parts]),
+            np.concatenate([p.polygon_cell for p in parts]),
+            np.concatenate([p.polygon_tag for p in parts]),
+        )
+
+
+def empty_cells():
+    return Cells(
+        np.zeros((0, 3)), np.zeros(0, np.int64), np.zeros(0, np.int64), np.zeros(0, np.int64)
+    )
+
+
+def box_cells(lows, highs, face_tags):
+    """One box cell per row of ``lows``/``highs`` (n, 3); ``face_tags`` (n, 6) tag per face."""
+    lows = np.asarray(lows, float)
+    highs = np.asarray(highs, float)
+    n = len(lows)
+    # (n, 8, 3) corner coordinates; both faces meeting at a corner copy the same floats.
+    box_corners = np.where(_BOX_CORNER_BITS[None, :, :] == 1, highs[:, None, :], lows[:, None, :])
+    corners = box_corners[:, _BOX_FACES.ravel(), :].reshape(-1, 3)
+    return Cells(
+        corners,
+        np.full(6 * n, 4, np.int64),
+        np.repeat(np.arange(n, dtype=np.int64), 6),
+        np.asarray(face_tags, np.int64).reshape(-1),
+    )
+
+
+def _plane_basis(normals):
+    """Unit vectors u, v with u x v = normal, for each normal (m, 3)."""
+    helper = np.zeros_like(normals)
+    helper[np.arange(len(normals)), np.argmin(np.abs(normals), axis=1)] = 1.0
+    u = np.cross(normals, helper)
+    u /= np.linalg.norm(u, axis=1, keepdims=True)
+    v = np.cross(normals, u)
+    return u, v
+
+
+def clip_cells(cells, normals, offsets, tags, active, eps):
+    """Cut each cell c with ``active[c]`` by the half-space ``normals[c] . x <= offsets[c]``.
+
+    ``normals``/``offsets``/``tags``/``active`` are indexed by global cell index; the new
+    cap polygon of cell c gets ``tags[c]``. Cells cut away entirely lose all polygons.
+    """
+    if not len(cells.polygon_sizes):
+        return cells
+    corner_cell = cells.corner_cell
+    xyz = cells.corners
+    n = normals[corner_cell]
+    distance = xyz[:, 0] * n[:, 0] + xyz[:, 1] * n[:, 1] + xyz[:, 2] * n[:, 2]
+    distance -= offsets[corner_cell]
+    distance[~active[corner_cell]] = -np.inf
+    outside = distance > eps
+    if not outside.any():
+        return cells
+    cut = np.zeros(len(active), bool)
+    cut[corner_cell[outside]] = True
+    untouched = cells.select(~cut)
+
+    # Work on the polygons of the cut cells only.
+    poly_cut = cut[cells.polygon_cell]
+    corner_cut = np.repeat(poly_cut, cells.polygon_sizes)
+    xyz = xyz[corner_cut]
+    d = distance[corner_cut]
+    sizes = cells.polygon_sizes[poly_cut]
+    poly_cell = cells.polygon_cell[poly_cut]
+    poly_tag = cells.polygon_tag[poly_cut]
+    corner_cell = corner_cell[corner_cut]
+    starts = np.cumsum(sizes) - sizes
+    count = len(d)
+    following = np.arange(1, count + 1)
+    following[starts + sizes - 1] = starts
+    preceding = np.empty(count, np.int64)
+    preceding[following] = np.arange(count)
+
+    d_next = d[following]
+    inside = d <= eps
+    strictly_in = d < -eps
+    crossing = (strictly_in & (d_next > eps)) | ((d > eps) & (d_next < -eps))
+    # A polygon with no strictly inside corner shrinks to a point or an edge: drop it.
+    poly_valid = np.logical_or.reduceat(strictly_in, starts)
+    corner_valid = np.repeat(poly_valid, sizes)
+    keep = inside & corner_valid
+    crossing &= corner_valid  # crossings exist only on valid polygons anyway
+    emitted = keep.astype(np.int64) + crossing
+    new_sizes = np.add.reduceat(emitted, starts)[poly_valid]
+    position = np.cumsum(emitted) - emitted
+    out = np.empty((int(emitted.sum()), 3))
+    out[position[keep]] = xyz[keep]
+
+    # Intersection points, always computed from the inside end of the edge.
+    ci = np.flatnonzero(crossing)
+    cn = following[ci]
+    i_first = strictly_in[ci]
+    p_in = np.where(i_first[:, None], xyz[ci], xyz[cn])
+    p_out = np.where(i_first[:, None], xyz[cn], xyz[ci])
+    d_in = np.where(i_first, d[ci], d[cn])
+    d_out = np.where(i_first, d[cn], d[ci])
+    t = d_in / (d_in - d_out)
+    points = p_in + t[:, None] * (p_out - p_in)
+    out[position[ci] + keep[ci]] = points
+
+    clipped = Cells(out, new_sizes, poly_cell[poly_valid], poly_tag[poly_valid])
+
+    # Cap polygon: crossing points plus on-plane corners next to an outside corner.
+    on_plane = (np.abs(d) <= eps) & ((d_next > eps) | (d[preceding] > eps))
+    cap_xyz = np.concatenate([points, xyz[on_plane]])
+    cap_cell = np.concatenate([corner_cell[ci], corner_cell[on_plane]])
+    caps = _cap_polygons(cap_xyz, cap_cell, normals, tags)
+    return Cells.concatenate([untouched, clipped, caps])
+
+
+def _cap_polygons(xyz, cell, normals, tags):
+    if not len(xyz):
+        return empty_cells()
+    order = np.lexsort((xyz[:, 2], xyz[:, 1], xyz[:, 0], cell))
+    xyz, cell = xyz[order], cell[order]
+    first = np.ones(len(cell), bool)
+    first[1:] = (cell[1:] != cell[:-1]) | np.any(xyz[1:] != xyz[:-1], axis=1)
+    xyz, cell = xyz[first], cell[first]
+    cap_cells, cap_start, cap_count = np.unique(cell, return_index=True, return_counts=True)
+    big_enough = cap_count >= 3
+    keep = np.repeat(big_enough, cap_count)
+    xyz, cell = xyz[keep], cell[keep]
+    cap_cells, cap_count = cap_cells[big_enough], cap_count[big_enough]
+    if not len(cap_cells):
+        return empty_cells()
+    slot = np.repeat(np.arange(len(cap_cells)), cap_count)
+    centre = np.zeros((len(cap_cells), 3))
+    np.add.at(centre, slot, xyz)
+    centre /= cap_count[:, None]
+    u, v = _plane_basis(normals[cap_cells])
+    rel = xyz - centre[slot]
+    angle = np.arctan2(np.einsum("ij,ij->i", rel, v[slot]), np.einsum("ij,ij->i", rel, u[slot]))
+    order = np.lexsort((angle, slot))
+    return Cells(xyz[order], cap_count.astype(np.int64), cap_cells, tags[cap_cells])
+
+
+def nearest_neighbours(points, query, k, chunk=512):
+    """Indices and distances of the ``k`` nearest other points for each ``query`` index.
+
+    Batched distance matrix in chunks of rows (no scipy k-d tree): O(n) memory per chunk.
+    """
+    points = np.asarray(points, float)
+    k = min(k, len(points) - 1)
+    sq = np.einsum("ij,ij->i", points, points)
+    indices = np.empty((len(query), k), np.int64)
+    distances = np.empty((len(query), k))
+    for begin in range(0, len(query), chunk):
+        rows = query[begin : begin + chunk]
+        d2 = sq[rows, None] + sq[None, :] - 2.0 * points[rows] @ points.T
+        d2[np.arange(len(rows)), rows] = np.inf
+        if k < len(points) - 1:
+            part = np.argpartition(d2, k - 1, axis=1)[:, :k]
+        else:
+            part = np.argsort(d2, axis=1)[:, :k]
+        part_d2 = np.take_along_axis(d2, part, axis=1)
+        order = np.argsort(part_d2, axis=1)
+        indices[begin : begin + len(rows)] = np.take_along_axis(part, order, axis=1)
+        distances[begin : begin + len(rows)] = np.sqrt(
+            np.maximum(np.take_along_axis(part_d2, order, axis=1), 0.0)
+        )
+    return indices, distances
+
+
+def _farthest_corner_distance(cells, seeds, n_cells):
+    corner_cell = cells.corner_cell
+    dist = np.linalg.norm(cells.corners - seeds[corner_cell], axis=1)
+    radius = np.zeros(n_cells)
+    np.maximum.at(radius, corner_cell, dist)
+    return radius
+
+
+def voronoi_cells(seeds, low, high, box_tags, eps, first_k=24, on_round=None):
+    """Voronoi cells of ``seeds`` inside the box [low, high], exact by the security radius.
+
+    ``box_tags`` (6,) tags the box faces (-x, +x, -y, +y, -z, +z). Returns ``Cells``.
+    """
+    seeds = np.asarray(seeds, float)
+    n = len(seeds)
+    working = box_cells(np.tile(low, (n, 1)), np.tile(high, (n, 1)), np.tile(box_tags, (n, 1)))
+    if n == 1:
+        return working
+    finished = []
+    alive = np.ones(n, bool)
+    k = min(first_k, n - 1)
+    neighbours, neighbour_distance = nearest_neighbours(seeds, np.arange(n), k)
+    tags = np.full(n, INTERIOR, np.int64)
+    round_index = 0
+    while alive.any():
+        if round_index == neighbours.shape[1]:
+            if round_index >= n - 1:
+                break  # every other seed has been used
+            k = min(2 * k, n - 1)
+            rows = np.flatnonzero(alive)
+            more, more_distance = nearest_neighbours(seeds, rows, k)
+            neighbours = np.zeros((n, k), np.int64)
+            neighbour_distance = np.full((n, k), np.inf)
+            neighbours[rows], neighbour_distance[rows] = more, more_distance
+        radius = _farthest_corner_distance(working, seeds, n)
+        done = alive & (neighbour_distance[:, round_index] >= 2.0 * radius)
+        if done.any():
+            finished.append(working.select(done))
+            working = working.select(~done)
+            alive &= ~done
+        other = seeds[neighbours[:, round_index]]
+        normals = other - seeds
+        length = np.linalg.norm(normals, axis=1)
+        length[length == 0] = 1.0
+        normals /= length[:, None]
+        offsets = np.einsum("ij,ij->i", normals, 0.5 * (seeds + other))
+        working = clip_cells(working, normals, offsets, tags, alive, eps)
+        round_index += 1
+        if on_round is not None:
+            on_round(round_index, int(alive.sum()))
+    finished.append(working)
+    return Cells.concatenate(finished)
+
+
+def clip_to_planes(cells, plane_normals, plane_offsets, n_cells, eps, chunk=16):
+    """Intersect every cell with all half-spaces ``plane_normals[j] . x <= plane_offsets[j]``.
+
+    Only the planes that cut a cell are applied to it, each in a batched round; the cap
+    polygon from plane j is tagged j.
+    """
+    plane_normals = np.asarray(plane_normals, float)
+    plane_offsets = np.asarray(plane_offsets, float)
+    if not len(cells.polygon_sizes) or not len(plane_normals):
+        return cells
+    cells = cells.sorted_by_cell()
+    corner_cell = cells.corner_cell
+    present, cell_start = np.unique(corner_cell, return_index=True)
+    worst = np.empty((len(present), len(plane_normals)))
+    for begin in range(0, len(plane_normals), chunk):
+        sl = slice(begin, begin + chunk)
+        d = cells.corners @ plane_normals[sl].T - plane_offsets[sl]
+        worst[:, sl] = np.maximum.reduceat(d, cell_start, axis=0)
+    cuts = worst > eps
+    max_cuts = int(cuts.sum(axis=1).max()) if len(cuts) else 0
+    # Per cell, the cutting planes in order of depth (deepest first removes the most).
+    order = np.argsort(np.where(cuts, -worst, np.inf), axis=1)[:, :max_cuts]
+    has_cut = np.take_along_axis(cuts, order, axis=1)
+    for r in range(max_cuts):
+        plane = np.zeros(n_cells, np.int64)
+        active = np.zeros(n_cells, bool)
+        plane[present] = order[:, r]
+        active[present] = has_cut[:, r]
+        cells = clip_cells(cells, plane_normals[plane], plane_offsets[plane], plane, active, eps)
+    return cells
+
+
+def grid_cells(low, high, n, box_tags, noise=0.0, rng=None):
+    """``n^3`` boxes filling [low, high]; interior walls are jittered by ``noise``."""
+    low = np.asarray(low, float)
+    high = np.asarray(high, float)
+    edges = []
+    for axis in range(3):
+        e = np.linspace(low[axis], high[axis], n + 1)
+        if noise > 0 and n > 1:
+            step = (high[axis] - low[axis]) / n
+            rng = rng if rng is not None else np.random.default_rng(0)
+            e[1:-1] += rng.uniform(-0.5, 0.5, n - 1) * noise * step
+        e[0], e[-1] = low[axis], high[axis]
+        edges.append(e)
+    ix, iy, iz = np.meshgrid(np.arange(n), np.arange(n), np.arange(n), indexing="ij")
+    ix, iy, iz = ix.ravel(), iy.ravel(), iz.ravel()
+    lows = np.stack([edges[0][ix], edges[1][iy], edges[2][iz]], axis=1)
+    highs = np.stack([edges[0][ix + 1], edges[1][iy + 1], edges[2][iz + 1]], axis=1)
+    tags = np.full((len(lows), 6), INTERIOR, np.int64)
+    for face, (axis, at_end) in enumerate([(a, s) for a in range(3) for s in (0, 1)]):
+        index = (ix, iy, iz)[axis]
+        on_box = index == (n - 1 if at_end else 0)
+        tags[on_box, face] = box_tags[face]
+    return box_cells(lows, highs, tags)
+
+
+def grid_size(count):
+    """The n of the n x n x n grid nearest to ``count`` boxes (at least 2)."""
+    return max(2, int(round(count ** (1.0 / 3.0))))
+
+
+def volumes_centroids(cells, n_cells, reference):
+    """Volume and centre of mass of each cell (divergence theorem, fan triangles).
+
+    ``reference`` (n_cells, 3): a point near each cell (its seed) for numerical accuracy.
+    """
+    sizes = cells.polygon_sizes
+    starts = cells.polygon_starts
+    poly_of_corner = np.repeat(np.arange(len(sizes)), sizes)
+    local = np.arange(len(cells.corners)) - starts[poly_of_corner]
+    # Triangles (first, j, j+1) for j = 1 .. size-2 of each polygon.
+    tri = np.flatnonzero((local >= 1) & (local <= sizes[poly_of_corner] - 2))
+    cell = cells.polygon_cell[poly_of_corner[tri]]
+    ref = reference[cell]
+    a = cells.corners[starts[poly_of_corner[tri]]] - ref
+    b = cells.corners[tri] - ref
+    c = cells.corners[tri + 1] - ref
+    six_vol = np.einsum("ij,ij->i", a, np.cross(b, c))
+    volume = np.bincount(cell, six_vol, minlength=n_cells) / 6.0
+    moment = np.stack(
+        [np.bincount(cell, six_vol * (a + b + c)[:, k], minlength=n_cells) for k in range(3)],
+        axis=1,
+    )
+    with np.errstate(invalid="ignore", divide="ignore"):
+        centroid = moment / (24.0 * volume[:, None]) + reference
+    centroid[volume <= 0] = reference[volume <= 0]
+    return volume, centroid
+
+
+def weld(cells, n_cells):
+    """Shared vertices per cell: returns a dict of flat arrays, grouped by cell.
+
+    ``vertices`` (V, 3), ``vertex_offsets`` (n_cells + 1), ``loop_vertices`` (L,) indices
+    local to the cell, ``loop_offsets`` (n_cells + 1), ``polygon_sizes``, ``polygon_tags``,
+    ``polygon_offsets`` (n_cells + 1) and ``loop_xyz`` (L, 3) the corner coordinates.
+    """
+    cells = cells.sorted_by_cell()
+    corner_cell = cells.corner_cell
+    xyz = cells.corners
+    order = np.lexsort((xyz[:, 2], xyz[:, 1], xyz[:, 0], corner_cell))
+    s_xyz, s_cell = xyz[order], corner_cell[order]
+    new = np.ones(len(order), bool)
+    new[1:] = (s_cell[1:] != s_cell[:-1]) | np.any(s_xyz[1:] != s_xyz[:-1], axis=1)
+    unique_id = np.cumsum(new) - 1
+    corner_vertex = np.empty(len(order), np.int64)
+    corner_vertex[order] = unique_id
+    vertices = s_xyz[new]
+    vertex_cell = s_cell[new]
+    vertex_offsets = np.searchsorted(vertex_cell, np.arange(n_cells + 1))
+    loop_offsets = np.searchsorted(corner_cell, np.arange(n_cells + 1))
+    polygon_offsets = np.searchsorted(cells.polygon_cell, np.arange(n_cells + 1))
+    return {
+        "vertices": vertices,
+        "vertex_offsets": vertex_offsets,
+        "loop_vertices": corner_vertex - vertex_offsets[corner_cell],
+        "loop_offsets": loop_offsets,
+        "polygon_sizes": cells.polygon_sizes,
+        "polygon_tags": cells.polygon_tag,
+        "polygon_offsets": polygon_offsets,
+        "loop_xyz": xyz,
+    }
+
+
+# --- Source mesh helpers ------------------------------------------------------------
+
+
+def polygon_planes(co, loop_vertices, polygon_sizes):
+    """Unit normal (Newell), plane offset and centroid of each polygon of a mesh."""
+    co = np.asarray(co, float)
+    starts = np.cumsum(polygon_sizes) - polygon_sizes
+    poly = np.repeat(np.arange(len(polygon_sizes)), polygon_sizes)
+    following = np.arange(1, len(loop_vertices) + 1)
+    following[starts + polygon_sizes - 1] = starts
+    p = co[loop_vertices]
+    q = co[loop_vertices[following]]
+    newell = np.cross(p, q)
+    normals = np.stack([np.bincount(poly, newell[:, k], len(starts)) for k in range(3)], axis=1)
+    area2 = np.linalg.norm(normals, axis=1)
+    normals /= np.where(area2 > 0, area2, 1.0)[:, None]
+    centroids = np.stack([np.bincount(poly, p[:, k], len(starts)) for k in range(3)], axis=1)
+    centroids /= np.asarray(polygon_sizes)[:, None]
+    offsets = np.einsum("ij,ij->i", normals, centroids)
+    return normals, offsets, centroids, area2 * 0.5
+
+
+def mesh_volume_centroid(co, loop_vertices, polygon_sizes):
+    """Signed volume and centre of mass of a closed polygon mesh (divergence theorem)."""
+    co = np.asarray(co, float)
+    if not len(co) or not len(polygon_sizes):
+        return 0.0, np.zeros(3)
+    tri = fan_triangles(np.asarray(loop_vertices), polygon_sizes)
+    ref = co.mean(axis=0)
+    a, b, c = co[tri[:, 0]] - ref, co[tri[:, 1]] - ref, co[tri[:, 2]] - ref
+    six_vol = np.einsum("ij,ij->i", a, np.cross(b, c))
+    volume = six_vol.sum() / 6.0
+    if volume == 0:
+        return 0.0, ref
+    centroid = (six_vol[:, None] * (a + b + c)).sum(axis=0) / (24.0 * volume) + ref
+    return float(volume), centroid
+
+
+def mesh_volume(co, loop_vertices, polygon_sizes):
+    """Signed volume of a closed polygon mesh (divergence theorem)."""
+    return mesh_volume_centroid(co, loop_vertices, polygon_sizes)[0]
+
+
+def is_convex(co, normals, offsets, eps):
+    """True when every vertex lies on the inner side of every polygon's plane."""
+    co = np.asarray(co, float)
+    for begin in range(0, len(normals), 256):
+        d = co @ normals[begin : begin + 256].T - offsets[begin : begin + 256]
+        if (d > eps).any():
+            return False
+    return True
+
+
+def supporting_planes(co, normals, offsets, eps):
+    """Mask of the polygon planes that have the whole mesh on their inner side."""
+    co = np.asarray(co, float)
+    mask = np.empty(len(normals), bool)
+    for begin in range(0, len(normals), 256):
+        d = co @ normals[begin : begin + 256].T - offsets[begin : begin + 256]
+        mask[begin : begin + 256] = (d <= eps).all(axis=0)
+    return mask
+
+
+def coplanar_groups(normals, offsets, scale):
+    """Plane id per polygon: polygons in the same plane (to 1e-6 relative) share one."""
+    key = np.round(np.concatenate([normals, (offsets / scale)[:, None]], axis=1) * 1e6)
+    _, first, plane_of_polygon = np.unique(key, axis=0, return_index=True, return_inverse=True)
+    return first, plane_of_polygon.ravel()
+
+
+def fan_triangles(loop_vertices, polygon_sizes):
+    """(T, 3) vertex indices of fan triangles of each polygon."""
+    sizes = np.asarray(polygon_sizes)
+    starts = np.cumsum(sizes) - sizes
+    poly = np.repeat(np.arange(len(sizes)), sizes)
+    local = np.arange(len(loop_vertices)) - starts[poly]
+    tri = np.flatnonzero((local >= 1) & (local <= sizes[poly] - 2))
+    return np.stack(
+        [loop_vertices[starts[poly[tri]]], loop_vertices[tri], loop_vertices[tri + 1]], axis=1
+    )
+
+
+def inside_closed_mesh(points, triangles_xyz, chunk=2048):
+    """Point-in-mesh test by ray parity along a fixed, non-axis-aligned direction."""
+    points = np.asarray(points, float)
+    direction = np.array([0.8301, 0.4702, 0.2998])  # no two components equal
+    direction /= np.linalg.norm(direction)
+    a = triangles_xyz[:, 0]
+    e1 = triangles_xyz[:, 1] - a
+    e2 = triangles_xyz[:, 2] - a
+    pvec = np.cross(direction, e2)
+    det = np.einsum("ij,ij->i", e1, pvec)
+    ok = np.abs(det) > 1e-14
+    a, e1, e2, pvec, det = a[ok], e1[ok], e2[ok], pvec[ok], det[ok]
+    inv = 1.0 / det
+    inside = np.zeros(len(points), bool)
+    for begin in range(0, len(points), chunk):
+        tvec = points[begin : begin + chunk, None, :] - a[None]
+        u = np.einsum("ptk,tk->pt", tvec, pvec) * inv
+        qvec = np.cross(tvec, e1[None])
+        v = (qvec @ direction) * inv
+        t = np.einsum("ptk,tk->pt", qvec, e2) * inv
+        hits = (u >= 0) & (v >= 0) & (u + v <= 1) & (t > 0)
+        inside[begin : begin + chunk] = hits.sum(axis=1) % 2 == 1
+    return inside
+
+
+def sample_seeds(count, rng, low, high, inside, center=None, cluster=0.0, max_tries=200):
+    """``count`` points inside a solid: uniform, or pulled toward ``center`` by ``cluster``.
+
+    ``inside(points) -> bool mask``. Clustering maps a uniform point at distance r from the
+    centre to distance R (r/R)^(1 + 2*cluster) (R: farthest box corner), then keeps it only
+    if it is still inside, so the density grows toward the centre.
+    """
+    low, high = np.asarray(low, float), np.asarray(high, float)
+    center = (low + high) / 2 if center is None else np.asarray(center, float)
+    corners = np.where(_BOX_CORNER_BITS == 1, high, low)
+    reach = np.linalg.norm(corners - center, axis=1).max()
+    exponent = 1.0 + 2.0 * float(cluster)
+    found = []
+    total = 0
+    for _ in range(max_tries):
+        batch = rng.uniform(low, high, size=(max(2 * (count - total), 64), 3))
+        batch = batch[inside(batch)]
+        if cluster > 0 and len(batch):
+            offset = batch - center
+            r = np.linalg.norm(offset, axis=1)
+            scale = np.where(r > 0, (r / reach) ** (exponent - 1.0), 0.0)
+            batch = center + offset * scale[:, None]
+            batch = batch[inside(batch)]
+        found.append(batch)
+        total += len(batch)
+        if total >= count:
+            break
+    points = np.concatenate(found)[:count] if found else np.zeros((0, 3))
+    return points
+
+
+def fit_uv_maps(co, loop_vertices, polygon_sizes, loop_uv, normals):
+    """Affine UV map of each source polygon: ``uv = [(p-o).u, (p-o).v, 1] @ W``.
+
+    Returns (origin, u, v, W) per polygon; exact for polygons whose UVs are affine.
+    """
+    co = np.asarray(co, float)
+    sizes = np.asarray(polygon_sizes)
+    starts = np.cumsum(sizes) - sizes
+    poly = np.repeat(np.arange(len(sizes)), sizes)
+    origin = co[loop_vertices[starts]]
+    u, v = _plane_basis(normals)
+    rel = co[loop_vertices] - origin[poly]
+    design = np.stack(
+        [np.einsum("ij,ij->i", rel, u[poly]), np.einsum("ij,ij->i", rel, v[poly]),
+         np.ones(len(rel))], axis=1
+    )  # fmt: skip
+    gram = np.zeros((len(sizes), 3, 3))
+    np.add.at(gram, poly, design[:, :, None] * design[:, None, :])
+    rhs = np.zeros((len(sizes), 3, 2))
+    np.add.at(rhs, poly, design[:, :, None] * np.asarray(loop_uv, float)[:, None, :])
+    gram += np.eye(3) * 1e-12
+    weights = np.linalg.solve(gram, rhs)
+    return origin, u, v, weights
+
+
+def evaluate_uv(points, polygon, uv_maps):
+    origin, u, v, weights = uv_maps
+    rel = points - origin[polygon]
+    design = np.stack(
+        [np.einsum("ij,ij->i", rel, u[polygon]), np.einsum("ij,ij->i", rel, v[polygon]),
+         np.ones(len(rel))], axis=1
+    )  # fmt: skip
+    return np.einsum("ij,ijk->ik", design, weights[polygon])
+
+
+def nearest_polygon_on_plane(points, plane_of_point, plane_of_polygon, polygon_centroids):
+    """For points on source planes: the source polygon of that plane nearest to each point."""
+    result = np.empty(len(points), np.int64)
+    order = np.argsort(plane_of_polygon, kind="stable")
+    sorted_planes = plane_of_polygon[order]
+    bounds = np.searchsorted(sorted_planes, np.arange(sorted_planes.max() + 2))
+    counts = np.diff(bounds)
+    single = counts[plane_of_point] == 1
+    result[single] = order[bounds[plane_of_point[single]]]
+    for plane in np.unique(plane_of_point[~single]):
+        pts = np.flatnonzero(plane_of_point == plane)
+        candidates = order[bounds[plane] : bounds[plane + 1]]
+        d2 = ((points[pts, None, :] - polygon_centroids[None, candidates, :]) ** 2).sum(-1)
+        result[pts] = candidates[np.argmin(d2, axis=1)]
+    return result
