@@ -12,5 +12,7 @@ bad input, and then leaves the scene as it was.
 
 from .errors import CamDodgeError
 from .explosion import bake, explode, free_bake, read_transforms
+from .fracture import fracture, restore_source
 
 __all__ = ["CamDodgeError", "explode", "bake", "free_bake", "read_transforms"]
+__all__ += ["fracture", "restore_source"]

@@ -1,7 +1,88 @@
-"""Operators of the fracture step (filled in by that step's work)."""
+"""Operators of the fracture step: break the active mesh, or bring the source back."""
 
 import bpy
 
-classes = ()
+from .common import run_reported
+
+
+def _active_mesh(context):
+    obj = context.active_object
+    if obj is None or not obj.select_get():
+        return None, "Select a mesh object to fracture"
+    if obj.type != "MESH":
+        return None, f"'{obj.name}' is not a mesh"
+    if context.mode != "OBJECT":
+        return None, "Switch to Object Mode first"
+    return obj, ""
+
+
+class CAMDODGE_OT_fracture(bpy.types.Operator):
+    """Break the active mesh into rigid fragments (the source is hidden, not deleted)"""
+
+    bl_idname = "camdodge.fracture"
+    bl_label = "Fracture"
+    bl_options = {"REGISTER", "UNDO"}
+
+    @classmethod
+    def poll(cls, context):
+        obj, reason = _active_mesh(context)
+        if obj is None:
+            cls.poll_message_set(reason)
+        return obj is not None
+
+    def execute(self, context):
+        from ..fracture import fracture
+
+        settings = context.scene.camdodge.fracture
+        explosion = context.scene.camdodge.explosion
+        center = tuple(context.scene.cursor.location) if explosion.use_cursor_center else None
+        status, fragments = run_reported(
+            self,
+            fracture,
+            context.active_object,
+            method=settings.method,
+            count=settings.count,
+            seed=settings.seed,
+            cluster=settings.cluster,
+            center=center,
+            noise=settings.noise,
+            density=settings.density,
+        )
+        if fragments:
+            fragments[0].select_set(True)
+            context.view_layer.objects.active = fragments[0]
+            self.report({"INFO"}, f"{len(fragments)} fragments")
+        return status
+
+
+class CAMDODGE_OT_restore_source(bpy.types.Operator):
+    """Delete the fragments of the active source or fragment and show the source again"""
+
+    bl_idname = "camdodge.restore_source"
+    bl_label = "Restore Source"
+    bl_options = {"REGISTER", "UNDO"}
+
+    @classmethod
+    def poll(cls, context):
+        obj = context.active_object
+        if obj is None or obj.camdodge.role not in {"SOURCE", "FRAGMENT"}:
+            cls.poll_message_set("Make a fragment (or a fractured source) the active object")
+            return False
+        return True
+
+    def execute(self, context):
+        from ..fracture import restore_source
+
+        source = context.active_object
+        if source.camdodge.role == "FRAGMENT":
+            source = source.camdodge.source
+        status, _ = run_reported(self, restore_source, context.active_object)
+        if status == {"FINISHED"} and source is not None:
+            source.select_set(True)
+            context.view_layer.objects.active = source
+        return status
+
+
+classes = (CAMDODGE_OT_fracture, CAMDODGE_OT_restore_source)
 
 register, unregister = bpy.utils.register_classes_factory(classes)

@@ -1,0 +1,415 @@
+"""Fracture in Blender: exact fragments, scene bookkeeping, bad input, operators."""
+
+import math
+
+import bpy
+import numpy as np
+import pytest
+
+from camdodge_addon import api
+from camdodge_addon.core import cells as core
+from camdodge_addon.errors import CamDodgeError
+from camdodge_addon.fracture import INTERIOR_MATERIAL_NAME, MASS_PROPERTY
+
+
+def add_cube(size=2.0, location=(0, 0, 0)):
+    bpy.ops.mesh.primitive_cube_add(size=size, location=location)
+    return bpy.context.active_object
+
+
+def mesh_arrays(obj, world=True):
+    mesh = obj.data
+    co = np.empty(len(mesh.vertices) * 3, np.float32)
+    mesh.vertices.foreach_get("co", co)
+    co = co.reshape(-1, 3).astype(float)
+    if world:
+        m = np.array(obj.matrix_world)
+        co = co @ m[:3, :3].T + m[:3, 3]
+    sizes = np.empty(len(mesh.polygons), np.int32)
+    mesh.polygons.foreach_get("loop_total", sizes)
+    lv = np.empty(len(mesh.loops), np.int32)
+    mesh.loops.foreach_get("vertex_index", lv)
+    return co, lv, sizes
+
+
+def blender_volume(obj):
+    return core.mesh_volume(*mesh_arrays(obj))
+
+
+def is_closed_manifold(obj):
+    import bmesh
+
+    bm = bmesh.new()
+    bm.from_mesh(obj.data)
+    try:
+        return bool(bm.edges) and all(e.is_manifold and e.is_contiguous for e in bm.edges)
+    finally:
+        bm.free()
+
+
+def snapshot():
+    return {
+        "objects": sorted(o.name for o in bpy.data.objects),
+        "meshes": sorted(m.name for m in bpy.data.meshes),
+        "collections": sorted(c.name for c in bpy.data.collections),
+        "materials": sorted(m.name for m in bpy.data.materials),
+        "visible": sorted(o.name for o in bpy.data.objects if not o.hide_viewport),
+        "roles": sorted((o.name, o.camdodge.role) for o in bpy.data.objects),
+    }
+
+
+def test_voronoi_cube_fragments_are_exact(scene):
+    cube = add_cube()
+    fragments = api.fracture(cube, count=64, seed=1, density=500.0, progress=False)
+    assert len(fragments) == 64 and fragments.warnings == []
+    assert [o.name for o in fragments] == [f"Cube_frag_{i:04d}" for i in range(64)]
+    core_total = sum(o.camdodge.volume for o in fragments)
+    mesh_total = sum(blender_volume(o) for o in fragments)
+    assert core_total == pytest.approx(8.0, rel=1e-3)
+    assert mesh_total == pytest.approx(8.0, rel=1e-3)
+    for i, o in enumerate(fragments):
+        assert is_closed_manifold(o), o.name
+        assert o.camdodge.role == "FRAGMENT" and o.camdodge.source == cube
+        assert o.camdodge.fragment_index == i
+        assert o[MASS_PROPERTY] == pytest.approx(500.0 * o.camdodge.volume)
+        assert blender_volume(o) == pytest.approx(o.camdodge.volume, rel=1e-5)
+        # Origin at the centre of mass, identity rotation and scale.
+        volume, centre = core.mesh_volume_centroid(*mesh_arrays(o, world=False))
+        assert np.abs(centre).max() < 1e-5
+        assert tuple(o.rotation_euler) == (0, 0, 0) and tuple(o.scale) == (1, 1, 1)
+    # No overlap: every sample point lies strictly inside at most one fragment.
+    points = np.random.default_rng(0).uniform(-1, 1, (2000, 3))
+    strict = np.zeros(len(points), int)
+    loose = np.zeros(len(points), int)
+    for o in fragments:
+        normals, offsets, _, _ = core.polygon_planes(*mesh_arrays(o))
+        d = points @ normals.T - offsets
+        strict += np.all(d < -1e-6, axis=1)
+        loose += np.all(d <= 1e-6, axis=1)
+    assert strict.max() <= 1 and loose.min() >= 1
+
+
+def test_scene_bookkeeping_and_materials(scene):
+    cube = add_cube()
+    red = bpy.data.materials.new("Red")
+    cube.data.materials.append(red)
+    fragments = api.fracture(cube, count=27, seed=2, progress=False)
+    collection = bpy.data.collections["Cube fragments"]
+    assert set(collection.objects) == set(fragments)
+    assert collection.name in scene.collection.children
+    assert cube.name in bpy.data.objects and cube.camdodge.role == "SOURCE"
+    assert cube.hide_viewport and cube.hide_render and cube.hide_get()
+    for o in fragments:
+        assert [m.name for m in o.data.materials] == ["Red", INTERIOR_MATERIAL_NAME]
+        index = np.empty(len(o.data.polygons), np.int32)
+        o.data.polygons.foreach_get("material_index", index)
+        normals, offsets, _, _ = core.polygon_planes(*mesh_arrays(o))
+        on_surface = np.isclose(np.abs(normals).max(axis=1), 1.0) & np.isclose(offsets, 1.0)
+        assert np.array_equal(index == 0, on_surface), o.name
+
+
+def test_same_seed_same_fragments_and_refracture_replaces(scene):
+    cube = add_cube()
+
+    def vertex_arrays(fragments):
+        return [mesh_arrays(o)[0] for o in fragments]
+
+    first = vertex_arrays(api.fracture(cube, count=30, seed=7, progress=False))
+    second_set = api.fracture(cube, count=30, seed=7, progress=False)
+    second = vertex_arrays(second_set)
+    assert all(np.array_equal(a, b) for a, b in zip(first, second, strict=True))
+    # The second run replaced the first: one set, plain names, one collection.
+    assert len(bpy.data.objects) == 31 and len(bpy.data.meshes) == 31
+    assert [c.name for c in bpy.data.collections] == ["Cube fragments"]
+    assert second_set[0].name == "Cube_frag_0000"
+    other = vertex_arrays(api.fracture(cube, count=30, seed=8, progress=False))
+    assert not np.array_equal(other[0], first[0])
+
+
+def test_grid_of_a_moved_and_scaled_cube(scene):
+    cube = add_cube(size=1.0, location=(3, 0, 1))
+    cube.scale = (2.0, 1.0, 1.0)
+    fragments = api.fracture(cube, method="GRID", count=30, progress=False)
+    assert len(fragments) == 27
+    assert any("rounded to 27" in w for w in fragments.warnings)
+    assert sum(blender_volume(o) for o in fragments) == pytest.approx(2.0, rel=1e-6)
+    for o in fragments:
+        assert len(o.data.vertices) == 8 and len(o.data.polygons) == 6
+        assert o.camdodge.volume == pytest.approx(2.0 / 27, rel=1e-6)
+        assert tuple(o.scale) == (1, 1, 1)
+        size = np.ptp(mesh_arrays(o)[0], axis=0)
+        assert np.allclose(size, (2 / 3, 1 / 3, 1 / 3), atol=1e-6)
+    centre = np.mean([np.array(o.location) for o in fragments], axis=0)
+    assert np.allclose(centre, (3, 0, 1), atol=1e-6)
+
+
+def test_rotated_mirrored_source_keeps_its_volume(scene):
+    cube = add_cube(size=1.0, location=(0, 2, 0))
+    cube.rotation_euler = (0.3, 0.2, 0.1)
+    cube.scale = (2.0, -1.0, 1.5)  # a mirroring transform
+    fragments = api.fracture(cube, count=20, seed=4, progress=False)
+    assert len(fragments) == 20 and fragments.warnings == []
+    assert sum(blender_volume(o) for o in fragments) == pytest.approx(3.0, rel=1e-3)
+    assert all(blender_volume(o) > 0 and is_closed_manifold(o) for o in fragments)
+    assert all(tuple(o.rotation_euler) == (0, 0, 0) for o in fragments)
+
+
+def test_grid_of_a_sphere_drops_empty_boxes(scene):
+    bpy.ops.mesh.primitive_ico_sphere_add(subdivisions=2, radius=1.0)
+    sphere = bpy.context.active_object
+    fragments = api.fracture(sphere, method="GRID", grid=6, progress=False)
+    dropped = 216 - len(fragments)
+    assert dropped >= 8  # at least the 8 corner boxes lie wholly outside
+    assert f"{dropped} empty cells dropped: {len(fragments)} fragments made" in fragments.warnings
+    assert sum(blender_volume(o) for o in fragments) == pytest.approx(
+        blender_volume(sphere), rel=1e-6
+    )
+    assert all(is_closed_manifold(o) for o in fragments)
+
+
+def test_uvs_are_carried_over(scene):
+    cube = add_cube()
+    source_co, source_lv, _ = mesh_arrays(cube)
+    source_uv = np.empty(len(cube.data.loops) * 2, np.float32)
+    cube.data.uv_layers.active.data.foreach_get("uv", source_uv)
+    source_uv = source_uv.reshape(-1, 2)
+    source_normals = np.array([p.normal for p in cube.data.polygons])
+    source_poly = np.repeat(np.arange(6), 4)
+    fragments = api.fracture(cube, method="GRID", grid=2, progress=False)
+    matched = 0
+    for o in fragments:
+        co, lv, sizes = mesh_arrays(o)
+        uv = np.empty(len(o.data.loops) * 2, np.float32)
+        o.data.uv_layers[cube.data.uv_layers.active.name].data.foreach_get("uv", uv)
+        uv = uv.reshape(-1, 2)
+        normals = np.repeat(core.polygon_planes(co, lv, sizes)[0], sizes, axis=0)
+        for k in range(len(source_lv)):
+            same = np.all(np.isclose(co[lv], source_co[source_lv[k]], atol=1e-6), axis=1)
+            same &= np.isclose(normals @ source_normals[source_poly[k]], 1.0)
+            for j in np.flatnonzero(same):
+                assert np.allclose(uv[j], source_uv[k], atol=1e-5)
+                matched += 1
+    assert matched == 24  # every source corner shows up once on an outer face
+
+
+def test_cluster_makes_pieces_near_the_centre_smaller(scene):
+    cube = add_cube()
+    corner = (0.8, 0.8, 0.8)
+    fragments = api.fracture(cube, count=80, cluster=1.0, center=corner, progress=False)
+    distance = np.array([np.linalg.norm(np.array(o.location) - corner) for o in fragments])
+    volume = np.array([o.camdodge.volume for o in fragments])
+    assert volume[distance < 0.6].mean() < 0.3 * volume[distance > 1.2].mean()
+
+
+def l_shaped_prism():
+    import bmesh
+
+    bm = bmesh.new()
+    outline = [(0, 0), (2, 0), (2, 1), (1, 1), (1, 2), (0, 2)]
+    bottom = [bm.verts.new((x, y, 0.0)) for x, y in outline]
+    face = bm.faces.new(list(reversed(bottom)))
+    bmesh.ops.extrude_face_region(bm, geom=[face])
+    top = [v for v in bm.verts if v not in bottom]
+    bmesh.ops.translate(bm, verts=top, vec=(0, 0, 1.0))
+    bmesh.ops.recalc_face_normals(bm, faces=bm.faces)
+    mesh = bpy.data.meshes.new("L")
+    bm.to_mesh(mesh)
+    bm.free()
+    obj = bpy.data.objects.new("L", mesh)
+    bpy.context.scene.collection.objects.link(obj)
+    return obj
+
+
+def test_non_convex_source_is_cut_to_its_shape(scene):
+    shape = l_shaped_prism()
+    assert blender_volume(shape) == pytest.approx(3.0)
+    fragments = api.fracture(shape, count=20, seed=3, progress=False)
+    assert len(fragments) == 20
+    assert sum(blender_volume(o) for o in fragments) == pytest.approx(3.0, rel=1e-2)
+    assert sum(o.camdodge.volume for o in fragments) == pytest.approx(3.0, rel=1e-2)
+    assert [o.name for o in fragments] == [f"L_frag_{i:04d}" for i in range(20)]
+    for o in fragments:
+        assert not o.modifiers
+        co = mesh_arrays(o)[0]
+        # Nothing of the notch [1, 2] x [1, 2] survives.
+        assert not np.any((co[:, 0] > 1 + 1e-4) & (co[:, 1] > 1 + 1e-4))
+        assert np.abs(core.mesh_volume_centroid(*mesh_arrays(o, world=False))[1]).max() < 1e-4
+    assert len(bpy.data.meshes) == 21
+
+
+def test_restore_source(scene):
+    cube = add_cube()
+    fragments = api.fracture(cube, count=8, progress=False)
+    api.restore_source(fragments[3])
+    assert [o.name for o in bpy.data.objects] == ["Cube"]
+    assert len(bpy.data.meshes) == 1 and not bpy.data.collections
+    assert not cube.hide_viewport and not cube.hide_render and not cube.hide_get()
+    assert cube.camdodge.role == "NONE"
+    with pytest.raises(CamDodgeError, match="has not been fractured"):
+        api.restore_source(cube)
+
+
+# --- Bad input ------------------------------------------------------------------------
+
+
+def open_box():
+    import bmesh
+
+    bm = bmesh.new()
+    bmesh.ops.create_cube(bm, size=2.0)
+    bm.faces.ensure_lookup_table()
+    bm.faces.remove(bm.faces[0])
+    mesh = bpy.data.meshes.new("Open")
+    bm.to_mesh(mesh)
+    bm.free()
+    obj = bpy.data.objects.new("Open", mesh)
+    bpy.context.scene.collection.objects.link(obj)
+    return obj
+
+
+def two_cubes_on_one_edge():
+    co = [(x, y, z) for z in (0, 1) for y in (0, 1) for x in (0, 1)]
+    co += [(x, y, z) for z in (0, 1) for y in (1, 2) for x in (1, 2)]
+    quads = [[0, 2, 3, 1], [4, 5, 7, 6], [0, 1, 5, 4], [2, 6, 7, 3], [0, 4, 6, 2], [1, 3, 7, 5]]
+    faces = quads + [[i + 8 for i in q] for q in quads]
+    # Weld the shared edge: second cube's (1,1,z) corners are the first cube's 3 and 7.
+    remap = {8: 3, 12: 7}
+    faces = [[remap.get(i, i) for i in f] for f in faces]
+    mesh = bpy.data.meshes.new("Bowtie")
+    mesh.from_pydata(co, [], faces)
+    mesh.update()
+    obj = bpy.data.objects.new("Bowtie", mesh)
+    bpy.context.scene.collection.objects.link(obj)
+    return obj
+
+
+def empty_mesh_object():
+    obj = bpy.data.objects.new("Nothing", bpy.data.meshes.new("Nothing"))
+    bpy.context.scene.collection.objects.link(obj)
+    return obj
+
+
+def non_mesh_object():
+    obj = bpy.data.objects.new("Empty", None)
+    bpy.context.scene.collection.objects.link(obj)
+    return obj
+
+
+@pytest.mark.parametrize(
+    "make, kwargs, message",
+    [
+        (non_mesh_object, {}, "not a mesh"),
+        (empty_mesh_object, {}, "has no faces"),
+        (open_box, {}, "not closed"),
+        (two_cubes_on_one_edge, {}, "not manifold"),
+        (add_cube, {"count": 1}, "from 2 to 20000"),
+        (add_cube, {"count": 20001}, "from 2 to 20000"),
+        (add_cube, {"method": "GRID", "grid": 30}, "Grid size"),
+        (add_cube, {"method": "SHATTER"}, "Unknown method"),
+        (add_cube, {"density": 0.0}, "Density must be positive"),
+        (add_cube, {"cluster": 2.0}, "Cluster must be between"),
+    ],
+)
+def test_bad_input_leaves_the_scene_unchanged(scene, make, kwargs, message):
+    obj = make()
+    before = snapshot()
+    with pytest.raises(CamDodgeError, match=message):
+        api.fracture(obj, progress=False, **kwargs)
+    assert snapshot() == before
+
+
+def test_two_cubes_on_one_edge_really_share_it(scene):
+    obj = two_cubes_on_one_edge()
+    lv = np.empty(len(obj.data.loops), np.int32)
+    obj.data.loops.foreach_get("edge_index", lv)
+    assert np.bincount(lv).max() == 4 and np.bincount(lv).min() == 2
+
+
+def test_edit_mode_is_refused(scene):
+    cube = add_cube()
+    bpy.ops.object.mode_set(mode="EDIT")
+    before = snapshot()
+    with pytest.raises(CamDodgeError, match="Edit Mode"):
+        api.fracture(cube, progress=False)
+    assert snapshot() == before
+    bpy.ops.object.mode_set(mode="OBJECT")
+
+
+def test_linked_library_object_is_refused(scene, tmp_path):
+    add_cube()
+    path = str(tmp_path / "library.blend")
+    bpy.ops.wm.save_as_mainfile(filepath=path)
+    bpy.ops.wm.read_homefile(use_empty=True)
+    with bpy.data.libraries.load(path, link=True) as (data_from, data_to):
+        data_to.objects = ["Cube"]
+    linked = data_to.objects[0]
+    bpy.context.scene.collection.objects.link(linked)
+    assert linked.library is not None
+    before = snapshot()
+    with pytest.raises(CamDodgeError, match="linked from a library"):
+        api.fracture(linked, progress=False)
+    assert snapshot() == before
+
+
+def test_inside_out_mesh_is_refused(scene):
+    import bmesh
+
+    cube = add_cube()
+    bm = bmesh.new()
+    bm.from_mesh(cube.data)
+    bmesh.ops.reverse_faces(bm, faces=bm.faces)
+    bm.to_mesh(cube.data)
+    bm.free()
+    assert blender_volume(cube) == pytest.approx(-8.0)
+    before = snapshot()
+    with pytest.raises(CamDodgeError, match="normals point inward"):
+        api.fracture(cube, progress=False)
+    assert snapshot() == before
+
+
+# --- Operators ------------------------------------------------------------------------
+
+
+def test_fracture_operator(scene):
+    cube = add_cube()
+    scene.camdodge.fracture.count = 27
+    scene.camdodge.fracture.seed = 4
+    assert bpy.ops.camdodge.fracture() == {"FINISHED"}
+    fragments = [o for o in bpy.data.objects if o.camdodge.role == "FRAGMENT"]
+    assert len(fragments) == 27 and cube.hide_get()
+    assert bpy.context.active_object.camdodge.role == "FRAGMENT"
+    assert sum(o.camdodge.volume for o in fragments) == pytest.approx(8.0, rel=1e-6)
+    assert bpy.ops.camdodge.restore_source() == {"FINISHED"}
+    assert [o.name for o in bpy.data.objects] == ["Cube"] and not cube.hide_get()
+
+
+def test_fracture_operator_poll_explains_itself(scene):
+    add_cube()
+    bpy.ops.object.select_all(action="DESELECT")
+    assert not bpy.ops.camdodge.fracture.poll()
+    with pytest.raises(RuntimeError, match="Select a mesh object"):
+        bpy.ops.camdodge.fracture()
+    assert not bpy.ops.camdodge.restore_source.poll()
+
+
+def test_operator_reports_bad_input_and_cancels(scene):
+    open_box()
+    obj = bpy.data.objects["Open"]
+    obj.select_set(True)
+    bpy.context.view_layer.objects.active = obj
+    before = snapshot()
+    # In background mode an operator's ERROR report surfaces as a RuntimeError.
+    with pytest.raises(RuntimeError, match="is not closed"):
+        bpy.ops.camdodge.fracture()
+    assert snapshot() == before
+
+
+def test_sphere_is_cut_exactly(scene):
+    bpy.ops.mesh.primitive_uv_sphere_add(segments=16, ring_count=8, radius=1.0)
+    sphere = bpy.context.active_object
+    fragments = api.fracture(sphere, count=40, seed=5, progress=False)
+    assert len(fragments) == 40
+    total = sum(blender_volume(o) for o in fragments)
+    assert total == pytest.approx(blender_volume(sphere), rel=1e-3)
+    assert total < 4 / 3 * math.pi
+    assert all(is_closed_manifold(o) for o in fragments)
