@@ -10,9 +10,12 @@ Every function raises ``CamDodgeError`` (a ``ValueError``) with a message meant 
 bad input, and then leaves the scene as it was.
 """
 
+from .baselines import add_repel_field, add_wall, remove_baselines
 from .errors import CamDodgeError
 from .explosion import bake, explode, free_bake, read_transforms
 from .fracture import fracture, restore_source
+from .render import render
 
 __all__ = ["CamDodgeError", "explode", "bake", "free_bake", "read_transforms"]
+__all__ += ["add_wall", "add_repel_field", "remove_baselines", "render"]
 __all__ += ["fracture", "restore_source"]
