@@ -71,6 +71,47 @@ def sphere_falloff(distance, power, distance_max=None):
     return factor
 
 
+def repel_delta_v(
+    positions,
+    cam_positions,
+    masses,
+    strength,
+    fps,
+    *,
+    distance_max=2.0,
+    power=REPEL_FALLOFF_POWER,
+    dynamic=None,
+):
+    """Velocity (F, N, 3) m/s the repelling field adds to each fragment in each frame, from
+    baked positions (F, N, 3), the camera track (F, 3) and masses (N,): for ``metrics.effort``.
+
+    Per frame, ``strength * falloff(r) / (mass * fps)`` m/s^2 for 1/fps s along the direction
+    away from the camera, r taken at the frame's position (Blender evaluates it per substep,
+    so this is close, not exact). ``dynamic`` (F, N) bools limits it to frames in which the
+    body moves under physics (the field does not act on kinematic bodies).
+    """
+    positions = np.asarray(positions, dtype=np.float64)
+    cam_positions = np.asarray(cam_positions, dtype=np.float64)
+    masses = np.asarray(masses, dtype=np.float64)
+    if positions.ndim != 3 or positions.shape[2] != 3:
+        raise CamDodgeError(f"positions must be (frames, fragments, 3), got {positions.shape}")
+    frames, count = positions.shape[:2]
+    if cam_positions.shape != (frames, 3):
+        raise CamDodgeError(f"cam_positions must be ({frames}, 3), got {cam_positions.shape}")
+    if masses.shape != (count,) or np.any(masses <= 0.0):
+        raise CamDodgeError(f"masses must be ({count},) values > 0, got shape {masses.shape}")
+    offset = positions - cam_positions[:, None, :]
+    distance = np.linalg.norm(offset, axis=-1)
+    away = offset / np.maximum(distance, 1e-9)[..., None]
+    acceleration = strength * sphere_falloff(distance, power, distance_max) / (masses * fps)
+    if dynamic is not None:
+        dynamic = np.asarray(dynamic, dtype=bool)
+        if dynamic.shape != (frames, count):
+            raise CamDodgeError(f"dynamic must be ({frames}, {count}), got {dynamic.shape}")
+        acceleration = np.where(dynamic, acceleration, 0.0)
+    return away * (acceleration / fps)[..., None]
+
+
 def _scene_fps(scene):
     return scene.render.fps / scene.render.fps_base
 
@@ -158,6 +199,10 @@ def add_wall(scene=None, camera=None, *, distance=0.6, size=None):
     The wall's front face is at ``distance``; it is ``WALL_THICKNESS_M`` thick and, unless
     ``size=(width, height)`` in metres is given, covers the frame at that distance with a
     10% margin. It follows the camera (parented, kinematic). Bake afterwards.
+
+    Measured on the paper's shot (512 fragments): the frame-sized wall at 0.6 m still let 7
+    fragments reach the camera's 0.35 m sphere around its edges, 1.5 m x 1 m let 3 through,
+    3 m x 3 m none; pass ``size`` for a wall that shields the camera, not just the frame.
     """
     scene = scene or bpy.context.scene
     camera = _resolve_camera(scene, camera)

@@ -200,6 +200,21 @@ def test_repel_field_pushes_away_with_the_tuned_acceleration(scene):
     assert check.sum() >= 3
     assert measured[check] == pytest.approx(expected[check], rel=0.02)
 
+    # The added velocity estimated from the baked track matches the measured gain.
+    camera_track = np.repeat([[0.0, 0.0, 1.5]], len(y), axis=0)
+    dynamic = np.zeros((len(y), 1), dtype=bool)
+    dynamic[2:] = True  # dynamic from frame 3 (blast frame 1 + 2)
+    added = baselines.repel_delta_v(
+        positions, camera_track, [8.0], field.field.strength, FPS, dynamic=dynamic
+    )
+    assert np.all(added[..., 0] == 0.0) and np.all(added[..., 2] == 0.0)
+    # Velocity gained around frame k (from the mean velocities of the steps either side),
+    # over the frames whose neighbours are all inside distance_max: crossing it mid-step
+    # splits a push that a per-frame estimate cannot split.
+    gained = np.diff(y, 2) * FPS  # index k-1 is the gain around frame k
+    frames = np.nonzero(check)[0] + 1
+    assert added[frames, 0, 1].sum() == pytest.approx(gained[frames - 1].sum(), rel=0.02)
+
 
 def test_repel_field_leaves_fragments_beyond_its_reach_alone(scene):
     from camdodge_addon import baselines, explosion
