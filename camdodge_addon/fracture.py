@@ -339,8 +339,9 @@ def _parent_collection(obj, scene):
 
 
 def _build_objects(
-    names, welded, centroid, materials_list, material, uv, uv_name, collection, progress
+    names, welded, centroid, materials_list, material, uv, uv_name, collection, progress, created
 ):
+    """One mesh and object per cell; everything made is appended to ``created`` at once."""
     vertex_offsets = welded["vertex_offsets"]
     loop_offsets = welded["loop_offsets"]
     polygon_offsets = welded["polygon_offsets"]
@@ -355,7 +356,9 @@ def _build_objects(
     loop_start = loop_start.astype(np.int32)
     material = material.astype(np.int32)
     uv32 = uv.astype(np.float32) if uv is not None else None
-    objects = []
+    # All meshes first, then all objects: Mesh.materials.append scans every object in the
+    # file, so appending while thousands of fragment objects exist is quadratic.
+    meshes = []
     for i, (cell, name) in enumerate(names):
         v0, v1 = vertex_offsets[cell], vertex_offsets[cell + 1]
         l0, l1 = loop_offsets[cell], loop_offsets[cell + 1]
@@ -373,13 +376,19 @@ def _build_objects(
             mesh.materials.append(mat)
         if uv32 is not None:
             mesh.uv_layers.new(name=uv_name).data.foreach_set("uv", uv32[l0:l1].ravel())
+        meshes.append(mesh)
+        created.append(mesh)
+        if i % 64 == 0:
+            progress.update(40 + 45 * i // max(len(names), 1))
+    objects = []
+    for (cell, name), mesh in zip(names, meshes, strict=True):
         ob = bpy.data.objects.new(name, mesh)
         # Through matrix_world, so it is right before the next depsgraph update.
         ob.matrix_world = Matrix.Translation(centroid[cell])
         collection.objects.link(ob)
         objects.append(ob)
-        if i % 64 == 0:
-            progress.update(40 + 60 * i // max(len(names), 1))
+        created.append(ob)
+    progress.update(90)
     return objects
 
 
@@ -480,6 +489,7 @@ def fracture(
         welded = core.weld(cells, n_cells)
 
         source_materials = [slot.material for slot in obj.material_slots] or [None]
+        had_interior = bpy.data.materials.get(INTERIOR_MATERIAL_NAME)
         interior = _interior_material(interior_material)
         materials_list = [*source_materials, interior]
         material, uv = _polygon_uv_and_materials(
@@ -489,7 +499,7 @@ def fracture(
         # Everything is computed: now change the scene.
         scene = bpy.context.scene
         _remove_fragments(obj)
-        created = []
+        created = [] if interior in (interior_material, had_interior) else [interior]
         try:
             collection = bpy.data.collections.new(f"{obj.name} fragments")
             created.append(collection)
@@ -499,9 +509,8 @@ def fracture(
             names = [(int(c), f"{prefix}{i:04d}") for i, c in enumerate(kept)]
             objects = _build_objects(
                 names, welded, centroid, materials_list, material, uv, source.uv_name,
-                collection, bar,
+                collection, bar, created,
             )  # fmt: skip
-            created.extend(objects)
             volumes = volume[kept]
             if not convex:
                 volumes = _cut_with_mesh(objects, obj)
@@ -541,10 +550,13 @@ def fracture(
 
 
 def _discard(created):
-    objects = [c for c in created if isinstance(c, bpy.types.Object)]
-    meshes = [o.data for o in objects if o.data is not None]
-    others = [c for c in created if not isinstance(c, bpy.types.Object)]
-    bpy.data.batch_remove(objects + meshes + others)
+    """Remove what a failed fracture made (objects, their current meshes, the collection)."""
+    unique = {c.as_pointer(): c for c in created}
+    for ob in [c for c in created if isinstance(c, bpy.types.Object)]:
+        if ob.data is not None:
+            unique[ob.data.as_pointer()] = ob.data
+    if unique:
+        bpy.data.batch_remove(list(unique.values()))
 
 
 def restore_source(obj):

@@ -237,6 +237,50 @@ def test_non_convex_source_is_cut_to_its_shape(scene):
     assert len(bpy.data.meshes) == 21
 
 
+def test_failure_while_building_removes_what_was_made(scene, monkeypatch):
+    from mathutils import Matrix
+
+    import camdodge_addon.fracture as fracture_module
+
+    cube = add_cube()
+    before = snapshot()
+    calls = []
+
+    class FailingMatrix:
+        @staticmethod
+        def Translation(vector):  # noqa: N802 - stands in for mathutils.Matrix
+            calls.append(vector)
+            if len(calls) == 5:
+                raise RuntimeError("simulated failure")
+            return Matrix.Translation(vector)
+
+    monkeypatch.setattr(fracture_module, "Matrix", FailingMatrix)
+    with pytest.raises(RuntimeError, match="simulated failure"):
+        api.fracture(cube, count=10, progress=False)
+    assert len(calls) == 5
+    assert snapshot() == before  # also the interior material it had made is gone
+
+
+def test_interior_material_argument(scene):
+    cube = add_cube()
+    stone = bpy.data.materials.new("Stone")
+    fragments = api.fracture(cube, count=5, interior_material=stone, progress=False)
+    assert fragments[0].data.materials[-1] == stone
+    assert INTERIOR_MATERIAL_NAME not in bpy.data.materials
+
+
+def test_fragment_collection_sits_beside_the_source_collection(scene):
+    props = bpy.data.collections.new("Props")
+    scene.collection.children.link(props)
+    cube = add_cube()
+    for c in cube.users_collection:
+        c.objects.unlink(cube)
+    props.objects.link(cube)
+    api.fracture(cube, count=4, progress=False)
+    assert "Cube fragments" in scene.collection.children
+    assert "Cube fragments" not in props.children
+
+
 def test_restore_source(scene):
     cube = add_cube()
     fragments = api.fracture(cube, count=8, progress=False)
