@@ -12,6 +12,13 @@ keyed target velocity (-1e4 pushes along +X), its size the keyed max impulse. Ke
 CONSTANT and written only when a value changes, directly on the F-curves: setting the RNA
 property from a handler while the world simulates crashes Blender, keys do not, and they
 stay so that a later plain bake reproduces the pass.
+
+Timing (measured, tests/test_actuators.py): a value keyed at frame f acts on the step from
+f to f+1. In roughly 1 process in 30 Blender applies it one step earlier (the order of the
+motor's animation and the simulation step is not fixed by the dependency graph; keying the
+empty's transform or adding a driver does not pin it). Within one process it never changes,
+so a pass and its re-bake agree; across processes a dodged shot can differ by that one
+step, which is why the baked result, not a re-simulation, is what gets saved and rendered.
 """
 
 import math
@@ -49,13 +56,31 @@ def _ensure_collection(scene):
     if collection.name not in scene.collection.children:
         scene.collection.children.link(collection)
     collection.hide_render = True
+    # Hide with the eye (the layer collection), not hide_viewport: objects disabled in the
+    # viewport are not evaluated, and then their keyed motor settings would never apply.
+    layer = _find_layer_collection(bpy.context.view_layer.layer_collection, collection.name)
+    if layer is not None:
+        layer.hide_viewport = True
     return collection
+
+
+def _find_layer_collection(layer, name):
+    if layer.name == name:
+        return layer
+    for child in layer.children:
+        found = _find_layer_collection(child, name)
+        if found is not None:
+            return found
+    return None
 
 
 def _make_anchor(scene, collection, rigidbody_world):
     mesh = bpy.data.meshes.new(ANCHOR_NAME)
-    mesh.from_pydata([(-0.5, -0.5, 0), (0.5, -0.5, 0), (0, 0.5, 0), (0, 0, 0.5)], [],
-                     [(0, 1, 2), (0, 1, 3), (1, 2, 3), (2, 0, 3)])  # fmt: skip
+    mesh.from_pydata(
+        [(-0.5, -0.5, 0), (0.5, -0.5, 0), (0, 0.5, 0), (0, 0, 0.5)],
+        [],
+        [(0, 1, 2), (0, 1, 3), (1, 2, 3), (2, 0, 3)],
+    )
     anchor = bpy.data.objects.new(ANCHOR_NAME, mesh)
     anchor.location = ANCHOR_LOCATION
     anchor["camdodge_actuator"] = "anchor"
@@ -98,7 +123,6 @@ class MotorBank:
                 empty.empty_display_size = 0.05
                 empty.location = fragment.matrix_world.translation
                 empty.rotation_euler = rotation
-                empty.hide_viewport = True
                 collection.objects.link(empty)
                 world.constraints.objects.link(empty)  # creates the constraint data
                 constraint = empty.rigid_body_constraint

@@ -25,6 +25,7 @@ from .core.prospect import ProspectTracker, collision_prospect
 from .core.steering import steering_forces
 from .errors import CamDodgeError
 from .state import MatrixReader
+from .track import camera_track, frame_geometry, measured_camera_speed
 
 MODES = ("SPHERE", "CONE", "PATH")
 CAP_MODES = ("ACCELERATION", "FORCE")
@@ -205,8 +206,19 @@ def _validate_shot(scene, camera, settings):
 class Controller:
     """Steers ``fragments`` of ``scene`` through ``bank``, one simulated frame at a time."""
 
-    def __init__(self, scene, camera, fragments, bank, settings, *, frame_range, camera_speed,
-                 live=False, camera_path=None):  # fmt: skip
+    def __init__(
+        self,
+        scene,
+        camera,
+        fragments,
+        bank,
+        settings,
+        *,
+        frame_range,
+        camera_speed,
+        live=False,
+        camera_path=None,
+    ):
         self.scene = scene
         self.camera = camera
         self.fragments = fragments
@@ -227,8 +239,9 @@ class Controller:
         self.end_velocity_factor = (substeps - 1) / (2 * substeps)
         self.ground_z = scene.camdodge.explosion.ground_z
         blast = scene.camdodge.explosion.start_frame
-        # The hand-off keeps fragments kinematic through blast+2; steer from the first free step.
-        self.kinematic_end = max(blast + 2, self.frame_start + 1)
+        # The hand-off keeps fragments kinematic through blast+1 (explosion.py); the first
+        # free step, into blast+2, is the first one steered.
+        self.kinematic_end = max(blast + 1, self.frame_start + 1)
         row_of = {f.name: i for i, f in enumerate(bank.fragments)}
         self.bank_rows = np.array([row_of.get(o.name, -1) for o in fragments])
         self.reset()
@@ -239,9 +252,9 @@ class Controller:
         self.grounded = np.zeros(n, dtype=bool)
         self.last_frame = None
         self.last_positions = None
-        self.last_accel = np.zeros((n, 3))
         self.candidates_per_frame = {}
-        self.pushes = {}  # frame -> (N,3) acceleration applied over the step into that frame
+        # frame f -> (N,3) acceleration keyed at f, acting on the step from f to f+1
+        self.pushes = {}
         self.unactuated = np.zeros(n, dtype=bool)
         self.bank.reset_keys()
 
@@ -258,15 +271,19 @@ class Controller:
         positions = self.reader.positions()  # the state of frame - 1
         velocities = (positions - self.last_positions) * self.fps
         if frame - 1 > self.kinematic_end:  # the last step was dynamic: correct to end velocity
-            velocities += (self.gravity + self.last_accel) * self.dt * self.end_velocity_factor
+            pushed = self.pushes.get(frame - 2, 0.0)  # what acted on the step into frame-1
+            velocities += (self.gravity + pushed) * self.dt * self.end_velocity_factor
         self.last_frame, self.last_positions = frame, positions
         if frame - 1 < self.kinematic_end:
             return
-        accel = self.control(frame, positions, velocities)
-        self.last_accel = accel
+        self.control(frame, positions, velocities)
 
     def control(self, frame, positions, velocities):
-        """Decide and key the push for the step into ``frame``; returns (N,3) accelerations."""
+        """Decide the push from the state of frame-1 and key it at ``frame``.
+
+        A motor value keyed at ``frame`` acts on the step from ``frame`` to ``frame``+1
+        (actuators.py). Returns the (N,3) accelerations.
+        """
         s = self.settings
         lowest = positions[:, 2] - self.radii
         self.grounded |= lowest <= self.ground_z + GROUND_TOLERANCE_M
@@ -302,7 +319,7 @@ class Controller:
             steer = steering_forces(
                 positions,
                 candidate,
-                tau_c,
+                np.maximum(tau_c - self.dt, 0.0),  # the push keyed now starts one step later
                 camera,
                 k=s.k,
                 masses=self.masses,
@@ -349,50 +366,15 @@ def frame_change_pre(scene, depsgraph=None):
 # --- trajectories and metrics ------------------------------------------------------------------
 
 
-def camera_track(scene, camera, frames):
-    """Per frame: camera positions (F,3), world matrices (F,4,4) and the frame geometry."""
-    current = scene.frame_current
-    matrices, models = [], []
-    try:
-        for frame in frames:
-            scene.frame_set(int(frame))
-            model = camera_model(camera, scene)
-            models.append(model)
-            matrices.append(model.matrix_world)
-    finally:
-        scene.frame_set(current)
-    matrices = np.array(matrices)
-    return matrices[:, :3, 3].copy(), matrices, models
-
-
-def frame_geometry(models):
-    """metrics.FrameGeometry for a list of per-frame camera models."""
-    from .core.camera import frame_half_extents
-
-    half = np.array([frame_half_extents(m) for m in models])  # (F,2)
-    first = models[0]
-    return metrics.FrameGeometry(
-        half_width=half[:, 0],
-        half_height=half[:, 1],
-        clip_start=first.clip_start,
-        ortho=first.type == "ORTHO",
-    )
-
-
 def shot_metrics(positions, radii, cam_positions, cam_matrices, geometry, protect_radius):
     hits, _ = metrics.camera_hits(positions, radii, cam_positions, protect_radius)
     clip, _ = metrics.clip_intrusions(positions, radii, cam_matrices, geometry)
     return int(hits.sum()), int(clip.sum())
 
 
-def measured_camera_speed(cam_positions, fps):
-    if len(cam_positions) < 2:
-        return 0.0
-    return float(np.linalg.norm(np.diff(cam_positions, axis=0), axis=1).max() * fps)
-
-
-def danger_set(positions, radii, cam_positions, frames, fps, gravity, ground_z, settings,
-               camera_speed):  # fmt: skip
+def danger_set(
+    positions, radii, cam_positions, frames, fps, gravity, ground_z, settings, camera_speed
+):
     """Fragments a plain bake shows could come near the camera, by the chosen prediction.
 
     Tested at every frame of the plain trajectories with a doubled margin: the controlled
@@ -426,11 +408,17 @@ def danger_set(positions, radii, cam_positions, frames, fps, gravity, ground_z, 
 # --- the public functions ----------------------------------------------------------------------
 
 
-def _bake(scene, start, end, progress):
+def _bake(scene, progress):
+    """Free and bake the whole cache (it starts before the blast); returns seconds."""
     explosion.free_bake(scene)
     t = time.perf_counter()
-    explosion.bake(scene, frame_start=start, frame_end=end, progress=progress)
+    explosion.bake(scene, progress=progress)
     return time.perf_counter() - t
+
+
+def _cache_range(scene):
+    cache = scene.rigidbody_world.point_cache
+    return cache.frame_start, cache.frame_end
 
 
 def _positions(scene, fragments, frames):
@@ -463,7 +451,7 @@ def dodge(scene=None, *, camera=None, verify=True, progress=True, **settings):
     try:
         actuators.remove_actuators(scene)
         if had_dodge or not was_baked:
-            result.plain_bake_seconds = _bake(scene, start, end, progress)
+            result.plain_bake_seconds = _bake(scene, progress)
         plain = _positions(scene, fragments, frames)
         cam_positions, cam_matrices, models = camera_track(scene, camera, frames)
         geometry = frame_geometry(models)
@@ -475,8 +463,9 @@ def dodge(scene=None, *, camera=None, verify=True, progress=True, **settings):
         if options.actuate == "ALL":
             danger = np.ones(len(fragments), dtype=bool)
         else:
-            danger = danger_set(plain, radii, cam_positions, frames, fps, gravity, ground_z,
-                                options, camera_speed)  # fmt: skip
+            danger = danger_set(
+                plain, radii, cam_positions, frames, fps, gravity, ground_z, options, camera_speed
+            )
         result.actuated = int(danger.sum())
         result.hits_before, result.clip_before = shot_metrics(
             plain, radii, cam_positions, cam_matrices, geometry, options.safety_radius
@@ -484,12 +473,19 @@ def dodge(scene=None, *, camera=None, verify=True, progress=True, **settings):
         bank = actuators.MotorBank.create(
             scene, [f for f, d in zip(fragments, danger, strict=True) if d]
         )
-        controller = Controller(scene, camera, fragments, bank, options,
-                                frame_range=(start, end), camera_speed=camera_speed,
-                                camera_path=(frames, cam_positions))  # fmt: skip
+        controller = Controller(
+            scene,
+            camera,
+            fragments,
+            bank,
+            options,
+            frame_range=_cache_range(scene),
+            camera_speed=camera_speed,
+            camera_path=(frames, cam_positions),
+        )
         _active_controllers[scene.name] = controller
         try:
-            result.control_seconds = _bake(scene, start, end, progress)
+            result.control_seconds = _bake(scene, progress)
         finally:
             _active_controllers.pop(scene.name, None)
         controlled = _positions(scene, fragments, frames)
@@ -499,7 +495,7 @@ def dodge(scene=None, *, camera=None, verify=True, progress=True, **settings):
                 "motor (knocked into danger by others); dodge with actuate='ALL' if they hit"
             )
         if verify:
-            result.verify_seconds = _bake(scene, start, end, progress)
+            result.verify_seconds = _bake(scene, progress)
             rebaked = _positions(scene, fragments, frames)
             result.rebake_max_deviation_m = float(np.abs(rebaked - controlled).max())
             controlled = rebaked
@@ -514,7 +510,7 @@ def dodge(scene=None, *, camera=None, verify=True, progress=True, **settings):
         _active_controllers.pop(scene.name, None)
         actuators.remove_actuators(scene)
         if was_baked:
-            _bake(scene, start, end, progress=False)
+            _bake(scene, progress=False)
         else:
             explosion.free_bake(scene)
         raise
@@ -548,8 +544,7 @@ def clear_dodge(scene=None, *, bake=True, progress=True):
     if world is not None and removed:
         explosion.free_bake(scene)
         if bake and world.enabled and shot_fragments(scene):
-            cache = world.point_cache
-            _bake(scene, cache.frame_start, cache.frame_end, progress)
+            _bake(scene, progress)
     return removed
 
 
@@ -573,8 +568,16 @@ def start_live(scene=None, *, camera=None, **settings):
     camera_speed = options.camera_speed or measured_camera_speed(cam_positions, scene_fps(scene))
     camera_speed = camera_speed or LIVE_DEFAULT_CAMERA_SPEED
     bank = actuators.MotorBank.create(scene, fragments)
-    controller = Controller(scene, camera, fragments, bank, options, frame_range=(start, end),
-                            camera_speed=camera_speed, live=True)  # fmt: skip
+    controller = Controller(
+        scene,
+        camera,
+        fragments,
+        bank,
+        options,
+        frame_range=_cache_range(scene),
+        camera_speed=camera_speed,
+        live=True,
+    )
     _active_controllers[scene.name] = controller
     scene.camdodge.dodge.live = True
     return controller
@@ -588,9 +591,16 @@ def _start_live_from_handler(scene):
         return None
     options = DodgeSettings.from_scene(scene)
     speed = options.camera_speed or LIVE_DEFAULT_CAMERA_SPEED
-    controller = Controller(scene, camera, shot_fragments(scene), bank, options,
-                            frame_range=(scene.frame_start, scene.frame_end),
-                            camera_speed=speed, live=True)  # fmt: skip
+    controller = Controller(
+        scene,
+        camera,
+        shot_fragments(scene),
+        bank,
+        options,
+        frame_range=_cache_range(scene),
+        camera_speed=speed,
+        live=True,
+    )
     _active_controllers[scene.name] = controller
     return controller
 

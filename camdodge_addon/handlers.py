@@ -6,8 +6,10 @@ first so that reloading the add-on never leaves two.
 
 import bpy
 
-# (handler list name, function) pairs; filled by the steps that need a handler.
-HANDLERS = ()
+from . import dodge
+
+# (handler list name, function) pairs.
+HANDLERS = (("frame_change_pre", dodge.frame_change_pre),)
 
 
 def _handler_list(name):

@@ -60,8 +60,16 @@ class ShotReport:
     warnings: list = dataclasses.field(default_factory=list)
 
 
-def make_camera_safe(obj, scene=None, *, fracture_options=None, explosion_options=None,
-                     dodge_options=None, run_dodge=True, progress=True):  # fmt: skip
+def make_camera_safe(
+    obj,
+    scene=None,
+    *,
+    fracture_options=None,
+    explosion_options=None,
+    dodge_options=None,
+    run_dodge=True,
+    progress=True,
+):
     """Fracture ``obj``, explode, bake and dodge, with the scene's settings plus overrides.
 
     Checks what it can before changing anything (a camera, a mesh); a failure in a later

@@ -47,9 +47,16 @@ def build(output_dir):
         shutil.copy2(MANIFEST, stage / "blender_manifest.toml")
         for command in (
             [sys.executable, str(tool), "validate", str(stage)],
-            [sys.executable, str(tool), "build", "--source-dir", str(stage),
-             "--output-filepath", str(zip_path)],
-        ):  # fmt: skip
+            [
+                sys.executable,
+                str(tool),
+                "build",
+                "--source-dir",
+                str(stage),
+                "--output-filepath",
+                str(zip_path),
+            ],
+        ):
             run = subprocess.run(command, capture_output=True, text=True)
             if run.returncode != 0:
                 raise SystemExit(f"build_extension: {command[2]} failed:\n{run.stdout}{run.stderr}")

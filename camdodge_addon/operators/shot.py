@@ -1,7 +1,45 @@
-"""Operators of the shot step (filled in by that step's work)."""
+"""The one-click operator: fracture, explode, bake and dodge the selected mesh."""
 
 import bpy
 
-classes = ()
+from .common import run_reported
+
+
+class CAMDODGE_OT_make_camera_safe(bpy.types.Operator):
+    """Fracture the selected mesh, explode it, bake, and steer the debris clear of the camera"""
+
+    bl_idname = "camdodge.make_camera_safe"
+    bl_label = "Make Camera-Safe"
+    bl_options = {"REGISTER", "UNDO"}
+
+    @classmethod
+    def poll(cls, context):
+        obj = context.active_object
+        if obj is None or obj.type != "MESH" or not obj.select_get():
+            cls.poll_message_set("Select the mesh object to destroy")
+            return False
+        if context.mode != "OBJECT":
+            cls.poll_message_set("Switch to Object Mode first")
+            return False
+        if context.scene.camera is None:
+            cls.poll_message_set("The scene needs an active camera to protect")
+            return False
+        return True
+
+    def execute(self, context):
+        from ..pipeline import make_camera_safe
+
+        status, report = run_reported(self, make_camera_safe, context.active_object, context.scene)
+        if report is not None and report.dodge is not None:
+            result = report.dodge
+            self.report(
+                {"INFO"},
+                f"{len(report.fragments)} fragments; camera hits {result.hits_before} -> "
+                f"{result.hits_after}, clip intrusions {result.clip_before} -> {result.clip_after}",
+            )
+        return status
+
+
+classes = (CAMDODGE_OT_make_camera_safe,)
 
 register, unregister = bpy.utils.register_classes_factory(classes)
