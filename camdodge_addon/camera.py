@@ -1,0 +1,75 @@
+"""Blender glue for the camera model: read a camera object into core.camera.CameraModel.
+
+The core does the maths without bpy; this module only copies the evaluated camera (world
+matrix with parents and constraints, animated lens and shift) and the scene's render
+settings into that plain data object.
+"""
+
+import numpy as np
+
+from .core.camera import CameraModel
+from .errors import CamDodgeError
+
+
+def camera_model(cam_obj, scene, depsgraph=None):
+    """CameraModel of ``cam_obj`` as evaluated at the scene's current frame.
+
+    Uses the evaluated object (parents, constraints, drivers and animation applied) and the
+    scene's render resolution and pixel aspect. Raises CamDodgeError for a non-camera object
+    or a panoramic camera.
+    """
+    import bpy
+
+    if cam_obj is None or getattr(cam_obj, "type", None) != "CAMERA":
+        name = getattr(cam_obj, "name", cam_obj)
+        raise CamDodgeError(f"{name!r} is not a camera object")
+    if depsgraph is None:
+        depsgraph = bpy.context.evaluated_depsgraph_get()
+    evaluated = cam_obj.evaluated_get(depsgraph)
+    data = evaluated.data
+    if data.type not in ("PERSP", "ORTHO"):
+        raise CamDodgeError(
+            f"camera {cam_obj.name!r} is {data.type}: only perspective and orthographic "
+            "cameras are supported"
+        )
+    render = scene.render
+    return CameraModel(
+        matrix_world=np.array(evaluated.matrix_world, dtype=np.float64),
+        type=data.type,
+        lens_mm=data.lens,
+        ortho_scale=data.ortho_scale,
+        sensor_width=data.sensor_width,
+        sensor_height=data.sensor_height,
+        sensor_fit=data.sensor_fit,
+        shift_x=data.shift_x,
+        shift_y=data.shift_y,
+        resolution_x=render.resolution_x,
+        resolution_y=render.resolution_y,
+        pixel_aspect_x=render.pixel_aspect_x,
+        pixel_aspect_y=render.pixel_aspect_y,
+        clip_start=data.clip_start,
+        clip_end=data.clip_end,
+    )
+
+
+def camera_models_for_frames(cam_obj, scene, frames):
+    """List of CameraModel, one per frame in ``frames`` (ints), in that order.
+
+    Sets each frame with ``scene.frame_set`` and restores the scene's frame (and subframe)
+    afterwards, also when something fails. Note: in a scene with a rigid-body world, jumping
+    frames does not simulate (only +1 steps do), but call this before a simulation pass or
+    after a bake, not from inside a frame-change handler.
+    """
+    if cam_obj is None or getattr(cam_obj, "type", None) != "CAMERA":
+        name = getattr(cam_obj, "name", cam_obj)
+        raise CamDodgeError(f"{name!r} is not a camera object")
+    frames = [int(f) for f in frames]
+    original_frame, original_subframe = scene.frame_current, scene.frame_subframe
+    models = []
+    try:
+        for frame in frames:
+            scene.frame_set(frame)
+            models.append(camera_model(cam_obj, scene))
+    finally:
+        scene.frame_set(original_frame, subframe=original_subframe)
+    return models

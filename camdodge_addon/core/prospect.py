@@ -1,0 +1,539 @@
+"""Collision prospect: which fragments can meet the camera, and how soon (METHOD.md section 1).
+
+Every fragment flies a parabola ``P(tau) = P + V*tau + 0.5*g*tau**2`` (metres, seconds, Z-up
+world) until its ground time ``tau_G``. A fragment is a *candidate* when that arc enters the
+region the camera may occupy; ``tau_c`` is the earliest such time. Squaring the distance test
+gives a quartic in tau per fragment; its earliest root in ``[0, tau_G]`` is found exactly and
+for all fragments at once:
+
+1. the critical points of the quartic (roots of its derivative, a cubic, in closed form)
+   split the interval into pieces on which it is monotone;
+2. the first piece whose end is inside the region holds the entry time, bracketed;
+3. safeguarded Newton in that bracket polishes it to ~1e-12 s.
+
+Only numpy is imported. All inputs are plain arrays; nothing here knows about Blender.
+"""
+
+import numpy as np
+
+from ..errors import CamDodgeError
+
+MODES = ("SPHERE", "CONE", "PATH")
+
+DEFAULT_HORIZON_S = 10.0
+"""Prediction horizon (s) when no horizon is given and a fragment never lands."""
+
+DEFAULT_PATH_MARGIN_RATE_MPS = 0.5
+"""PATH mode: the protected radius grows by this much per second of look-ahead (m/s)."""
+
+ZERO_GRAVITY_MPS2 = 1e-9
+"""Gravity shorter than this (m/s^2) is treated as zero: straight-line flight."""
+
+_NEWTON_MAX_ITERATIONS = 60
+_NEWTON_TOLERANCE_S = 1e-12
+
+
+# --------------------------------------------------------------------------- validation
+
+
+def _finite_array(name, value, shape_tail=None, *, n=None):
+    try:
+        array = np.asarray(value, dtype=np.float64)
+    except (TypeError, ValueError) as exc:
+        raise CamDodgeError(f"{name} must be numeric, got {type(value).__name__}") from exc
+    if shape_tail is not None:
+        expected = ((n,) if n is not None else (None,)) + shape_tail
+        ok = array.ndim == len(expected) and all(
+            e is None or a == e for a, e in zip(array.shape, expected, strict=True)
+        )
+        if not ok:
+            shown = tuple("N" if e is None else e for e in expected)
+            raise CamDodgeError(f"{name} must have shape {shown}, got {array.shape}")
+    if not np.isfinite(array).all():
+        raise CamDodgeError(f"{name} contains NaN or infinite values")
+    return array
+
+
+def _finite_scalar(name, value, *, minimum=None):
+    try:
+        number = float(value)
+    except (TypeError, ValueError) as exc:
+        raise CamDodgeError(f"{name} must be a number, got {value!r}") from exc
+    if not np.isfinite(number):
+        raise CamDodgeError(f"{name} must be finite, got {number}")
+    if minimum is not None and number < minimum:
+        raise CamDodgeError(f"{name} must be >= {minimum}, got {number}")
+    return number
+
+
+def _check_vec3(name, value):
+    array = _finite_array(name, value)
+    if array.shape != (3,):
+        raise CamDodgeError(f"{name} must be a 3-vector, got shape {array.shape}")
+    return array
+
+
+def _per_fragment(name, value, n, *, minimum=None):
+    """A scalar or an (N,) array, returned as a float or an (N,) float64 array."""
+    array = _finite_array(name, value)
+    if array.ndim == 0:
+        number = float(array)
+        if minimum is not None and number < minimum:
+            raise CamDodgeError(f"{name} must be >= {minimum}, got {number}")
+        return number
+    if array.shape != (n,):
+        raise CamDodgeError(f"{name} must be a scalar or have shape ({n},), got {array.shape}")
+    if minimum is not None and (array < minimum).any():
+        raise CamDodgeError(f"{name} must be >= {minimum} everywhere")
+    return array
+
+
+def _camera_path(camera_path, camera_position):
+    """Validated (times (K,), positions (K,3)), with the current camera prepended at tau=0
+    when the path starts in the future."""
+    if camera_path is None:
+        raise CamDodgeError("mode 'PATH' needs camera_path=(times_s (M,), positions (M,3))")
+    try:
+        times, points = camera_path
+    except (TypeError, ValueError) as exc:
+        raise CamDodgeError("camera_path must be a pair (times_s (M,), positions (M,3))") from exc
+    times = _finite_array("camera_path times", times, ())
+    times = times.reshape(-1) if times.ndim == 0 else times
+    if times.ndim != 1 or times.size == 0:
+        raise CamDodgeError(
+            f"camera_path times must have shape (M,) with M >= 1, got {times.shape}"
+        )
+    points = _finite_array("camera_path positions", points, (3,), n=times.size)
+    if times.size > 1 and not (np.diff(times) > 0).all():
+        raise CamDodgeError("camera_path times must be strictly increasing")
+    if times[0] > 0.0:
+        times = np.concatenate(([0.0], times))
+        points = np.concatenate((camera_position[None, :], points))
+    return times, points
+
+
+# --------------------------------------------------------------------------- ground time
+
+
+def ground_time(positions, velocities, *, gravity, ground_z, fragment_radius=0.0, horizon=None):
+    """Seconds until each fragment's lowest point reaches the ground plane ``z = ground_z``.
+
+    positions (N,3) m, velocities (N,3) m/s, gravity (3,) m/s^2 (only its Z component moves a
+    fragment toward a Z-up ground), ground_z m, fragment_radius m (scalar or (N,)): the lowest
+    point is the centre's z minus the radius. A fragment already at or below the ground gets 0.
+    A fragment that never lands (zero or upward gravity, rising for ever) gets the horizon;
+    ``horizon=None`` means ``DEFAULT_HORIZON_S`` for those, and no cap for the others. With a
+    horizon given the result is ``min(landing, horizon)``. Returns (N,) float64 seconds.
+    """
+    positions = np.asarray(positions, dtype=np.float64)
+    velocities = np.asarray(velocities, dtype=np.float64)
+    gz = float(np.asarray(gravity, dtype=np.float64)[2])
+    return _ground_time(
+        np.ascontiguousarray(positions[:, 2]),
+        np.ascontiguousarray(velocities[:, 2]),
+        gz,
+        ground_z,
+        fragment_radius,
+        horizon,
+    )
+
+
+def _ground_time(z, vz, gz, ground_z, fragment_radius, horizon):
+    if abs(gz) < ZERO_GRAVITY_MPS2:
+        gz = 0.0
+    height = z - (fragment_radius + ground_z)
+    # 0.5*gz*t^2 + vz*t + height = 0; pick the first positive root in a cancellation-free form.
+    disc = vz * vz - (2.0 * gz) * height
+    with np.errstate(invalid="ignore", divide="ignore"):
+        root_disc = np.sqrt(np.maximum(disc, 0.0))
+        landing = (2.0 * height) / (root_disc - vz)  # vz < 0 (any gz)
+        if gz < 0.0:
+            landing = np.where(vz < 0.0, landing, (vz + root_disc) / -gz)
+        else:
+            landing[(vz >= 0.0) | (disc < 0.0)] = np.inf
+    landing[height <= 0.0] = 0.0
+    cap = DEFAULT_HORIZON_S if horizon is None else float(horizon)
+    if horizon is None:
+        landing[np.isinf(landing)] = cap
+        return landing
+    return np.minimum(landing, cap)
+
+
+# --------------------------------------------------------------------------- quartic solver
+
+
+def _poly(a4, a3, a2, a1, a0, t):
+    return (((a4 * t + a3) * t + a2) * t + a1) * t + a0
+
+
+def _critical_points(a4, a3, a2, a1):
+    """Ascending critical points (c_lo, c_mid, c_hi) of a4 t^4 + a3 t^3 + a2 t^2 + a1 t + a0.
+
+    a4 is one scalar for all rows (it is |g|^2/4). With a4 > 0 these are the cubic's roots in
+    closed form (three real: min, max, min; one real: the minimum repeated). With a4 == 0 (zero
+    gravity, so a3 == 0 too) the quadratic's vertex when it opens upward, else NaN.
+    """
+    with np.errstate(invalid="ignore", divide="ignore", over="ignore"):
+        if a4 == 0.0:
+            vertex = np.where(a2 > 0.0, -a1 / (2.0 * a2), np.nan)
+            return vertex, vertex, vertex
+        # Monic cubic t^3 + b t^2 + c t + d = f'(t) / (4 a4), depressed with t = y - b/3.
+        inv = 1.0 / (4.0 * a4)
+        b = 3.0 * a3 * inv
+        c = 2.0 * a2 * inv
+        d = a1 * inv
+        b3 = b / 3.0
+        p = c - b * b3
+        q = (2.0 * b3 * b3 - c) * b3 + d
+        half_q = 0.5 * q
+        third_p = p / 3.0
+        delta = half_q * half_q + third_p * third_p * third_p
+        # One real root (delta > 0): u^3 = -q/2 - sign(q) sqrt(delta), y = u - p/(3u).
+        u = np.cbrt(-half_q - np.copysign(np.sqrt(np.maximum(delta, 0.0)), q))
+        single = np.where(u != 0.0, u - third_p / u, 0.0) - b3
+        # Three real roots (delta <= 0, p <= 0): trigonometric form, already in order.
+        m = 2.0 * np.sqrt(np.maximum(-third_p, 0.0))
+        cos_arg = np.clip(np.where(p < 0.0, -half_q / (-third_p * np.sqrt(-third_p)), 1.0), -1, 1)
+        cos3 = np.cos(np.arccos(cos_arg) / 3.0)
+        sin3 = np.sqrt(np.maximum(1.0 - cos3 * cos3, 0.0))
+        half_sqrt3 = 0.8660254037844386
+        y_hi = m * cos3
+        y_mid = m * (-0.5 * cos3 + half_sqrt3 * sin3)
+        y_lo = m * (-0.5 * cos3 - half_sqrt3 * sin3)
+        three = delta <= 0.0
+        c_lo = np.where(three, y_lo - b3, single)
+        c_mid = np.where(three, y_mid - b3, single)
+        c_hi = np.where(three, y_hi - b3, single)
+    return c_lo, c_mid, c_hi
+
+
+def earliest_entry(a4, a3, a2, a1, a0, lo, hi):
+    """Earliest t in [lo, hi] with a4 t^4 + a3 t^3 + a2 t^2 + a1 t + a0 <= 0, else +inf.
+
+    a4 is a scalar >= 0 shared by all rows (a4 == 0 needs a3 == 0); the other arguments are
+    (K,) arrays, lo may also be a scalar. Rows with lo > hi have no interval and return +inf.
+    Exact up to ~1e-12 in t (safeguarded Newton in a bracket on which the polynomial is
+    monotone).
+    """
+    a4 = float(a4)
+    result = np.full(a0.shape, np.inf)
+    lo = np.broadcast_to(np.asarray(lo, dtype=np.float64), a0.shape)
+    # Screen: the Bernstein coefficients of the polynomial on [lo, hi] bound it from below, so
+    # rows whose coefficients are all positive cannot reach zero. Most rows stop here.
+    h = hi - lo
+    if not lo.any():
+        c0, c1, c2, c3 = a0, a1 * h, a2 * h, a3 * h
+    else:  # Taylor coefficients at lo
+        c0 = _poly(a4, a3, a2, a1, a0, lo)
+        c1 = (((4.0 * a4 * lo + 3.0 * a3) * lo + 2.0 * a2) * lo + a1) * h
+        c2 = ((6.0 * a4 * lo + 3.0 * a3) * lo + a2) * h
+        c3 = (4.0 * a4 * lo + a3) * h
+    # c_k = (Taylor coefficient k) * h^k; the Bernstein coefficients of degree 4 are
+    # b0 = c0, b1 = c0 + c1/4, b2 = c0 + c1/2 + c2/6, b3 = c0 + 3c1/4 + c2/2 + c3/4, b4 = sum.
+    c2 *= h
+    c3 *= h
+    c3 *= h
+    b = c1 * 0.25
+    b += c0
+    lowest = np.minimum(c0, b)
+    b += c1 * 0.25
+    b += c2 * (1.0 / 6.0)
+    np.minimum(lowest, b, out=lowest)
+    b += c1 * 0.25
+    b += c2 * (1.0 / 3.0)
+    b += c3 * 0.25
+    np.minimum(lowest, b, out=lowest)
+    b += c1 * 0.25
+    b += c2 * 0.5
+    b += c3 * 0.75
+    h2 = h * h
+    h2 *= h2
+    h2 *= a4
+    b += h2
+    np.minimum(lowest, b, out=lowest)
+    maybe = lowest <= 0.0
+    maybe &= h >= 0.0
+    idx = np.flatnonzero(maybe)
+    if idx.size:
+        result[idx] = _solve_screened(a4, a3[idx], a2[idx], a1[idx], a0[idx], lo[idx], hi[idx])
+    return result
+
+
+def _solve_screened(a4, a3, a2, a1, a0, lo, hi):
+    """earliest_entry for rows with a valid interval (lo <= hi) that passed the screen."""
+    result = np.full(a0.shape, np.inf)
+    value_lo = _poly(a4, a3, a2, a1, a0, lo)
+    inside_now = value_lo <= 0.0
+    result[inside_now] = lo[inside_now]
+    # The polynomial is monotone between consecutive knots lo <= c1 <= c2 <= c3 <= hi.
+    knots = [lo]
+    for critical in _critical_points(a4, a3, a2, a1):
+        critical = np.where(np.isnan(critical), lo, critical)
+        knots.append(np.minimum(np.maximum(critical, lo), hi))
+    knots.append(hi)
+    left = np.zeros_like(lo)
+    right = np.zeros_like(lo)
+    value_left = np.zeros_like(lo)
+    value_right = np.zeros_like(lo)
+    found = inside_now.copy()
+    value_prev = value_lo
+    for i in range(1, 5):
+        value = _poly(a4, a3, a2, a1, a0, knots[i])
+        first = ~found & (value <= 0.0)
+        left = np.where(first, knots[i - 1], left)
+        right = np.where(first, knots[i], right)
+        value_left = np.where(first, value_prev, value_left)
+        value_right = np.where(first, value, value_right)
+        found |= first
+        value_prev = value
+    todo = np.flatnonzero(found & ~inside_now)
+    if todo.size:
+        # Start from the secant through the bracket ends (value_left > 0 >= value_right).
+        lft, rgt, vl = left[todo], right[todo], value_left[todo]
+        start = lft + (rgt - lft) * (vl / (vl - value_right[todo]))
+        result[todo] = _bracketed_newton(
+            a4, a3[todo], a2[todo], a1[todo], a0[todo], lft, rgt, start
+        )
+    return result
+
+
+def _bracketed_newton(a4, a3, a2, a1, a0, left, right, start):
+    """Root of a polynomial that is > 0 at ``left``, <= 0 at ``right``, monotone between."""
+    root = np.empty_like(left)
+    active = np.arange(left.size)
+    t = start
+    with np.errstate(invalid="ignore", divide="ignore"):
+        for _ in range(_NEWTON_MAX_ITERATIONS):
+            value = _poly(a4, a3, a2, a1, a0, t)
+            slope = ((4.0 * a4 * t + 3.0 * a3) * t + 2.0 * a2) * t + a1
+            outside = value > 0.0
+            left = np.where(outside, t, left)
+            right = np.where(outside, right, t)
+            step = value / slope
+            newton = t - step
+            # Newton while it stays inside the bracket, bisection otherwise. Converged when the
+            # Newton step is below tolerance (also when round-off makes the value exactly 0).
+            done = (np.abs(step) <= _NEWTON_TOLERANCE_S * (1.0 + np.abs(t))) | (
+                right - left <= _NEWTON_TOLERANCE_S
+            )
+            usable = (newton >= left) & (newton <= right)
+            t = np.where(usable, newton, 0.5 * (left + right))
+            if done.any():
+                # Never report a time before the entry: the right end is inside.
+                root[active[done]] = np.minimum(np.maximum(t[done], left[done]), right[done])
+                keep = ~done
+                active, t, left, right = active[keep], t[keep], left[keep], right[keep]
+                a3, a2, a1, a0 = a3[keep], a2[keep], a1[keep], a0[keep]
+                if not active.size:
+                    break
+    if active.size:  # iteration cap reached: the bracket is still a valid answer
+        root[active] = right
+    return root
+
+
+# --------------------------------------------------------------------------- public API
+
+
+def collision_prospect(
+    positions,
+    velocities,
+    camera_position,
+    *,
+    camera_speed,
+    gravity,
+    ground_z,
+    safety_radius,
+    fragment_radius=0.0,
+    mode="SPHERE",
+    horizon=None,
+    camera_path=None,
+    path_margin_rate=None,
+):
+    """Which fragments can meet the camera before they land, and when.
+
+    Arguments (SI units, Z-up world):
+        positions, velocities: (N,3) fragment centres (m) and velocities (m/s) at this step.
+        camera_position: (3,) camera location now (m).
+        camera_speed: camera top speed V_cam (m/s, >= 0); unused in PATH mode.
+        gravity: (3,) gravity vector (m/s^2), any direction.
+        ground_z: ground plane height (m). Ground time uses each fragment's lowest point.
+        safety_radius: camera protection radius r_safe (m): camera body + near clip distance.
+        fragment_radius: fragment bounding radius (m), scalar or (N,); added to safety_radius.
+        mode: "SPHERE" (paper: |P(tau)-C| <= V_cam*tau_G + r), "CONE" (|P(tau)-C| <= V_cam*tau
+            + r) or "PATH" (|P(tau)-C(tau)| <= r + path_margin_rate*tau along camera_path),
+            with r = safety_radius + fragment_radius, tau in [0, tau_G].
+        horizon: look no further than this many seconds (tau_G = min(landing, horizon));
+            None: landing time, or DEFAULT_HORIZON_S for fragments that never land.
+        camera_path: PATH mode only, (times_s (M,), positions (M,3)): future camera samples,
+            times in seconds relative to now, strictly increasing; linear in between, held
+            before the first and after the last sample. A path starting after now gets the
+            current camera_position prepended at tau = 0.
+        path_margin_rate: PATH margin growth (m/s); None = DEFAULT_PATH_MARGIN_RATE_MPS.
+
+    Returns (candidate, tau_c): (N,) bool and (N,) float64 seconds from now, the earliest
+    entry time (0 for a fragment already inside, +inf for non-candidates).
+    Raises CamDodgeError (a ValueError) for NaN/inf input, bad shapes, or an unknown mode.
+    """
+    if mode not in MODES:
+        raise CamDodgeError(f"mode must be one of {', '.join(MODES)}, got {mode!r}")
+    positions = _finite_array("positions", positions, (3,))
+    n = positions.shape[0]
+    velocities = _finite_array("velocities", velocities, (3,), n=n)
+    camera_position = _check_vec3("camera_position", camera_position)
+    gravity = _check_vec3("gravity", gravity)
+    ground_z = _finite_scalar("ground_z", ground_z)
+    safety_radius = _finite_scalar("safety_radius", safety_radius, minimum=0.0)
+    fragment_radius = _per_fragment("fragment_radius", fragment_radius, n, minimum=0.0)
+    if mode != "PATH":
+        camera_speed = _finite_scalar("camera_speed", camera_speed, minimum=0.0)
+    if horizon is not None:
+        horizon = _finite_scalar("horizon", horizon, minimum=0.0)
+    if mode == "PATH":
+        path_times, path_points = _camera_path(camera_path, camera_position)
+        margin = DEFAULT_PATH_MARGIN_RATE_MPS if path_margin_rate is None else path_margin_rate
+        margin = _finite_scalar("path_margin_rate", margin, minimum=0.0)
+    if np.linalg.norm(gravity) < ZERO_GRAVITY_MPS2:
+        gravity = np.zeros(3)
+
+    # Component rows (3, N): arithmetic on contiguous rows is much faster than on (N,3) columns.
+    position_t = np.ascontiguousarray(positions.T)
+    velocity_t = np.ascontiguousarray(velocities.T)
+    tau_ground = _ground_time(
+        position_t[2], velocity_t[2], gravity[2], ground_z, fragment_radius, horizon
+    )
+    radius = safety_radius + fragment_radius
+    if mode == "PATH":
+        tau_c = _path_prospect(positions, velocities, gravity, radius, tau_ground, path_times,
+                               path_points, margin)  # fmt: skip
+    else:
+        tau_c = _reach_prospect(
+            position_t, velocity_t, camera_position, gravity, radius, tau_ground,
+            camera_speed, cone=(mode == "CONE"),
+        )  # fmt: skip
+    return np.isfinite(tau_c), tau_c
+
+
+def _reach_prospect(position_t, velocity_t, camera, gravity, radius, tau_ground, speed, cone):
+    """tau_c for the SPHERE or CONE reach region of a camera at ``camera`` (rows (3, N) in)."""
+    offset_t = position_t - camera[:, None]
+    # einsum over contiguous component rows: the fastest dot products numpy offers here.
+    a0 = np.einsum("ij,ij->j", offset_t, offset_t)  # |D|^2, becomes a0 below
+    a2 = np.einsum("ij,ij->j", velocity_t, velocity_t)  # |V|^2, becomes a2
+    a1 = np.einsum("ij,ij->j", offset_t, velocity_t)  # D.V, becomes a1
+    a3 = np.einsum("i,ij->j", gravity, velocity_t)  # einsum, not BLAS: no thread start-up
+    a2 += np.einsum("i,ij->j", gravity, offset_t)
+    a4 = 0.25 * float(gravity @ gravity)
+    if cone:
+        a2 -= speed * speed
+        a1 -= speed * radius
+        a0 -= radius * radius
+    else:
+        a0 -= (speed * tau_ground + radius) ** 2
+    a1 *= 2.0
+    return earliest_entry(a4, a3, a2, a1, a0, 0.0, tau_ground)
+
+
+def _path_prospect(positions, velocities, gravity, radius, tau_ground, times, points, margin):
+    """tau_c against a piecewise-linear camera path: one quartic per fragment and segment."""
+    n = positions.shape[0]
+    # Segment j covers [times[j], times[j+1]] (the last one holds its point for ever).
+    seg_start = times
+    seg_end = np.append(times[1:], np.inf)
+    seg_velocity = np.zeros_like(points)
+    if times.size > 1:
+        seg_velocity[:-1] = np.diff(points, axis=0) / np.diff(times)[:, None]
+    # Relative position P + V tau + g tau^2/2 - (C_j + W_j (tau - t_j)) = D + U tau + g tau^2/2.
+    seg_anchor = points - seg_velocity * seg_start[:, None]  # C_j - W_j t_j
+    offset = positions[:, None, :] - seg_anchor[None, :, :]  # (N, S, 3)
+    rel_velocity = velocities[:, None, :] - seg_velocity[None, :, :]
+    radius = np.broadcast_to(radius, (n,))[:, None]
+    lo = np.broadcast_to(np.maximum(seg_start, 0.0)[None, :], offset.shape[:2])
+    hi = np.minimum(seg_end[None, :], tau_ground[:, None])
+    dd = np.einsum("nsk,nsk->ns", offset, offset)
+    uu = np.einsum("nsk,nsk->ns", rel_velocity, rel_velocity)
+    du = np.einsum("nsk,nsk->ns", offset, rel_velocity)
+    a4 = 0.25 * float(gravity @ gravity)
+    a3 = rel_velocity @ gravity
+    a2 = uu + offset @ gravity - margin * margin
+    a1 = 2.0 * (du - margin * radius)
+    a0 = dd - radius * radius
+    shape = dd.shape
+    flat = [
+        np.ascontiguousarray(np.broadcast_to(a, shape)).ravel() for a in (a3, a2, a1, a0, lo, hi)
+    ]
+    tau = earliest_entry(a4, *flat).reshape(shape)
+    return tau.min(axis=1) if shape[1] else np.full(n, np.inf)
+
+
+def touching_ground(positions, *, ground_z, fragment_radius=0.0, tolerance=1e-3):
+    """(N,) bool: the fragment's lowest point (centre z - radius, m) is within ``tolerance`` m
+    of the ground plane or below it. A helper for ProspectTracker's ``grounded`` mask."""
+    positions = _finite_array("positions", positions, (3,))
+    return positions[:, 2] - fragment_radius - ground_z <= tolerance
+
+
+class ProspectTracker:
+    """The paper's bookkeeping of collision candidates over the control steps of one shot.
+
+    ``tracker = ProspectTracker(n)``, then per control step
+    ``candidate, tau_c = tracker.update(positions, velocities, camera_position, grounded=mask,
+    camera_speed=..., gravity=..., ...)`` with the keyword arguments of collision_prospect.
+
+    The first update tests every fragment. Afterwards, with ``paper_bookkeeping=True`` only
+    the previous step's candidates are re-tested (the paper: the count can only fall); by
+    default every airborne fragment is re-tested, because collisions between fragments change
+    their paths. A fragment whose ``grounded`` entry was True once is dropped for good.
+    ``history`` lists the candidate count of each update (the paper's Fig. 7).
+    """
+
+    def __init__(self, n, *, paper_bookkeeping=False):
+        n = int(n)
+        if n < 0:
+            raise CamDodgeError(f"fragment count must be >= 0, got {n}")
+        self.n = n
+        self.paper_bookkeeping = bool(paper_bookkeeping)
+        self.reset()
+
+    def reset(self):
+        """Forget everything: the next update tests all fragments again."""
+        self.grounded = np.zeros(self.n, dtype=bool)
+        self.candidate = np.zeros(self.n, dtype=bool)
+        self.tau_c = np.full(self.n, np.inf)
+        self.history = []
+
+    def tested_mask(self):
+        """(N,) bool: the fragments the next update will test (before its grounded mask)."""
+        mask = ~self.grounded
+        if self.paper_bookkeeping and self.history:
+            mask &= self.candidate
+        return mask
+
+    def update(self, positions, velocities, camera_position, grounded=None, **prospect_kwargs):
+        """Test the fragments still in play; returns (candidate (N,) bool, tau_c (N,) s)."""
+        positions = _finite_array("positions", positions, (3,), n=self.n)
+        velocities = _finite_array("velocities", velocities, (3,), n=self.n)
+        if grounded is not None:
+            grounded = np.asarray(grounded, dtype=bool)
+            if grounded.shape != (self.n,):
+                raise CamDodgeError(f"grounded must have shape ({self.n},), got {grounded.shape}")
+        tested = self.tested_mask()
+        if grounded is not None:
+            tested &= ~grounded
+        idx = np.flatnonzero(tested)
+        radius = prospect_kwargs.pop("fragment_radius", 0.0)
+        radius = _per_fragment("fragment_radius", radius, self.n, minimum=0.0)
+        if not np.isscalar(radius):
+            radius = radius[idx]
+        sub_candidate, sub_tau = collision_prospect(
+            positions[idx], velocities[idx], camera_position, fragment_radius=radius,
+            **prospect_kwargs,
+        )  # fmt: skip
+        # Commit state only after the prospect succeeded (bad kwargs leave the tracker as it was).
+        if grounded is not None:
+            self.grounded |= grounded
+        self.candidate = np.zeros(self.n, dtype=bool)
+        self.tau_c = np.full(self.n, np.inf)
+        self.candidate[idx] = sub_candidate
+        self.tau_c[idx] = sub_tau
+        self.history.append(int(np.count_nonzero(self.candidate)))
+        return self.candidate.copy(), self.tau_c.copy()

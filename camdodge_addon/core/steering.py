@@ -1,0 +1,194 @@
+"""Steering force: push each collision candidate out through the nearest frame edge
+(METHOD.md section 2).
+
+The candidate is projected into the camera frame; the nearest of the four edges (measured in
+equal units on both axes) picks the direction, the camera's world-space right, left, up or
+down axis; the magnitude is k / tau_c. Only numpy is imported.
+"""
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..errors import CamDodgeError
+from .camera import camera_axes, frame_aspect, project_to_frame, world_to_camera_local
+
+EDGE_RIGHT, EDGE_LEFT, EDGE_TOP, EDGE_BOTTOM, EDGE_NONE = 0, 1, 2, 3, -1
+EDGE_NAMES = ("RIGHT", "LEFT", "TOP", "BOTTOM")
+CAP_MODES = ("ACCELERATION", "FORCE")
+
+
+@dataclass(frozen=True)
+class SteeringResult:
+    """forces: (N,3) world-space force (N, newtons) to apply this step; zero for
+    non-candidates. edge: (N,) int8 frame edge pushed through (0 right, 1 left, 2 top,
+    3 bottom, -1 none). accel: (N,3) the resulting acceleration (m/s^2), forces / mass."""
+
+    forces: np.ndarray
+    edge: np.ndarray
+    accel: np.ndarray
+
+
+def _edge_weights(edge_weights):
+    weights = np.asarray(edge_weights, dtype=np.float64)
+    if weights.shape != (4,) or not np.isfinite(weights).all() or (weights < 0).any():
+        raise CamDodgeError(
+            "edge_weights must be four finite non-negative numbers (right, left, top, bottom)"
+        )
+    if not (weights > 0).any():
+        raise CamDodgeError("edge_weights: at least one frame edge must have a weight above 0")
+    return weights
+
+
+def nearest_edge(x, y, aspect, edge_weights=(1.0, 1.0, 1.0, 1.0)):
+    """Index of the frame edge each point should leave through.
+
+    x, y: (N,) normalized frame coordinates (-1..1 inside the frame, as project_to_frame).
+    aspect: frame width / height in equal units. The distance to each edge is measured in
+    units of half the frame height (x distances are scaled by the aspect). edge_weights
+    (right, left, top, bottom) bias the choice: a point inside picks the smallest
+    distance / weight; a point already past an edge (negative distance) picks the most
+    negative distance * weight, i.e. keeps going out; weight 0 disables an edge.
+    Returns (N,) int8: 0 right, 1 left, 2 top, 3 bottom.
+    """
+    weights = _edge_weights(edge_weights)
+    x = np.asarray(x, dtype=np.float64)
+    y = np.asarray(y, dtype=np.float64)
+    aspect = float(aspect)
+    if not (np.isfinite(aspect) and aspect > 0):
+        raise CamDodgeError(f"aspect must be a positive number, got {aspect}")
+    distances = (aspect * (1.0 - x), aspect * (1.0 + x), 1.0 - y, 1.0 + y)
+    best_score = np.full(x.shape, np.inf)
+    best = np.zeros(x.shape, dtype=np.int8)
+    for index, (distance, weight) in enumerate(zip(distances, weights, strict=True)):
+        if weight == 0.0:
+            continue
+        score = np.where(distance >= 0.0, distance / weight, distance * weight)
+        better = score < best_score
+        best = np.where(better, np.int8(index), best)
+        best_score = np.where(better, score, best_score)
+    return best
+
+
+def _edge_behind(local, weights):
+    """Edge for points behind the eye: the side their camera-space offset points to."""
+    scores = np.stack((local[:, 0], -local[:, 0], local[:, 1], -local[:, 1])) * weights[:, None]
+    scores[weights == 0.0] = -np.inf
+    return np.argmax(scores, axis=0).astype(np.int8)
+
+
+def steering_forces(
+    positions,
+    candidate,
+    tau_c,
+    camera,
+    *,
+    k,
+    masses=None,
+    scale_by_mass=True,
+    cap=60.0,
+    cap_mode="ACCELERATION",
+    use_impact_point=False,
+    velocities=None,
+    gravity=None,
+    edge_weights=(1.0, 1.0, 1.0, 1.0),
+    min_tau=1.0 / 24.0,
+):
+    """World-space steering forces for the collision candidates.
+
+    positions: (N,3) fragment centres (m). candidate: (N,) bool. tau_c: (N,) seconds to the
+    predicted entry (as collision_prospect returns). camera: core.camera.CameraModel.
+    k: steering constant: with scale_by_mass the acceleration is k / tau (k in m/s), so the
+    force is mass * k / tau; without it the force is k / tau newtons (the paper).
+    masses: (N,) kg or a scalar; None means 1 kg. tau is max(tau_c, min_tau) (s), so the
+    push stays finite at contact. cap: limit on |acceleration| (m/s^2, cap_mode
+    "ACCELERATION") or |force| (N, "FORCE"); None disables it.
+    use_impact_point: choose the edge from the predicted position P + V tau_c + g tau_c^2/2
+    (needs velocities (N,3) m/s and gravity (3,) m/s^2) instead of the current position.
+    edge_weights: (right, left, top, bottom) bias, see nearest_edge. Points behind the camera
+    use the side their camera-space offset points to.
+    Returns SteeringResult(forces (N,3) N, edge (N,) int8, accel (N,3) m/s^2).
+    """
+    positions = np.asarray(positions, dtype=np.float64)
+    if positions.ndim != 2 or positions.shape[1] != 3:
+        raise CamDodgeError(f"positions must have shape (N, 3), got {positions.shape}")
+    n = positions.shape[0]
+    candidate = np.asarray(candidate, dtype=bool)
+    tau_c = np.asarray(tau_c, dtype=np.float64)
+    if candidate.shape != (n,) or tau_c.shape != (n,):
+        raise CamDodgeError(
+            f"candidate and tau_c must have shape ({n},), got {candidate.shape} and {tau_c.shape}"
+        )
+    if cap_mode not in CAP_MODES:
+        raise CamDodgeError(f"cap_mode must be ACCELERATION or FORCE, got {cap_mode!r}")
+    k = float(k)
+    min_tau = float(min_tau)
+    if not (np.isfinite(k) and k >= 0) or not (np.isfinite(min_tau) and min_tau > 0):
+        raise CamDodgeError("k must be a finite number >= 0 and min_tau a positive time (s)")
+    if cap is not None:
+        cap = float(cap)
+        if np.isnan(cap) or cap < 0:
+            raise CamDodgeError(f"cap must be >= 0 or None, got {cap}")
+    weights = _edge_weights(edge_weights)
+    mass = 1.0 if masses is None else np.asarray(masses, dtype=np.float64)
+    if np.ndim(mass) not in (0, 1) or (np.ndim(mass) == 1 and mass.shape != (n,)):
+        raise CamDodgeError(f"masses must be a scalar or have shape ({n},)")
+    if not np.all(np.isfinite(mass)) or np.any(mass <= 0):
+        raise CamDodgeError("masses must be finite and positive")
+
+    idx = np.flatnonzero(candidate)
+    forces = np.zeros((n, 3))
+    accel = np.zeros((n, 3))
+    edge = np.full(n, EDGE_NONE, dtype=np.int8)
+    if not idx.size:
+        return SteeringResult(forces, edge, accel)
+    points = positions[idx]
+    if not np.isfinite(points).all():
+        raise CamDodgeError("positions of candidates contain NaN or infinite values")
+    tau_candidate = tau_c[idx]
+    if np.isnan(tau_candidate).any():
+        raise CamDodgeError("tau_c contains NaN for candidates")
+    if use_impact_point:
+        if velocities is None or gravity is None:
+            raise CamDodgeError("use_impact_point needs velocities (N,3) and gravity (3,)")
+        velocities = np.asarray(velocities, dtype=np.float64)
+        gravity = np.asarray(gravity, dtype=np.float64)
+        if velocities.shape != (n, 3) or gravity.shape != (3,):
+            raise CamDodgeError(
+                f"velocities must be ({n}, 3) and gravity (3,), got "
+                f"{velocities.shape} and {gravity.shape}"
+            )
+        lead = np.where(np.isfinite(tau_candidate), tau_candidate, 0.0)[:, None]
+        points = points + velocities[idx] * lead + 0.5 * gravity * lead**2
+        if not np.isfinite(points).all():
+            raise CamDodgeError("velocities or gravity contain NaN or infinite values")
+
+    x, y, depth = project_to_frame(points, camera)
+    chosen = nearest_edge(x, y, frame_aspect(camera), weights)
+    behind = depth <= 0.0 if camera.type == "PERSP" else np.zeros(depth.shape, dtype=bool)
+    if behind.any():
+        local = world_to_camera_local(points[behind], camera)
+        chosen[behind] = _edge_behind(local, weights)
+
+    right, up, _ = camera_axes(camera)
+    directions = np.stack((right, -right, up, -up))[chosen]  # (C,3) unit vectors
+    magnitude = k / np.maximum(tau_candidate, min_tau)  # acceleration or force, see below
+    mass_c = mass if np.ndim(mass) == 0 else mass[idx]
+    if scale_by_mass:
+        accel_mag = magnitude
+        if cap is not None and cap_mode == "ACCELERATION":
+            accel_mag = np.minimum(accel_mag, cap)
+        force_mag = accel_mag * mass_c
+        if cap is not None and cap_mode == "FORCE":
+            force_mag = np.minimum(force_mag, cap)
+    else:
+        force_mag = magnitude
+        if cap is not None and cap_mode == "FORCE":
+            force_mag = np.minimum(force_mag, cap)
+        if cap is not None and cap_mode == "ACCELERATION":
+            force_mag = np.minimum(force_mag, cap * mass_c)
+    force_mag = np.broadcast_to(force_mag, tau_candidate.shape)
+    forces[idx] = directions * force_mag[:, None]
+    accel[idx] = forces[idx] / np.broadcast_to(mass_c, tau_candidate.shape)[:, None]
+    edge[idx] = chosen
+    return SteeringResult(forces, edge, accel)
