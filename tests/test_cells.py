@@ -127,11 +127,16 @@ def test_grid_cells():
     assert volume.sum() == pytest.approx(8.0) and volume.std() > 0.01
 
 
-def test_nearest_neighbours_match_brute_force():
-    points = np.random.default_rng(5).uniform(0, 1, (700, 3))
-    idx, dist = core.nearest_neighbours(points, np.arange(700), 9, chunk=128)
-    d = np.linalg.norm(points[:, None] - points[None], axis=-1)
-    np.fill_diagonal(d, np.inf)
+@pytest.mark.parametrize("layout", ["uniform", "clustered"])
+def test_nearest_neighbours_match_brute_force(layout):
+    rng = np.random.default_rng(5)
+    points = rng.uniform(0, 1, (700, 3))
+    if layout == "clustered":  # very uneven density: half the points in a tiny ball
+        points[:350] = 0.9 + 0.01 * rng.normal(size=(350, 3))
+    query = np.arange(700) if layout == "uniform" else rng.choice(700, 300, replace=False)
+    idx, dist = core.nearest_neighbours(points, query, 9, chunk=64)
+    d = np.linalg.norm(points[query, None] - points[None], axis=-1)
+    d[np.arange(len(query)), query] = np.inf
     assert np.array_equal(idx, np.argsort(d, axis=1)[:, :9])
     assert np.allclose(dist, np.sort(d, axis=1)[:, :9])
 

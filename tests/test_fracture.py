@@ -222,17 +222,27 @@ def l_shaped_prism():
 
 def test_non_convex_source_is_cut_to_its_shape(scene):
     shape = l_shaped_prism()
+    shape.data.materials.append(bpy.data.materials.new("Red"))
     assert blender_volume(shape) == pytest.approx(3.0)
     fragments = api.fracture(shape, count=20, seed=3, progress=False)
     assert len(fragments) == 20
     assert sum(blender_volume(o) for o in fragments) == pytest.approx(3.0, rel=1e-2)
     assert sum(o.camdodge.volume for o in fragments) == pytest.approx(3.0, rel=1e-2)
     assert [o.name for o in fragments] == [f"L_frag_{i:04d}" for i in range(20)]
+    assert [m.name for m in fragments[0].data.materials] == ["Red", INTERIOR_MATERIAL_NAME]
     for o in fragments:
         assert not o.modifiers
         co = mesh_arrays(o)[0]
         # Nothing of the notch [1, 2] x [1, 2] survives.
         assert not np.any((co[:, 0] > 1 + 1e-4) & (co[:, 1] > 1 + 1e-4))
+        # Faces on the L's surface keep its material, the cut faces get the interior one.
+        _, _, centres, _ = core.polygon_planes(*mesh_arrays(o))
+        x, y, z = centres.T
+        on_surface = np.isclose(z, 0) | np.isclose(z, 1) | np.isclose(x, 0) | np.isclose(y, 0)
+        on_surface |= np.isclose(x, 2) | np.isclose(y, 2)
+        on_surface |= (np.isclose(x, 1) & (y > 1)) | (np.isclose(y, 1) & (x > 1))
+        index = np.array([p.material_index for p in o.data.polygons])
+        assert np.array_equal(index == 0, on_surface), o.name
         assert np.abs(core.mesh_volume_centroid(*mesh_arrays(o, world=False))[1]).max() < 1e-4
     assert len(bpy.data.meshes) == 21
 
@@ -423,8 +433,28 @@ def test_fracture_operator(scene):
     assert len(fragments) == 27 and cube.hide_get()
     assert bpy.context.active_object.camdodge.role == "FRAGMENT"
     assert sum(o.camdodge.volume for o in fragments) == pytest.approx(8.0, rel=1e-6)
+    # With a fragment active, the operator fractures the source again (replacing the set).
+    scene.camdodge.fracture.count = 8
+    assert bpy.ops.camdodge.fracture() == {"FINISHED"}
+    assert len([o for o in bpy.data.objects if o.camdodge.role == "FRAGMENT"]) == 8
     assert bpy.ops.camdodge.restore_source() == {"FINISHED"}
     assert [o.name for o in bpy.data.objects] == ["Cube"] and not cube.hide_get()
+    assert bpy.context.active_object == cube
+
+
+def test_fracture_operator_blasts_from_the_cursor(scene):
+    add_cube()
+    scene.camdodge.fracture.count = 80
+    scene.camdodge.fracture.cluster = 1.0
+    scene.camdodge.explosion.use_cursor_center = True
+    scene.cursor.location = (-0.8, 0.8, -0.8)
+    assert bpy.ops.camdodge.fracture() == {"FINISHED"}
+    fragments = [o for o in bpy.data.objects if o.camdodge.role == "FRAGMENT"]
+    distance = np.array(
+        [np.linalg.norm(np.array(o.location) - (-0.8, 0.8, -0.8)) for o in fragments]
+    )
+    volume = np.array([o.camdodge.volume for o in fragments])
+    assert volume[distance < 0.6].mean() < 0.3 * volume[distance > 1.2].mean()
 
 
 def test_fracture_operator_poll_explains_itself(scene):

@@ -5,10 +5,13 @@ import bpy
 from .common import run_reported
 
 
-def _active_mesh(context):
+def _fracture_target(context):
+    """The mesh to fracture: the selected active object, or the source of a fragment."""
     obj = context.active_object
     if obj is None or not obj.select_get():
         return None, "Select a mesh object to fracture"
+    if obj.camdodge.role == "FRAGMENT" and obj.camdodge.source is not None:
+        return obj.camdodge.source, ""  # fracture its source again, with new settings
     if obj.type != "MESH":
         return None, f"'{obj.name}' is not a mesh"
     if context.mode != "OBJECT":
@@ -17,7 +20,8 @@ def _active_mesh(context):
 
 
 class CAMDODGE_OT_fracture(bpy.types.Operator):
-    """Break the active mesh into rigid fragments (the source is hidden, not deleted)"""
+    """Break the active mesh into rigid fragments (the source is hidden, not deleted).
+    With a fragment active, its source is fractured again"""
 
     bl_idname = "camdodge.fracture"
     bl_label = "Fracture"
@@ -25,7 +29,7 @@ class CAMDODGE_OT_fracture(bpy.types.Operator):
 
     @classmethod
     def poll(cls, context):
-        obj, reason = _active_mesh(context)
+        obj, reason = _fracture_target(context)
         if obj is None:
             cls.poll_message_set(reason)
         return obj is not None
@@ -36,10 +40,11 @@ class CAMDODGE_OT_fracture(bpy.types.Operator):
         settings = context.scene.camdodge.fracture
         explosion = context.scene.camdodge.explosion
         center = tuple(context.scene.cursor.location) if explosion.use_cursor_center else None
+        target, _ = _fracture_target(context)
         status, fragments = run_reported(
             self,
             fracture,
-            context.active_object,
+            target,
             method=settings.method,
             count=settings.count,
             seed=settings.seed,
