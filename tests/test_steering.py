@@ -1,0 +1,205 @@
+"""core.steering (and the bpy-free parts of core.camera): edges, directions, magnitudes."""
+
+import numpy as np
+import pytest
+
+from camdodge_addon.core.camera import CameraModel, camera_axes, frame_aspect, project_to_frame
+from camdodge_addon.core.steering import (
+    EDGE_BOTTOM,
+    EDGE_LEFT,
+    EDGE_NONE,
+    EDGE_RIGHT,
+    EDGE_TOP,
+    nearest_edge,
+    steering_forces,
+)
+
+# Camera at the origin looking along world +Y, up = world +Z, right = world +X.
+LOOK_ALONG_Y = np.array(
+    [[1.0, 0.0, 0.0, 0.0], [0.0, 0.0, -1.0, 0.0], [0.0, 1.0, 0.0, 0.0], [0.0, 0.0, 0.0, 1.0]]
+)
+
+
+def camera(**kwargs):
+    options = dict(matrix_world=LOOK_ALONG_Y, resolution_x=1920, resolution_y=1080)
+    options.update(kwargs)
+    return CameraModel(**options)
+
+
+def test_camera_axes_and_centre_projection():
+    cam = camera()
+    right, up, forward = camera_axes(cam)
+    np.testing.assert_allclose(right, [1, 0, 0])
+    np.testing.assert_allclose(up, [0, 0, 1])
+    np.testing.assert_allclose(forward, [0, 1, 0])
+    x, y, depth = project_to_frame(np.array([[0.0, 7.0, 0.0]]), cam)
+    assert (x[0], y[0], depth[0]) == pytest.approx((0.0, 0.0, 7.0))
+    assert frame_aspect(cam) == pytest.approx(16 / 9)
+
+
+def test_projection_edges_of_a_50mm_full_frame_camera():
+    # 36 mm sensor, 50 mm lens, 16:9: the right edge at depth d is at x = d * 18 / 50.
+    cam = camera()
+    depth = 10.0
+    half_width = depth * 18.0 / 50.0
+    half_height = half_width * 9.0 / 16.0
+    points = np.array([[half_width, depth, 0.0], [0.0, depth, -half_height]])
+    x, y, _ = project_to_frame(points, cam)
+    np.testing.assert_allclose(x, [1.0, 0.0], atol=1e-12)
+    np.testing.assert_allclose(y, [0.0, -1.0], atol=1e-12)
+    # Orthographic: ortho_scale is the wide side.
+    ortho = camera(type="ORTHO", ortho_scale=8.0)
+    x, y, _ = project_to_frame(np.array([[4.0, 3.0, 4.0 * 9 / 16]]), ortho)
+    np.testing.assert_allclose([x[0], y[0]], [1.0, 1.0], atol=1e-12)
+
+
+def test_nearest_edge_uses_equal_units():
+    x = np.array([0.7, 0.7, -0.9, 0.1, 0.0, 1.5])
+    y = np.array([0.6, 0.6, 0.0, -0.8, 0.95, 0.0])
+    # Square frame: x distance 0.3 beats y distance 0.4.
+    assert nearest_edge(x[:1], y[:1], 1.0).tolist() == [EDGE_RIGHT]
+    # 2:1 frame: the right edge is 2 * 0.3 = 0.6 away in height units, the top 0.4.
+    edges = nearest_edge(x, y, 2.0)
+    assert edges.tolist() == [EDGE_TOP, EDGE_TOP, EDGE_LEFT, EDGE_BOTTOM, EDGE_TOP, EDGE_RIGHT]
+    assert edges.dtype == np.int8
+
+
+def test_nearest_edge_weights_bias_and_disable():
+    x, y = np.array([0.7]), np.array([0.6])
+    assert nearest_edge(x, y, 1.0, (1, 1, 1, 1)).tolist() == [EDGE_RIGHT]
+    assert nearest_edge(x, y, 1.0, (0.5, 1, 1, 1)).tolist() == [EDGE_TOP]  # 0.6 vs 0.4
+    assert nearest_edge(x, y, 1.0, (0, 1, 0, 1)).tolist() == [EDGE_BOTTOM]  # 1.6 beats 1.7
+    assert nearest_edge(x, y, 1.0, (0, 2, 0, 1)).tolist() == [EDGE_LEFT]  # 0.85 beats 1.6
+    assert nearest_edge(x, y, 1.0, (0, 1, 0, 0)).tolist() == [EDGE_LEFT]
+    # Outside the frame: keep going out through the edge already crossed.
+    assert nearest_edge(np.array([1.2]), np.array([0.9]), 1.0).tolist() == [EDGE_RIGHT]
+    with pytest.raises(ValueError, match="at least one frame edge"):
+        nearest_edge(x, y, 1.0, (0, 0, 0, 0))
+    with pytest.raises(ValueError, match="four finite non-negative"):
+        nearest_edge(x, y, 1.0, (1, 1, 1))
+
+
+def test_left_bottom_weights_disabled_pick_remaining_edges():
+    # Lower-left quadrant point with left and bottom disabled must go right or up.
+    edges = nearest_edge(np.array([-0.8, -0.2]), np.array([-0.3, -0.9]), 1.0, (1, 0, 1, 0))
+    assert edges.tolist() == [EDGE_TOP, EDGE_RIGHT]
+
+
+def _fragments():
+    # 0: right of centre, 1: below centre, 2: not a candidate, 3: behind the camera, left.
+    positions = np.array([[1.0, 5.0, 0.1], [0.05, 5.0, -1.0], [0.0, 5.0, 0.0], [-0.5, -1.0, 0.2]])
+    candidate = np.array([True, True, False, True])
+    tau = np.array([0.5, 2.0, np.inf, 0.01])
+    return positions, candidate, tau
+
+
+def test_forces_direction_magnitude_and_mass_scaling():
+    positions, candidate, tau = _fragments()
+    masses = np.array([2.0, 0.5, 1.0, 3.0])
+    result = steering_forces(positions, candidate, tau, camera(), k=3.0, masses=masses, cap=None)
+    assert result.edge.tolist() == [EDGE_RIGHT, EDGE_BOTTOM, EDGE_NONE, EDGE_LEFT]
+    # Acceleration k / max(tau, 1/24) along right, down, (none), left.
+    np.testing.assert_allclose(result.accel[0], [6.0, 0, 0])
+    np.testing.assert_allclose(result.accel[1], [0, 0, -1.5])
+    np.testing.assert_allclose(result.accel[2], [0, 0, 0])
+    np.testing.assert_allclose(result.accel[3], [-3.0 * 24.0, 0, 0])
+    np.testing.assert_allclose(result.forces, result.accel * masses[:, None])
+
+
+def test_paper_force_without_mass_scaling_and_caps():
+    positions, candidate, tau = _fragments()
+    masses = np.array([2.0, 0.5, 1.0, 3.0])
+    paper = steering_forces(
+        positions, candidate, tau, camera(), k=3.0, masses=masses, scale_by_mass=False, cap=None
+    )
+    np.testing.assert_allclose(np.linalg.norm(paper.forces, axis=1), [6.0, 1.5, 0.0, 72.0])
+    np.testing.assert_allclose(paper.accel, paper.forces / masses[:, None])
+    # Acceleration cap 10 m/s^2: fragment 3 (72 N / 3 kg = 24 m/s^2) is capped to 30 N.
+    capped = steering_forces(positions, candidate, tau, camera(), k=3.0, masses=masses,
+                             scale_by_mass=False, cap=10.0)  # fmt: skip
+    np.testing.assert_allclose(np.linalg.norm(capped.accel, axis=1), [3.0, 3.0, 0.0, 10.0])
+    # Force cap 5 N with mass scaling: |F| = m k / tau capped at 5.
+    capped = steering_forces(positions, candidate, tau, camera(), k=3.0, masses=masses,
+                             cap=5.0, cap_mode="FORCE")  # fmt: skip
+    np.testing.assert_allclose(np.linalg.norm(capped.forces, axis=1), [5.0, 0.75, 0.0, 5.0])
+    # Default acceleration cap 60 m/s^2 and default mass 1 kg.
+    default = steering_forces(positions, candidate, tau, camera(), k=3.0)
+    np.testing.assert_allclose(np.linalg.norm(default.forces, axis=1), [6.0, 1.5, 0.0, 60.0])
+
+
+def test_impact_point_chooses_edge_from_prediction():
+    # Right of centre now but flying to the left: the impact point decides LEFT.
+    positions = np.array([[1.2, 5.0, 0.0]])
+    velocities = np.array([[-2.0, -5.0, 0.0]])
+    args = (positions, np.array([True]), np.array([0.9]), camera())
+    assert steering_forces(*args, k=1.0).edge.tolist() == [EDGE_RIGHT]
+    result = steering_forces(
+        *args, k=1.0, use_impact_point=True, velocities=velocities, gravity=np.zeros(3)
+    )
+    assert result.edge.tolist() == [EDGE_LEFT]
+    # With gravity the predicted point drops below centre: bottom wins for a centred throw.
+    result = steering_forces(
+        np.array([[0.0, 5.0, 0.0]]), np.array([True]), np.array([0.9]), camera(), k=1.0,
+        use_impact_point=True, velocities=np.array([[0.0, -5.0, 0.0]]),
+        gravity=np.array([0.0, 0.0, -9.81]),
+    )  # fmt: skip
+    assert result.edge.tolist() == [EDGE_BOTTOM]
+    with pytest.raises(ValueError, match="use_impact_point needs"):
+        steering_forces(*args, k=1.0, use_impact_point=True)
+
+
+def test_tilted_camera_pushes_along_its_own_axes():
+    # Camera rolled 90 degrees about its view axis (+Y): its right is world +Z, so a point
+    # at world +Z is at the image's right and is pushed along world +Z.
+    roll = np.eye(4)
+    roll[:3, :3] = np.column_stack(([0.0, 0.0, 1.0], [-1.0, 0.0, 0.0], [0.0, -1.0, 0.0]))
+    cam = camera(matrix_world=roll, resolution_x=1000, resolution_y=1000)
+    result = steering_forces(np.array([[0.0, 5.0, 0.8]]), np.array([True]), np.array([1.0]),
+                             cam, k=2.0)  # fmt: skip
+    assert result.edge.tolist() == [EDGE_RIGHT]
+    np.testing.assert_allclose(result.forces[0], [0.0, 0.0, 2.0])
+
+
+def test_orthographic_camera_and_no_candidates():
+    cam = camera(type="ORTHO", ortho_scale=4.0)
+    positions = np.array([[0.0, 3.0, 1.0], [0.0, -3.0, -0.1]])  # the second is behind: ortho ok
+    result = steering_forces(positions, np.array([True, True]), np.array([1.0, 1.0]), cam, k=1.0)
+    assert result.edge.tolist() == [EDGE_TOP, EDGE_BOTTOM]
+    none = steering_forces(positions, np.zeros(2, bool), np.full(2, np.inf), cam, k=1.0)
+    assert none.edge.tolist() == [EDGE_NONE, EDGE_NONE] and not none.forces.any()
+
+
+@pytest.mark.parametrize(
+    "change, message",
+    [
+        (dict(positions=np.zeros((4, 2))), "positions must have shape"),
+        (dict(candidate=np.ones(3, bool)), "candidate and tau_c must have shape"),
+        (dict(cap_mode="SPEED"), "cap_mode"),
+        (dict(k=np.nan), "k must be a finite number"),
+        (dict(min_tau=0.0), "min_tau"),
+        (dict(masses=np.array([1.0, -1.0, 1.0, 1.0])), "masses must be finite and positive"),
+        (dict(masses=np.ones(3)), "masses must be a scalar"),
+        (dict(positions=np.full((4, 3), np.nan)), "NaN"),
+        (dict(cap=-1.0), "cap must be"),
+    ],
+)
+def test_bad_input_raises_value_error(change, message):
+    positions, candidate, tau = _fragments()
+    arguments = dict(positions=positions, candidate=candidate, tau_c=tau, k=1.0)
+    arguments.update(change)
+    with pytest.raises(ValueError, match=message):
+        steering_forces(
+            arguments.pop("positions"), arguments.pop("candidate"), arguments.pop("tau_c"),
+            camera(), **arguments,
+        )  # fmt: skip
+
+
+def test_camera_model_validation():
+    with pytest.raises(ValueError, match="PERSP or ORTHO"):
+        camera(type="PANO")
+    with pytest.raises(ValueError, match="sensor_fit"):
+        camera(sensor_fit="DIAGONAL")
+    with pytest.raises(ValueError, match="lens_mm must be a positive"):
+        camera(lens_mm=0.0)
+    with pytest.raises(ValueError, match="4x4"):
+        camera(matrix_world=np.eye(3))
