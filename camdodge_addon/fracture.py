@@ -104,7 +104,7 @@ def _validate_object(obj):
         raise CamDodgeError(f"'{obj.name}' is not in the current view layer")
 
 
-def _validate_settings(method, count, grid, cluster, noise, density, interior_material):
+def _validate_settings(method, count, grid, seed, cluster, noise, density, interior_material):
     if method not in _METHODS:
         raise CamDodgeError(f"Unknown method {method!r}: use one of {', '.join(_METHODS)}")
     if grid is not None:
@@ -117,6 +117,8 @@ def _validate_settings(method, count, grid, cluster, noise, density, interior_ma
         )
     if method == "GRID" and grid is None and core.grid_size(count) ** 3 > MAX_FRAGMENTS:
         raise CamDodgeError(f"A grid for {count} fragments exceeds the {MAX_FRAGMENTS} limit")
+    if int(seed) != seed or seed < 0:
+        raise CamDodgeError(f"Seed must be a whole number >= 0 (got {seed})")
     if not 0.0 <= cluster <= 1.0:
         raise CamDodgeError(f"Cluster must be between 0 and 1 (got {cluster})")
     if not 0.0 <= noise <= 1.0:
@@ -188,9 +190,13 @@ def _compute(source, method, count, grid, seed, cluster, center, noise, progress
     seeds = None
     if method == "GRID":
         n = grid if grid is not None else core.grid_size(count)
-        cells = core.grid_cells(source.low, source.high, n, box_tags, noise, rng)
         n_cells = n**3
-        reference = None
+        reference = core.grid_seeds(source.low, source.high, n, noise, rng)
+        if noise > 0:
+            # Voronoi cells of jittered box centres: even sizes, irregular shapes.
+            cells = core.voronoi_cells(reference, source.low, source.high, box_tags, eps)
+        else:
+            cells = core.grid_cells(source.low, source.high, n, box_tags)
     else:
         if convex:
             sel_n, sel_h = plane_n[cut_planes], plane_h[cut_planes]
@@ -204,8 +210,7 @@ def _compute(source, method, count, grid, seed, cluster, center, noise, progress
                 return core.inside_closed_mesh(points, triangles)
 
         seeds = core.sample_seeds(count, rng, source.low, source.high, inside, center, cluster)
-        seeds = np.unique(seeds, axis=0) if len(seeds) else seeds
-        seeds = seeds[rng.permutation(len(seeds))] if len(seeds) else seeds
+        seeds = np.unique(seeds, axis=0) if len(seeds) else seeds  # sorted by x, y, z
         n_cells = len(seeds)
         if n_cells < 2:
             raise CamDodgeError("Could not place seed points inside the mesh: is it too thin?")
@@ -219,20 +224,9 @@ def _compute(source, method, count, grid, seed, cluster, center, noise, progress
         cells, np.where(cut_planes[:, None], plane_n, 0.0), np.where(cut_planes, plane_h, 1.0),
         n_cells, eps,
     )  # fmt: skip
-    if reference is None:
-        reference = _box_centres(
-            source, n_cells, grid if grid is not None else core.grid_size(count)
-        )
     volume, centroid = core.volumes_centroids(cells, n_cells, reference)
     planes = (plane_n, plane_h, plane_of_polygon, centroids)
     return cells, n_cells, volume, centroid, planes, convex
-
-
-def _box_centres(source, n_cells, n):
-    # Reference points for the volume sums only: any point near each cell will do.
-    ix, iy, iz = np.unravel_index(np.arange(n_cells), (n, n, n))
-    t = (np.stack([ix, iy, iz], axis=1) + 0.5) / n
-    return source.low + t * (source.high - source.low)
 
 
 def _polygon_uv_and_materials(welded, source, planes, n_source_materials, interior_index):
@@ -449,8 +443,10 @@ def fracture(
     method: "VORONOI" (``count`` cells around random seed points inside the mesh, pulled
         toward ``center`` (world point, default the object's bounding-box centre) by
         ``cluster`` in [0, 1]) or "GRID" (n x n x n boxes of the bounding box with
-        n = round(count^(1/3)), e.g. 125 -> 5, 500 -> 8; or give ``grid=n``; ``noise`` in
-        [0, 1] jitters the interior grid walls). ``noise`` has no effect on VORONOI.
+        n = round(count^(1/3)), e.g. 125 -> 5, 500 -> 8; or give ``grid=n``). GRID with
+        ``noise`` in (0, 1]: the Voronoi cells of the box centres, each moved at random by
+        up to noise/2 of a box (even sizes, irregular shapes). ``noise`` has no effect on
+        VORONOI (its seeds are random already).
     seed: same seed, same fragments. density: kg/m^3; each fragment's mass (volume x
         density) goes into its custom property ``"camdodge_mass"``.
     Fragments are named ``"<obj>_frag_0000"`` ... in a new collection ``"<obj> fragments"``
@@ -460,7 +456,7 @@ def fracture(
     ``result.warnings``. Limit: ``properties.MAX_FRAGMENTS`` fragments.
     """
     _validate_object(obj)
-    _validate_settings(method, count, grid, cluster, noise, density, interior_material)
+    _validate_settings(method, count, grid, seed, cluster, noise, density, interior_material)
     source = _Source(obj)
     source_volume = _validate_mesh(obj, source)
     if center is not None:

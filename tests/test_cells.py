@@ -122,9 +122,11 @@ def test_grid_cells():
     # A corner box has three outer faces, the centre box none.
     per_cell = np.bincount(cells.polygon_cell[cells.polygon_tag >= 0], minlength=27)
     assert per_cell.max() == 3 and per_cell.min() == 0 and per_cell.sum() == 6 * 9
-    jittered = core.grid_cells(LOW, HIGH, 3, np.arange(6), 0.5, np.random.default_rng(1))
-    volume, _ = core.volumes_centroids(jittered, 27, np.zeros((27, 3)))
-    assert volume.sum() == pytest.approx(8.0) and volume.std() > 0.01
+    centres = core.grid_seeds(LOW, HIGH, 3)
+    assert np.allclose(centres, core.volumes_centroids(cells, 27, centres)[1])
+    jittered = core.grid_seeds(LOW, HIGH, 3, 0.5, np.random.default_rng(1))
+    offset = np.abs(jittered - centres)
+    assert offset.max() <= 0.25 * 2 / 3 + 1e-12 and offset.max() > 0.05
 
 
 @pytest.mark.parametrize("layout", ["uniform", "clustered"])

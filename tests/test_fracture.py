@@ -143,6 +143,16 @@ def test_grid_of_a_moved_and_scaled_cube(scene):
     assert np.allclose(centre, (3, 0, 1), atol=1e-6)
 
 
+def test_grid_with_noise_gives_even_irregular_pieces(scene):
+    cube = add_cube()
+    fragments = api.fracture(cube, method="GRID", grid=3, noise=0.8, seed=2, progress=False)
+    volume = np.array([blender_volume(o) for o in fragments])
+    assert len(fragments) == 27 and volume.sum() == pytest.approx(8.0, rel=1e-6)
+    assert 0.02 < volume.std() / volume.mean() < 0.5
+    assert any(len(o.data.vertices) != 8 for o in fragments)
+    assert all(is_closed_manifold(o) for o in fragments)
+
+
 def test_rotated_mirrored_source_keeps_its_volume(scene):
     cube = add_cube(size=1.0, location=(0, 2, 0))
     cube.rotation_euler = (0.3, 0.2, 0.1)
@@ -362,6 +372,8 @@ def non_mesh_object():
         (add_cube, {"method": "SHATTER"}, "Unknown method"),
         (add_cube, {"density": 0.0}, "Density must be positive"),
         (add_cube, {"cluster": 2.0}, "Cluster must be between"),
+        (add_cube, {"seed": -1}, "Seed must be"),
+        (add_cube, {"center": (1, 2)}, "center must be a 3D point"),
     ],
 )
 def test_bad_input_leaves_the_scene_unchanged(scene, make, kwargs, message):

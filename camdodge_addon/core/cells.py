@@ -369,21 +369,21 @@ def clip_to_planes(cells, plane_normals, plane_offsets, n_cells, eps, chunk=16):
     return cells
 
 
-def grid_cells(low, high, n, box_tags, noise=0.0, rng=None):
-    """``n^3`` boxes filling [low, high]; interior walls are jittered by ``noise``."""
+def _grid_indices(n):
+    ix, iy, iz = np.meshgrid(np.arange(n), np.arange(n), np.arange(n), indexing="ij")
+    return ix.ravel(), iy.ravel(), iz.ravel()
+
+
+def grid_cells(low, high, n, box_tags):
+    """``n^3`` equal boxes filling [low, high], x slowest; outer faces take ``box_tags``."""
     low = np.asarray(low, float)
     high = np.asarray(high, float)
     edges = []
     for axis in range(3):
         e = np.linspace(low[axis], high[axis], n + 1)
-        if noise > 0 and n > 1:
-            step = (high[axis] - low[axis]) / n
-            rng = rng if rng is not None else np.random.default_rng(0)
-            e[1:-1] += rng.uniform(-0.5, 0.5, n - 1) * noise * step
         e[0], e[-1] = low[axis], high[axis]
         edges.append(e)
-    ix, iy, iz = np.meshgrid(np.arange(n), np.arange(n), np.arange(n), indexing="ij")
-    ix, iy, iz = ix.ravel(), iy.ravel(), iz.ravel()
+    ix, iy, iz = _grid_indices(n)
     lows = np.stack([edges[0][ix], edges[1][iy], edges[2][iz]], axis=1)
     highs = np.stack([edges[0][ix + 1], edges[1][iy + 1], edges[2][iz + 1]], axis=1)
     tags = np.full((len(lows), 6), INTERIOR, np.int64)
@@ -392,6 +392,18 @@ def grid_cells(low, high, n, box_tags, noise=0.0, rng=None):
         on_box = index == (n - 1 if at_end else 0)
         tags[on_box, face] = box_tags[face]
     return box_cells(lows, highs, tags)
+
+
+def grid_seeds(low, high, n, noise=0.0, rng=None):
+    """Centres of the ``n^3`` grid boxes (same order), each moved by up to noise/2 box."""
+    low = np.asarray(low, float)
+    high = np.asarray(high, float)
+    step = (high - low) / n
+    centres = low + (np.stack(_grid_indices(n), axis=1) + 0.5) * step
+    if noise > 0:
+        rng = rng if rng is not None else np.random.default_rng(0)
+        centres += rng.uniform(-0.5, 0.5, centres.shape) * noise * step
+    return centres
 
 
 def grid_size(count):
