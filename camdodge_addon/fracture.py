@@ -158,7 +158,7 @@ def _validate_mesh(obj, source):
 
 
 def _compute(source, method, count, grid, seed, cluster, center, noise, progress):
-    """Cells of the source; returns (cells, n_cells, seeds or None, plane data, convex)."""
+    """Cells of the source: (cells, n_cells, volume, centroid, plane data, convex)."""
     eps = 1e-9 * source.scale
     normals, offsets, centroids, areas = core.polygon_planes(
         source.co, source.loop_vertices, source.sizes
@@ -187,7 +187,6 @@ def _compute(source, method, count, grid, seed, cluster, center, noise, progress
             box_tags[face] = int(np.flatnonzero(match)[0])
 
     rng = np.random.default_rng(seed)
-    seeds = None
     if method == "GRID":
         n = grid if grid is not None else core.grid_size(count)
         n_cells = n**3
@@ -386,8 +385,11 @@ def _build_objects(
     return objects
 
 
-def _cut_with_mesh(objects, source_obj):
-    """Intersect each (convex) cell object with the source mesh; returns their volumes."""
+def _cut_with_mesh(objects, source_obj, created):
+    """Intersect each (convex) cell object with the source mesh; returns their volumes.
+
+    The cell meshes are replaced (and dropped from ``created``: objects own their meshes).
+    """
     for ob in objects:
         mod = ob.modifiers.new("CamDodge Cut", "BOOLEAN")
         mod.operation = "INTERSECT"
@@ -402,6 +404,7 @@ def _cut_with_mesh(objects, source_obj):
         old_meshes.append(ob.data)
         cut.name = ob.data.name
         ob.data = cut
+    created[:] = [c for c in created if not isinstance(c, bpy.types.Mesh)]
     bpy.data.batch_remove(old_meshes)
     volumes, centroids = [], []
     for ob in objects:
@@ -509,10 +512,12 @@ def fracture(
             )  # fmt: skip
             volumes = volume[kept]
             if not convex:
-                volumes = _cut_with_mesh(objects, obj)
+                volumes = _cut_with_mesh(objects, obj, created)
                 empty = [o for o, v in zip(objects, volumes, strict=True) if not v > 0]
                 if empty:
                     meshes = [o.data for o in empty]
+                    gone = {e.as_pointer() for e in empty + meshes}
+                    created[:] = [c for c in created if c.as_pointer() not in gone]
                     bpy.data.batch_remove(empty)
                     bpy.data.batch_remove(meshes)
                 objects = [o for o, v in zip(objects, volumes, strict=True) if v > 0]
@@ -538,7 +543,7 @@ def fracture(
         obj.hide_render = True
         bar.update(100)
     total = float(np.sum(volumes))
-    if convex and abs(total - source_volume) > 1e-3 * source_volume:
+    if abs(total - source_volume) > (1e-3 if convex else 1e-2) * source_volume:
         warnings.append(
             f"Fragment volumes sum to {total:.6g} m^3, the source has {source_volume:.6g} m^3"
         )
@@ -547,10 +552,14 @@ def fracture(
 
 def _discard(created):
     """Remove what a failed fracture made (objects, their current meshes, the collection)."""
-    unique = {c.as_pointer(): c for c in created}
-    for ob in [c for c in created if isinstance(c, bpy.types.Object)]:
-        if ob.data is not None:
-            unique[ob.data.as_pointer()] = ob.data
+    unique = {}
+    for c in created:
+        try:
+            unique[c.as_pointer()] = c
+            if isinstance(c, bpy.types.Object) and c.data is not None:
+                unique[c.data.as_pointer()] = c.data
+        except ReferenceError:  # already removed
+            pass
     if unique:
         bpy.data.batch_remove(list(unique.values()))
 

@@ -301,6 +301,17 @@ def test_fragment_collection_sits_beside_the_source_collection(scene):
     assert "Cube fragments" not in props.children
 
 
+def test_non_convex_grid_drops_boxes_outside_the_shape(scene):
+    shape = l_shaped_prism()
+    fragments = api.fracture(shape, method="GRID", grid=3, progress=False)
+    # 3 x 3 x 3 boxes over [0, 2]^2 x [0, 1]: the column x, y in [4/3, 2] is in the notch.
+    assert len(fragments) == 24
+    assert "3 empty cells dropped: 24 fragments made" in fragments.warnings
+    assert [o.name for o in fragments] == [f"L_frag_{i:04d}" for i in range(24)]
+    assert sum(blender_volume(o) for o in fragments) == pytest.approx(3.0, rel=1e-6)
+    assert len(bpy.data.objects) == 25 and len(bpy.data.meshes) == 25
+
+
 def test_restore_source(scene):
     cube = add_cube()
     fragments = api.fracture(cube, count=8, progress=False)
