@@ -217,6 +217,13 @@ class MotorBank:
 def remove_actuators(scene):
     """Delete every motor, the anchor and their keys; True when anything was removed."""
     objects = actuator_objects(scene)
+    world = scene.rigidbody_world
+    if objects and world is not None:
+        with bpy.context.temp_override(scene=scene, point_cache=world.point_cache):
+            bpy.ops.ptcache.free_bake()
+        _remove_constraints(objects)
+        if ANCHOR_NAME in world.collection.objects:
+            world.collection.objects.unlink(world.collection.objects[ANCHOR_NAME])
     for obj in objects:
         anim = obj.animation_data
         action = anim.action if anim else None
@@ -229,10 +236,27 @@ def remove_actuators(scene):
     collection = bpy.data.collections.get(COLLECTION_NAME)
     if collection is not None and not collection.all_objects:
         bpy.data.collections.remove(collection)
-    world = scene.rigidbody_world
     if world is not None and world.constraints is not None and not world.constraints.objects:
         constraints = world.constraints
         world.constraints = None
         if constraints.users == 0:
             bpy.data.collections.remove(constraints)
     return bool(objects)
+
+
+def _remove_constraints(objects):
+    """Remove the motors' constraints with Blender's own operator.
+
+    It takes each constraint out of the Bullet world before freeing it; deleting the empties
+    directly leaves Bullet holding freed constraints and crashes Blender 4.2 at the next
+    bake. The operator works on the active object, so that is restored afterwards.
+    """
+    view_layer = bpy.context.view_layer
+    active = view_layer.objects.active
+    try:
+        for obj in objects:
+            if obj.rigid_body_constraint is not None and obj.name in view_layer.objects:
+                view_layer.objects.active = obj
+                bpy.ops.rigidbody.constraint_remove()
+    finally:
+        view_layer.objects.active = active

@@ -19,13 +19,12 @@ import bpy
 import numpy as np
 
 from . import actuators, explosion
-from .camera import camera_model
 from .core import metrics
 from .core.prospect import ProspectTracker, collision_prospect
 from .core.steering import steering_forces
 from .errors import CamDodgeError
 from .state import MatrixReader
-from .track import camera_track, frame_geometry, measured_camera_speed
+from .track import camera_track, current_camera_model, frame_geometry, measured_camera_speed
 
 MODES = ("SPHERE", "CONE", "PATH")
 CAP_MODES = ("ACCELERATION", "FORCE")
@@ -287,7 +286,7 @@ class Controller:
         s = self.settings
         lowest = positions[:, 2] - self.radii
         self.grounded |= lowest <= self.ground_z + GROUND_TOLERANCE_M
-        camera = camera_model(self.camera, self.scene)
+        camera = current_camera_model(self.camera, self.scene)
         horizon = max((self.frame_end - (frame - 1)) * self.dt, self.dt)
         camera_path = None
         mode = s.mode

@@ -2,7 +2,7 @@
 
 import numpy as np
 
-from .camera import camera_model
+from .camera import camera_model, camera_models_for_frames
 from .core import metrics
 from .core.camera import project_to_frame
 
@@ -13,16 +13,19 @@ def camera_track(scene, camera, frames):
     The world matrix is the evaluated one (parents, constraints, drivers included). The
     scene's frame is restored afterwards.
     """
-    current, subframe = scene.frame_current, scene.frame_subframe
-    models = []
-    try:
-        for frame in frames:
-            scene.frame_set(int(frame))
-            models.append(camera_model(camera, scene))
-    finally:
-        scene.frame_set(current, subframe=subframe)
+    models = camera_models_for_frames(camera, scene, frames)
     matrices = np.array([m.matrix_world for m in models], dtype=float)
     return matrices[:, :3, 3].copy(), matrices, models
+
+
+def current_camera_model(camera, scene):
+    """The camera as the scene shows it now, without asking for a depsgraph evaluation.
+
+    For frame-change handlers: in ``frame_change_pre`` the original object still holds the
+    previous frame's evaluated transform (or where a user just moved it), the same moment
+    the fragments show. Evaluating the depsgraph from inside a handler would step the world.
+    """
+    return camera_model(camera, scene, evaluate=False)
 
 
 def frame_geometry(models):

@@ -89,3 +89,30 @@ def scene_signature(scene):
         ),
         "frame": scene.frame_current,
     }
+
+
+def build_paper_shot(count=125, frame_end=48, bake=True):
+    """The paper's scene (scenes/paper_cube.py) at test size: GRID fragments, exploded, baked.
+
+    Returns (scene, fragments).
+    """
+    import sys
+    from pathlib import Path
+
+    import bpy
+
+    scenes = str(Path(__file__).resolve().parent.parent / "scenes")
+    if scenes not in sys.path:
+        sys.path.insert(0, scenes)
+    import paper_cube
+
+    from camdodge_addon import explosion, fracture
+
+    source = paper_cube.build(bpy.context)
+    scene = bpy.context.scene
+    scene.frame_end = frame_end
+    fragments = fracture.fracture(source, method="GRID", count=count, progress=False)
+    explosion.explode(fragments, scene=scene, frame_end=frame_end, **paper_cube.SHOT["explosion"])
+    if bake:
+        explosion.bake(scene, progress=False)
+    return scene, list(fragments)

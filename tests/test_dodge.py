@@ -1,0 +1,209 @@
+"""Camera dodge on the paper's shot at test size: it works, re-bakes exactly, and is clean."""
+
+import numpy as np
+import pytest
+from helpers_scene import build_paper_shot, scene_signature
+
+FRAMES = 48
+
+
+def _dodge_settings():
+    import paper_cube
+
+    return dict(paper_cube.SHOT["dodge"])
+
+
+def _trajectories(scene, fragments):
+    from camdodge_addon import explosion
+
+    frames = np.arange(scene.frame_start, scene.frame_end + 1)
+    return explosion.read_transforms(fragments, frames, scene=scene)[0]
+
+
+@pytest.fixture
+def shot(scene):
+    return build_paper_shot(count=125, frame_end=FRAMES)
+
+
+def test_dodge_clears_the_camera_and_rebakes_exactly(shot):
+    from camdodge_addon import dodge
+
+    scene, fragments = shot
+    result = dodge.dodge(scene, progress=False, **_dodge_settings())
+    assert result.hits_before > 0, "the plain shot must threaten the camera, or this proves nothing"
+    assert result.clip_before > 0
+    assert result.hits_after == 0
+    assert result.clip_after == 0
+    assert result.rebake_max_deviation_m < 1e-3
+    history = np.array(result.candidates_per_frame)
+    assert len(history) == FRAMES
+    assert history.max() > 0 and history[-1] < history.max()  # candidates fall over time
+    assert 0 < result.touched < len(fragments)  # only fragments in danger are nudged
+    assert 0 < result.actuated < len(fragments)
+    results = scene.camdodge.results
+    assert results.valid and results.hits_after == 0 and results.hits_before == result.hits_before
+    assert scene.rigidbody_world.point_cache.is_baked
+
+
+def test_dodging_twice_equals_once_and_clear_restores_the_plain_bake(shot):
+    from camdodge_addon import actuators, dodge
+
+    scene, fragments = shot
+    plain = _trajectories(scene, fragments)
+    dodge.dodge(scene, progress=False, verify=False, **_dodge_settings())
+    once = _trajectories(scene, fragments)
+    assert np.abs(once - plain).max() > 0.05  # the dodge changed the shot
+    dodge.dodge(scene, progress=False, verify=False, **_dodge_settings())
+    np.testing.assert_array_equal(_trajectories(scene, fragments), once)
+    assert (
+        len([o for o in actuators.actuator_objects(scene) if o["camdodge_actuator"] == "anchor"])
+        == 1
+    )
+    assert dodge.clear_dodge(scene, progress=False)
+    assert actuators.actuator_objects(scene) == []
+    np.testing.assert_array_equal(_trajectories(scene, fragments), plain)
+    assert not scene.camdodge.results.valid
+
+
+def test_pushes_only_airborne_fragments_and_leaves_everything_else_alone(shot):
+    import bpy
+
+    from camdodge_addon import dodge, evaluation, explosion
+
+    scene, fragments = shot
+    # A user's own rigid body, far from the blast: nothing of the dodge may reach it.
+    bpy.ops.mesh.primitive_cube_add(size=0.3, location=(6.0, 6.0, 3.0))
+    bystander = bpy.context.object
+    scene.rigidbody_world.collection.objects.link(bystander)
+    bystander.rigid_body.mass = 2.0
+    explosion.bake(scene, progress=False)
+    weights = scene.rigidbody_world.effector_weights
+    weights_before = (weights.gravity, weights.all, weights.force, weights.collection)
+    body_before = (
+        bystander.rigid_body.type,
+        bystander.rigid_body.mass,
+        bystander.rigid_body.friction,
+    )
+    frames = np.arange(scene.frame_start, scene.frame_end + 1)
+    bystander_plain = explosion.read_transforms([bystander], frames, scene=scene)[0]
+
+    dodge.dodge(scene, progress=False, verify=False, **_dodge_settings())
+    np.testing.assert_array_equal(
+        explosion.read_transforms([bystander], frames, scene=scene)[0], bystander_plain
+    )
+    assert (weights.gravity, weights.all, weights.force, weights.collection) == weights_before
+    assert (
+        bystander.rigid_body.type,
+        bystander.rigid_body.mass,
+        bystander.rigid_body.friction,
+    ) == body_before
+
+    positions = _trajectories(scene, fragments)
+    delta_v = evaluation.keyed_delta_v(scene, fragments, frames)  # over the step into frame i
+    radii = dodge.bounding_radii(fragments)
+    ground = scene.camdodge.explosion.ground_z
+    touched_ground = positions[:, :, 2] - radii <= ground + dodge.GROUND_TOLERANCE_M
+    landed_before = np.cumsum(touched_ground, axis=0) > 0  # landed at or before frame i
+    pushed = np.linalg.norm(delta_v, axis=2) > 0
+    assert pushed.any()
+    # A push keyed at frame i-1 was decided from the state of frame i-2.
+    assert not (pushed[2:] & landed_before[:-2]).any()
+
+
+def test_live_mode_steers_a_camera_moved_by_hand(scene):
+    """The paper's game case: nobody knows where the camera goes; it still is not hit."""
+    import bpy
+
+    from camdodge_addon import dodge, explosion
+    from camdodge_addon.core import metrics
+
+    scene, fragments = build_paper_shot(count=125, frame_end=FRAMES, bake=False)
+    camera = scene.camera
+    scene.frame_set(scene.frame_start)
+    start = np.array(camera.matrix_world.translation)
+    camera.animation_data_clear()  # the user drives it: no keys to peek at
+    fps = scene.render.fps
+
+    def run(live):
+        rng = np.random.default_rng(5)
+        explosion.free_bake(scene)
+        camera.location = start
+        if live:
+            dodge.start_live(
+                scene,
+                camera_speed=1.5,
+                **{k: v for k, v in _dodge_settings().items() if k != "camera_speed"},
+            )
+
+        def user_moves_camera(scene_, depsgraph=None):
+            # Forward at about 1 m/s with a random sideways wobble, never faster than 1.5 m/s.
+            step = np.array([rng.uniform(-0.6, 0.6), 1.0, rng.uniform(-0.4, 0.4)])
+            step *= min(1.0, 1.5 / np.linalg.norm(step))
+            camera.location = np.array(camera.location) + step / fps
+
+        bpy.app.handlers.frame_change_pre.append(user_moves_camera)
+        positions, cameras = [], []
+        try:
+            cache = scene.rigidbody_world.point_cache
+            for frame in range(cache.frame_start, scene.frame_end + 1):
+                scene.frame_set(frame)
+                positions.append([np.array(f.matrix_world.translation) for f in fragments])
+                cameras.append(np.array(camera.matrix_world.translation))
+        finally:
+            bpy.app.handlers.frame_change_pre.remove(user_moves_camera)
+        radii = dodge.bounding_radii(fragments)
+        hits, _ = metrics.camera_hits(np.array(positions), radii, np.array(cameras), 0.35)
+        return int(hits.sum())
+
+    assert run(live=False) > 0
+    assert run(live=True) == 0
+    assert scene.camdodge.dodge.live
+    assert dodge.stop_live(scene)
+    assert not scene.camdodge.dodge.live
+    from camdodge_addon import actuators
+
+    assert actuators.actuator_objects(scene) == []  # switching live off cleans its motors up
+
+
+@pytest.mark.parametrize(
+    "case", ["no_world", "no_camera", "disabled_world", "bad_mode", "negative_k", "bad_range"]
+)
+def test_bad_input_is_refused_and_leaves_the_scene_as_it_was(scene, case):
+    from camdodge_addon import dodge
+    from camdodge_addon.errors import CamDodgeError
+
+    settings = {}
+    if case == "no_world":
+        import paper_cube
+
+        paper_cube.build(__import__("bpy").context)
+    else:
+        scene, _ = build_paper_shot(count=27, frame_end=24)
+    if case == "no_camera":
+        scene.camera = None
+    elif case == "disabled_world":
+        scene.rigidbody_world.enabled = False
+    elif case == "bad_mode":
+        settings["mode"] = "TELEPORT"
+    elif case == "negative_k":
+        settings["k"] = -1.0
+    elif case == "bad_range":
+        settings["frame_end"] = 500
+    before = scene_signature(scene)
+    with pytest.raises(CamDodgeError) as error:
+        dodge.dodge(scene, progress=False, **settings)
+    assert str(error.value)  # a message for people
+    assert scene_signature(scene) == before
+
+
+def test_operators_dodge_and_clear(shot):
+    import bpy
+
+    scene, _ = shot
+    assert bpy.ops.camdodge.dodge(verify=False) == {"FINISHED"}
+    assert scene.camdodge.results.valid and scene.camdodge.results.hits_after == 0
+    assert bpy.ops.camdodge.clear_dodge() == {"FINISHED"}
+    camera = scene.camera
+    scene.camera = None
+    assert not bpy.ops.camdodge.dodge.poll()
+    scene.camera = camera
