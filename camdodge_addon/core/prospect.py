@@ -30,7 +30,7 @@ ZERO_GRAVITY_MPS2 = 1e-9
 """Gravity shorter than this (m/s^2) is treated as zero: straight-line flight."""
 
 _NEWTON_MAX_ITERATIONS = 60
-_NEWTON_TOLERANCE_S = 1e-12
+_NEWTON_TOLERANCE_S = 1e-9  # step size at exit (s); the error left is far smaller
 
 
 # --------------------------------------------------------------------------- validation
@@ -298,34 +298,44 @@ def _solve_screened(a4, a3, a2, a1, a0, lo, hi):
 
 
 def _bracketed_newton(a4, a3, a2, a1, a0, left, right, start):
-    """Root of a polynomial that is > 0 at ``left``, <= 0 at ``right``, monotone between."""
+    """Root of a polynomial that is > 0 at ``left``, <= 0 at ``right``, monotone between.
+
+    Each step solves the local quadratic (second-order Taylor) model instead of the tangent:
+    cubic convergence, and no slow crawl toward roots next to a minimum (grazing fragments,
+    where plain Newton halves its step each iteration). Steps leaving the bracket bisect.
+    """
     root = np.empty_like(left)
     active = np.arange(left.size)
     t = start
+    b3, b2 = 3.0 * a3, 2.0 * a2  # derivative coefficients
+    c4, c3 = 6.0 * a4, 3.0 * a3  # half second derivative: c4 t^2 + c3 t + a2
     with np.errstate(invalid="ignore", divide="ignore"):
         for _ in range(_NEWTON_MAX_ITERATIONS):
-            value = _poly(a4, a3, a2, a1, a0, t)
-            slope = ((4.0 * a4 * t + 3.0 * a3) * t + 2.0 * a2) * t + a1
+            value = (((a4 * t + a3) * t + a2) * t + a1) * t + a0
+            slope = (((4.0 * a4) * t + b3) * t + b2) * t + a1
+            half_curve = (c4 * t + c3) * t + a2
             outside = value > 0.0
-            left = np.where(outside, t, left)
-            right = np.where(outside, right, t)
-            step = value / slope
-            newton = t - step
-            # Newton while it stays inside the bracket, bisection otherwise. Converged when the
-            # Newton step is below tolerance (also when round-off makes the value exactly 0).
-            done = (np.abs(step) <= _NEWTON_TOLERANCE_S * (1.0 + np.abs(t))) | (
-                right - left <= _NEWTON_TOLERANCE_S
-            )
-            usable = (newton >= left) & (newton <= right)
-            t = np.where(usable, newton, 0.5 * (left + right))
+            np.copyto(left, t, where=outside)
+            np.copyto(right, t, where=~outside)
+            # Smallest root of value + slope*d + half_curve*d^2 (Newton if it has none).
+            disc = np.sqrt(slope * slope - 4.0 * value * half_curve)
+            step = 2.0 * value / (slope + np.copysign(disc, slope))
+            step = np.where(np.isfinite(step), step, value / slope)
+            t_next = t - step
+            done = np.abs(step) <= _NEWTON_TOLERANCE_S
+            done |= right - left <= _NEWTON_TOLERANCE_S
+            usable = (t_next >= left) & (t_next <= right)
+            t = np.where(usable, t_next, 0.5 * (left + right))
             if done.any():
                 # Never report a time before the entry: the right end is inside.
                 root[active[done]] = np.minimum(np.maximum(t[done], left[done]), right[done])
                 keep = ~done
+                if not keep.any():
+                    active = active[keep]
+                    break
                 active, t, left, right = active[keep], t[keep], left[keep], right[keep]
                 a3, a2, a1, a0 = a3[keep], a2[keep], a1[keep], a0[keep]
-                if not active.size:
-                    break
+                b3, b2, c3 = b3[keep], b2[keep], c3[keep]
     if active.size:  # iteration cap reached: the bracket is still a valid answer
         root[active] = right
     return root
