@@ -142,19 +142,23 @@ def _ground_time(z, vz, gz, ground_z, fragment_radius, horizon):
     if abs(gz) < ZERO_GRAVITY_MPS2:
         gz = 0.0
     height = z - (fragment_radius + ground_z)
-    # 0.5*gz*t^2 + vz*t + height = 0; pick the first positive root in a cancellation-free form.
-    disc = vz * vz - (2.0 * gz) * height
+    # 0.5*gz*t^2 + vz*t + height = 0: the first positive root.
     with np.errstate(invalid="ignore", divide="ignore"):
-        root_disc = np.sqrt(np.maximum(disc, 0.0))
-        landing = (2.0 * height) / (root_disc - vz)  # vz < 0 (any gz)
-        if gz < 0.0:
-            landing = np.where(vz < 0.0, landing, (vz + root_disc) / -gz)
-        else:
+        if gz < 0.0:  # the usual case: exactly one positive root for height > 0
+            disc = vz * vz
+            disc -= (2.0 * gz) * height
+            landing = np.sqrt(disc)
+            landing += vz
+            landing *= 1.0 / -gz
+        else:  # zero or upward gravity: lands only when falling fast enough
+            disc = vz * vz - (2.0 * gz) * height
+            landing = (2.0 * height) / (np.sqrt(np.maximum(disc, 0.0)) - vz)
             landing[(vz >= 0.0) | (disc < 0.0)] = np.inf
     landing[height <= 0.0] = 0.0
     cap = DEFAULT_HORIZON_S if horizon is None else float(horizon)
     if horizon is None:
-        landing[np.isinf(landing)] = cap
+        if gz >= 0.0:
+            landing[np.isinf(landing)] = cap
         return landing
     return np.minimum(landing, cap)
 
