@@ -11,21 +11,26 @@ from .core.camera import CameraModel
 from .errors import CamDodgeError
 
 
-def camera_model(cam_obj, scene, depsgraph=None):
+def camera_model(cam_obj, scene, depsgraph=None, *, evaluate=True):
     """CameraModel of ``cam_obj`` as evaluated at the scene's current frame.
 
     Uses the evaluated object (parents, constraints, drivers and animation applied) and the
-    scene's render resolution and pixel aspect. Raises CamDodgeError for a non-camera object
-    or a panoramic camera.
+    scene's render resolution and pixel aspect. ``evaluate=False`` reads the object as it is
+    (its ``matrix_world`` is already evaluated after a frame change): for frame-change
+    handlers, where asking for the evaluated depsgraph is unsafe. Raises CamDodgeError for a
+    non-camera object or a panoramic camera.
     """
     import bpy
 
     if cam_obj is None or getattr(cam_obj, "type", None) != "CAMERA":
         name = getattr(cam_obj, "name", cam_obj)
         raise CamDodgeError(f"{name!r} is not a camera object")
-    if depsgraph is None:
-        depsgraph = bpy.context.evaluated_depsgraph_get()
-    evaluated = cam_obj.evaluated_get(depsgraph)
+    if not evaluate:  # frame-change handlers: take the object as it is now, no evaluation
+        evaluated = cam_obj
+    else:
+        if depsgraph is None:
+            depsgraph = bpy.context.evaluated_depsgraph_get()
+        evaluated = cam_obj.evaluated_get(depsgraph)
     data = evaluated.data
     if data.type not in ("PERSP", "ORTHO"):
         raise CamDodgeError(
