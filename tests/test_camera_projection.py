@@ -121,6 +121,9 @@ def test_camera_model_uses_evaluated_parent_and_constraints(scene):
     np.testing.assert_allclose(right, [1.0, 0.0, 0.0], atol=1e-6)
     x, y, depth = project_to_frame(np.array([[1.0, 10.0, 2.0]]), model)
     np.testing.assert_allclose([x[0], y[0], depth[0]], [0.0, 0.0, 10.0], atol=1e-6)
+    # Without evaluation (frame-change handlers) the updated object gives the same model.
+    plain = camera_model(cam, scene, evaluate=False)
+    np.testing.assert_allclose(plain.matrix_world, model.matrix_world, atol=1e-6)
 
 
 def test_camera_models_for_frames_follow_animation_and_restore_frame(scene):
