@@ -9,7 +9,7 @@ for all fragments at once:
 1. the critical points of the quartic (roots of its derivative, a cubic, in closed form)
    split the interval into pieces on which it is monotone;
 2. the first piece whose end is inside the region holds the entry time, bracketed;
-3. safeguarded Newton in that bracket polishes it to ~1e-12 s.
+3. a safeguarded Newton-type iteration in that bracket polishes it to better than 1e-9 s.
 
 Only numpy is imported. All inputs are plain arrays; nothing here knows about Blender.
 """
@@ -216,8 +216,8 @@ def earliest_entry(a4, a3, a2, a1, a0, lo, hi):
 
     a4 is a scalar >= 0 shared by all rows (a4 == 0 needs a3 == 0); the other arguments are
     (K,) arrays, lo may also be a scalar. Rows with lo > hi have no interval and return +inf.
-    Exact up to ~1e-12 in t (safeguarded Newton in a bracket on which the polynomial is
-    monotone).
+    Exact to better than 1e-9 in t: a safeguarded, cubically convergent Newton-type iteration
+    inside a bracket on which the polynomial is monotone.
     """
     a4 = float(a4)
     result = np.full(a0.shape, np.inf)
