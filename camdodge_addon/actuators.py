@@ -14,11 +14,13 @@ property from a handler while the world simulates crashes Blender, keys do not, 
 stay so that a later plain bake reproduces the pass.
 
 Timing (measured, tests/test_actuators.py): a value keyed at frame f acts on the step from
-f to f+1. In roughly 1 process in 30 Blender applies it one step earlier (the order of the
-motor's animation and the simulation step is not fixed by the dependency graph; keying the
-empty's transform or adding a driver does not pin it). Within one process it never changes,
-so a pass and its re-bake agree; across processes a dodged shot can differ by that one
-step, which is why the baked result, not a re-simulation, is what gets saved and rendered.
+f to f+1. Blender does not order a constraint's animation before the rigid body step, so
+in about 1 process in 30 it acts one step earlier instead; keying the empty's transform or
+adding a driver does not pin it, and setting the motor directly from a handler resets the
+cache (its RNA update), so keys are the only safe input. Within one dependency graph the
+order never changes: a pass and its re-bake agree exactly, and a repeated dodge reuses the
+same motors so that it agrees too. Across processes a dodged shot can differ by that one
+step, which is why the baked cache, saved in the .blend, is the result that is rendered.
 """
 
 import math
@@ -121,7 +123,9 @@ class MotorBank:
                 empty["camdodge_actuator"] = "motor"
                 empty["camdodge_fragment"] = fragment.name
                 empty.empty_display_size = 0.05
-                empty.location = fragment.matrix_world.translation
+                # The pivot must sit on the fragment's centre of mass when the world is built
+                # (in the rest pose), or the push would also twist it.
+                empty.location = _rest_location(fragment)
                 empty.rotation_euler = rotation
                 collection.objects.link(empty)
                 world.constraints.objects.link(empty)  # creates the constraint data
@@ -212,6 +216,11 @@ class MotorBank:
                 sign = -np.sign(self._velocity_curves[row][axis].evaluate(frame))
                 out[row, axis] = size * sign
         return out
+
+
+def _rest_location(fragment):
+    rest = fragment.get("camdodge_rest_location")  # written by explosion.explode
+    return tuple(rest) if rest is not None else tuple(fragment.matrix_world.translation)
 
 
 def remove_actuators(scene):
