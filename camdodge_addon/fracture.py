@@ -187,13 +187,16 @@ def _compute(source, method, count, grid, seed, cluster, center, noise, progress
             box_tags[face] = int(np.flatnonzero(match)[0])
 
     rng = np.random.default_rng(seed)
+    bounds = (np.where(cut_planes[:, None], plane_n, 0.0), np.where(cut_planes, plane_h, 1.0))
     if method == "GRID":
         n = grid if grid is not None else core.grid_size(count)
         n_cells = n**3
         reference = core.grid_seeds(source.low, source.high, n, noise, rng)
         if noise > 0:
             # Voronoi cells of jittered box centres: even sizes, irregular shapes.
-            cells = core.voronoi_cells(reference, source.low, source.high, box_tags, eps)
+            cells = core.voronoi_cells(
+                reference, source.low, source.high, box_tags, eps, bounds=bounds
+            )
         else:
             cells = core.grid_cells(source.low, source.high, n, box_tags)
     else:
@@ -217,12 +220,11 @@ def _compute(source, method, count, grid, seed, cluster, center, noise, progress
         def on_round(done_rounds, alive):
             progress.update(min(done_rounds, 40))
 
-        cells = core.voronoi_cells(seeds, source.low, source.high, box_tags, eps, on_round=on_round)
+        cells = core.voronoi_cells(
+            seeds, source.low, source.high, box_tags, eps, on_round=on_round, bounds=bounds
+        )
         reference = seeds
-    cells = core.clip_to_planes(
-        cells, np.where(cut_planes[:, None], plane_n, 0.0), np.where(cut_planes, plane_h, 1.0),
-        n_cells, eps,
-    )  # fmt: skip
+    cells = core.clip_to_planes(cells, bounds[0], bounds[1], n_cells, eps)
     volume, centroid = core.volumes_centroids(cells, n_cells, reference)
     planes = (plane_n, plane_h, plane_of_polygon, centroids)
     return cells, n_cells, volume, centroid, planes, convex

@@ -105,6 +105,30 @@ def test_voronoi_cells_are_exact_closed_and_partition_the_box(n):
     assert set(np.unique(cells.polygon_tag)) <= {core.INTERIOR, 0, 1, 2, 3, 4, 5}
 
 
+def test_early_clip_to_bounds_gives_the_same_cells():
+    signs = np.array([[x, y, z] for x in (-1, 1) for y in (-1, 1) for z in (-1, 1)], float)
+    normals, offsets = signs / np.sqrt(3), np.full(8, 1 / np.sqrt(3))
+    rng = np.random.default_rng(9)
+    seeds = rng.uniform(LOW, HIGH, (4000, 3))
+    seeds = seeds[np.abs(seeds).sum(axis=1) < 1][:150]  # inside the octahedron
+    n = len(seeds)
+    late = core.clip_to_planes(
+        core.voronoi_cells(seeds, LOW, HIGH, np.arange(6) + 8, EPS, first_k=4),
+        normals, offsets, n, EPS,
+    )  # fmt: skip
+    early = core.clip_to_planes(
+        core.voronoi_cells(seeds, LOW, HIGH, np.arange(6) + 8, EPS, first_k=4,
+                           bounds=(normals, offsets)),
+        normals, offsets, n, EPS,
+    )  # fmt: skip
+    v_late, c_late = core.volumes_centroids(late, n, seeds)
+    v_early, c_early = core.volumes_centroids(early, n, seeds)
+    assert v_late.sum() == pytest.approx(4 / 3, rel=1e-10)
+    assert np.allclose(v_early, v_late, rtol=1e-9) and np.allclose(c_early, c_late)
+    directed, uses, euler = edge_use_and_euler(early, n)
+    assert (uses == 2).all() and (directed == 1).all() and (euler == 2).all()
+
+
 def test_voronoi_is_deterministic():
     seeds = np.random.default_rng(3).uniform(LOW, HIGH, (100, 3))
     a = core.weld(core.voronoi_cells(seeds, LOW, HIGH, np.arange(6), EPS), 100)

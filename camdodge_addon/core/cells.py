@@ -291,10 +291,14 @@ def _farthest_corner_distance(cells, seeds, n_cells):
     return radius
 
 
-def voronoi_cells(seeds, low, high, box_tags, eps, first_k=24, on_round=None):
+def voronoi_cells(seeds, low, high, box_tags, eps, first_k=24, on_round=None, bounds=None):
     """Voronoi cells of ``seeds`` inside the box [low, high], exact by the security radius.
 
-    ``box_tags`` (6,) tags the box faces (-x, +x, -y, +y, -z, +z). Returns ``Cells``.
+    ``box_tags`` (6,) tags the box faces (-x, +x, -y, +y, -z, +z). ``bounds``: optional
+    (normals, offsets) of a convex solid inside the box; the cells still open after
+    ``first_k`` rounds (those reaching far into the box's corners) are clipped to it then,
+    which shrinks their security radius a lot (clipping order does not change the result).
+    Returns ``Cells``.
     """
     seeds = np.asarray(seeds, float)
     n = len(seeds)
@@ -311,6 +315,8 @@ def voronoi_cells(seeds, low, high, box_tags, eps, first_k=24, on_round=None):
         if round_index == neighbours.shape[1]:
             if round_index >= n - 1:
                 break  # every other seed has been used
+            if bounds is not None and round_index == first_k:
+                working = clip_to_planes(working, bounds[0], bounds[1], n, eps)
             k = min(2 * k, n - 1)
             rows = np.flatnonzero(alive)
             more, more_distance = nearest_neighbours(seeds, rows, k)
