@@ -9,18 +9,17 @@ per motor per frame whatever the body count, and touches nothing else in the sho
 
 Each fragment gets motors along world X, Y and Z. The sign of the push is the sign of the
 keyed target velocity (-1e4 pushes along +X), its size the keyed max impulse. Keys are
-CONSTANT and written only when a value changes, directly on the F-curves: setting the RNA
-property from a handler while the world simulates crashes Blender, keys do not, and they
-stay so that a later plain bake reproduces the pass.
+CONSTANT and written only when a value changes, directly on the F-curves: setting the
+property through RNA resets the simulation cache (and from a handler while the world
+simulates, crashes Blender); keys do not, and they stay so that a later plain bake
+reproduces the pass.
 
-Timing (measured, tests/test_actuators.py): a value keyed at frame f acts on the step from
-f to f+1. Blender does not order a constraint's animation before the rigid body step, so
-in about 1 process in 30 it acts one step earlier instead; keying the empty's transform or
-adding a driver does not pin it, and setting the motor directly from a handler resets the
-cache (its RNA update), so keys are the only safe input. Within one dependency graph the
-order never changes: a pass and its re-bake agree exactly, and a repeated dodge reuses the
-same motors so that it agrees too. Across processes a dodged shot can differ by that one
-step, which is why the baked cache, saved in the .blend, is the result that is rendered.
+Timing, measured (tests/test_actuators.py): a value keyed at frame f pushes over the step
+from f-1 to f, so a key written in ``frame_change_pre`` of f acts at once. That holds only
+because each motor lives on a tiny passive body of the rigid body world with a keyed
+transform: the world's step then waits for that object's animation. On a plain empty the
+dependency graph does not order the two, and the key reached Bullet one step late in most
+processes and on time in about 1 in 30 (measured over 40 processes each way).
 """
 
 import math
@@ -31,6 +30,7 @@ import numpy as np
 from . import compat
 
 ANCHOR_NAME = "CamDodge Anchor"
+HOST_MESH_NAME = "CamDodge Motor Host"
 COLLECTION_NAME = "CamDodge Actuators"
 IMPULSE_PATH = "rigid_body_constraint.motor_lin_max_impulse"
 VELOCITY_PATH = "rigid_body_constraint.motor_lin_target_velocity"
@@ -76,22 +76,32 @@ def _find_layer_collection(layer, name):
     return None
 
 
-def _make_anchor(scene, collection, rigidbody_world):
-    mesh = bpy.data.meshes.new(ANCHOR_NAME)
+def _tetrahedron(name, size):
+    mesh = bpy.data.meshes.new(name)
+    h = size / 2
     mesh.from_pydata(
-        [(-0.5, -0.5, 0), (0.5, -0.5, 0), (0, 0.5, 0), (0, 0, 0.5)],
+        [(-h, -h, 0), (h, -h, 0), (0, h, 0), (0, 0, h)],
         [],
         [(0, 1, 2), (0, 1, 3), (1, 2, 3), (2, 0, 3)],
     )
-    anchor = bpy.data.objects.new(ANCHOR_NAME, mesh)
+    return mesh
+
+
+def _add_passive_body(obj, world):
+    """Make ``obj`` a passive body alone on the actuators' collision layer."""
+    world.collection.objects.link(obj)  # creates the rigid body data at once
+    body = obj.rigid_body
+    body.type = "PASSIVE"
+    body.collision_collections = [i == ANCHOR_LAYER for i in range(20)]
+
+
+def _make_anchor(scene, collection, rigidbody_world):
+    anchor = bpy.data.objects.new(ANCHOR_NAME, _tetrahedron(ANCHOR_NAME, 1.0))
     anchor.location = ANCHOR_LOCATION
     anchor["camdodge_actuator"] = "anchor"
     anchor.hide_render = True
     collection.objects.link(anchor)
-    rigidbody_world.collection.objects.link(anchor)  # creates the rigid body data
-    body = anchor.rigid_body
-    body.type = "PASSIVE"
-    body.collision_collections = [i == ANCHOR_LAYER for i in range(20)]
+    _add_passive_body(anchor, rigidbody_world)
     return anchor
 
 
@@ -116,20 +126,28 @@ class MotorBank:
         if world.constraints is None:
             world.constraints = bpy.data.collections.new("RigidBodyConstraints")
         bank.anchor = _make_anchor(scene, collection, world)
+        host_mesh = _tetrahedron(HOST_MESH_NAME, 0.002)
         for fragment in bank.fragments:
             row = []
             for axis, rotation in enumerate(AXIS_ROTATIONS):
-                empty = bpy.data.objects.new(f"CamDodge Motor {fragment.name} {'XYZ'[axis]}", None)
-                empty["camdodge_actuator"] = "motor"
-                empty["camdodge_fragment"] = fragment.name
-                empty.empty_display_size = 0.05
+                name = f"CamDodge Motor {fragment.name} {'XYZ'[axis]}"
+                host = bpy.data.objects.new(name, host_mesh)
+                host["camdodge_actuator"] = "motor"
+                host["camdodge_fragment"] = fragment.name
+                host.hide_render = True
                 # The pivot must sit on the fragment's centre of mass when the world is built
                 # (in the rest pose), or the push would also twist it.
-                empty.location = _rest_location(fragment)
-                empty.rotation_euler = rotation
-                collection.objects.link(empty)
-                world.constraints.objects.link(empty)  # creates the constraint data
-                constraint = empty.rigid_body_constraint
+                host.location = _rest_location(fragment)
+                host.rotation_euler = rotation
+                collection.objects.link(host)
+                _add_passive_body(host, world)
+                # A keyed transform ties the host's animation (the motor keys included) to
+                # the simulation step: without it Blender may apply a key one step late.
+                compat.set_keys(
+                    compat.ensure_fcurve(host, "location", 0), [0.0], [host.location.x], "CONSTANT"
+                )
+                world.constraints.objects.link(host)  # creates the constraint data
+                constraint = host.rigid_body_constraint
                 constraint.type = "MOTOR"
                 constraint.object1 = bank.anchor
                 constraint.object2 = fragment
@@ -138,7 +156,7 @@ class MotorBank:
                 constraint.motor_lin_target_velocity = -SATURATED_VELOCITY
                 constraint.motor_lin_max_impulse = 0.0
                 constraint.disable_collisions = True
-                row.append(empty)
+                row.append(host)
             bank.motors.append(row)
         bank._bind_curves(reset=True)
         return bank
@@ -188,7 +206,7 @@ class MotorBank:
         self._bind_curves(reset=True)
 
     def write(self, frame, forces):
-        """Key world-space ``forces`` (M,3) in newtons at ``frame`` (acts on the step into it).
+        """Key world-space ``forces`` (M,3) in newtons at ``frame``: the push over the step into it.
 
         Only changed values get a key: idle motors cost nothing to write.
         """
@@ -231,8 +249,9 @@ def remove_actuators(scene):
         with bpy.context.temp_override(scene=scene, point_cache=world.point_cache):
             bpy.ops.ptcache.free_bake()
         _remove_constraints(objects)
-        if ANCHOR_NAME in world.collection.objects:
-            world.collection.objects.unlink(world.collection.objects[ANCHOR_NAME])
+        for obj in objects:
+            if obj.name in world.collection.objects:
+                world.collection.objects.unlink(obj)
     for obj in objects:
         anim = obj.animation_data
         action = anim.action if anim else None

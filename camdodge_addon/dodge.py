@@ -252,7 +252,7 @@ class Controller:
         self.last_frame = None
         self.last_positions = None
         self.candidates_per_frame = {}
-        # frame f -> (N,3) acceleration keyed at f, acting on the step from f to f+1
+        # frame f -> (N,3) acceleration keyed at f, acting on the step from f-1 into f
         self.pushes = {}
         self.unactuated = np.zeros(n, dtype=bool)
         self.bank.reset_keys()
@@ -270,7 +270,7 @@ class Controller:
         positions = self.reader.positions()  # the state of frame - 1
         velocities = (positions - self.last_positions) * self.fps
         if frame - 1 > self.kinematic_end:  # the last step was dynamic: correct to end velocity
-            pushed = self.pushes.get(frame - 2, 0.0)  # what acted on the step into frame-1
+            pushed = self.pushes.get(frame - 1, 0.0)  # what acted on the step into frame-1
             velocities += (self.gravity + pushed) * self.dt * self.end_velocity_factor
         self.last_frame, self.last_positions = frame, positions
         if frame - 1 < self.kinematic_end:
@@ -278,10 +278,10 @@ class Controller:
         self.control(frame, positions, velocities)
 
     def control(self, frame, positions, velocities):
-        """Decide the push from the state of frame-1 and key it at ``frame``.
+        """Decide the push over the step into ``frame`` from the state of frame-1; key it.
 
-        A motor value keyed at ``frame`` acts on the step from ``frame`` to ``frame``+1
-        (actuators.py). Returns the (N,3) accelerations.
+        A motor value keyed at ``frame`` acts on the step from frame-1 into ``frame``
+        (actuators.py), so the push starts at once. Returns the (N,3) accelerations.
         """
         s = self.settings
         lowest = positions[:, 2] - self.radii
@@ -318,7 +318,7 @@ class Controller:
             steer = steering_forces(
                 positions,
                 candidate,
-                np.maximum(tau_c - self.dt, 0.0),  # the push keyed now starts one step later
+                tau_c,
                 camera,
                 k=s.k,
                 masses=self.masses,

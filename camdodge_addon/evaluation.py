@@ -31,8 +31,8 @@ def keyed_delta_v(scene, fragments, frames):
         return delta_v
     column = {f.name: i for i, f in enumerate(fragments)}
     dt = 1.0 / scene_fps(scene)
-    # A value keyed at frame f acts on the step from f to f+1 (actuators.py).
-    key_frames = np.asarray(frames, dtype=float) - 1.0
+    # The value keyed at frame f is the push over the step into f (actuators.py).
+    key_frames = np.asarray(frames, dtype=float)
     for fragment, row in zip(bank.fragments, bank.motors, strict=True):
         if fragment.name not in column:
             continue

@@ -35,17 +35,18 @@ def test_keyed_motors_push_with_the_asked_force_and_nothing_else(scene):
     accel = (positions[2:] - 2 * positions[1:-1] + positions[:-2]) * fps**2  # at frames[1:-1]
     gravity = np.array([0.0, 0.0, -9.81])
     mid = frames[1:-1]
-    # Keys at 8 and 16: full push on the steps 8->9 .. 15->16 (Blender applies a motor value
-    # keyed at frame f from the step after f; in a few processes out of a hundred it applies
-    # one step earlier, see actuators.py), so look inside and well outside that window.
-    during = (mid >= 9) & (mid <= 14)
-    after = mid >= 18
+    # Keys at 8 and 16: full push on the steps 7->8 .. 15->16; the second difference at f
+    # spans the steps into f and f+1, so it sees the whole push for f in 8..14.
+    during = (mid >= 8) & (mid <= 14)
+    after = mid >= 17
     expected = forces / masses[:2, None]
     np.testing.assert_allclose(
         accel[during][:, :2] - gravity, np.broadcast_to(expected, (during.sum(), 2, 3)), atol=2e-3
     )
     np.testing.assert_allclose(accel[after] - gravity, 0.0, atol=2e-3)
-    np.testing.assert_allclose(accel[mid <= 6] - gravity, 0.0, atol=2e-3)
+    np.testing.assert_allclose(accel[mid <= 5] - gravity, 0.0, atol=2e-3)
+    # The edges of the window: the push starts on the step into 8 and ends after 15 -> 16.
+    np.testing.assert_allclose(accel[mid == 7][0, :2] - gravity, 0.55 * expected, atol=2e-3)
     # Fragments without motors only feel gravity, all along.
     np.testing.assert_allclose(accel[:, 2:] - gravity, 0.0, atol=2e-3)
     assert (world.effector_weights.gravity, world.effector_weights.all) == weights_before
@@ -58,7 +59,7 @@ def test_keyed_forces_read_back_and_remove_restores_the_scene(scene):
     names_before = sorted(o.name for o in scene.objects)
     collections_before = sorted(c.name for c in bpy_collections())
     bank = actuators.MotorBank.create(scene, fragments[:3])
-    assert len(actuators.actuator_objects(scene)) == 3 * 3 + 1
+    assert len(actuators.actuator_objects(scene)) == 3 * 3 + 1  # motors and the anchor
     forces = np.array([[1.0, 0.0, -2.0], [0.0, 4.0, 0.0], [0.0, 0.0, 0.0]])
     assert bank.write(5, forces) == 3  # only non-zero components get keys
     assert bank.write(6, forces) == 0  # unchanged values cost nothing

@@ -55,16 +55,14 @@ def test_dodging_twice_equals_once_and_clear_restores_the_plain_bake(shot):
     assert np.abs(once - plain).max() > 0.05  # the dodge changed the shot
     motors = sorted(o.name for o in actuators.actuator_objects(scene))
     second = dodge.dodge(scene, progress=False, verify=False, **_dodge_settings())
-    # Nothing stacks: the same motors, the same fragments in danger, the same outcome. (The
-    # trajectories agree to the step: see actuators.py on Blender's evaluation order.)
+    # Nothing stacks, and the second dodge is the first to the bit.
     assert sorted(o.name for o in actuators.actuator_objects(scene)) == motors
-    assert (second.actuated, second.hits_before, second.hits_after, second.clip_after) == (
+    np.testing.assert_array_equal(_trajectories(scene, fragments), once)
+    assert (second.actuated, second.touched, second.effort_dv) == (
         first.actuated,
-        first.hits_before,
-        0,
-        0,
+        first.touched,
+        first.effort_dv,
     )
-    assert second.touched == pytest.approx(first.touched, abs=2)
     assert dodge.clear_dodge(scene, progress=False)
     assert actuators.actuator_objects(scene) == []
     np.testing.assert_array_equal(_trajectories(scene, fragments), plain)
