@@ -1,21 +1,53 @@
 """The CamDodge Python API: everything the panel does, as plain functions.
 
-    import camdodge_addon.api as cd          # or: from bl_ext.user_default.camdodge import api
+    import bpy
+    from camdodge_addon import api as cd     # installed: from bl_ext.user_default.camdodge import api
+
     fragments = cd.fracture(bpy.context.object, method="VORONOI", count=512, seed=1)
     cd.explode(fragments, speed=6.0)
     cd.bake(bpy.context.scene)
-    result = cd.dodge(bpy.context.scene)
+    result = cd.dodge(bpy.context.scene, mode="CONE", k=3.0)   # DodgeResult
+    metrics = cd.evaluate(bpy.context.scene)                     # dict, as metrics.json
+    cd.render(bpy.context.scene, "/tmp/frames", every=6)
+    cd.clear_dodge(bpy.context.scene)                            # back to the plain bake
+
+Or all steps at once with the scene's settings: ``cd.make_camera_safe(obj)``.
 
 Every function raises ``CamDodgeError`` (a ``ValueError``) with a message meant for people on
-bad input, and then leaves the scene as it was.
+bad input, and then leaves the scene as it was. The operators call these functions and
+nothing else, so a script does exactly what the panel does.
 """
 
 from .baselines import add_repel_field, add_wall, remove_baselines
+from .dodge import DodgeResult, DodgeSettings, clear_dodge, dodge, start_live, stop_live
 from .errors import CamDodgeError
+from .evaluation import evaluate
 from .explosion import bake, explode, free_bake, read_transforms
 from .fracture import fracture, restore_source
+from .pipeline import make_camera_safe
 from .render import render
 
-__all__ = ["CamDodgeError", "explode", "bake", "free_bake", "read_transforms"]
-__all__ += ["add_wall", "add_repel_field", "remove_baselines", "render"]
-__all__ += ["fracture", "restore_source"]
+__all__ = [
+    "CamDodgeError",
+    # the workflow, in order
+    "fracture",
+    "restore_source",
+    "explode",
+    "bake",
+    "free_bake",
+    "dodge",
+    "clear_dodge",
+    "start_live",
+    "stop_live",
+    "evaluate",
+    "render",
+    "make_camera_safe",
+    # reading results and settings
+    "read_transforms",
+    "DodgeResult",
+    "DodgeSettings",
+    # the baselines the evaluation compares with
+    "add_wall",
+    "add_repel_field",
+    "remove_baselines",
+]
