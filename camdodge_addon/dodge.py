@@ -362,6 +362,12 @@ def frame_change_pre(scene, depsgraph=None):
     controller.on_frame_change_pre(scene)
 
 
+@bpy.app.handlers.persistent
+def on_load_post(*_args):
+    """A new file: no controller of the old one may survive (live mode resumes lazily)."""
+    _active_controllers.clear()
+
+
 # --- trajectories and metrics ------------------------------------------------------------------
 
 
@@ -554,8 +560,8 @@ def start_live(scene=None, *, camera=None, **settings):
     """Steer live while the timeline plays on an unbaked cache (the camera may be moved).
 
     Motors are made up front (constraints cannot be added mid-simulation) for every fragment
-    the blast sends into the camera's reach sphere: with a top camera speed, that is every
-    fragment the camera could possibly meet. Returns the controller.
+    the blast sends into the camera's reach sphere (``launch_danger``): with a top camera
+    speed, that is every fragment the camera could possibly meet. Returns the controller.
     """
     scene = scene or bpy.context.scene
     options = DodgeSettings.from_scene(scene, **settings)
@@ -566,7 +572,10 @@ def start_live(scene=None, *, camera=None, **settings):
     cam_positions, _, _ = camera_track(scene, camera, np.arange(start, end + 1))
     camera_speed = options.camera_speed or measured_camera_speed(cam_positions, scene_fps(scene))
     camera_speed = camera_speed or LIVE_DEFAULT_CAMERA_SPEED
-    bank = actuators.MotorBank.create(scene, fragments)
+    danger = launch_danger(scene, fragments, cam_positions[0], options, camera_speed)
+    bank = actuators.MotorBank.create(
+        scene, [f for f, d in zip(fragments, danger, strict=True) if d]
+    )
     controller = Controller(
         scene,
         camera,
@@ -580,6 +589,56 @@ def start_live(scene=None, *, camera=None, **settings):
     _active_controllers[scene.name] = controller
     scene.camdodge.dodge.live = True
     return controller
+
+
+def launch_velocities(scene, fragments):
+    """Positions and velocities right after the blast, from the hand-off keys; None if absent.
+
+    The explosion keys each fragment at the blast frame S (rest) and S+1 (rest + v/fps), so
+    the launch state is known before anything is simulated.
+    """
+    from . import compat
+
+    blast = scene.camdodge.explosion.start_frame
+    positions = np.empty((len(fragments), 3))
+    velocities = np.empty((len(fragments), 3))
+    for i, obj in enumerate(fragments):
+        for axis in range(3):
+            fcurve = compat.find_fcurve(obj, "location", axis)
+            if fcurve is None:
+                return None
+            before, after = fcurve.evaluate(blast), fcurve.evaluate(blast + 1)
+            positions[i, axis] = after
+            velocities[i, axis] = (after - before) * scene_fps(scene)
+    return positions, velocities
+
+
+def launch_danger(scene, fragments, camera_position, settings, camera_speed):
+    """Fragments the blast sends into the camera's reach sphere (the paper's t = 0 test).
+
+    With a top camera speed, the sphere holds every place the camera can get to before a
+    fragment lands, so these are all the fragments it could meet, wherever it is driven;
+    the margin is doubled for fragments knocked off course by others. All fragments when
+    the launch is not known (a force-field launch, or a simulation made elsewhere).
+    """
+    launch = launch_velocities(scene, fragments)
+    if launch is None:
+        return np.ones(len(fragments), dtype=bool)
+    positions, velocities = launch
+    cache = scene.rigidbody_world.point_cache
+    candidate, _ = collision_prospect(
+        positions,
+        velocities,
+        camera_position,
+        camera_speed=camera_speed * 1.5,
+        gravity=shot_gravity(scene),
+        ground_z=scene.camdodge.explosion.ground_z,
+        safety_radius=2 * (settings.safety_radius + settings.margin),
+        fragment_radius=bounding_radii(fragments),
+        mode="SPHERE",
+        horizon=max((cache.frame_end - cache.frame_start) / scene_fps(scene), 1e-3),
+    )
+    return candidate
 
 
 def _start_live_from_handler(scene):

@@ -9,7 +9,10 @@ import bpy
 from . import dodge
 
 # (handler list name, function) pairs.
-HANDLERS = (("frame_change_pre", dodge.frame_change_pre),)
+HANDLERS = (
+    ("frame_change_pre", dodge.frame_change_pre),
+    ("load_post", dodge.on_load_post),
+)
 
 
 def _handler_list(name):
