@@ -1,7 +1,7 @@
 """The paper's experiment: a cube bursts in front of a camera that dollies toward it.
 
 A 1 m cube, its centre 2.6 m in front of a camera at 1.5 m height moving toward it at 1 m/s,
-is blown apart from just behind its centre into 512 boxes. Unsteered, several fragments hit
+is blown apart from 0.35 m behind its centre into 512 boxes. Unsteered, several fragments hit
 the camera and others cross the near clipping plane.
 """
 
@@ -16,7 +16,7 @@ SHOT = {
     "fps": 24,
     "fracture": {"method": "GRID", "count": 512, "seed": 0},
     "explosion": {
-        "center": (0.0, 0.25, 1.5),
+        "center": (0.0, 0.35, 1.5),
         "speed": 5.0,
         "randomness": 0.05,
         "up_bias": 0.1,

@@ -16,13 +16,13 @@ SHOT = {
     "fracture": {"method": "VORONOI", "count": 125, "seed": 3},
     "explosion": {
         "center": (0.15, 0.3, 1.2),
-        "speed": 6.0,
+        "speed": 5.0,
         "randomness": 0.08,
         "up_bias": 0.15,
         "spin": 4.0,
         "start_frame": 1,
     },
-    "dodge": {"mode": "CONE", "k": 3.0, "safety_radius": 0.35},
+    "dodge": {"mode": "CONE", "k": 3.0, "camera_speed": 1.0, "safety_radius": 0.35, "margin": 0.0},
 }
 
 
@@ -46,7 +46,8 @@ def build(context):
     camera = bpy.data.objects.new("CraneCamera", cam_data)
     scene.collection.objects.link(camera)
     scene.camera = camera
-    camera.rotation_euler = (math.radians(85), 0.0, math.radians(-20))
+    # Tilted 15 degrees up: the blast and the debris flying at the lens stay in the frame.
+    camera.rotation_euler = (math.radians(105), 0.0, math.radians(-20))
     with linear_keys(context):
         for frame, z in ((SHOT["frame_start"], 0.6), (SHOT["frame_end"], 3.6)):
             camera.location = (-0.8, -2.3, z)

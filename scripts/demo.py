@@ -1,0 +1,77 @@
+"""`make demo`: the paper's experiment through the whole evaluation, in a few minutes.
+
+    python scripts/demo.py [--out out/demo] [--update-docs] [--quiet]
+
+A 1 m cube bursts into 512 boxes in front of a camera dollying toward it (72 frames); it is
+run with no control, the invisible wall, the repelling field, the paper's settings and
+CamDodge (scripts/evaluate.py), and the camera's view is rendered with Cycles on the CPU at
+320x180 for the unsteered and the steered shot. Leaves in OUT: report.md and the figures,
+renders/, metrics.json and shot.blend (the CamDodge result, baked; open it in Blender and
+press play). Prints the table. --update-docs copies the figures to docs/figures/ for the
+README.
+"""
+
+import argparse
+import shutil
+import sys
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(ROOT / "scripts"))
+
+import evaluate  # noqa: E402
+
+DOC_FIGURES = ("views.png", "candidates.png", "top_view.png", "bars.png", "pile_up.png")
+
+
+def main(argv=None):
+    parser = argparse.ArgumentParser(prog="demo.py", description=__doc__.split("\n")[0])
+    parser.add_argument("--out", default=str(ROOT / "out" / "demo"))
+    parser.add_argument("--update-docs", action="store_true", help="copy figures to docs/")
+    parser.add_argument("--samples", type=int, default=4, help="Cycles samples per pixel")
+    parser.add_argument("--quiet", action="store_true")
+    options = parser.parse_args(sys.argv[1:] if argv is None else argv)
+    out = Path(options.out)
+    began = time.perf_counter()
+    args = [
+        "--scene",
+        "paper_cube",
+        "--methods",
+        ",".join(evaluate.METHODS),
+        "--json",
+        str(out / "metrics.json"),
+        "--report",
+        str(out),
+        "--blend",
+        str(out / "shot.blend"),
+        "--render",
+        "--resolution",
+        "320x180",
+        "--samples",
+        str(options.samples),
+    ]
+    if options.quiet:
+        args.append("--quiet")
+    code = evaluate.main(args)
+    if code != 0:
+        return code
+    if options.update_docs:
+        docs = ROOT / "docs" / "figures"
+        docs.mkdir(parents=True, exist_ok=True)
+        for name in DOC_FIGURES:
+            if (out / name).is_file():
+                shutil.copy2(out / name, docs / name)
+        print(f"demo: figures copied to {docs.relative_to(ROOT)}", file=sys.stderr)
+    print(
+        f"demo: report {out / 'report.md'}, open {out / 'shot.blend'} in Blender "
+        f"({time.perf_counter() - began:.0f} s)",
+        file=sys.stderr,
+    )
+    return 0
+
+
+if __name__ == "__main__":
+    code = main()
+    sys.stdout.flush()
+    sys.exit(code)
