@@ -1,7 +1,7 @@
 """The CamDodge Python API: everything the panel does, as plain functions.
 
     import bpy
-    from camdodge_addon import api as cd     # installed: from bl_ext.user_default.camdodge import api
+    from camdodge_addon import api as cd  # installed: from bl_ext.user_default.camdodge import api
 
     fragments = cd.fracture(bpy.context.object, method="VORONOI", count=512, seed=1)
     cd.explode(fragments, speed=6.0)
