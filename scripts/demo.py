@@ -25,6 +25,17 @@ import evaluate  # noqa: E402
 DOC_FIGURES = ("views.png", "candidates.png", "top_view.png", "bars.png", "pile_up.png")
 
 
+def small_png(source, target):
+    """Copy a PNG as 256 colours (renders' noise makes full-colour PNGs large in git)."""
+    try:
+        from PIL import Image  # comes with matplotlib
+    except ImportError:
+        shutil.copy2(source, target)
+        return
+    with Image.open(source) as image:
+        image.convert("RGB").quantize(colors=256).save(target, optimize=True)
+
+
 def main(argv=None):
     parser = argparse.ArgumentParser(prog="demo.py", description=__doc__.split("\n")[0])
     parser.add_argument("--out", default=str(ROOT / "out" / "demo"))
@@ -61,7 +72,7 @@ def main(argv=None):
         docs.mkdir(parents=True, exist_ok=True)
         for name in DOC_FIGURES:
             if (out / name).is_file():
-                shutil.copy2(out / name, docs / name)
+                small_png(out / name, docs / name)
         print(f"demo: figures copied to {docs.relative_to(ROOT)}", file=sys.stderr)
     print(
         f"demo: report {out / 'report.md'}, open {out / 'shot.blend'} in Blender "
