@@ -74,7 +74,45 @@ def make_camera_safe(
 
     Checks what it can before changing anything (a camera, a mesh); a failure in a later
     step undoes the earlier ones, so the artist's object is never left fractured by a run
-    that did not finish.
+    that did not finish. Returns a ShotReport.
+    """
+    steps = camera_safe_steps(
+        obj,
+        scene,
+        fracture_options=fracture_options,
+        explosion_options=explosion_options,
+        dodge_options=dodge_options,
+        run_dodge=run_dodge,
+        progress=progress,
+    )
+    try:
+        while True:
+            next(steps)
+    except StopIteration as finished:
+        return finished.value
+
+
+# The steps of camera_safe_steps, in order; a run without the dodge stops after "Baking".
+STEPS = ("Fracturing", "Exploding", "Baking", "Dodging")
+
+
+def camera_safe_steps(
+    obj,
+    scene=None,
+    *,
+    fracture_options=None,
+    explosion_options=None,
+    dodge_options=None,
+    run_dodge=True,
+    progress=True,
+):
+    """``make_camera_safe`` one step at a time, for a modal operator that can be cancelled.
+
+    A generator: each ``next()`` runs one step and yields the label (from STEPS) of the step
+    it will run next; the first ``next()`` only checks the input (raising CamDodgeError).
+    The ShotReport is the value of the final StopIteration. ``close()`` before the end undoes
+    the steps already done (fragments, and the rigid body world and ground if this run made
+    them), leaving the scene as it was.
     """
     scene = scene or bpy.context.scene
     if run_dodge and scene.camera is None:
@@ -82,7 +120,10 @@ def make_camera_safe(
     if obj is None or obj.type != "MESH":
         raise CamDodgeError("Select the mesh object to destroy")
     report = ShotReport(fragments=[])
+    yield STEPS[0]
     began = time.perf_counter()
+    had_world = scene.rigidbody_world is not None
+    had_ground = explosion._find_helper(scene, "GROUND") is not None
     fragments = fracture.fracture(
         obj, **{**fracture_kwargs(scene), **(fracture_options or {}), "progress": progress}
     )
@@ -90,18 +131,35 @@ def make_camera_safe(
     report.warnings += list(getattr(fragments, "warnings", []))
     report.fracture_seconds = time.perf_counter() - began
     try:
+        yield STEPS[1]
         began = time.perf_counter()
         options = {**explosion_kwargs(scene), **(explosion_options or {})}
         result = explosion.explode(report.fragments, scene=scene, **options)
         report.warnings += list(result.warnings)
         report.explode_seconds = time.perf_counter() - began
+        yield STEPS[2]
         report.bake_seconds = explosion.bake(scene, progress=progress).seconds
         if run_dodge:
+            yield STEPS[3]
             began = time.perf_counter()
             report.dodge = dodge_step.dodge(scene, progress=progress, **(dodge_options or {}))
             report.warnings += list(report.dodge.warnings)
             report.dodge_seconds = time.perf_counter() - began
-    except BaseException:
-        fracture.restore_source(obj)
+    except BaseException:  # includes GeneratorExit: a cancelled run
+        _undo_run(scene, obj, had_world, had_ground)
         raise
     return report
+
+
+def _undo_run(scene, obj, had_world, had_ground):
+    """Remove what a run that did not finish made: fragments, and a new world and ground."""
+    fracture.restore_source(obj)
+    if not had_ground:
+        explosion._remove_helper(scene, "GROUND")
+    world = scene.rigidbody_world
+    if not had_world and world is not None:
+        collection = world.collection
+        with bpy.context.temp_override(scene=scene):
+            bpy.ops.rigidbody.world_remove()
+        if collection is not None and not collection.objects and collection.users <= 1:
+            bpy.data.collections.remove(collection)
