@@ -7,13 +7,17 @@ Examples:
     --scene paper_cube --out out/paper
     --scene pillar_crane --fracture VORONOI --count 125 --frames 1:48 --no-dodge --out out/p
     --blend shot.blend --object Cube --mode SPHERE --k 2 --out out/mine --render --every 6
+    --object Cube --out out/mine          (under blender -b file.blend: the file Blender opened)
     --batch shots.toml --out out/batch
 
-Writes OUT/shot.blend and OUT/metrics.json (batch: OUT/<name>/... and OUT/summary.json).
-Exit code 0 on success, 2 with one line on stderr for bad input, 1 for anything else.
+Writes OUT/shot.blend and OUT/metrics.json (with --render also OUT/frames/frame_NNNN.png);
+a batch writes OUT/<name>/... per shot and OUT/summary.json plus OUT/summary.md. Every
+option is checked before anything is built or written. Exit code 0 on success, 2 with one
+line on stderr for bad input, 1 (with a traceback) for anything else.
 """
 
 import argparse
+import dataclasses
 import json
 import sys
 import time
@@ -25,6 +29,7 @@ from shotlib import ShotError  # noqa: E402
 
 MODES = ("SPHERE", "CONE", "PATH")
 FRACTURE_METHODS = ("GRID", "VORONOI")
+DEFAULT_SCENE = "paper_cube"
 
 
 class _Parser(argparse.ArgumentParser):
@@ -34,7 +39,7 @@ class _Parser(argparse.ArgumentParser):
 
 def _upper_choice(choices):
     def convert(text):
-        value = text.upper()
+        value = str(text).upper()
         if value not in choices:
             raise argparse.ArgumentTypeError(f"'{text}' is not one of {', '.join(choices)}")
         return value
@@ -47,34 +52,48 @@ def build_parser():
     source = parser.add_mutually_exclusive_group()
     source.add_argument("--scene", help="shot name in scenes/ or path to a shot .py file")
     source.add_argument("--blend", help="a .blend holding the object to destroy")
-    source.add_argument("--batch", help="TOML or JSON file listing shots (see README)")
-    parser.add_argument("--object", help="with --blend: the object to destroy")
-    parser.add_argument("--fracture", type=_upper_choice(FRACTURE_METHODS))
+    source.add_argument("--batch", help="TOML ([[shot]] tables) or JSON (a list) of shots")
+    parser.add_argument("--object", help="the object to destroy (with --blend, or blender -b FILE)")
+    parser.add_argument("--fracture", type=_upper_choice(FRACTURE_METHODS), help="GRID|VORONOI")
     parser.add_argument("--count", type=int, help="fragments")
-    parser.add_argument("--seed", type=int)
+    parser.add_argument("--seed", type=int, help="fracture seed")
     parser.add_argument("--no-dodge", action="store_true", help="plain bake only (baseline)")
     parser.add_argument("--k", type=float, help="steering strength")
     parser.add_argument("--camera-speed", type=float, help="top camera speed in m/s")
-    parser.add_argument("--mode", type=_upper_choice(MODES))
+    parser.add_argument("--mode", type=_upper_choice(MODES), help="SPHERE|CONE|PATH")
     parser.add_argument("--frames", help="START:END")
-    parser.add_argument("--out", required=False, default="out/shot", help="output folder")
+    parser.add_argument("--out", default="out/shot", help="output folder (default out/shot)")
     parser.add_argument("--render", action="store_true", help="render PNG frames (Cycles, CPU)")
     parser.add_argument("--resolution", default="320x180", help="WxH for --render")
-    parser.add_argument("--samples", type=int, default=8)
+    parser.add_argument("--samples", type=int, default=8, help="Cycles samples for --render")
     parser.add_argument("--every", type=int, default=1, help="render every Nth frame")
     parser.add_argument("--quiet", action="store_true", help="no progress lines")
     return parser
 
 
-def _argv():
-    """Arguments after '--' under blender -b, else everything after the script name."""
-    argv = sys.argv
-    return argv[argv.index("--") + 1 :] if "--" in argv else argv[1:]
+def _inside_blender():
+    """True under the blender executable (the bpy wheel has no binary path)."""
+    import bpy
+
+    return bool(bpy.app.binary_path)
+
+
+def script_argv(argv=None):
+    """The script's own arguments: after '--' under blender, else after the script name.
+
+    Under ``blender -b file.blend --python shot.py`` without '--', Blender's own arguments
+    are not ours: the script gets none.
+    """
+    if argv is not None:
+        return list(argv)
+    if "--" in sys.argv:
+        return sys.argv[sys.argv.index("--") + 1 :]
+    return [] if _inside_blender() else sys.argv[1:]
 
 
 def _resolution(text):
     try:
-        width, height = (int(v) for v in text.lower().split("x"))
+        width, height = (int(v) for v in str(text).lower().split("x"))
     except ValueError:
         raise ShotError(f"bad resolution '{text}': use WIDTHxHEIGHT, e.g. 320x180") from None
     if width <= 0 or height <= 0:
@@ -99,14 +118,98 @@ def shot_settings(base, options):
             target[name] = options[key]
     if options.get("count") is not None and options["count"] < 2:
         raise ShotError(f"--count must be at least 2, not {options['count']}")
+    if options.get("seed") is not None and options["seed"] < 0:
+        raise ShotError(f"--seed must be >= 0, not {options['seed']}")
     if options.get("frames"):
         from shotlib import parse_frames
 
         shot["frame_start"], shot["frame_end"] = parse_frames(options["frames"])
     for key in ("k", "camera_speed"):
-        if options.get(key) is not None and options[key] < 0:
+        if options.get(key) is not None and not options[key] >= 0:  # also refuses nan
             raise ShotError(f"--{key.replace('_', '-')} must be >= 0, not {options[key]}")
     return shot
+
+
+@dataclasses.dataclass
+class Plan:
+    """One shot, fully checked, before anything is built: what to build and what to write."""
+
+    name: str
+    out_dir: Path
+    shot: dict
+    module: object = None  # a shot file from scenes/, or None for a .blend
+    blend: str = ""  # "" with module set; the file Blender opened when both are empty
+    object_name: str = ""
+    dodge: bool = True
+    render: bool = False
+    resolution: tuple = (320, 180)
+    samples: int = 8
+    every: int = 1
+    quiet: bool = False
+
+
+def plan_shot(options, out_dir):
+    """Check one shot's options (the command line's names) and return its Plan."""
+    import shotlib
+
+    resolution = _resolution(options.get("resolution") or "320x180")
+    every = options.get("every", 1)
+    samples = options.get("samples", 8)
+    if every is None or every < 1:
+        raise ShotError(f"--every must be at least 1, not {every}")
+    if samples is None or samples < 1:
+        raise ShotError(f"--samples must be at least 1, not {samples}")
+    common = dict(
+        out_dir=Path(out_dir),
+        dodge=not options.get("no_dodge"),
+        render=bool(options.get("render")),
+        resolution=resolution,
+        samples=int(samples),
+        every=int(every),
+        quiet=bool(options.get("quiet")),
+    )
+    if options.get("blend") or (options.get("object") and not options.get("scene")):
+        if not options.get("object"):
+            raise ShotError("--blend needs --object NAME (the object to destroy)")
+        blend = options.get("blend") or ""  # "": the file blender -b opened
+        if blend:
+            _check_blend_object(blend, options["object"])
+        else:
+            import bpy
+
+            if not bpy.data.filepath:
+                raise ShotError("--object needs --blend FILE (or a file opened by blender -b FILE)")
+            if options["object"] not in bpy.data.objects:
+                raise ShotError(f"no object named '{options['object']}' in the open file")
+        shot = shot_settings({}, options)
+        name = Path(blend or _open_file()).stem
+        return Plan(name=name, shot=shot, blend=blend, object_name=options["object"], **common)
+    if options.get("object"):
+        raise ShotError("--object goes with --blend (a shot file makes its own object)")
+    module = shotlib.load_shot(options.get("scene") or DEFAULT_SCENE)
+    shot = shot_settings(module.SHOT, options)
+    return Plan(name=Path(module.__file__).stem, shot=shot, module=module, **common)
+
+
+def _check_blend_object(path, object_name):
+    """The .blend exists and holds the object: read its object names without loading it."""
+    import bpy
+
+    if not Path(path).is_file():
+        raise ShotError(f"no such .blend file: {path}")
+    try:
+        with bpy.data.libraries.load(str(Path(path).resolve())) as (data_from, _):
+            names = list(data_from.objects)
+    except OSError as exc:
+        raise ShotError(f"cannot read {Path(path).name}: {exc}") from None
+    if object_name not in names:
+        raise ShotError(f"no object named '{object_name}' in {Path(path).name}")
+
+
+def _open_file():
+    import bpy
+
+    return bpy.data.filepath
 
 
 def _progress(quiet, text):
@@ -114,123 +217,118 @@ def _progress(quiet, text):
         print(f"shot: {text}", file=sys.stderr, flush=True)
 
 
-def run_one(options, out_dir):
-    """One shot from an options dict (the command line's names); returns its metrics."""
+def run_plan(plan):
+    """Build, run and write one planned shot; returns its metrics dict."""
     import bpy
     import shotlib
 
-    quiet = options.get("quiet", False)
-    if options.get("blend"):
-        if not options.get("object"):
-            raise ShotError("--blend needs --object NAME (the object to destroy)")
-        scene, obj = shotlib.open_blend(options["blend"], options["object"])
-        shot = shot_settings(
-            {"frame_start": scene.frame_start, "frame_end": scene.frame_end}, options
-        )
-        name = Path(options["blend"]).stem
+    if plan.module is not None:
+        scene, obj = shotlib.build_shot(plan.module)
+    elif plan.blend:
+        scene, obj = shotlib.open_blend(plan.blend, plan.object_name)
     else:
-        module = shotlib.load_shot(options.get("scene") or "paper_cube")
-        shot = shot_settings(module.SHOT, options)  # check overrides before building anything
-        name = Path(module.__file__).stem
-        scene, obj = shotlib.build_shot(module)
-    resolution = _resolution(options.get("resolution", "320x180"))
-    every = int(options.get("every", 1))
-    if every < 1:
-        raise ShotError(f"--every must be at least 1, not {every}")
-    out_dir = Path(out_dir)
-    out_dir.mkdir(parents=True, exist_ok=True)
-
-    _progress(
-        quiet, f"{name}: fracture, explode, bake{'' if options.get('no_dodge') else ', dodge'}"
-    )
+        scene, obj = bpy.context.scene, bpy.data.objects.get(plan.object_name)
+        if obj is None:
+            raise ShotError(f"no object named '{plan.object_name}' in {Path(_open_file()).name}")
+    steps = "fracture, explode, bake" + (", dodge" if plan.dodge else "")
+    _progress(plan.quiet, f"{plan.name}: {steps}")
     began = time.perf_counter()
-    metrics = shotlib.run_shot(
-        scene, obj, shot, dodge=not options.get("no_dodge"), progress=not quiet
-    )
-    metrics["shot"] = name
+    metrics = shotlib.run_shot(scene, obj, plan.shot, dodge=plan.dodge, progress=not plan.quiet)
+    metrics["shot"] = plan.name
     metrics["total_seconds"] = time.perf_counter() - began
-    blend_path = out_dir / "shot.blend"
-    bpy.ops.wm.save_as_mainfile(filepath=str(blend_path.resolve()), compress=True)
-    if options.get("render"):
-        from camdodge_addon import api
 
+    # Only a finished shot writes anything into the output folder.
+    plan.out_dir.mkdir(parents=True, exist_ok=True)
+    bpy.ops.wm.save_as_mainfile(filepath=str((plan.out_dir / "shot.blend").resolve()))
+    if plan.render:
+        width, height = plan.resolution
         _progress(
-            quiet, f"{name}: rendering every {every} frame(s) at {resolution[0]}x{resolution[1]}"
+            plan.quiet, f"{plan.name}: rendering every {plan.every} frame(s) at {width}x{height}"
         )
-        frames = list(range(scene.frame_start, scene.frame_end + 1, every))
-        paths = api.render(
+        paths = shotlib.api().render(
             scene,
-            out_dir / "frames",
-            frames=frames,
-            resolution=resolution,
-            samples=int(options.get("samples", 8)),
-            progress=not quiet,
+            plan.out_dir / "frames",
+            frames=list(range(scene.frame_start, scene.frame_end + 1, plan.every)),
+            resolution=plan.resolution,
+            samples=plan.samples,
+            progress=not plan.quiet,
         )
         metrics["renders"] = [str(p) for p in paths]
-    (out_dir / "metrics.json").write_text(json.dumps(metrics, indent=2, default=float))
+    (plan.out_dir / "metrics.json").write_text(json.dumps(metrics, indent=2, default=float))
     _progress(
-        quiet,
-        f"{name}: hits {metrics['hits_before']} -> {metrics['hits']}, "
-        f"clip intrusions {metrics['clip_intrusions_before']} -> {metrics['clip_intrusions']}, "
-        f"wrote {out_dir}",
+        plan.quiet,
+        f"{plan.name}: hits {metrics['hits_before']} -> {metrics['hits']}, clip intrusions "
+        f"{metrics['clip_intrusions_before']} -> {metrics['clip_intrusions']}, "
+        f"wrote {plan.out_dir}",
     )
     return metrics
 
 
+def run_one(options, out_dir):
+    """One shot from an options dict (the command line's names); returns its metrics."""
+    return run_plan(plan_shot(options, out_dir))
+
+
+# --- batches -----------------------------------------------------------------------------------
+
+
+def _entry_argv(entry):
+    """A batch entry {"scene": "x", "count": 27, "no_dodge": true} as command-line words."""
+    words = []
+    for key, value in entry.items():
+        flag = "--" + key.replace("_", "-")
+        if isinstance(value, bool):
+            if value:
+                words.append(flag)
+        else:
+            words += [flag, str(value)]
+    return words
+
+
 def load_batch(path):
-    """A list of shot option dicts from TOML ([[shot]] tables) or JSON (a list or {shots: []})."""
+    """The list of shot entries (dicts) from TOML ([[shot]] tables) or JSON (a list)."""
     path = Path(path)
     if not path.is_file():
         raise ShotError(f"no such batch file: {path}")
     text = path.read_text()
     try:
-        if path.suffix == ".toml":
+        if path.suffix.lower() == ".toml":
             import tomllib
 
             data = tomllib.loads(text)
         else:
             data = json.loads(text)
-    except ValueError as exc:
+    except ValueError as exc:  # TOMLDecodeError and JSONDecodeError are ValueErrors
         raise ShotError(f"cannot read batch file {path.name}: {exc}") from None
     shots = data.get("shot", data.get("shots")) if isinstance(data, dict) else data
     if not isinstance(shots, list) or not shots or not all(isinstance(s, dict) for s in shots):
         raise ShotError(f"{path.name} must list shots: [[shot]] tables (TOML) or a JSON list")
-    allowed = {a.dest for a in build_parser()._actions} - {"batch", "out", "help"} | {"name"}
-    for i, entry in enumerate(shots):
-        unknown = set(entry) - allowed
-        if unknown:
-            raise ShotError(
-                f"shot {i + 1} in {path.name}: unknown key(s) {', '.join(sorted(unknown))}"
-            )
-        for key, choices in (("fracture", FRACTURE_METHODS), ("mode", MODES)):
-            if key in entry:
-                value = str(entry[key]).upper()
-                if value not in choices:
-                    raise ShotError(
-                        f"shot {i + 1} in {path.name}: {key} '{entry[key]}' is not one of "
-                        f"{', '.join(choices)}"
-                    )
-                entry[key] = value
     return shots
 
 
-def run_batch(path, out_dir, quiet):
-    import shotlib
-
-    shots = load_batch(path)
-    for entry in shots:  # every scene must exist before the first one runs
-        if not entry.get("blend"):
-            shotlib.load_shot(entry.get("scene") or "paper_cube")
-    out_dir = Path(out_dir)
-    summary = []
-    for i, entry in enumerate(shots):
-        name = entry.get("name") or f"{i + 1:02d}_{entry.get('scene') or Path(entry['blend']).stem}"
-        _progress(quiet, f"batch {i + 1}/{len(shots)}: {name}")
-        metrics = run_one({"quiet": quiet, **entry}, out_dir / name)
-        summary.append({"name": name, **{k: metrics[k] for k in SUMMARY_KEYS if k in metrics}})
-    out_dir.mkdir(parents=True, exist_ok=True)
-    (out_dir / "summary.json").write_text(json.dumps(summary, indent=2, default=float))
-    return summary
+def plan_batch(path, out_dir, defaults=()):
+    """Check every entry of a batch file (``defaults``: command-line words for all of them)."""
+    allowed = {a.dest for a in build_parser()._actions} - {"batch", "out", "help"}
+    name = Path(path).name
+    plans, names = [], set()
+    for i, entry in enumerate(load_batch(path), start=1):
+        where = f"shot {i} in {name}"
+        entry = dict(entry)
+        label = entry.pop("name", None)
+        unknown = set(entry) - allowed
+        if unknown:
+            raise ShotError(f"{where}: unknown key(s) {', '.join(sorted(unknown))}")
+        try:
+            args = build_parser().parse_args([*defaults, *_entry_argv(entry)])
+            source = entry.get("scene") or Path(entry.get("blend") or DEFAULT_SCENE).stem
+            label = str(label or f"{i:02d}_{Path(str(source)).stem}")
+            if label in names or not label or "/" in label or label.startswith("."):
+                raise ShotError(f"name '{label}' is used twice or is not a folder name")
+            names.add(label)
+            plans.append(plan_shot(vars(args), Path(out_dir) / label))
+        except ShotError as exc:
+            raise ShotError(f"{where}: {exc}") from None
+    return plans
 
 
 SUMMARY_KEYS = (
@@ -244,31 +342,96 @@ SUMMARY_KEYS = (
     "touched",
     "effort_dv",
     "rebake_max_deviation_m",
+    "fracture_seconds",
+    "bake_seconds",
+    "control_seconds",
     "total_seconds",
 )
 
 
+def summary_markdown(summary):
+    """A small Markdown table of a batch: one row per shot."""
+    lines = [
+        "| shot | fragments | frames | hits | clip intrusions | pushed | added dv (m/s) "
+        "| re-bake dev (m) | seconds |",
+        "|---|---:|---:|---:|---:|---:|---:|---:|---:|",
+    ]
+    for row in summary:
+        deviation = row.get("rebake_max_deviation_m")
+        lines.append(
+            f"| {row['name']} | {row['fragments']} | {row['frames']} "
+            f"| {row['hits_before']} -> {row['hits']} "
+            f"| {row['clip_intrusions_before']} -> {row['clip_intrusions']} "
+            f"| {row['touched']} | {row['effort_dv']:.2f} "
+            f"| {'-' if deviation is None else f'{deviation:.2g}'} "
+            f"| {row['total_seconds']:.1f} |"
+        )
+    return "\n".join(lines) + "\n"
+
+
+def run_batch(path, out_dir, quiet=False, defaults=()):
+    """Run every shot of a batch file; writes OUT/summary.json and OUT/summary.md."""
+    plans = plan_batch(path, out_dir, [*defaults, *(["--quiet"] if quiet else [])])
+    summary = []
+    for i, plan in enumerate(plans, start=1):
+        _progress(plan.quiet, f"batch {i}/{len(plans)}: {plan.out_dir.name}")
+        metrics = run_plan(plan)
+        summary.append(
+            {"name": plan.out_dir.name, **{k: metrics[k] for k in SUMMARY_KEYS if k in metrics}}
+        )
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    (out_dir / "summary.json").write_text(json.dumps(summary, indent=2, default=float))
+    (out_dir / "summary.md").write_text(summary_markdown(summary))
+    return summary
+
+
+def _batch_defaults(argv):
+    """The command-line words other than --batch/--out: defaults for every batch entry."""
+    words, skip = [], False
+    for word in argv:
+        if skip:
+            skip = False
+        elif word in ("--batch", "--out"):
+            skip = True
+        elif not word.startswith(("--batch=", "--out=")):
+            words.append(word)
+    return words
+
+
 def main(argv=None):
+    """Run the CLI with ``argv`` (default: this process's arguments); returns the exit code."""
+    import shotlib
+
+    argv = script_argv(argv)
     try:
-        args = build_parser().parse_args(_argv() if argv is None else argv)
+        args = build_parser().parse_args(argv)
         if args.batch:
-            run_batch(args.batch, args.out, args.quiet)
+            run_batch(args.batch, args.out, defaults=_batch_defaults(argv))
         else:
             run_one(vars(args), args.out)
-    except ShotError as exc:
-        print(f"shot.py: {exc}", file=sys.stderr)
+    except Exception as exc:
+        if not shotlib.is_camdodge_error(exc):  # a bug: let it show with its traceback
+            raise
+        message = " ".join(str(exc).split())  # one line, whatever the message holds
+        print(f"shot.py: {message}", file=sys.stderr, flush=True)
         return 2
-    except Exception as exc:  # CamDodgeError from the add-on is bad input too
-        from camdodge_addon.errors import CamDodgeError
-
-        if isinstance(exc, CamDodgeError):
-            print(f"shot.py: {exc}", file=sys.stderr)
-            return 2
-        raise
     return 0
 
 
+def _exit_code_of_main():
+    """main() with unexpected errors turned into exit code 1 (blender -b would exit 0)."""
+    try:
+        return main()
+    except Exception:
+        import traceback
+
+        traceback.print_exc()
+        return 1
+
+
 if __name__ == "__main__":
-    code = main()
+    code = _exit_code_of_main()
     sys.stdout.flush()
+    sys.stderr.flush()
     sys.exit(code)

@@ -28,9 +28,35 @@ class ShotError(CamDodgeError):
 def ensure_registered():
     """Register the add-on from this source tree unless a copy is already registered."""
     if not hasattr(bpy.types.Scene, "camdodge"):
+        import atexit
+
         import camdodge_addon
 
         camdodge_addon.register()
+        # The 4.2 wheel segfaults at exit while add-on classes are still registered.
+        atexit.register(camdodge_addon.unregister)
+
+
+def addon_package():
+    """The registered CamDodge package: an installed extension if one is enabled, else this tree.
+
+    Under a ``blender`` with the extension installed, its copy owns the frame-change handler
+    and the properties, so the shot must be run through that copy's functions, not ours.
+    """
+    import importlib
+
+    for name in bpy.context.preferences.addons.keys():
+        if name.rsplit(".", 1)[-1] == "camdodge":
+            return importlib.import_module(name)
+    ensure_registered()
+    return importlib.import_module("camdodge_addon")
+
+
+def api():
+    """The public API module of the registered add-on (see ``addon_package``)."""
+    import importlib
+
+    return importlib.import_module(addon_package().__name__ + ".api")
 
 
 def shipped_scenes():
@@ -56,7 +82,7 @@ def load_shot(name_or_path):
 
 def build_shot(module):
     """Empty the file, build the shot; returns (scene, object to destroy)."""
-    ensure_registered()
+    addon_package()
     bpy.ops.wm.read_homefile(use_empty=True)
     context = bpy.context
     obj = module.build(context)
@@ -71,7 +97,7 @@ def open_blend(path, object_name):
     path = Path(path)
     if not path.is_file():
         raise ShotError(f"no such .blend file: {path}")
-    ensure_registered()
+    addon_package()
     bpy.ops.wm.open_mainfile(filepath=str(path))
     obj = bpy.data.objects.get(object_name)
     if obj is None:
@@ -79,10 +105,15 @@ def open_blend(path, object_name):
     return bpy.context.scene, obj
 
 
+def is_camdodge_error(exc):
+    """True for a CamDodgeError of this tree or of an installed copy of the add-on."""
+    return any(cls.__name__ == "CamDodgeError" for cls in type(exc).__mro__)
+
+
 def parse_frames(text):
     """'START:END' -> (start, end) with START < END."""
     try:
-        start, end = (int(part) for part in text.split(":"))
+        start, end = (int(part) for part in str(text).split(":"))
     except ValueError:
         raise ShotError(f"bad frame range '{text}': use START:END, e.g. 1:72") from None
     if end <= start:
@@ -90,31 +121,65 @@ def parse_frames(text):
     return start, end
 
 
+def apply_shot(scene, shot):
+    """Write a SHOT dict into the scene: frame range, fps and the panel's settings.
+
+    The explosion ``center`` becomes the 3D cursor with "Centre at 3D Cursor" on, exactly as
+    an artist would set it, so the "Make Camera-Safe" button on this scene makes the same
+    shot. Returns ``{"fracture": {...}, "explosion": {...}, "dodge": {...}}``: the keys
+    that are not panel settings, to pass to ``make_camera_safe`` as overrides.
+    """
+    if "frame_start" in shot or "frame_end" in shot:
+        start = int(shot.get("frame_start", scene.frame_start))
+        end = int(shot.get("frame_end", scene.frame_end))
+        # frame_end is clamped to >= frame_start (and back): order the writes.
+        if start > scene.frame_end:
+            scene.frame_end, scene.frame_start = end, start
+        else:
+            scene.frame_start, scene.frame_end = start, end
+    if "fps" in shot:
+        scene.render.fps, scene.render.fps_base = int(shot["fps"]), 1.0
+    extras = {}
+    for group in ("fracture", "explosion", "dodge"):
+        props = getattr(scene.camdodge, group)
+        extras[group] = {}
+        for key, value in shot.get(group, {}).items():
+            if group == "explosion" and key == "center":
+                scene.cursor.location = value
+                props.use_cursor_center = True
+            elif key in props.bl_rna.properties and key != "rna_type":
+                try:
+                    setattr(props, key, value)
+                except (TypeError, ValueError) as exc:
+                    raise ShotError(f"{group} setting {key}={value!r}: {exc}") from None
+            else:
+                extras[group][key] = value
+    return extras
+
+
 def run_shot(scene, obj, shot, *, dodge=True, progress=True):
     """Fracture, explode, bake and (``dodge``) dodge with the SHOT dict's settings.
 
-    Returns a metrics dict with the keys of metrics.json.
+    The settings go into the scene's panel settings first (``apply_shot``), so the saved
+    file reproduces the shot with its own button. Returns a metrics dict with the keys of
+    metrics.json.
     """
-    from camdodge_addon import api
-
-    scene.frame_start = shot.get("frame_start", scene.frame_start)
-    scene.frame_end = shot.get("frame_end", scene.frame_end)
-    if "fps" in shot:
-        scene.render.fps, scene.render.fps_base = int(shot["fps"]), 1.0
-    explosion = {"frame_end": scene.frame_end, **shot.get("explosion", {})}
-    report = api.make_camera_safe(
+    cd = api()
+    extras = apply_shot(scene, shot)
+    report = cd.make_camera_safe(
         obj,
         scene,
-        fracture_options=shot.get("fracture", {}),
-        explosion_options=explosion,
-        dodge_options=shot.get("dodge", {}),
+        fracture_options=extras["fracture"],
+        explosion_options=extras["explosion"],
+        dodge_options=extras["dodge"],
         run_dodge=dodge,
         progress=progress,
     )
     began = time.perf_counter()
-    metrics = api.evaluate(scene, **_evaluate_options(shot))
+    metrics = cd.evaluate(scene, **_evaluate_options(shot))
     metrics["evaluate_seconds"] = time.perf_counter() - began
     metrics["fracture_seconds"] = report.fracture_seconds
+    metrics["explode_seconds"] = report.explode_seconds
     metrics["bake_seconds"] = report.bake_seconds
     metrics["dodge_seconds"] = report.dodge_seconds
     result = report.dodge
@@ -125,7 +190,14 @@ def run_shot(scene, obj, shot, *, dodge=True, progress=True):
     metrics["clip_intrusions_before"] = result.clip_before if result else metrics["clip_intrusions"]
     metrics["actuated"] = result.actuated if result else 0
     metrics["warnings"] = report.warnings
+    metrics["end_positions"] = end_positions(scene, report.fragments)
     return metrics
+
+
+def end_positions(scene, fragments):
+    """{fragment name: [x, y, z]} at the last frame, to check a reopened shot.blend against."""
+    positions, _ = api().read_transforms(fragments, [scene.frame_end], scene=scene)
+    return {obj.name: [float(v) for v in p] for obj, p in zip(fragments, positions[0], strict=True)}
 
 
 def _evaluate_options(shot):
