@@ -12,6 +12,7 @@ README.
 """
 
 import argparse
+import os
 import shutil
 import sys
 import time
@@ -85,4 +86,7 @@ def main(argv=None):
 if __name__ == "__main__":
     code = main()
     sys.stdout.flush()
-    sys.exit(code)
+    sys.stderr.flush()
+    # The 4.2 wheel segfaults in its own exit handlers after a dodge (motors in the file);
+    # the work is done and written, so leave without them.
+    os._exit(code)
