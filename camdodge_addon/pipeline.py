@@ -152,8 +152,17 @@ def camera_safe_steps(
 
 
 def _undo_run(scene, obj, had_world, had_ground):
-    """Remove what a run that did not finish made: fragments, and a new world and ground."""
+    """Remove what a run that did not finish made: fragments (and their launch keys), and a
+    world and ground it added."""
+    actions = {
+        o.animation_data.action
+        for o in fracture.fragments_of(obj)
+        if o.animation_data is not None and o.animation_data.action is not None
+    }
     fracture.restore_source(obj)
+    for action in actions:
+        if action.users == 0:
+            bpy.data.actions.remove(action)
     if not had_ground:
         explosion._remove_helper(scene, "GROUND")
     world = scene.rigidbody_world
