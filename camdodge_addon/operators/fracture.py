@@ -54,7 +54,10 @@ class CAMDODGE_OT_fracture(bpy.types.Operator):
             density=settings.density,
         )
         if fragments:
-            fragments[0].select_set(True)
+            # All fragments selected: Explode works on the selection, so the next button
+            # takes the whole set.
+            for fragment in fragments:
+                fragment.select_set(True)
             context.view_layer.objects.active = fragments[0]
             self.report({"INFO"}, f"{len(fragments)} fragments")
         return status
