@@ -315,3 +315,16 @@ def test_cli_api_and_button_make_the_same_shot(paper_shot, scene):
     assert len(names) == 27
     # The shot is steered: some trajectory differs from a straight plain flight.
     assert paper_shot[1]["touched"] > 0
+
+
+def test_the_example_batch_file_is_valid(shot_module, tmp_path):
+    plans = shot_module.plan_batch(ROOT / "shots.example.toml", tmp_path)
+    assert [p.out_dir.name for p in plans] == [
+        "paper_cube",
+        "paper_cube_plain",
+        "pillar_crane_sphere",
+        "orbit_ico_render",
+    ]
+    assert [p.dodge for p in plans] == [True, False, True, True]
+    assert plans[3].render and plans[3].every == 12 and plans[3].samples == 4
+    assert not any(tmp_path.iterdir())  # planning writes nothing
