@@ -28,6 +28,7 @@ import bpy
 import numpy as np
 
 from . import compat
+from .errors import CamDodgeError
 
 ANCHOR_NAME = "CamDodge Anchor"
 HOST_MESH_NAME = "CamDodge Motor Host"
@@ -40,6 +41,9 @@ AXIS_ROTATIONS = ((0.0, 0.0, 0.0), (0.0, 0.0, math.pi / 2), (0.0, -math.pi / 2, 
 # The anchor lives alone on the last collision layer, far below the shot.
 ANCHOR_LAYER = 19
 ANCHOR_LOCATION = (0.0, 0.0, -10000.0)
+# Scenes (by pointer) whose motors were made in this session, so that Bullet may still hold
+# them; motors read from a file were never handed to a Bullet world with a deleted body.
+_scenes_with_live_bullet_motors = set()
 
 
 def _is_actuator(obj):
@@ -121,6 +125,7 @@ class MotorBank:
     def create(cls, scene, fragments):
         """Create anchor and motors in ``scene``; the rigid body world must exist."""
         bank = cls(scene, fragments)
+        _scenes_with_live_bullet_motors.add(scene.as_pointer())
         world = scene.rigidbody_world
         collection = _ensure_collection(scene)
         if world.constraints is None:
@@ -134,6 +139,7 @@ class MotorBank:
                 host = bpy.data.objects.new(name, host_mesh)
                 host["camdodge_actuator"] = "motor"
                 host["camdodge_fragment"] = fragment.name
+                host["camdodge_axis"] = axis  # the order survives renaming in the outliner
                 host.hide_render = True
                 # The pivot must sit on the fragment's centre of mass when the world is built
                 # (in the rest pose), or the push would also twist it.
@@ -169,14 +175,20 @@ class MotorBank:
         )
         if anchor is None:
             return None
+        # The constraint names the fragment even after either object was renamed by hand.
         by_fragment = {}
         for obj in actuator_objects(scene):
-            if obj["camdodge_actuator"] == "motor" and obj.rigid_body_constraint is not None:
-                by_fragment.setdefault(obj["camdodge_fragment"], []).append(obj)
-        fragments = [scene.objects.get(name) for name in by_fragment]
-        bank = cls(scene, [f for f in fragments if f is not None])
+            constraint = obj.rigid_body_constraint
+            if obj["camdodge_actuator"] == "motor" and constraint is not None:
+                fragment = constraint.object2 or scene.objects.get(obj["camdodge_fragment"])
+                if fragment is not None:
+                    by_fragment.setdefault(fragment.name, (fragment, []))[1].append(obj)
+        bank = cls(scene, [fragment for fragment, _ in by_fragment.values()])
         bank.anchor = anchor
-        bank.motors = [sorted(by_fragment[f.name], key=lambda o: o.name) for f in bank.fragments]
+        bank.motors = [
+            sorted(hosts, key=lambda o: (o.get("camdodge_axis", 0), o.name))
+            for _, hosts in by_fragment.values()
+        ]
         bank._bind_curves(reset=False)
         return bank
 
@@ -245,6 +257,15 @@ def remove_actuators(scene):
     """Delete every motor, the anchor and their keys; True when anything was removed."""
     objects = actuator_objects(scene)
     world = scene.rigidbody_world
+    if scene.as_pointer() in _scenes_with_live_bullet_motors and _has_broken_constraints(objects):
+        # Bullet still holds those motors on the freed body: removing them, a bake, undo,
+        # even opening another file can then crash Blender (4.2 and 5.0, measured: some
+        # runs). A fresh Blender session builds its world from the file and is safe.
+        raise CamDodgeError(
+            "A CamDodge motor lost its anchor or its fragment (deleted by hand), and Blender "
+            "can crash if the motors change now: save the file, restart Blender, reopen it "
+            "and use Clear Dodge"
+        )
     if objects and world is not None:
         with bpy.context.temp_override(scene=scene, point_cache=world.point_cache):
             bpy.ops.ptcache.free_bake()
@@ -270,6 +291,19 @@ def remove_actuators(scene):
         if constraints.users == 0:
             bpy.data.collections.remove(constraints)
     return bool(objects)
+
+
+def forget_session_motors():
+    """After a file load no Bullet world holds motors of this session (load_post)."""
+    _scenes_with_live_bullet_motors.clear()
+
+
+def _has_broken_constraints(objects):
+    for obj in objects:
+        constraint = obj.rigid_body_constraint
+        if constraint is not None and (constraint.object1 is None or constraint.object2 is None):
+            return True
+    return False
 
 
 def _remove_constraints(objects):

@@ -366,6 +366,7 @@ def frame_change_pre(scene, depsgraph=None):
 def on_load_post(*_args):
     """A new file: no controller of the old one may survive (live mode resumes lazily)."""
     _active_controllers.clear()
+    actuators.forget_session_motors()
 
 
 # --- trajectories and metrics ------------------------------------------------------------------
