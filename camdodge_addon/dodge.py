@@ -476,6 +476,14 @@ def dodge(scene=None, *, camera=None, verify=True, progress=True, **settings):
         result.hits_before, result.clip_before = shot_metrics(
             plain, radii, cam_positions, cam_matrices, geometry, options.safety_radius
         )
+        start_inside = np.linalg.norm(plain[0] - cam_positions[0], axis=1) < (
+            options.safety_radius + radii
+        )
+        if start_inside.any():
+            result.warnings.append(
+                f"{int(start_inside.sum())} fragment(s) start inside the camera's protected "
+                "sphere (is the camera inside the object?): they cannot be steered clear"
+            )
         bank = actuators.MotorBank.create(
             scene, [f for f, d in zip(fragments, danger, strict=True) if d]
         )
