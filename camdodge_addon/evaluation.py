@@ -114,6 +114,13 @@ def evaluate(scene=None, *, camera=None, plain_positions=None, **settings):
     if not fragments:
         raise CamDodgeError("Nothing to evaluate: no CamDodge fragments with rigid bodies")
     camera = _resolve_camera(scene, camera)
+    cache = scene.rigidbody_world.point_cache
+    if scene.frame_start < cache.frame_start or scene.frame_end > cache.frame_end:
+        # Past the cache the bodies freeze: metrics there would describe no real motion.
+        raise CamDodgeError(
+            f"Frame range {scene.frame_start}-{scene.frame_end} is outside the simulation "
+            f"cache {cache.frame_start}-{cache.frame_end}: bake the whole range first"
+        )
     frames = np.arange(scene.frame_start, scene.frame_end + 1)
     positions, _ = explosion.read_transforms(fragments, frames, scene=scene)
     cam_positions, cam_matrices, models = camera_track(scene, camera, frames)
