@@ -618,8 +618,9 @@ def bake(scene=None, *, frame_start=None, frame_end=None, progress=True):
         finally:
             bpy.app.handlers.frame_change_post.remove(on_frame)
     seconds = time.perf_counter() - began
-    if scene.frame_current != original_frame:
-        scene.frame_set(original_frame)
+    # Always: the bake puts frame_current back but leaves animated objects (the camera) where
+    # its last frame had them.
+    scene.frame_set(original_frame)
     if not cache.is_baked:
         raise CamDodgeError("The rigid body bake did not complete")
     return BakeResult(seconds=seconds, frames=frames)
