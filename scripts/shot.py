@@ -434,4 +434,10 @@ if __name__ == "__main__":
     code = _exit_code_of_main()
     sys.stdout.flush()
     sys.stderr.flush()
-    sys.exit(code)
+    if _inside_blender():
+        sys.exit(code)  # Blender exits with the code of a SystemExit from a --python script
+    # The 4.2 wheel can segfault in its own exit handlers after a dodge; everything is
+    # written and flushed, so leave without them.
+    import os
+
+    os._exit(code)
