@@ -166,6 +166,9 @@ def run_shot(scene, obj, shot, *, dodge=True, progress=True):
     """
     cd = api()
     extras = apply_shot(scene, shot)
+    # A file that was dodged before (a shot.blend run again): its motors hold the fragments
+    # that fracturing anew deletes, and Blender crashes on motors that lost their fragment.
+    cd.clear_dodge(scene, bake=False, progress=False)
     report = cd.make_camera_safe(
         obj,
         scene,

@@ -328,3 +328,19 @@ def test_the_example_batch_file_is_valid(shot_module, tmp_path):
     assert [p.dodge for p in plans] == [True, False, True, True]
     assert plans[3].render and plans[3].every == 12 and plans[3].samples == 4
     assert not any(tmp_path.iterdir())  # planning writes nothing
+
+
+def test_blend_path_uses_the_files_own_object(scene, tmp_path):
+    import bpy
+    import paper_cube
+
+    paper_cube.build(bpy.context)
+    scene.camdodge.fracture.method, scene.camdodge.fracture.count = "GRID", 8  # the file's panel
+    blend = tmp_path / "mine.blend"
+    bpy.ops.wm.save_as_mainfile(filepath=str(blend))
+    out = tmp_path / "out"
+    done = run_cli("--blend", blend, "--object", "Cube", "--frames", "1:24", "--out", out)
+    assert done.returncode == 0, done.stderr
+    metrics = json.loads((out / "metrics.json").read_text())
+    assert metrics["shot"] == "mine" and metrics["fragments"] == 8 and metrics["frames"] == 24
+    assert metrics["hits"] <= metrics["hits_before"] and len(metrics["end_positions"]) == 8

@@ -351,3 +351,40 @@ def test_results_section_shows_what_the_last_dodge_did(scene):
     assert pairs["Camera hits"] == f"{result.hits_before} -> 0"
     assert pairs["Clip intrusions"] == f"{result.clip_before} -> {result.clip_after}"
     assert pairs["Re-bake deviation"] == "0.000 mm"
+
+
+def _fake_modal_operator(scene, source):
+    """The modal operator's methods on a stand-in self (Blender makes none without a window)."""
+    cls = bpy.types.CAMDODGE_OT_make_camera_safe
+    reports = []
+    fake = types.SimpleNamespace(_runner=_runner(scene, source), _timer=None)
+    fake.report = lambda kind, text: reports.append((set(kind), text))
+    for name in ("_cleanup", "_show", "_report_done", "cancel"):
+        setattr(fake, name, types.MethodType(getattr(cls, name), fake))
+    fake._runner.start()
+    return fake, reports, types.MethodType(cls.modal, fake)
+
+
+def test_modal_steps_on_timer_ticks_to_the_finished_shot(scene):
+    source = paper_cube(scene)
+    fake, reports, modal = _fake_modal_operator(scene, source)
+    tick = types.SimpleNamespace(type="TIMER", window_timer=None)
+    mouse = types.SimpleNamespace(type="MOUSEMOVE", window_timer=None)
+    assert modal(bpy.context, mouse) == {"RUNNING_MODAL"}
+    assert fake._runner.done == 0  # only the timer advances the steps
+    states = [modal(bpy.context, tick) for _ in range(4)]
+    assert states == [{"RUNNING_MODAL"}] * 3 + [{"FINISHED"}]
+    assert fake._runner is None and scene.camdodge.results.valid
+    assert reports[-1][0] == {"INFO"} and "camera hits" in reports[-1][1]
+
+
+def test_modal_escape_cancels_and_restores(scene):
+    source = paper_cube(scene)
+    before = scene_signature(scene)
+    fake, reports, modal = _fake_modal_operator(scene, source)
+    tick = types.SimpleNamespace(type="TIMER", window_timer=None)
+    assert modal(bpy.context, tick) == {"RUNNING_MODAL"}  # fractured
+    assert modal(bpy.context, tick) == {"RUNNING_MODAL"}  # exploded
+    assert modal(bpy.context, types.SimpleNamespace(type="ESC")) == {"CANCELLED"}
+    assert scene_signature(scene) == before
+    assert reports == [({"WARNING"}, "Make Camera-Safe cancelled: the scene is as it was")]
