@@ -92,3 +92,9 @@ def set_keys(fcurve, frames, values, interpolation="LINEAR"):
     )
     points.foreach_set("interpolation", np.full(len(frames), interp_id, dtype=np.int32))
     fcurve.update()
+
+
+def use_material_nodes(material):
+    """Give ``material`` a node tree: a switch before 5.0, always on (and deprecated) after."""
+    if bpy.app.version < (5, 0, 0):
+        material.use_nodes = True

@@ -17,6 +17,7 @@ import bpy
 import numpy as np
 from mathutils import Matrix
 
+from . import compat
 from .core import cells as core
 from .errors import CamDodgeError
 from .progress import Progress
@@ -292,8 +293,7 @@ def _interior_material(given):
     if material is None or material.library is not None:
         material = bpy.data.materials.new(INTERIOR_MATERIAL_NAME)
         material.diffuse_color = (0.42, 0.36, 0.3, 1.0)
-        if bpy.app.version < (5, 0, 0):
-            material.use_nodes = True  # always on (and deprecated) from 5.0
+        compat.use_material_nodes(material)
         tree = material.node_tree
         bsdf = tree.nodes.get("Principled BSDF") if tree is not None else None
         if bsdf is not None:
