@@ -266,22 +266,16 @@ def remove_actuators(scene):
             "can crash if the motors change now: save the file, restart Blender, reopen it "
             "and use Clear Dodge"
         )
-    if objects and world is not None:
-        with bpy.context.temp_override(scene=scene, point_cache=world.point_cache):
-            bpy.ops.ptcache.free_bake()
-        _remove_constraints(objects)
-        for obj in objects:
-            if obj.name in world.collection.objects:
-                world.collection.objects.unlink(obj)
-    for obj in objects:
-        anim = obj.animation_data
-        action = anim.action if anim else None
-        data = obj.data
-        bpy.data.objects.remove(obj, do_unlink=True)
-        if action is not None and action.users == 0:
+    actions = {o.animation_data.action for o in objects if o.animation_data} - {None}
+    meshes = {o.data for o in objects} - {None}
+    _delete_objects(scene, objects)
+    world = scene.rigidbody_world
+    for action in actions:
+        if action.users == 0:
             bpy.data.actions.remove(action)
-        if data is not None and data.users == 0:
-            bpy.data.meshes.remove(data)
+    for mesh in meshes:
+        if mesh.users == 0:
+            bpy.data.meshes.remove(mesh)
     collection = bpy.data.collections.get(COLLECTION_NAME)
     if collection is not None and not collection.all_objects:
         bpy.data.collections.remove(collection)
@@ -306,19 +300,33 @@ def _has_broken_constraints(objects):
     return False
 
 
-def _remove_constraints(objects):
-    """Remove the motors' constraints with Blender's own operator.
+def _delete_objects(scene, objects):
+    """Delete the actuators, taking each constraint out of the Bullet world first.
 
-    It takes each constraint out of the Bullet world before freeing it; deleting the empties
-    directly leaves Bullet holding freed constraints and crashes Blender 4.2 at the next
-    bake. The operator works on the active object, so that is restored afterwards.
+    Bullet keeps pointers to the constraints of its world: ``bpy.data.objects.remove`` on a
+    motor it still holds crashed Blender 4.2 at a later bake, and removing the whole world
+    first crashed 5.0. Blender's ``rigidbody.constraint_remove`` takes the constraint out
+    properly. It is called through ``_bpy.ops.call``, the C entry behind ``bpy.ops``:
+    the Python wrapper updates the view layer before and after every call, which made it
+    O(objects) per motor (130 ms each at 700 objects); this way the graph is updated once.
     """
+    import _bpy
+
     view_layer = bpy.context.view_layer
+    gone = {o.as_pointer() for o in objects}
     active = view_layer.objects.active
+    if active is not None and active.as_pointer() in gone:
+        active = None
     try:
         for obj in objects:
             if obj.rigid_body_constraint is not None and obj.name in view_layer.objects:
                 view_layer.objects.active = obj
-                bpy.ops.rigidbody.constraint_remove()
+                _bpy.ops.call("RIGIDBODY_OT_constraint_remove", {}, "EXEC_DEFAULT")
     finally:
         view_layer.objects.active = active
+    world = scene.rigidbody_world
+    for obj in objects:
+        if world is not None and obj.name in world.collection.objects:
+            world.collection.objects.unlink(obj)
+        bpy.data.objects.remove(obj, do_unlink=True)
+    view_layer.update()
