@@ -432,6 +432,15 @@ def _positions(scene, fragments, frames):
     return positions
 
 
+# What dodge_steps yields before each stage (the modal operator's progress).
+DODGE_STEPS = (
+    "Baking the plain shot",
+    "Finding the fragments in danger",
+    "Baking the steered pass",
+    "Re-baking from the keys to verify",
+)
+
+
 def dodge(scene=None, *, camera=None, verify=True, progress=True, **settings):
     """Steer the scene's fragments clear of the camera and bake the result.
 
@@ -445,6 +454,19 @@ def dodge(scene=None, *, camera=None, verify=True, progress=True, **settings):
     alone and reports the largest difference. Returns a DodgeResult and stores a summary in
     ``scene.camdodge.results``. Dodging again replaces the earlier dodge.
     """
+    steps = dodge_steps(scene, camera=camera, verify=verify, progress=progress, **settings)
+    try:
+        while True:
+            next(steps)
+    except StopIteration as done:
+        return done.value
+
+
+def dodge_steps(scene=None, *, camera=None, verify=True, progress=True, **settings):
+    """``dodge`` one stage at a time: a generator yielding each stage's label (DODGE_STEPS)
+    before it runs and returning the DodgeResult. Checks its input before the first yield;
+    closing it early (Esc in the modal operator) puts the plain shot back.
+    """
     scene = scene or bpy.context.scene
     options = DodgeSettings.from_scene(scene, **settings)
     fragments, camera, start, end = _validate_shot(scene, camera, options)
@@ -454,11 +476,13 @@ def dodge(scene=None, *, camera=None, verify=True, progress=True, **settings):
     fps = scene_fps(scene)
     had_dodge = bool(actuators.actuator_objects(scene))
     was_baked = scene.rigidbody_world.point_cache.is_baked
+    yield DODGE_STEPS[0]
     try:
         actuators.remove_actuators(scene)
         if had_dodge or not was_baked:
             result.plain_bake_seconds = _bake(scene, progress)
         plain = _positions(scene, fragments, frames)
+        yield DODGE_STEPS[1]
         cam_positions, cam_matrices, models = camera_track(scene, camera, frames)
         geometry = frame_geometry(models)
         radii = bounding_radii(fragments)
@@ -497,6 +521,7 @@ def dodge(scene=None, *, camera=None, verify=True, progress=True, **settings):
             camera_speed=camera_speed,
             camera_path=(frames, cam_positions),
         )
+        yield DODGE_STEPS[2]
         _active_controllers[scene.name] = controller
         try:
             result.control_seconds = _bake(scene, progress)
@@ -509,6 +534,7 @@ def dodge(scene=None, *, camera=None, verify=True, progress=True, **settings):
                 "motor (knocked into danger by others); dodge with actuate='ALL' if they hit"
             )
         if verify:
+            yield DODGE_STEPS[3]
             result.verify_seconds = _bake(scene, progress)
             rebaked = _positions(scene, fragments, frames)
             result.rebake_max_deviation_m = float(np.abs(rebaked - controlled).max())
@@ -520,7 +546,7 @@ def dodge(scene=None, *, camera=None, verify=True, progress=True, **settings):
         result.candidates_per_frame = history
         result.effort_dv, result.touched = controller.effort()
     except BaseException:
-        # Leave the plain shot, never a half-built dodge.
+        # Leave the plain shot, never a half-built dodge (also on Esc: GeneratorExit).
         _active_controllers.pop(scene.name, None)
         actuators.remove_actuators(scene)
         if was_baked:

@@ -8,6 +8,7 @@ import ast
 import types
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 bpy = pytest.importorskip("bpy")
@@ -357,7 +358,9 @@ def _fake_modal_operator(scene, source):
     """The modal operator's methods on a stand-in self (Blender makes none without a window)."""
     cls = bpy.types.CAMDODGE_OT_make_camera_safe
     reports = []
-    fake = types.SimpleNamespace(_runner=_runner(scene, source), _timer=None)
+    fake = types.SimpleNamespace(
+        _runner=_runner(scene, source), _timer=None, _cancel_message=cls._cancel_message
+    )
     fake.report = lambda kind, text: reports.append((set(kind), text))
     for name in ("_cleanup", "_show", "_report_done", "cancel"):
         setattr(fake, name, types.MethodType(getattr(cls, name), fake))
@@ -388,3 +391,28 @@ def test_modal_escape_cancels_and_restores(scene):
     assert modal(bpy.context, types.SimpleNamespace(type="ESC")) == {"CANCELLED"}
     assert scene_signature(scene) == before
     assert reports == [({"WARNING"}, "Make Camera-Safe cancelled: the scene is as it was")]
+
+
+def test_dodge_steps_cancelled_midway_put_the_plain_shot_back(scene):
+    """Esc on the modal Dodge: closing its step generator leaves the plain bake, no motors."""
+    from helpers_scene import build_paper_shot
+
+    from camdodge_addon import actuators, explosion
+    from camdodge_addon.dodge import DODGE_STEPS, dodge_steps
+    from camdodge_addon.operators.common import StepRunner
+
+    scene, fragments = build_paper_shot(count=27, frame_end=24)
+    frames = list(range(scene.frame_start, scene.frame_end + 1))
+    plain = explosion.read_transforms(fragments, frames, scene=scene)[0]
+    runner = StepRunner(dodge_steps(scene, progress=False), len(DODGE_STEPS))
+    assert runner.start() == DODGE_STEPS[0]
+    for label in DODGE_STEPS[1:3]:
+        assert runner.step() == (False, label)
+    # The motors exist and the steered bake is next: Esc now.
+    assert actuators.actuator_objects(scene)
+    runner.cancel()
+    assert actuators.actuator_objects(scene) == []
+    assert scene.rigidbody_world.point_cache.is_baked
+    np.testing.assert_array_equal(
+        explosion.read_transforms(fragments, frames, scene=scene)[0], plain
+    )

@@ -1,8 +1,9 @@
-"""Operators of the camera-dodge step: dodge, clear, live on/off."""
+"""Operators of the camera-dodge step: dodge (step by step in the UI, Esc cancels), clear,
+live on/off."""
 
 import bpy
 
-from .common import run_reported
+from .common import StepModalMixin, run_reported
 
 
 def _dodge_poll(cls, context):
@@ -16,7 +17,7 @@ def _dodge_poll(cls, context):
     return True
 
 
-class CAMDODGE_OT_dodge(bpy.types.Operator):
+class CAMDODGE_OT_dodge(StepModalMixin, bpy.types.Operator):
     """Steer fragments flying at the camera out past the nearest frame edge, and bake"""
 
     bl_idname = "camdodge.dodge"
@@ -29,6 +30,8 @@ class CAMDODGE_OT_dodge(bpy.types.Operator):
         default=True,
     )
 
+    _cancel_message = "Dodge cancelled: the plain shot is back"
+
     poll = classmethod(_dodge_poll)
 
     def execute(self, context):
@@ -36,12 +39,21 @@ class CAMDODGE_OT_dodge(bpy.types.Operator):
 
         status, result = run_reported(self, dodge, context.scene, verify=self.verify)
         if result is not None:
-            self.report(
-                {"INFO"},
-                f"Dodged: hits {result.hits_before} -> {result.hits_after}, clip intrusions "
-                f"{result.clip_before} -> {result.clip_after}, {result.touched} fragment(s) pushed",
-            )
+            self._report_done(result)
         return status
+
+    def _steps(self, context):
+        from ..dodge import DODGE_STEPS, dodge_steps
+
+        total = len(DODGE_STEPS) - (0 if self.verify else 1)
+        return dodge_steps(context.scene, verify=self.verify), total
+
+    def _report_done(self, result):
+        self.report(
+            {"INFO"},
+            f"Dodged: hits {result.hits_before} -> {result.hits_after}, clip intrusions "
+            f"{result.clip_before} -> {result.clip_after}, {result.touched} fragment(s) pushed",
+        )
 
 
 class CAMDODGE_OT_clear_dodge(bpy.types.Operator):

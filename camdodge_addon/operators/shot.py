@@ -7,19 +7,17 @@ a status line; Esc cancels between steps and undoes what was done. ``execute`` (
 
 import bpy
 
-from ..errors import CamDodgeError
-from .common import StepRunner, run_reported
+from .common import StepModalMixin, run_reported
 
 
-class CAMDODGE_OT_make_camera_safe(bpy.types.Operator):
+class CAMDODGE_OT_make_camera_safe(StepModalMixin, bpy.types.Operator):
     """Fracture the selected mesh, explode it, bake, and steer the debris clear of the camera"""
 
     bl_idname = "camdodge.make_camera_safe"
     bl_label = "Make Camera-Safe"
     bl_options = {"REGISTER", "UNDO"}
 
-    _runner = None
-    _timer = None
+    _cancel_message = "Make Camera-Safe cancelled: the scene is as it was"
 
     @classmethod
     def poll(cls, context):
@@ -43,65 +41,10 @@ class CAMDODGE_OT_make_camera_safe(bpy.types.Operator):
             self._report_done(report)
         return status
 
-    def invoke(self, context, event):
-        if bpy.app.background or context.window is None:
-            return self.execute(context)
+    def _steps(self, context):
         from ..pipeline import STEPS, camera_safe_steps
 
-        wm = context.window_manager
-        self._runner = StepRunner(
-            camera_safe_steps(context.active_object, context.scene), len(STEPS), wm
-        )
-        status, label = run_reported(self, self._runner.start)
-        if label is None:
-            return status
-        self._show(context, label)
-        self._timer = wm.event_timer_add(0.05, window=context.window)
-        wm.modal_handler_add(self)
-        return {"RUNNING_MODAL"}
-
-    def modal(self, context, event):
-        if event.type == "ESC":
-            self.cancel(context)
-            self.report({"WARNING"}, "Make Camera-Safe cancelled: the scene is as it was")
-            return {"CANCELLED"}
-        if event.type != "TIMER" or event.window_timer != self._timer:
-            return {"RUNNING_MODAL"}  # keep other input out while the scene changes
-        try:
-            finished, value = self._runner.step()
-        except CamDodgeError as exc:
-            self._cleanup(context)
-            self.report({"ERROR"}, str(exc))
-            return {"CANCELLED"}
-        if finished:
-            self._cleanup(context)
-            for warning in value.warnings:
-                self.report({"WARNING"}, warning)
-            self._report_done(value)
-            return {"FINISHED"}
-        self._show(context, value)
-        return {"RUNNING_MODAL"}
-
-    def cancel(self, context):
-        """Esc, or Blender ending the operator: undo the steps done so far."""
-        if self._runner is not None:
-            self._runner.cancel()
-        self._cleanup(context)
-
-    def _cleanup(self, context):
-        self._runner = None
-        if self._timer is not None:
-            context.window_manager.event_timer_remove(self._timer)
-            self._timer = None
-        if context.workspace is not None:
-            context.workspace.status_text_set(None)
-
-    def _show(self, context, label):
-        runner = self._runner
-        if context.workspace is not None:
-            context.workspace.status_text_set(
-                f"CamDodge: {label} (step {runner.done + 1} of {runner.total}), Esc to cancel"
-            )
+        return camera_safe_steps(context.active_object, context.scene), len(STEPS)
 
     def _report_done(self, report):
         result = report.dodge
