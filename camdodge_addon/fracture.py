@@ -40,6 +40,21 @@ class FragmentList(list):
 # --- Reading and validating the source ---------------------------------------------------
 
 
+def world_matrix(obj):
+    """The object's world matrix, also when it is disabled in the viewport.
+
+    A hidden source (``hide_viewport``) is not evaluated, so after a file is reopened its
+    ``matrix_world`` is the identity: rebuild it from the parent chain and the object's own
+    transform (constraints do not apply to a disabled object anyway).
+    """
+    if not obj.hide_viewport:
+        return np.array(obj.matrix_world, dtype=float)
+    basis = np.array(obj.matrix_basis, dtype=float)
+    if obj.parent is None:
+        return basis
+    return world_matrix(obj.parent) @ np.array(obj.matrix_parent_inverse, dtype=float) @ basis
+
+
 class _Source:
     """World-space arrays of the source mesh (float64), read in bulk."""
 
@@ -48,7 +63,7 @@ class _Source:
         n_vertices, n_loops, n_polygons = len(mesh.vertices), len(mesh.loops), len(mesh.polygons)
         co = np.empty(n_vertices * 3, np.float32)
         mesh.vertices.foreach_get("co", co)
-        matrix = np.array(obj.matrix_world, dtype=float)
+        matrix = world_matrix(obj)
         self.co = co.reshape(-1, 3).astype(float) @ matrix[:3, :3].T + matrix[:3, 3]
         self.sizes = np.empty(n_polygons, np.int32)
         mesh.polygons.foreach_get("loop_total", self.sizes)

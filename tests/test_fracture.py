@@ -510,3 +510,29 @@ def test_sphere_is_cut_exactly(scene):
     assert total == pytest.approx(blender_volume(sphere), rel=1e-3)
     assert total < 4 / 3 * math.pi
     assert all(is_closed_manifold(o) for o in fragments)
+
+
+def test_refracture_after_reopening_the_file_keeps_the_fragments_in_place(scene, tmp_path):
+    """A hidden source is not evaluated, so a reopened file shows it at the origin."""
+    import bmesh
+    import bpy
+
+    from camdodge_addon.fracture import fracture
+
+    mesh = bpy.data.meshes.new("Box")
+    bm = bmesh.new()
+    bmesh.ops.create_cube(bm, size=1.0)
+    bm.to_mesh(mesh)
+    bm.free()
+    box = bpy.data.objects.new("Box", mesh)
+    box.location = (2.0, -1.0, 1.5)
+    scene.collection.objects.link(box)
+    first = fracture(box, method="GRID", count=27, progress=False)
+    centre = np.mean([np.array(f.matrix_world.translation) for f in first], axis=0)
+    np.testing.assert_allclose(centre, (2.0, -1.0, 1.5), atol=1e-6)
+    path = tmp_path / "refracture.blend"
+    bpy.ops.wm.save_as_mainfile(filepath=str(path))
+    bpy.ops.wm.open_mainfile(filepath=str(path))
+    again = fracture(bpy.data.objects["Box"], method="GRID", count=27, progress=False)
+    centre = np.mean([np.array(f.matrix_world.translation) for f in again], axis=0)
+    np.testing.assert_allclose(centre, (2.0, -1.0, 1.5), atol=1e-6)
