@@ -508,17 +508,13 @@ def dodge_steps(scene=None, *, camera=None, verify=True, progress=True, **settin
                 f"{int(start_inside.sum())} fragment(s) start inside the camera's protected "
                 "sphere (is the camera inside the object?): they cannot be steered clear"
             )
-        bank = actuators.MotorBank.create(
-            scene, [f for f, d in zip(fragments, danger, strict=True) if d]
-        )
-        controller = Controller(
+        controller = _arm(
             scene,
             camera,
             fragments,
-            bank,
+            danger,
             options,
-            frame_range=_cache_range(scene),
-            camera_speed=camera_speed,
+            camera_speed,
             camera_path=(frames, cam_positions),
         )
         yield DODGE_STEPS[2]
@@ -556,6 +552,23 @@ def dodge_steps(scene=None, *, camera=None, verify=True, progress=True, **settin
         raise
     _store_results(scene, result)
     return result
+
+
+def _arm(scene, camera, fragments, danger, options, camera_speed, **controller_options):
+    """Motors for the fragments in ``danger`` and the controller that drives them."""
+    bank = actuators.MotorBank.create(
+        scene, [f for f, d in zip(fragments, danger, strict=True) if d]
+    )
+    return Controller(
+        scene,
+        camera,
+        fragments,
+        bank,
+        options,
+        frame_range=_cache_range(scene),
+        camera_speed=camera_speed,
+        **controller_options,
+    )
 
 
 def _store_results(scene, result):
@@ -608,19 +621,7 @@ def start_live(scene=None, *, camera=None, **settings):
     camera_speed = options.camera_speed or measured_camera_speed(cam_positions, scene_fps(scene))
     camera_speed = camera_speed or LIVE_DEFAULT_CAMERA_SPEED
     danger = launch_danger(scene, fragments, cam_positions[0], options, camera_speed)
-    bank = actuators.MotorBank.create(
-        scene, [f for f, d in zip(fragments, danger, strict=True) if d]
-    )
-    controller = Controller(
-        scene,
-        camera,
-        fragments,
-        bank,
-        options,
-        frame_range=_cache_range(scene),
-        camera_speed=camera_speed,
-        live=True,
-    )
+    controller = _arm(scene, camera, fragments, danger, options, camera_speed, live=True)
     _active_controllers[scene.name] = controller
     scene.camdodge.dodge.live = True
     return controller
