@@ -23,6 +23,7 @@ from .core import metrics
 from .core.prospect import ProspectTracker, collision_prospect
 from .core.steering import steering_forces
 from .errors import CamDodgeError
+from .properties import as_kwargs
 from .state import MatrixReader
 from .track import camera_track, current_camera_model, frame_geometry, measured_camera_speed
 
@@ -35,6 +36,21 @@ LIVE_DEFAULT_CAMERA_SPEED = 2.0
 
 # scene name -> Controller steering that scene right now (the dodge pass or live mode).
 _active_controllers = {}
+
+
+# The DodgeSettings fields the panel holds (scene.camdodge.dodge).
+SCENE_SETTINGS = (
+    "k",
+    "camera_speed",
+    "safety_radius",
+    "mode",
+    "paper_bookkeeping",
+    "cap",
+    "cap_mode",
+    "scale_by_mass",
+    "use_impact_point",
+    "edge_weights",
+)
 
 
 @dataclasses.dataclass
@@ -59,19 +75,7 @@ class DodgeSettings:
 
     @classmethod
     def from_scene(cls, scene, **overrides):
-        props = scene.camdodge.dodge
-        values = {
-            "k": props.k,
-            "camera_speed": props.camera_speed,
-            "safety_radius": props.safety_radius,
-            "mode": props.mode,
-            "paper_bookkeeping": props.paper_bookkeeping,
-            "cap": props.cap,
-            "cap_mode": props.cap_mode,
-            "scale_by_mass": props.scale_by_mass,
-            "use_impact_point": props.use_impact_point,
-            "edge_weights": tuple(props.edge_weights),
-        }
+        values = as_kwargs(scene.camdodge.dodge, SCENE_SETTINGS)
         unknown = set(overrides) - {f.name for f in dataclasses.fields(cls)}
         if unknown:
             raise CamDodgeError(f"Unknown dodge setting(s): {', '.join(sorted(unknown))}")

@@ -12,36 +12,34 @@ import bpy
 from . import dodge as dodge_step
 from . import explosion, fracture
 from .errors import CamDodgeError
+from .properties import as_kwargs
 
 
 def fracture_kwargs(scene):
-    s = scene.camdodge.fracture
-    return {
-        "method": s.method,
-        "count": s.count,
-        "seed": s.seed,
-        "cluster": s.cluster,
-        "noise": s.noise,
-        "density": s.density,
-    }
+    names = ("method", "count", "seed", "cluster", "noise", "density")
+    kwargs = as_kwargs(scene.camdodge.fracture, names)
+    if scene.camdodge.explosion.use_cursor_center:  # cluster the pieces toward the blast
+        kwargs["center"] = tuple(scene.cursor.location)
+    return kwargs
 
 
 def explosion_kwargs(scene):
     s = scene.camdodge.explosion
-    kwargs = {
-        "speed": s.speed,
-        "falloff": s.falloff,
-        "randomness": s.randomness,
-        "up_bias": s.up_bias,
-        "spin": s.spin,
-        "start_frame": s.start_frame,
-        "method": s.method,
-        "collision_shape": s.collision_shape,
-        "add_ground": s.add_ground,
-        "ground_z": s.ground_z,
-        "substeps": s.substeps,
-        "iterations": s.iterations,
-    }
+    names = (
+        "speed",
+        "falloff",
+        "randomness",
+        "up_bias",
+        "spin",
+        "start_frame",
+        "method",
+        "collision_shape",
+        "add_ground",
+        "ground_z",
+        "substeps",
+        "iterations",
+    )
+    kwargs = as_kwargs(s, names)
     if s.use_cursor_center:
         kwargs["center"] = tuple(scene.cursor.location)
     return kwargs

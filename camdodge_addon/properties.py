@@ -245,6 +245,17 @@ class CAMDODGE_PG_object(bpy.types.PropertyGroup):
     volume: FloatProperty(name="Volume", default=0.0)
 
 
+def as_kwargs(group, names):
+    """Settings of a PropertyGroup as keyword arguments of the API (arrays as tuples)."""
+    values = {}
+    for name in names:
+        value = getattr(group, name)
+        values[name] = (
+            tuple(value) if hasattr(value, "__len__") and not isinstance(value, str) else value
+        )
+    return values
+
+
 classes = (
     CAMDODGE_PG_fracture,
     CAMDODGE_PG_explosion,

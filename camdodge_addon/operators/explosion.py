@@ -29,28 +29,11 @@ class CAMDODGE_OT_explode(bpy.types.Operator):
 
     def execute(self, context):
         from .. import explosion
+        from ..pipeline import explosion_kwargs
 
         scene = context.scene
-        settings = scene.camdodge.explosion
-        center = tuple(scene.cursor.location) if settings.use_cursor_center else None
         status, result = run_reported(
-            self,
-            explosion.explode,
-            _fragments(context),
-            center=center,
-            speed=settings.speed,
-            falloff=settings.falloff,
-            randomness=settings.randomness,
-            up_bias=settings.up_bias,
-            spin=settings.spin,
-            start_frame=settings.start_frame,
-            method=settings.method,
-            collision_shape=settings.collision_shape,
-            add_ground=settings.add_ground,
-            ground_z=settings.ground_z,
-            substeps=settings.substeps,
-            iterations=settings.iterations,
-            scene=scene,
+            self, explosion.explode, _fragments(context), scene=scene, **explosion_kwargs(scene)
         )
         if result is not None:
             self.report(

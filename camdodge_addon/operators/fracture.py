@@ -36,23 +36,10 @@ class CAMDODGE_OT_fracture(bpy.types.Operator):
 
     def execute(self, context):
         from ..fracture import fracture
+        from ..pipeline import fracture_kwargs
 
-        settings = context.scene.camdodge.fracture
-        explosion = context.scene.camdodge.explosion
-        center = tuple(context.scene.cursor.location) if explosion.use_cursor_center else None
         target, _ = _fracture_target(context)
-        status, fragments = run_reported(
-            self,
-            fracture,
-            target,
-            method=settings.method,
-            count=settings.count,
-            seed=settings.seed,
-            cluster=settings.cluster,
-            center=center,
-            noise=settings.noise,
-            density=settings.density,
-        )
+        status, fragments = run_reported(self, fracture, target, **fracture_kwargs(context.scene))
         if fragments:
             # All fragments selected: Explode works on the selection, so the next button
             # takes the whole set.
