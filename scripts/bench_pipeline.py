@@ -7,7 +7,7 @@ dodged (with the verifying re-bake) and evaluated. Per stage: wall time, peak re
 memory above the stage's start (Blender allocates in C, which tracemalloc cannot see: the
 kernel's high-water mark VmHWM is reset before each stage through /proc/self/clear_refs),
 and the cost per fragment-frame. Also the controlled pass and the whole dodge against a
-plain bake. Prints a table and writes out/bench/pipeline.json. Not part of the test suite.
+warm plain bake. Prints a table and writes out/bench/pipeline.json. Not part of the test suite.
 """
 
 import argparse
@@ -76,13 +76,16 @@ def run(grid, frames):
         ),
     )
     _measure("bake", stages, lambda: api.bake(scene, progress=False))
+    # The first bake also builds every collision shape and the new objects' evaluation; the
+    # dodge's own bakes run warm, so they are compared with a second, warm plain bake.
+    _measure("bake_warm", stages, lambda: api.bake(scene, progress=False))
     result = _measure(
         "dodge",
         stages,
         lambda: api.dodge(scene, progress=False, verify=True, **paper_cube.SHOT["dodge"]),
     )
     metrics = _measure("evaluate", stages, lambda: api.evaluate(scene, **paper_cube.SHOT["dodge"]))
-    plain = stages["bake"]["seconds"]
+    plain = stages["bake_warm"]["seconds"]
     for name, stage in stages.items():
         units = count if name in ("fracture", "explode") else count * frames
         stage["microseconds_per_unit"] = stage["seconds"] / units * 1e6
