@@ -418,10 +418,51 @@ def danger_set(
 # --- the public functions ----------------------------------------------------------------------
 
 
+class _PositionRecorder:
+    """Records the fragments' positions at ``frames`` while a bake steps through them.
+
+    Saves reading the baked cache back afterwards (a frame_set per frame): in
+    ``frame_change_post`` the fragments show the frame just simulated.
+    """
+
+    def __init__(self, scene, fragments, frames):
+        self.reader = MatrixReader(scene.rigidbody_world.collection, fragments)
+        self.first = int(frames[0])
+        self.positions = np.full((len(frames), len(fragments), 3), np.nan)
+
+    def __call__(self, scene, depsgraph=None):
+        index = scene.frame_current - self.first
+        if 0 <= index < len(self.positions):
+            self.positions[index] = self.reader.positions()
+
+    def complete(self):
+        return not np.isnan(self.positions).any()
+
+
+def _baked_positions(scene, fragments, frames, progress):
+    """Bake and return (seconds, positions (F,N,3) at ``frames``)."""
+    recorder = _PositionRecorder(scene, fragments, frames)
+    bpy.app.handlers.frame_change_post.append(recorder)
+    try:
+        seconds = _bake(scene, progress)
+    finally:
+        bpy.app.handlers.frame_change_post.remove(recorder)
+    if recorder.complete():
+        return seconds, recorder.positions
+    return seconds, _positions(scene, fragments, frames)
+
+
 def _bake(scene, progress):
     """Free and bake the whole cache (it starts before the blast); returns seconds."""
     explosion.free_bake(scene)
     t = time.perf_counter()
+    # Let Blender rebuild the world (new or removed motors) on two plain frame steps first:
+    # measured at 512 fragments, a bake that has to do it itself took 2.8 s instead of 0.4 s.
+    start = scene.rigidbody_world.point_cache.frame_start
+    frame = scene.frame_current
+    scene.frame_set(start)
+    scene.frame_set(start + 1)
+    scene.frame_set(frame)
     explosion.bake(scene, progress=progress)
     return time.perf_counter() - t
 
@@ -484,8 +525,9 @@ def dodge_steps(scene=None, *, camera=None, verify=True, progress=True, **settin
     try:
         actuators.remove_actuators(scene)
         if had_dodge or not was_baked:
-            result.plain_bake_seconds = _bake(scene, progress)
-        plain = _positions(scene, fragments, frames)
+            result.plain_bake_seconds, plain = _baked_positions(scene, fragments, frames, progress)
+        else:
+            plain = _positions(scene, fragments, frames)
         yield DODGE_STEPS[1]
         cam_positions, cam_matrices, models = camera_track(scene, camera, frames)
         geometry = frame_geometry(models)
@@ -524,10 +566,11 @@ def dodge_steps(scene=None, *, camera=None, verify=True, progress=True, **settin
         yield DODGE_STEPS[2]
         _active_controllers[scene.name] = controller
         try:
-            result.control_seconds = _bake(scene, progress)
+            result.control_seconds, controlled = _baked_positions(
+                scene, fragments, frames, progress
+            )
         finally:
             _active_controllers.pop(scene.name, None)
-        controlled = _positions(scene, fragments, frames)
         if controller.unactuated.any():
             result.warnings.append(
                 f"{int(controller.unactuated.sum())} fragment(s) became candidates without a "
@@ -536,6 +579,8 @@ def dodge_steps(scene=None, *, camera=None, verify=True, progress=True, **settin
         if verify:
             yield DODGE_STEPS[3]
             result.verify_seconds = _bake(scene, progress)
+            # Read back from the baked cache: what plays and renders, checked against what
+            # the steered pass showed while it ran.
             rebaked = _positions(scene, fragments, frames)
             result.rebake_max_deviation_m = float(np.abs(rebaked - controlled).max())
             controlled = rebaked

@@ -56,6 +56,11 @@ def _measure(name, stages, fn):
     return value
 
 
+def _touch(fragments):
+    """A no-op edit, as any change an artist makes before baking."""
+    fragments[0].location.x += 0.0
+
+
 def run(grid, frames):
     bpy.ops.wm.read_homefile(use_empty=True)
     cube = paper_cube.build(bpy.context)
@@ -76,16 +81,24 @@ def run(grid, frames):
         ),
     )
     _measure("bake", stages, lambda: api.bake(scene, progress=False))
-    # The first bake also builds every collision shape and the new objects' evaluation; the
-    # dodge's own bakes run warm, so they are compared with a second, warm plain bake.
+    # Blender bakes an unchanged scene again 3-5x faster than after any edit (measured: one
+    # key or a no-op location write is enough to slow every frame of the next bake). An artist
+    # always bakes after an edit, and the dodge's passes follow edits (motors, keys), so the
+    # plain bake it is compared with is one after a no-op edit; the warm one is reported too.
     _measure("bake_warm", stages, lambda: api.bake(scene, progress=False))
+    _measure(
+        "bake_after_edit", stages, lambda: (_touch(fragments), api.bake(scene, progress=False))
+    )
+    # The whole dodge from an unbaked shot: its own plain bake, the steered pass, the verify.
+    api.free_bake(scene)
+    _touch(fragments)
     result = _measure(
         "dodge",
         stages,
         lambda: api.dodge(scene, progress=False, verify=True, **paper_cube.SHOT["dodge"]),
     )
     metrics = _measure("evaluate", stages, lambda: api.evaluate(scene, **paper_cube.SHOT["dodge"]))
-    plain = stages["bake_warm"]["seconds"]
+    plain = stages["bake_after_edit"]["seconds"]
     for name, stage in stages.items():
         units = count if name in ("fracture", "explode") else count * frames
         stage["microseconds_per_unit"] = stage["seconds"] / units * 1e6
@@ -99,7 +112,9 @@ def run(grid, frames):
             "controlled_pass": result.control_seconds,
             "verify_rebake": result.verify_seconds,
         },
+        "plain_bake_seconds": plain,
         "controlled_pass_vs_plain_bake": result.control_seconds / plain,
+        "controlled_pass_vs_warm_bake": result.control_seconds / stages["bake_warm"]["seconds"],
         "whole_dodge_vs_plain_bake": stages["dodge"]["seconds"] / plain,
         "actuated": result.actuated,
         "touched": result.touched,
@@ -125,10 +140,10 @@ def main(argv=None):
         report = run(grid, args.frames)
         runs.append(report)
         print(f"\n{report['fragments']} fragments x {report['frames']} frames")
-        print(f"  {'stage':<10}{'seconds':>9}{'peak MiB':>10}{'us/unit':>10}  unit")
+        print(f"  {'stage':<16}{'seconds':>9}{'peak MiB':>10}{'us/unit':>10}  unit")
         for name, stage in report["stages"].items():
             print(
-                f"  {name:<10}{stage['seconds']:>9.2f}{stage['peak_mib_above_start']:>10.1f}"
+                f"  {name:<16}{stage['seconds']:>9.2f}{stage['peak_mib_above_start']:>10.1f}"
                 f"{stage['microseconds_per_unit']:>10.2f}  {stage['unit']}"
             )
         print(
