@@ -117,6 +117,8 @@ def camera_safe_steps(
         raise CamDodgeError("The scene has no active camera to protect")
     if obj is None or obj.type != "MESH":
         raise CamDodgeError("Select the mesh object to destroy")
+    if run_dodge:  # bad dodge settings must stop the run before anything is fractured
+        dodge_step.DodgeSettings.from_scene(scene, **(dodge_options or {}))
     report = ShotReport(fragments=[])
     yield STEPS[0]
     began = time.perf_counter()

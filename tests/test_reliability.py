@@ -642,12 +642,7 @@ def test_make_camera_safe_refuses_bad_input(paper):
         bpy.ops.object.mode_set(mode="OBJECT")
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="pipeline (in progress elsewhere): after a failed dodge the animated camera's "
-    "location property is left at the last baked frame's value (its keys are intact)",
-)
-def test_make_camera_safe_with_a_failing_dodge_restores_the_source(paper):
+def test_make_camera_safe_with_bad_dodge_settings_changes_nothing(paper):
     from camdodge_addon import api
 
     scene, cube = paper
