@@ -22,8 +22,6 @@ dependency graph does not order the two, and the key reached Bullet one step lat
 processes and on time in about 1 in 30 (measured over 40 processes each way).
 """
 
-import math
-
 import bpy
 import numpy as np
 
@@ -36,8 +34,7 @@ COLLECTION_NAME = "CamDodge Actuators"
 IMPULSE_PATH = "rigid_body_constraint.motor_lin_max_impulse"
 VELOCITY_PATH = "rigid_body_constraint.motor_lin_target_velocity"
 SATURATED_VELOCITY = 1e4
-# Rotations that turn a constraint's local +X into world +X, +Y, +Z.
-AXIS_ROTATIONS = ((0.0, 0.0, 0.0), (0.0, 0.0, math.pi / 2), (0.0, -math.pi / 2, 0.0))
+WORLD_AXES = ((1.0, 0.0, 0.0), (0.0, 1.0, 0.0), (0.0, 0.0, 1.0))
 # The anchor lives alone on the last collision layer, far below the shot.
 ANCHOR_LAYER = 19
 ANCHOR_LOCATION = (0.0, 0.0, -10000.0)
@@ -80,6 +77,21 @@ def _find_layer_collection(layer, name):
     return None
 
 
+def motor_direction(host):
+    """The world direction a motor host pushes along (+X of its constraint)."""
+    direction = host.get("camdodge_direction")
+    if direction is None:  # made before motors had free directions: world X, Y, Z
+        direction = WORLD_AXES[host.get("camdodge_axis", 0)]
+    return np.asarray(direction, dtype=float)
+
+
+def _rotation_taking_x_to(direction):
+    """Euler rotation turning a constraint's local +X (the motor's axis) onto ``direction``."""
+    from mathutils import Vector
+
+    return Vector(direction).to_track_quat("X", "Z").to_euler()
+
+
 def _tetrahedron(name, size):
     mesh = bpy.data.meshes.new(name)
     h = size / 2
@@ -116,15 +128,23 @@ class MotorBank:
         self.scene = scene
         self.fragments = list(fragments)
         self.anchor = None
-        self.motors = []  # (M, 3) nested list of empties
+        self.motors = []  # (M, K) nested list of motor hosts, K = len(axes)
+        self.axes = np.array(WORLD_AXES)  # (K, 3) world directions of the motors
         self._impulse_curves = []
         self._velocity_curves = []
-        self._last = np.full((len(self.fragments), 3), np.nan)
+        self._last = None
 
     @classmethod
-    def create(cls, scene, fragments):
-        """Create anchor and motors in ``scene``; the rigid body world must exist."""
+    def create(cls, scene, fragments, axes=WORLD_AXES):
+        """Create anchor and motors in ``scene``; the rigid body world must exist.
+
+        ``axes``: orthonormal world directions (K,3), one motor per fragment for each. World
+        X, Y, Z push any way; two axes spanning the camera's image plane are enough when the
+        camera never turns (every push is along its right or up axis), a third fewer motors.
+        """
+        axes = np.asarray(axes, dtype=float)
         bank = cls(scene, fragments)
+        bank.axes = axes
         _scenes_with_live_bullet_motors.add(scene.as_pointer())
         world = scene.rigidbody_world
         collection = _ensure_collection(scene)
@@ -134,17 +154,18 @@ class MotorBank:
         host_mesh = _tetrahedron(HOST_MESH_NAME, 0.002)
         for fragment in bank.fragments:
             row = []
-            for axis, rotation in enumerate(AXIS_ROTATIONS):
+            for axis, direction in enumerate(axes):
                 name = f"CamDodge Motor {fragment.name} {'XYZ'[axis]}"
                 host = bpy.data.objects.new(name, host_mesh)
                 host["camdodge_actuator"] = "motor"
                 host["camdodge_fragment"] = fragment.name
                 host["camdodge_axis"] = axis  # the order survives renaming in the outliner
+                host["camdodge_direction"] = [float(v) for v in direction]
                 host.hide_render = True
                 # The pivot must sit on the fragment's centre of mass when the world is built
                 # (in the rest pose), or the push would also twist it.
                 host.location = _rest_location(fragment)
-                host.rotation_euler = rotation
+                host.rotation_euler = _rotation_taking_x_to(direction)
                 collection.objects.link(host)
                 _add_passive_body(host, world)
                 # A keyed transform ties the host's animation (the motor keys included) to
@@ -189,6 +210,11 @@ class MotorBank:
             sorted(hosts, key=lambda o: (o.get("camdodge_axis", 0), o.name))
             for _, hosts in by_fragment.values()
         ]
+        directions = {}
+        for hosts in bank.motors:
+            for host in hosts:
+                directions.setdefault(host.get("camdodge_axis", 0), motor_direction(host))
+        bank.axes = np.array([directions[k] for k in sorted(directions)]).reshape(-1, 3)
         bank._bind_curves(reset=False)
         return bank
 
@@ -207,11 +233,8 @@ class MotorBank:
                 velocity_row.append(velocity)
             self._impulse_curves.append(impulse_row)
             self._velocity_curves.append(velocity_row)
-        self._last = (
-            np.zeros((len(self.fragments), 3))
-            if reset
-            else np.full((len(self.fragments), 3), np.nan)
-        )
+        shape = (len(self.fragments), len(self.axes))
+        self._last = np.zeros(shape) if reset else np.full(shape, np.nan)
 
     def reset_keys(self):
         """Back to idle: one zero key per motor, as right after ``create``."""
@@ -220,9 +243,10 @@ class MotorBank:
     def write(self, frame, forces):
         """Key world-space ``forces`` (M,3) in newtons at ``frame``: the push over the step into it.
 
-        Only changed values get a key: idle motors cost nothing to write.
+        Each force is split along the motors' axes (exact for a force in their span). Only
+        changed values get a key: idle motors cost nothing to write.
         """
-        forces = np.asarray(forces, dtype=np.float64)
+        forces = np.asarray(forces, dtype=np.float64) @ self.axes.T  # (M, K) per motor
         changed = np.argwhere(~np.isclose(forces, self._last, rtol=1e-6, atol=1e-9))
         for row, axis in changed:
             value = float(forces[row, axis])
@@ -238,14 +262,14 @@ class MotorBank:
         return len(changed)
 
     def keyed_forces(self, frame):
-        """(M,3) forces the keys give at ``frame``: what a plain re-bake will apply."""
-        out = np.zeros((len(self.fragments), 3))
+        """(M,3) world forces the keys give at ``frame``: what a plain re-bake will apply."""
+        out = np.zeros((len(self.fragments), len(self.axes)))
         for row in range(len(self.fragments)):
-            for axis in range(3):
+            for axis in range(len(self.axes)):
                 size = self._impulse_curves[row][axis].evaluate(frame)
                 sign = -np.sign(self._velocity_curves[row][axis].evaluate(frame))
                 out[row, axis] = size * sign
-        return out
+        return out @ self.axes
 
 
 def _rest_location(fragment):

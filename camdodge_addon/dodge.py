@@ -31,6 +31,12 @@ MODES = ("SPHERE", "CONE", "PATH")
 CAP_MODES = ("ACCELERATION", "FORCE")
 # Fragments whose lowest point is this close to the ground count as landed (metres).
 GROUND_TOLERANCE_M = 0.02
+# How much the plain bake's danger set over-reaches (radius, camera speed): the steered run
+# differs from the plain one (pushed fragments knock into others). On the three shipped shots
+# 1.5 and 1.25 give every fragment that became a candidate in the steered pass a motor,
+# with a third fewer motors than 2 and 1.5 (fragments without one are warned about).
+DANGER_RADIUS_FACTOR = 1.5
+DANGER_SPEED_FACTOR = 1.25
 # Camera speed assumed in live mode when the camera is not animated (m/s).
 LIVE_DEFAULT_CAMERA_SPEED = 2.0
 
@@ -387,8 +393,9 @@ def danger_set(
 ):
     """Fragments a plain bake shows could come near the camera, by the chosen prediction.
 
-    Tested at every frame of the plain trajectories with a doubled margin: the controlled
-    run differs (pushed fragments knock into others), so the set errs on the large side.
+    Tested at every frame of the plain trajectories with a wider radius and a faster camera
+    (DANGER_RADIUS_FACTOR, DANGER_SPEED_FACTOR): the controlled run differs (pushed
+    fragments knock into others), so the set errs on the large side.
     """
     n = positions.shape[1]
     danger = np.zeros(n, dtype=bool)
@@ -403,10 +410,10 @@ def danger_set(
             positions[i],
             velocities,
             cam_positions[i],
-            camera_speed=camera_speed * 1.5,
+            camera_speed=camera_speed * DANGER_SPEED_FACTOR,
             gravity=gravity,
             ground_z=ground_z,
-            safety_radius=2 * (settings.safety_radius + settings.margin),
+            safety_radius=DANGER_RADIUS_FACTOR * (settings.safety_radius + settings.margin),
             fragment_radius=radii,
             mode=mode,
             horizon=max((end - frames[i]) * dt, dt),
@@ -425,31 +432,42 @@ class _PositionRecorder:
     ``frame_change_post`` the fragments show the frame just simulated.
     """
 
-    def __init__(self, scene, fragments, frames):
+    def __init__(self, scene, fragments, frames, camera=None):
         self.reader = MatrixReader(scene.rigidbody_world.collection, fragments)
         self.first = int(frames[0])
         self.positions = np.full((len(frames), len(fragments), 3), np.nan)
+        self.camera = camera
+        self.camera_models = [None] * len(frames)
 
     def __call__(self, scene, depsgraph=None):
         index = scene.frame_current - self.first
         if 0 <= index < len(self.positions):
             self.positions[index] = self.reader.positions()
+            if self.camera is not None:
+                self.camera_models[index] = current_camera_model(self.camera, scene)
 
     def complete(self):
         return not np.isnan(self.positions).any()
 
+    def camera_track(self):
+        """(positions, matrices, models) as ``track.camera_track``, or None if incomplete."""
+        if self.camera is None or any(m is None for m in self.camera_models):
+            return None
+        matrices = np.array([m.matrix_world for m in self.camera_models], dtype=float)
+        return matrices[:, :3, 3].copy(), matrices, self.camera_models
 
-def _baked_positions(scene, fragments, frames, progress):
-    """Bake and return (seconds, positions (F,N,3) at ``frames``)."""
-    recorder = _PositionRecorder(scene, fragments, frames)
+
+def _baked_positions(scene, fragments, frames, progress, camera=None):
+    """Bake and return (seconds, positions (F,N,3) at ``frames``, the recorder)."""
+    recorder = _PositionRecorder(scene, fragments, frames, camera)
     bpy.app.handlers.frame_change_post.append(recorder)
     try:
         seconds = _bake(scene, progress)
     finally:
         bpy.app.handlers.frame_change_post.remove(recorder)
     if recorder.complete():
-        return seconds, recorder.positions
-    return seconds, _positions(scene, fragments, frames)
+        return seconds, recorder.positions, recorder
+    return seconds, _positions(scene, fragments, frames), recorder
 
 
 def _bake(scene, progress):
@@ -524,12 +542,16 @@ def dodge_steps(scene=None, *, camera=None, verify=True, progress=True, **settin
     yield DODGE_STEPS[0]
     try:
         actuators.remove_actuators(scene)
+        track = None
         if had_dodge or not was_baked:
-            result.plain_bake_seconds, plain = _baked_positions(scene, fragments, frames, progress)
+            result.plain_bake_seconds, plain, recorder = _baked_positions(
+                scene, fragments, frames, progress, camera
+            )
+            track = recorder.camera_track()
         else:
             plain = _positions(scene, fragments, frames)
         yield DODGE_STEPS[1]
-        cam_positions, cam_matrices, models = camera_track(scene, camera, frames)
+        cam_positions, cam_matrices, models = track or camera_track(scene, camera, frames)
         geometry = frame_geometry(models)
         radii = bounding_radii(fragments)
         camera_speed = options.camera_speed or measured_camera_speed(cam_positions, fps)
@@ -561,12 +583,13 @@ def dodge_steps(scene=None, *, camera=None, verify=True, progress=True, **settin
             danger,
             options,
             camera_speed,
+            axes=push_axes(cam_matrices),
             camera_path=(frames, cam_positions),
         )
         yield DODGE_STEPS[2]
         _active_controllers[scene.name] = controller
         try:
-            result.control_seconds, controlled = _baked_positions(
+            result.control_seconds, controlled, _ = _baked_positions(
                 scene, fragments, frames, progress
             )
         finally:
@@ -603,10 +626,27 @@ def dodge_steps(scene=None, *, camera=None, verify=True, progress=True, **settin
     return result
 
 
-def _arm(scene, camera, fragments, danger, options, camera_speed, **controller_options):
+def push_axes(cam_matrices, tolerance_deg=0.5):
+    """Motor directions for a shot: the camera's right and up when it never turns.
+
+    Every push is along the camera's right or up axis, so a camera whose view direction
+    stays put needs two motors per fragment instead of three (world X, Y, Z).
+    """
+    rotations = np.asarray(cam_matrices, dtype=float)[:, :3, :3]
+    forward = -rotations[:, :, 2] / np.linalg.norm(rotations[:, :, 2], axis=1, keepdims=True)
+    if np.min(forward @ forward[0]) < np.cos(np.radians(tolerance_deg)):
+        return np.array(actuators.WORLD_AXES)
+    right = rotations[0, :, 0] / np.linalg.norm(rotations[0, :, 0])
+    up = np.cross(forward[0], right)  # exactly orthogonal even for a sheared camera matrix
+    return np.array([right, -up if up @ rotations[0, :, 1] < 0 else up])
+
+
+def _arm(scene, camera, fragments, danger, options, camera_speed, axes=None, **controller_options):
     """Motors for the fragments in ``danger`` and the controller that drives them."""
     bank = actuators.MotorBank.create(
-        scene, [f for f, d in zip(fragments, danger, strict=True) if d]
+        scene,
+        [f for f, d in zip(fragments, danger, strict=True) if d],
+        actuators.WORLD_AXES if axes is None else axes,
     )
     return Controller(
         scene,

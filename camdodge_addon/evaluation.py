@@ -37,12 +37,13 @@ def keyed_delta_v(scene, fragments, frames):
         if fragment.name not in column:
             continue
         mass = fragment.rigid_body.mass
-        for axis, empty in enumerate(row):
+        for empty in row:
             size = _step_curve(compat.find_fcurve(empty, actuators.IMPULSE_PATH), key_frames)
             sign = -np.sign(
                 _step_curve(compat.find_fcurve(empty, actuators.VELOCITY_PATH), key_frames)
             )
-            delta_v[:, column[fragment.name], axis] = size * sign / mass * dt
+            direction = actuators.motor_direction(empty)
+            delta_v[:, column[fragment.name]] += (size * sign / mass * dt)[:, None] * direction
     return delta_v
 
 
