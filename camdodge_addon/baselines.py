@@ -30,6 +30,7 @@ Blender facts used here (measured on 4.2 and 5.0.1, see tests/test_baselines.py)
 import bpy
 import numpy as np
 
+from .camera import resolve_camera
 from .errors import CamDodgeError
 from .explosion import HELPER_KEY, free_bake
 
@@ -116,17 +117,6 @@ def _scene_fps(scene):
     return scene.render.fps / scene.render.fps_base
 
 
-def _resolve_camera(scene, camera):
-    camera = camera if camera is not None else scene.camera
-    if camera is None:
-        raise CamDodgeError("The scene has no camera: set Scene > Camera or pass one")
-    if not isinstance(camera, bpy.types.Object) or camera.type != "CAMERA":
-        raise CamDodgeError(f"'{getattr(camera, 'name', camera)}' is not a camera object")
-    if camera.name not in scene.objects:
-        raise CamDodgeError(f"Camera '{camera.name}' is not in scene '{scene.name}'")
-    return camera
-
-
 def _require_world(scene):
     world = scene.rigidbody_world
     if world is None or world.collection is None:
@@ -205,7 +195,7 @@ def add_wall(scene=None, camera=None, *, distance=0.6, size=None):
     3 m x 3 m none; pass ``size`` for a wall that shields the camera, not just the frame.
     """
     scene = scene or bpy.context.scene
-    camera = _resolve_camera(scene, camera)
+    camera = resolve_camera(scene, camera)
     world = _require_world(scene)
     _refuse_duplicate(scene, "wall")
     if not np.isfinite(distance) or distance <= camera.data.clip_start:
@@ -280,7 +270,7 @@ def add_repel_field(
     beyond ``distance_max`` m. Bake afterwards.
     """
     scene = scene or bpy.context.scene
-    camera = _resolve_camera(scene, camera)
+    camera = resolve_camera(scene, camera)
     world = _require_world(scene)
     _refuse_duplicate(scene, "repel")
     if shape not in REPEL_SHAPES:

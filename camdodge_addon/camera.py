@@ -78,3 +78,18 @@ def camera_models_for_frames(cam_obj, scene, frames):
     finally:
         scene.frame_set(original_frame, subframe=original_subframe)
     return models
+
+
+def resolve_camera(scene, camera=None):
+    """``camera``, or the scene's active camera, checked: a camera object in ``scene``."""
+    import bpy
+
+    camera = camera if camera is not None else scene.camera
+    if camera is None:
+        raise CamDodgeError("The scene has no camera: set Scene > Camera or pass camera=")
+    if not isinstance(camera, bpy.types.Object) or camera.type != "CAMERA":
+        kind = getattr(camera, "type", type(camera).__name__).lower()
+        raise CamDodgeError(f"'{getattr(camera, 'name', camera)}' is a {kind}, not a camera")
+    if camera.name not in scene.objects:
+        raise CamDodgeError(f"Camera '{camera.name}' is not in scene '{scene.name}'")
+    return camera

@@ -19,6 +19,7 @@ import bpy
 import numpy as np
 
 from . import actuators, explosion
+from .camera import resolve_camera
 from .core import metrics
 from .core.prospect import ProspectTracker, collision_prospect
 from .core.steering import steering_forces
@@ -175,15 +176,6 @@ def bounding_radii(fragments):
     return radii
 
 
-def _resolve_camera(scene, camera):
-    camera = camera or scene.camera
-    if camera is None:
-        raise CamDodgeError("The scene has no camera; set scene.camera or pass camera=")
-    if camera.type != "CAMERA":
-        raise CamDodgeError(f"'{camera.name}' is a {camera.type.lower()}, not a camera")
-    return camera
-
-
 def _validate_shot(scene, camera, settings):
     world = scene.rigidbody_world
     if world is None:
@@ -195,7 +187,7 @@ def _validate_shot(scene, camera, settings):
         raise CamDodgeError(
             "No CamDodge fragments with rigid bodies in the scene; run Explode first"
         )
-    camera = _resolve_camera(scene, camera)
+    camera = resolve_camera(scene, camera)
     cache = world.point_cache
     start = scene.frame_start if settings.frame_start is None else settings.frame_start
     end = scene.frame_end if settings.frame_end is None else settings.frame_end

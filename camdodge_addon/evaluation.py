@@ -8,12 +8,12 @@ import bpy
 import numpy as np
 
 from . import actuators, compat, explosion
+from .camera import resolve_camera
 from .core import metrics
 from .core.prospect import ProspectTracker
 from .dodge import (
     GROUND_TOLERANCE_M,
     DodgeSettings,
-    _resolve_camera,
     bounding_radii,
     scene_fps,
     shot_fragments,
@@ -114,7 +114,7 @@ def evaluate(scene=None, *, camera=None, plain_positions=None, **settings):
     fragments = shot_fragments(scene)
     if not fragments:
         raise CamDodgeError("Nothing to evaluate: no CamDodge fragments with rigid bodies")
-    camera = _resolve_camera(scene, camera)
+    camera = resolve_camera(scene, camera)
     cache = scene.rigidbody_world.point_cache
     if scene.frame_start < cache.frame_start or scene.frame_end > cache.frame_end:
         # Past the cache the bodies freeze: metrics there would describe no real motion.

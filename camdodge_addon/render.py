@@ -21,6 +21,7 @@ import os
 import bpy
 import numpy as np
 
+from .camera import resolve_camera
 from .errors import CamDodgeError
 from .progress import Progress
 
@@ -79,13 +80,7 @@ def _validate(scene, out_dir, frames, every, resolution, samples, camera, file_f
 
     if not hasattr(scene, "cycles"):
         raise CamDodgeError("Cycles is not available in this Blender: cannot render")
-    camera = camera if camera is not None else scene.camera
-    if camera is None:
-        raise CamDodgeError("The scene has no camera: set Scene > Camera or pass one")
-    if not isinstance(camera, bpy.types.Object) or camera.type != "CAMERA":
-        raise CamDodgeError(f"'{getattr(camera, 'name', camera)}' is not a camera object")
-    if camera.name not in scene.objects:
-        raise CamDodgeError(f"Camera '{camera.name}' is not in scene '{scene.name}'")
+    camera = resolve_camera(scene, camera)
     return out_dir, frames, (width, height), int(samples), camera
 
 
