@@ -363,11 +363,18 @@ def _write_field_launch(scene, world, fragments, rest_loc, rest_quat, center, sp
     strength = float(speed * masses.mean() * fps * fps)
     blast_field = _find_helper(scene, "BLAST_FIELD")
     if blast_field is None:
-        blast_field = bpy.data.objects.new(FIELD_NAME, None)
+        # A tiny passive body alone on the actuators' collision layer, with a keyed transform:
+        # only then does the world's step wait for the field's keyed strength (on a plain
+        # empty it acted one frame off in some processes; see actuators.py).
+        from .actuators import _add_passive_body, _tetrahedron
+
+        blast_field = bpy.data.objects.new(FIELD_NAME, _tetrahedron(FIELD_NAME, 0.002))
         blast_field[HELPER_KEY] = "BLAST_FIELD"
+        blast_field.hide_render = True
         if hasattr(blast_field, "camdodge"):
             blast_field.camdodge.role = "HELPER"
         scene.collection.objects.link(blast_field)
+        _add_passive_body(blast_field, world)
     if blast_field.field is None or blast_field.field.type == "NONE":
         # A new object has no field settings; the toggle operator creates them.
         with bpy.context.temp_override(scene=scene, object=blast_field, active_object=blast_field):
@@ -382,6 +389,9 @@ def _write_field_launch(scene, world, fragments, rest_loc, rest_quat, center, sp
     weights_collection = world.effector_weights.collection
     if weights_collection is not None and blast_field.name not in weights_collection.objects:
         weights_collection.objects.link(blast_field)
+    compat.set_keys(
+        compat.ensure_fcurve(blast_field, "location", 0), [start], [center[0]], "CONSTANT"
+    )
     fcurve = compat.ensure_fcurve(blast_field, "field.strength", 0)
     # The step into frame f uses the field and the kinematic flag as evaluated at f, so the
     # push acts during start -> start+1, the body's first dynamic step.

@@ -164,8 +164,3 @@ def project_to_frame(points, camera):
         x[at_eye] = 0.0
         y[at_eye] = 0.0
     return x, y, depth
-
-
-def camera_positions(cameras):
-    """(M,3) world locations (m) of a sequence of CameraModel, e.g. for a PATH prospect."""
-    return np.array([c.matrix_world[:3, 3] for c in cameras], dtype=np.float64).reshape(-1, 3)
