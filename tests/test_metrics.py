@@ -285,6 +285,22 @@ def test_pile_up_counts_slow_fragments_just_in_front_of_a_moving_camera():
     assert result["per_frame"].tolist() == [1] * 11 + [2] * 9
 
 
+def test_pile_up_counts_debris_sliding_down_a_wall_but_not_debris_flying_past():
+    frames = 20
+    matrices = camera_track(frames, step=(0.0, 0.0, -0.1))
+    cam = matrices[:, :3, 3]
+    # Held 0.8 m in front of the lens while it slides down at 0.8 m/s (in camera space: the
+    # test camera looks along -Z with +Y up), from 0.3 m above the axis to 0.3 m below.
+    sliding = cam + [0.0, 0.0, -0.8]
+    sliding[:, 1] += np.linspace(0.3, -0.3, frames)
+    # Passing the lens sideways at 1 m/s while coming closer at 1.9 m/s: not held.
+    passing = cam + [0.0, 0.0, -1.9]
+    passing[:, 0] += np.linspace(-0.4, 0.4, frames)
+    passing[:, 2] += np.linspace(0.0, 1.5, frames)
+    result = metrics.pile_up(stack(sliding, passing), matrices, 0.5, 2.0, 0.5, FPS)
+    assert result["per_frame"].tolist() == [1] * frames
+
+
 # --- summary --------------------------------------------------------------------------
 
 

@@ -481,9 +481,10 @@ def pile_up(positions, cam_matrices, radius_m, max_depth_m, speed_threshold_mps,
     """Fragments lingering just in front of the camera: the invisible wall's flaw.
 
     A fragment piles up in a frame when it is in front of the camera (0 < depth <=
-    max_depth_m), within radius_m of the view axis, and slower than speed_threshold_mps
-    relative to the camera's position (so debris resting on a wall carried by a moving
-    camera counts). Speeds are central differences of positions (one-sided at the ends).
+    max_depth_m), within radius_m of the view axis, and its depth changes slower than
+    speed_threshold_mps: it neither comes at the lens nor leaves it, as debris held by a
+    wall carried with the camera does, even while it slides down the wall. Rates are
+    central differences of the camera-space depth (one-sided at the ends).
 
     Returns ``dict(max_count=int (most fragments piled in one frame),
     fragment_frames=int (fragment-frames piled in total), per_frame=(F,) int counts)``.
@@ -502,9 +503,8 @@ def pile_up(positions, cam_matrices, radius_m, max_depth_m, speed_threshold_mps,
     depth = local[..., 2]
     near_axis = np.hypot(local[..., 0], local[..., 1]) <= radius_m
     in_region = (depth > 0.0) & (depth <= max_depth_m) & near_axis
-    relative = positions - matrices[:, None, :3, 3]
-    velocity = np.gradient(relative, 1.0 / fps, axis=0)
-    slow = np.linalg.norm(velocity, axis=-1) < speed_threshold_mps
+    depth_rate = np.gradient(depth, 1.0 / fps, axis=0)
+    slow = np.abs(depth_rate) < speed_threshold_mps
     per_frame = np.count_nonzero(in_region & slow, axis=1)
     return {
         "max_count": int(per_frame.max()),
