@@ -155,18 +155,17 @@ class Shot:
 
 
 def prepare_shot(scene, obj, shot, progress):
-    """Fracture, explode and bake once (the settings of shotlib.run_shot)."""
+    """Fracture, explode and bake once, with the settings exactly as shotlib.run_shot."""
+    import shotlib
+
     from camdodge_addon import pipeline
 
-    scene.frame_start = shot.get("frame_start", scene.frame_start)
-    scene.frame_end = shot.get("frame_end", scene.frame_end)
-    if "fps" in shot:
-        scene.render.fps, scene.render.fps_base = int(shot["fps"]), 1.0
+    extras = shotlib.apply_shot(scene, shot)
     report = pipeline.make_camera_safe(
         obj,
         scene,
-        fracture_options=shot.get("fracture", {}),
-        explosion_options={"frame_end": scene.frame_end, **shot.get("explosion", {})},
+        fracture_options=extras["fracture"],
+        explosion_options={"frame_end": scene.frame_end, **extras["explosion"]},
         run_dodge=False,
         progress=progress,
     )
