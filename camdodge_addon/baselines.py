@@ -32,7 +32,7 @@ import numpy as np
 
 from .camera import resolve_camera
 from .errors import CamDodgeError
-from .explosion import HELPER_KEY, free_bake
+from .explosion import HELPER_KEY, free_bake, scene_fps
 
 BASELINE_KEY = "camdodge_baseline"  # "wall" or "repel"
 WALL_NAME = "CamDodge Baseline Wall"
@@ -111,10 +111,6 @@ def repel_delta_v(
             raise CamDodgeError(f"dynamic must be ({frames}, {count}), got {dynamic.shape}")
         acceleration = np.where(dynamic, acceleration, 0.0)
     return away * (acceleration / fps)[..., None]
-
-
-def _scene_fps(scene):
-    return scene.render.fps / scene.render.fps_base
 
 
 def _require_world(scene):
@@ -286,7 +282,7 @@ def add_repel_field(
     if strength is None:
         falloff = sphere_falloff(REPEL_TUNING_DISTANCE_M, REPEL_FALLOFF_POWER)
         strength = (
-            repel_strength_for(acceleration, _typical_mass(world), _scene_fps(scene)) / falloff
+            repel_strength_for(acceleration, _typical_mass(world), scene_fps(scene)) / falloff
         )
     elif not np.isfinite(strength) or strength <= 0.0:
         raise CamDodgeError(f"Repel strength must be a number > 0, got {strength}")

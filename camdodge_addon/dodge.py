@@ -24,6 +24,7 @@ from .core import metrics
 from .core.prospect import ProspectTracker, collision_prospect
 from .core.steering import steering_forces
 from .errors import CamDodgeError
+from .explosion import scene_fps
 from .properties import as_kwargs
 from .state import MatrixReader
 from .track import camera_track, current_camera_model, frame_geometry, measured_camera_speed
@@ -160,10 +161,6 @@ def shot_gravity(scene):
     return np.array(scene.gravity, dtype=float) * weight
 
 
-def scene_fps(scene):
-    return scene.render.fps / scene.render.fps_base
-
-
 def bounding_radii(fragments):
     """Bounding-sphere radius of each fragment about its origin (its centre of mass)."""
     radii = np.empty(len(fragments))
@@ -229,7 +226,7 @@ class Controller:
         self.frame_start, self.frame_end = frame_range
         self.camera_speed = camera_speed
         self.camera_path = camera_path  # (frames (F,), positions (F,3)) or None
-        self.reader = MatrixReader(scene.rigidbody_world.collection, fragments)
+        self.reader = MatrixReader(scene.rigidbody_world.collection.objects, fragments)
         self.masses = np.array([o.rigid_body.mass for o in fragments])
         self.radii = bounding_radii(fragments)
         self.gravity = shot_gravity(scene)
@@ -425,7 +422,7 @@ class _PositionRecorder:
     """
 
     def __init__(self, scene, fragments, frames, camera=None):
-        self.reader = MatrixReader(scene.rigidbody_world.collection, fragments)
+        self.reader = MatrixReader(scene.rigidbody_world.collection.objects, fragments)
         self.first = int(frames[0])
         self.positions = np.full((len(frames), len(fragments), 3), np.nan)
         self.camera = camera

@@ -15,11 +15,11 @@ from .dodge import (
     GROUND_TOLERANCE_M,
     DodgeSettings,
     bounding_radii,
-    scene_fps,
     shot_fragments,
     shot_gravity,
 )
 from .errors import CamDodgeError
+from .explosion import scene_fps
 from .track import camera_track, frame_geometry
 
 

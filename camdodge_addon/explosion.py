@@ -47,6 +47,7 @@ from . import compat
 from .core import blast
 from .errors import CamDodgeError
 from .progress import Progress
+from .state import MatrixReader
 
 GROUND_NAME = "CamDodge Ground"
 FIELD_NAME = "CamDodge Blast Field"
@@ -90,7 +91,8 @@ class BakeResult:
     frames: int
 
 
-def _fps(scene):
+def scene_fps(scene):
+    """Frames per second of the scene (fps / fps_base)."""
     return scene.render.fps / scene.render.fps_base
 
 
@@ -453,7 +455,7 @@ def explode(
             "The scene's rigid body world is disabled: enable it (Scene > Rigid Body World)"
         )
     start, cache_start, end = _validate_frames(scene, start_frame, frame_end)
-    fps = _fps(scene)
+    fps = scene_fps(scene)
     if center is not None:
         center = np.asarray(center, dtype=np.float64).reshape(-1)
         if center.shape != (3,) or not np.all(np.isfinite(center)):
@@ -657,21 +659,13 @@ def read_transforms(objects, frames, scene=None):
     scene = scene or bpy.context.scene
     objects = list(objects)
     frames = [int(f) for f in np.asarray(frames).ravel()]
-    all_objects = bpy.data.objects
-    slot = {obj.as_pointer(): i for i, obj in enumerate(all_objects)}
-    try:
-        indices = np.array([slot[o.as_pointer()] for o in objects], dtype=np.int64)
-    except KeyError:
-        raise CamDodgeError("read_transforms: an object is no longer in the file") from None
-    buffer = np.empty(len(all_objects) * 16, dtype=np.float32)
+    reader = MatrixReader(bpy.data.objects, objects)
     matrices = np.empty((len(frames), len(objects), 4, 4), dtype=np.float64)
     original_frame, original_subframe = scene.frame_current, scene.frame_subframe
     try:
         for k, frame in enumerate(frames):
             scene.frame_set(frame)
-            all_objects.foreach_get("matrix_world", buffer)
-            # Blender stores matrices column by column: transpose to rows.
-            matrices[k] = buffer.reshape(-1, 4, 4)[indices].transpose(0, 2, 1)
+            matrices[k] = reader.matrices()
     finally:
         scene.frame_set(original_frame, subframe=original_subframe)
     positions = matrices[:, :, :3, 3].copy()
