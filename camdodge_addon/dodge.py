@@ -1,19 +1,19 @@
-"""Camera dodge: steer endangered fragments toward the nearest frame edge, then re-bake.
+"""Camera dodge: steer endangered fragments toward the nearest frame edge, then verify.
 
 The controlled pass is an ordinary rigid-body bake with a ``frame_change_pre`` handler
 active. In the handler of frame f the fragments still show frame f-1; the controller reads
 them in bulk, estimates velocities from the last two positions (corrected for gravity and
 for the push it applied), runs the bpy-free core (``collision_prospect``, ``steering_forces``)
 and keys the motors of the fragments in danger for the step into frame f. The keys stay, so
-a plain bake with the handler idle reproduces the pass: that re-bake is the result, and its
-difference to the pass is reported.
+a plain bake with the handler idle reproduces the pass. The verify is such a bake, a true
+re-simulation from the keys alone (every bake here is, see ``explosion.bake``), and its
+largest difference to the pass is reported (``rebake_max_deviation_m``).
 
 Live mode runs the same controller while the timeline plays on an unbaked cache; it reads the
 camera where it is now (a user may be moving it) and never looks at its future keys.
 """
 
 import dataclasses
-import time
 
 import bpy
 import numpy as np
@@ -460,18 +460,13 @@ def _baked_positions(scene, fragments, frames, progress, camera=None):
 
 
 def _bake(scene, progress):
-    """Free and bake the whole cache (it starts before the blast); returns seconds."""
-    explosion.free_bake(scene)
-    t = time.perf_counter()
-    # Let Blender rebuild the world (new or removed motors) on two plain frame steps first:
-    # measured at 512 fragments, a bake that has to do it itself took 2.8 s instead of 0.4 s.
-    start = scene.rigidbody_world.point_cache.frame_start
-    frame = scene.frame_current
-    scene.frame_set(start)
-    scene.frame_set(start + 1)
-    scene.frame_set(frame)
-    explosion.bake(scene, progress=progress)
-    return time.perf_counter() - t
+    """Simulate and bake the whole cache anew (it starts before the blast); returns seconds.
+
+    No frames are stepped by hand first: a frame_set of the cache start and start+1 before
+    the bake made it start from a half-rebuilt world (a shot 3 m off the true one when the
+    artist stood at a later frame), and saved no time once the bake really simulates.
+    """
+    return explosion.bake(scene, progress=progress).seconds
 
 
 def _cache_range(scene):
@@ -489,7 +484,7 @@ DODGE_STEPS = (
     "Baking the plain shot",
     "Finding the fragments in danger",
     "Baking the steered pass",
-    "Re-baking from the keys to verify",
+    "Re-simulating from the keys to verify",
 )
 
 
@@ -502,9 +497,10 @@ def dodge(scene=None, *, camera=None, verify=True, progress=True, **settings):
     (right, left, top, bottom), frame_start, frame_end, actuate ("DANGER", "ALL").
 
     Bakes the plain shot first when it is not baked (the "before"), makes motors for the
-    fragments in danger, bakes the controlled pass, then (``verify``) re-bakes from the keys
-    alone and reports the largest difference. Returns a DodgeResult and stores a summary in
-    ``scene.camdodge.results``. Dodging again replaces the earlier dodge.
+    fragments in danger, bakes the controlled pass, then (``verify``) re-simulates from the
+    keys alone, a second full bake, and reports the largest difference and its seconds.
+    Returns a DodgeResult and stores a summary in ``scene.camdodge.results``. Dodging again
+    replaces the earlier dodge.
     """
     steps = dodge_steps(scene, camera=camera, verify=verify, progress=progress, **settings)
     try:

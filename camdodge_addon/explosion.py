@@ -577,8 +577,12 @@ def _undo_created(scene, created):
         bpy.data.collections.remove(created["collection"])
 
 
-def _bake_target(scene, frame_start, frame_end):
-    """Validate and return the world's point cache with its range set (nothing changed on error)."""
+def prepare_bake(scene, frame_start=None, frame_end=None):
+    """Validate and return the world's point cache, freed, outdated and with its range set.
+
+    Nothing is changed on bad input. Every bake starts here (``bake`` and the UI's bake job),
+    so none of them can play stale frames back (see ``free_bake``).
+    """
     world = scene.rigidbody_world
     if world is None:
         raise CamDodgeError("The scene has no rigid body world: run Explode first")
@@ -593,8 +597,6 @@ def _bake_target(scene, frame_start, frame_end):
     end = cache.frame_end if frame_end is None else int(frame_end)
     if end <= start:
         raise CamDodgeError(f"Invalid frame range {start}..{end}: the end must be after the start")
-    if cache.is_baked:
-        free_bake(scene)
     if (cache.frame_start, cache.frame_end) != (start, end):
         if start > cache.frame_end:
             cache.frame_end = end
@@ -602,50 +604,92 @@ def _bake_target(scene, frame_start, frame_end):
         else:
             cache.frame_start = start
             cache.frame_end = end
+    free_bake(scene)
     return cache
 
 
-def bake(scene=None, *, frame_start=None, frame_end=None, progress=True):
-    """Bake the rigid body world's point cache (blocking); the frames are saved with the .blend.
+class _ResimulationProbe:
+    """Tells whether a bake simulated or played frames back (``frame_change_post``).
 
-    Frame range defaults to the cache's (set by ``explode``). For a cancellable bake with a
-    progress bar in the UI, use the ``camdodge.bake`` operator, which runs Blender's bake job.
+    A true simulation starts from an outdated, emptied cache: at the bake's first frame
+    (the cache start) ``is_outdated`` still reads True. A playback finds every frame cached.
+    """
+
+    def __init__(self, cache, progress_meter=None, frames=0):
+        self.cache = cache
+        self.first_seen = None
+        self.meter = progress_meter
+        self.frames = frames
+        self.done = 0
+
+    def __call__(self, scene, *_args):
+        if self.first_seen is None:
+            self.first_seen = (scene.frame_current, self.cache.is_outdated)
+        self.done += 1
+        if self.meter is not None:
+            self.meter.update(min(self.done, self.frames))
+
+    @property
+    def resimulated(self):
+        return self.first_seen is not None and self.first_seen == (self.cache.frame_start, True)
+
+
+def bake(scene=None, *, frame_start=None, frame_end=None, progress=True):
+    """Simulate the rigid body world from the current scene and bake it (blocking).
+
+    Always a true simulation, never a playback of frames cached before: the cache is freed
+    and marked outdated first, and the bake checks that it started from an empty cache.
+    The frames are saved with the .blend. Frame range defaults to the cache's (set by
+    ``explode``). For a cancellable bake with a progress bar in the UI, use the
+    ``camdodge.bake`` operator, which runs Blender's bake job on the same prepared cache.
     """
     scene = scene or bpy.context.scene
-    cache = _bake_target(scene, frame_start, frame_end)
+    cache = prepare_bake(scene, frame_start, frame_end)
     frames = cache.frame_end - cache.frame_start + 1
     original_frame = scene.frame_current
     began = time.perf_counter()
     with Progress("Baking rigid bodies", frames, quiet=not progress) as meter:
-        counter = {"done": 0}
-
-        def on_frame(_scene, *_args):
-            counter["done"] += 1
-            meter.update(min(counter["done"], frames))
-
-        bpy.app.handlers.frame_change_post.append(on_frame)
+        probe = _ResimulationProbe(cache, meter, frames)
+        bpy.app.handlers.frame_change_post.append(probe)
         try:
             with bpy.context.temp_override(scene=scene, point_cache=cache):
                 bpy.ops.ptcache.bake(bake=True)
         finally:
-            bpy.app.handlers.frame_change_post.remove(on_frame)
+            bpy.app.handlers.frame_change_post.remove(probe)
     seconds = time.perf_counter() - began
     # Always: the bake puts frame_current back but leaves animated objects (the camera) where
     # its last frame had them.
     scene.frame_set(original_frame)
     if not cache.is_baked:
         raise CamDodgeError("The rigid body bake did not complete")
+    if not probe.resimulated:
+        raise CamDodgeError(
+            "The rigid body bake played cached frames back instead of simulating "
+            f"(first frame seen: {probe.first_seen}); free the bake and try again"
+        )
     return BakeResult(seconds=seconds, frames=frames)
 
 
 def free_bake(scene=None):
-    """Free the rigid body world's baked cache (no-op without a world)."""
+    """Free the rigid body world's baked cache and mark it outdated (no-op without a world).
+
+    Blender's own Free Bake only clears the "baked" flag: the frames stay in memory, and a
+    bake right after it plays them back whatever the keys now say (the dodge's motor keys,
+    written while a bake runs, are such a change Blender never notices). Writing a world
+    setting to its own value marks the cache outdated, so the next bake, ours or Blender's,
+    and the timeline simulate anew from the current scene.
+    """
     scene = scene or bpy.context.scene
     world = scene.rigidbody_world
     if world is None:
         return
-    with bpy.context.temp_override(scene=scene, point_cache=world.point_cache):
-        bpy.ops.ptcache.free_bake()
+    cache = world.point_cache
+    if cache.is_baked:
+        with bpy.context.temp_override(scene=scene, point_cache=cache):
+            bpy.ops.ptcache.free_bake()
+    world.substeps_per_frame = world.substeps_per_frame  # marks the cache outdated
+    if not cache.is_outdated:
+        raise CamDodgeError("Could not mark the rigid body cache outdated; bake refused")
 
 
 def read_transforms(objects, frames, scene=None):

@@ -119,7 +119,9 @@ class CAMDODGE_PT_results(CamDodgePanel, bpy.types.Panel):
             ("Added velocity", f"{results.effort_dv:.2f} m/s"),
         )
         if results.rebake_max_deviation_m >= 0:
-            rows += (("Re-bake deviation", f"{results.rebake_max_deviation_m * 1000:.3f} mm"),)
+            rows += (
+                ("Re-simulation deviation", f"{results.rebake_max_deviation_m * 1000:.3f} mm"),
+            )
         for label, value in rows:
             grid.label(text=label)
             grid.label(text=value)

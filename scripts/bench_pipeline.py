@@ -3,11 +3,12 @@
     .venv/bin/python scripts/bench_pipeline.py [--sizes 8 10 16] [--frames 72]
 
 The paper's shot (scenes/paper_cube.py) fractured as a GRID of n^3 boxes, exploded, baked,
-dodged (with the verifying re-bake) and evaluated. Per stage: wall time, peak resident
+dodged (with the verifying re-simulation) and evaluated. Per stage: wall time, peak resident
 memory above the stage's start (Blender allocates in C, which tracemalloc cannot see: the
 kernel's high-water mark VmHWM is reset before each stage through /proc/self/clear_refs),
-and the cost per fragment-frame. Also the controlled pass and the whole dodge against a
-warm plain bake. Prints a table and writes out/bench/pipeline.json. Not part of the test suite.
+and the cost per fragment-frame. Also the controlled pass, the verify and the whole dodge
+against a plain bake (every one a true simulation). Prints a table and writes
+out/bench/pipeline.json. Not part of the test suite.
 """
 
 import argparse
@@ -56,11 +57,6 @@ def _measure(name, stages, fn):
     return value
 
 
-def _touch(fragments):
-    """A no-op edit, as any change an artist makes before baking."""
-    fragments[0].location.x += 0.0
-
-
 def run(grid, frames):
     bpy.ops.wm.read_homefile(use_empty=True)
     cube = paper_cube.build(bpy.context)
@@ -81,24 +77,18 @@ def run(grid, frames):
         ),
     )
     _measure("bake", stages, lambda: api.bake(scene, progress=False))
-    # Blender bakes an unchanged scene again 3-5x faster than after any edit (measured: one
-    # key or a no-op location write is enough to slow every frame of the next bake). An artist
-    # always bakes after an edit, and the dodge's passes follow edits (motors, keys), so the
-    # plain bake it is compared with is one after a no-op edit; the warm one is reported too.
-    _measure("bake_warm", stages, lambda: api.bake(scene, progress=False))
-    _measure(
-        "bake_after_edit", stages, lambda: (_touch(fragments), api.bake(scene, progress=False))
-    )
+    # Every bake CamDodge runs is a true simulation (explosion.bake frees the cache and marks
+    # it outdated): baking the unchanged scene again costs a full bake, no playback figure.
+    _measure("rebake", stages, lambda: api.bake(scene, progress=False))
     # The whole dodge from an unbaked shot: its own plain bake, the steered pass, the verify.
     api.free_bake(scene)
-    _touch(fragments)
     result = _measure(
         "dodge",
         stages,
         lambda: api.dodge(scene, progress=False, verify=True, **paper_cube.SHOT["dodge"]),
     )
     metrics = _measure("evaluate", stages, lambda: api.evaluate(scene, **paper_cube.SHOT["dodge"]))
-    plain = stages["bake_after_edit"]["seconds"]
+    plain = stages["rebake"]["seconds"]
     for name, stage in stages.items():
         units = count if name in ("fracture", "explode") else count * frames
         stage["microseconds_per_unit"] = stage["seconds"] / units * 1e6
@@ -114,7 +104,7 @@ def run(grid, frames):
         },
         "plain_bake_seconds": plain,
         "controlled_pass_vs_plain_bake": result.control_seconds / plain,
-        "controlled_pass_vs_warm_bake": result.control_seconds / stages["bake_warm"]["seconds"],
+        "verify_vs_plain_bake": result.verify_seconds / plain,
         "whole_dodge_vs_plain_bake": stages["dodge"]["seconds"] / plain,
         "actuated": result.actuated,
         "touched": result.touched,

@@ -116,3 +116,11 @@ def build_paper_shot(count=125, frame_end=48, bake=True):
     if bake:
         explosion.bake(scene, progress=False)
     return scene, list(fragments)
+
+
+def context_window():
+    """A window, screen and area for operators that need one (ed.undo/redo in background)."""
+    import bpy
+
+    window = bpy.context.window_manager.windows[0]
+    return {"window": window, "screen": window.screen, "area": window.screen.areas[0]}

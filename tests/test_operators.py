@@ -351,7 +351,7 @@ def test_results_section_shows_what_the_last_dodge_did(scene):
     assert pairs["Candidates start/end"] == f"{history[0]} / {result.candidates_per_frame[-1]}"
     assert pairs["Camera hits"] == f"{result.hits_before} -> 0"
     assert pairs["Clip intrusions"] == f"{result.clip_before} -> {result.clip_after}"
-    assert pairs["Re-bake deviation"] == "0.000 mm"
+    assert pairs["Re-simulation deviation"] == "0.000 mm"
 
 
 def _fake_modal_operator(scene, source):

@@ -11,7 +11,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from helpers_scene import build_paper_shot, scene_signature
+from helpers_scene import build_paper_shot, context_window, scene_signature
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "scenes"))
 
@@ -740,18 +740,11 @@ def test_operators_report_errors_and_cancel_without_changes(shot):
 # --- 2. undo ------------------------------------------------------------------------------------
 
 
-def _context_window():
-    import bpy
-
-    window = bpy.context.window_manager.windows[0]
-    return {"window": window, "screen": window.screen, "area": window.screen.areas[0]}
-
-
 def _ed(operator):
     """ed.undo / ed.redo in a background session: they need a window, screen and area."""
     import bpy
 
-    with bpy.context.temp_override(**_context_window()):
+    with bpy.context.temp_override(**context_window()):
         return operator()
 
 

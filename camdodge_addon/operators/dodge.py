@@ -25,8 +25,9 @@ class CAMDODGE_OT_dodge(StepModalMixin, bpy.types.Operator):
     bl_options = {"REGISTER", "UNDO"}
 
     verify: bpy.props.BoolProperty(
-        name="Verify Re-bake",
-        description="Re-bake from the keys alone and report the largest difference",
+        name="Verify by Re-simulation",
+        description="Simulate the shot again from the keys alone (a second bake) and report "
+        "the largest difference to the steered pass",
         default=True,
     )
 
@@ -52,8 +53,18 @@ class CAMDODGE_OT_dodge(StepModalMixin, bpy.types.Operator):
         self.report(
             {"INFO"},
             f"Dodged: hits {result.hits_before} -> {result.hits_after}, clip intrusions "
-            f"{result.clip_before} -> {result.clip_after}, {result.touched} fragment(s) pushed",
+            f"{result.clip_before} -> {result.clip_after}, {result.touched} fragment(s) pushed"
+            + _verify_note(result),
         )
+
+
+def _verify_note(result):
+    if not result.verify_seconds:
+        return ""
+    return (
+        f"; re-simulated in {result.verify_seconds:.1f} s, largest difference "
+        f"{result.rebake_max_deviation_m * 1000:.2f} mm"
+    )
 
 
 class CAMDODGE_OT_clear_dodge(bpy.types.Operator):

@@ -67,7 +67,7 @@ class CAMDODGE_OT_bake(bpy.types.Operator):
         from .. import explosion
 
         # Blender's own bake job: progress bar in the status bar, cancellable with Esc.
-        status, cache = run_reported(self, explosion._bake_target, context.scene, None, None)
+        status, cache = run_reported(self, explosion.prepare_bake, context.scene)
         if cache is None:
             return status
         with context.temp_override(point_cache=cache):

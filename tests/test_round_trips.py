@@ -1,0 +1,298 @@
+"""Round trips an artist makes, each checked against a true re-simulation of the scene.
+
+The reference is Blender's own way to re-simulate: a no-op edit (which marks the cache
+outdated), Blender's Free Bake and Bake. Positions are compared at every frame to 0.1 mm,
+hits and clip intrusions to the dodge's own figures.
+
+Blender plays cached frames back, instead of simulating, when a bake follows a Free Bake
+alone (BLENDER_NOTES.md). So each test also watches every bake it runs with ``BakeWatch``,
+which sees whether the bake started from an emptied, outdated cache: a played-back bake
+fails the test even where its positions would happen to match.
+"""
+
+import contextlib
+
+import numpy as np
+import pytest
+from helpers_scene import build_paper_shot, context_window
+
+FRAMES = 48
+TOLERANCE_M = 1e-4
+PAPER_DODGE = {"mode": "CONE", "k": 3.0, "camera_speed": 1.0, "safety_radius": 0.35}
+OTHER_DODGE = {"mode": "SPHERE", "k": 5.0, "camera_speed": 1.5, "safety_radius": 0.4}
+
+
+class BakeWatch:
+    """Records, for each bake, whether it re-simulated (test-side, independent of the add-on).
+
+    At the first frame of a true simulation, the cache start, the cache is still outdated
+    and empty; a playback finds it valid and full.
+    """
+
+    def __init__(self, scene):
+        self.scene = scene
+        self.starts = []  # is_outdated at each visit of the cache's first frame
+
+    def __call__(self, scene, *_args):
+        cache = scene.rigidbody_world.point_cache if scene.rigidbody_world else None
+        if cache is not None and scene.frame_current == cache.frame_start:
+            self.starts.append(cache.is_outdated)
+
+    @contextlib.contextmanager
+    def watching(self):
+        import bpy
+
+        bpy.app.handlers.frame_change_post.append(self)
+        try:
+            yield self
+        finally:
+            bpy.app.handlers.frame_change_post.remove(self)
+
+    def assert_resimulated(self, bakes):
+        assert len(self.starts) >= bakes, f"expected {bakes} bake(s), saw {len(self.starts)}"
+        assert all(self.starts), f"a bake played cached frames back: {self.starts}"
+
+
+def _positions(scene, fragments):
+    from camdodge_addon import explosion
+
+    frames = np.arange(scene.frame_start, scene.frame_end + 1)
+    return explosion.read_transforms(fragments, frames, scene=scene)[0]
+
+
+def true_resimulation(scene, fragments):
+    """Positions after Blender's own re-simulation: a no-op edit, Free Bake, Bake."""
+    import bpy
+
+    cache = scene.rigidbody_world.point_cache
+    fragments[0].location.x += 0.0
+    with bpy.context.temp_override(scene=scene, point_cache=cache):
+        bpy.ops.ptcache.free_bake()
+    assert cache.is_outdated, "the no-op edit must mark the cache outdated"
+    with bpy.context.temp_override(scene=scene, point_cache=cache):
+        bpy.ops.ptcache.bake(bake=True)
+    return _positions(scene, fragments)
+
+
+def _max_deviation(a, b):
+    return float(np.abs(a - b).max())
+
+
+@pytest.fixture
+def shot(scene):
+    scene, fragments = build_paper_shot(count=125, frame_end=FRAMES)
+    return scene, fragments, _positions(scene, fragments)
+
+
+def _assert_dodge_figures(scene, result, settings):
+    from camdodge_addon import api
+
+    measured = api.evaluate(scene, **settings)
+    assert (measured["hits"], measured["clip_intrusions"]) == (
+        result.hits_after,
+        result.clip_after,
+    )
+
+
+def test_plain_bake_is_a_true_resimulation(shot):
+    from camdodge_addon import api
+
+    scene, fragments, plain = shot
+    assert _max_deviation(true_resimulation(scene, fragments), plain) < TOLERANCE_M
+    scene.frame_set(30)  # the artist stands anywhere on the timeline
+    with BakeWatch(scene).watching() as watch:
+        api.bake(scene, progress=False)
+    watch.assert_resimulated(1)
+    assert _max_deviation(_positions(scene, fragments), plain) < TOLERANCE_M
+
+
+def test_dodge_equals_a_true_resimulation_of_its_keys(shot):
+    from camdodge_addon import api
+
+    scene, fragments, plain = shot
+    with BakeWatch(scene).watching() as watch:
+        result = api.dodge(scene, progress=False, verify=True, **PAPER_DODGE)
+    watch.assert_resimulated(2)  # the steered pass and the verify (the plain bake is reused)
+    assert result.hits_before > 0 and result.hits_after == 0
+    assert result.rebake_max_deviation_m < TOLERANCE_M
+    assert result.verify_seconds > 0
+    dodged = _positions(scene, fragments)
+    assert _max_deviation(dodged, plain) > 0.05  # the dodge changed the shot
+    assert _max_deviation(true_resimulation(scene, fragments), dodged) < TOLERANCE_M
+    _assert_dodge_figures(scene, result, PAPER_DODGE)
+
+
+def test_verify_catches_keys_that_the_pass_did_not_simulate(shot, monkeypatch):
+    """A key changed behind the pass (at a frame already simulated) shows in the verify.
+
+    Only a true re-simulation sees it: a verify that played the pass back reads 0."""
+    from camdodge_addon import api, dodge
+
+    scene, fragments, _ = shot
+    original = dodge.Controller.control
+
+    def control_then_tamper(self, frame, positions, velocities):
+        accel = original(self, frame, positions, velocities)
+        if frame == 20:
+            curve = self.bank._impulse_curves[0][0]
+            curve.keyframe_points.insert(10, 500.0, options={"FAST"}).interpolation = "CONSTANT"
+        return accel
+
+    monkeypatch.setattr(dodge.Controller, "control", control_then_tamper)
+    result = api.dodge(scene, progress=False, verify=True, **PAPER_DODGE)
+    assert result.rebake_max_deviation_m > 1e-3
+
+
+@pytest.mark.parametrize("frame", [1, 30])
+def test_dodge_then_clear_gives_back_the_plain_shot(shot, frame):
+    from camdodge_addon import api
+
+    scene, fragments, plain = shot
+    api.dodge(scene, progress=False, verify=False, **PAPER_DODGE)
+    assert _max_deviation(_positions(scene, fragments), plain) > 0.05
+    scene.frame_set(frame)
+    with BakeWatch(scene).watching() as watch:
+        assert api.clear_dodge(scene, progress=False)
+    watch.assert_resimulated(1)
+    assert _max_deviation(_positions(scene, fragments), plain) < TOLERANCE_M
+    assert scene.frame_current == frame
+
+
+def test_dodge_clear_dodge_with_other_settings(shot):
+    from camdodge_addon import api
+
+    scene, fragments, plain = shot
+    first = api.dodge(scene, progress=False, verify=False, **PAPER_DODGE)
+    api.clear_dodge(scene, progress=False)
+    with BakeWatch(scene).watching() as watch:
+        second = api.dodge(scene, progress=False, verify=True, **OTHER_DODGE)
+    watch.assert_resimulated(2)
+    assert second.hits_before == first.hits_before or second.hits_before > 0
+    assert second.rebake_max_deviation_m < TOLERANCE_M
+    dodged = _positions(scene, fragments)
+    assert _max_deviation(dodged, plain) > 0.05
+    assert _max_deviation(true_resimulation(scene, fragments), dodged) < TOLERANCE_M
+    _assert_dodge_figures(scene, second, OTHER_DODGE)
+    api.clear_dodge(scene, progress=False)
+    assert _max_deviation(_positions(scene, fragments), plain) < TOLERANCE_M
+
+
+def test_dodge_save_reopen_edit_rebake(shot, tmp_path):
+    import bpy
+
+    from camdodge_addon import api, compat, dodge
+
+    scene, fragments, _ = shot
+    result = api.dodge(scene, progress=False, verify=False, **PAPER_DODGE)
+    dodged = _positions(scene, fragments)
+    names = [f.name for f in fragments]
+    path = str(tmp_path / "dodged.blend")
+    bpy.ops.wm.save_as_mainfile(filepath=path)
+    bpy.ops.wm.open_mainfile(filepath=path)
+
+    scene = bpy.context.scene
+    fragments = [bpy.data.objects[name] for name in names]
+    assert _max_deviation(_positions(scene, fragments), dodged) == 0.0  # the file's bake
+    with BakeWatch(scene).watching() as watch:
+        api.bake(scene, progress=False)  # re-simulates from the saved keys and motors
+    watch.assert_resimulated(1)
+    assert _max_deviation(_positions(scene, fragments), dodged) < TOLERANCE_M
+    _assert_dodge_figures(scene, result, PAPER_DODGE)
+
+    # An artist's edit: one fragment's launch is keyed 5 cm further along X.
+    edited = next(f for f in dodge.shot_fragments(scene) if f.name == names[3])
+    key = compat.find_fcurve(edited, "location", 0).keyframe_points[-1]
+    key.co.y += 0.05
+    key.handle_left.y += 0.05
+    key.handle_right.y += 0.05
+    with BakeWatch(scene).watching() as watch:
+        api.bake(scene, progress=False)
+    watch.assert_resimulated(1)
+    rebaked = _positions(scene, fragments)
+    assert _max_deviation(rebaked[:, 3], dodged[:, 3]) > 1e-3  # the edit is in the shot
+    assert _max_deviation(true_resimulation(scene, fragments), rebaked) < TOLERANCE_M
+
+
+def test_dodge_undo_redo(shot):
+    import bpy
+
+    from camdodge_addon import api
+
+    scene, fragments, plain = shot
+    names = [f.name for f in fragments]
+    bpy.ops.ed.undo_push(message="plain shot")
+    assert bpy.ops.camdodge.dodge("EXEC_DEFAULT", True, verify=False) == {"FINISHED"}
+    scene = bpy.context.scene
+    dodged = _positions(scene, [bpy.data.objects[n] for n in names])
+    assert _max_deviation(dodged, plain) > 0.05
+
+    with bpy.context.temp_override(**context_window()):
+        assert bpy.ops.ed.undo() == {"FINISHED"}
+    scene = bpy.context.scene
+    fragments = [bpy.data.objects[n] for n in names]
+    assert _max_deviation(_positions(scene, fragments), plain) < TOLERANCE_M
+    with bpy.context.temp_override(**context_window()):
+        assert bpy.ops.ed.redo() == {"FINISHED"}
+    scene = bpy.context.scene
+    fragments = [bpy.data.objects[n] for n in names]
+    assert _max_deviation(_positions(scene, fragments), dodged) < TOLERANCE_M
+    with BakeWatch(scene).watching() as watch:
+        api.bake(scene, progress=False)  # the redone dodge re-simulates to itself
+    watch.assert_resimulated(1)
+    assert _max_deviation(_positions(scene, fragments), dodged) < TOLERANCE_M
+    assert _max_deviation(true_resimulation(scene, fragments), dodged) < TOLERANCE_M
+
+
+def test_live_mode_then_bake_keeps_what_played(shot):
+    from camdodge_addon import api
+
+    scene, fragments, plain = shot
+    api.start_live(scene, **PAPER_DODGE)
+    cache = scene.rigidbody_world.point_cache
+    with BakeWatch(scene).watching() as watch:
+        played = []
+        for frame in range(cache.frame_start, cache.frame_end + 1):
+            scene.frame_set(frame)
+            if frame >= scene.frame_start:
+                played.append([tuple(f.matrix_world.translation) for f in fragments])
+    watch.assert_resimulated(1)  # playing the timeline in live mode simulated
+    played = np.array(played)[: FRAMES - scene.frame_start + 1]
+    assert _max_deviation(played, plain) > 0.05  # live mode steered
+    with BakeWatch(scene).watching() as watch:
+        api.bake(scene, progress=False)
+    watch.assert_resimulated(1)
+    baked = _positions(scene, fragments)
+    assert _max_deviation(baked, played) < TOLERANCE_M
+    assert _max_deviation(true_resimulation(scene, fragments), baked) < TOLERANCE_M
+    assert api.evaluate(scene, **PAPER_DODGE)["hits"] == 0
+    api.stop_live(scene)
+
+
+def test_esc_during_the_dodge_puts_the_plain_shot_back(shot):
+    from camdodge_addon import dodge
+
+    scene, fragments, plain = shot
+    scene.frame_set(30)
+    steps = dodge.dodge_steps(scene, progress=False, verify=True, **PAPER_DODGE)
+    for _ in range(len(dodge.DODGE_STEPS)):  # up to the verify: the steered pass has run
+        next(steps)
+    assert _max_deviation(_positions(scene, fragments), plain) > 0.05
+    with BakeWatch(scene).watching() as watch:
+        steps.close()
+    watch.assert_resimulated(1)
+    assert _max_deviation(_positions(scene, fragments), plain) < TOLERANCE_M
+
+
+def test_an_error_half_way_puts_the_plain_shot_back(shot, monkeypatch):
+    from camdodge_addon import api, dodge
+
+    scene, fragments, plain = shot
+
+    def broken(self):
+        raise RuntimeError("boom")
+
+    monkeypatch.setattr(dodge.Controller, "effort", broken)  # after the steered pass
+    with BakeWatch(scene).watching() as watch, pytest.raises(RuntimeError, match="boom"):
+        api.dodge(scene, progress=False, verify=False, **PAPER_DODGE)
+    watch.assert_resimulated(2)  # the steered pass and the restore
+    assert _max_deviation(_positions(scene, fragments), plain) < TOLERANCE_M
