@@ -10,13 +10,13 @@ import importlib
 
 # Registration order matters: properties before the operators and panels that use them.
 _MODULE_NAMES = (
-    "properties",
-    "handlers",
-    "operators.fracture",
-    "operators.explosion",
-    "operators.dodge",
-    "operators.shot",
-    "ui",
+    "ui.properties",
+    "ui.handlers",
+    "ui.operators.fracture",
+    "ui.operators.explosion",
+    "ui.operators.dodge",
+    "ui.operators.shot",
+    "ui.panels",
 )
 
 _registered_modules = []

@@ -18,14 +18,17 @@ bad input, and then leaves the scene as it was. The operators call these functio
 nothing else, so a script does exactly what the panel does.
 """
 
-from .baselines import add_repel_field, add_wall, remove_baselines
-from .dodge import DodgeResult, DodgeSettings, clear_dodge, dodge, start_live, stop_live
+from .blender.world import bake, free_bake, read_transforms
 from .errors import CamDodgeError
-from .evaluation import evaluate
-from .explosion import bake, explode, free_bake, read_transforms
-from .fracture import fracture, restore_source
-from .pipeline import make_camera_safe
-from .render import render
+from .settings import DodgeOptions, ExplosionOptions, FractureOptions
+from .stages.baselines import add_repel_field, add_wall, remove_baselines
+from .stages.dodge import DodgeResult, clear_dodge, dodge
+from .stages.evaluate import evaluate
+from .stages.explode import explode
+from .stages.fracture import fracture, restore_source
+from .stages.live import start_live, stop_live
+from .stages.pipeline import apply_settings, make_camera_safe, panel_settings
+from .stages.render import render
 
 __all__ = [
     "CamDodgeError",
@@ -42,10 +45,14 @@ __all__ = [
     "evaluate",
     "render",
     "make_camera_safe",
+    "apply_settings",
+    "panel_settings",
     # reading results and settings
     "read_transforms",
     "DodgeResult",
-    "DodgeSettings",
+    "FractureOptions",
+    "ExplosionOptions",
+    "DodgeOptions",
     # the baselines the evaluation compares with
     "add_wall",
     "add_repel_field",

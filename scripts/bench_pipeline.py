@@ -77,7 +77,7 @@ def run(grid, frames):
         ),
     )
     _measure("bake", stages, lambda: api.bake(scene, progress=False))
-    # Every bake CamDodge runs is a true simulation (explosion.bake frees the cache and marks
+    # Every bake CamDodge runs is a true simulation (world.bake frees the cache and marks
     # it outdated): baking the unchanged scene again costs a full bake, no playback figure.
     _measure("rebake", stages, lambda: api.bake(scene, progress=False))
     # The whole dodge from an unbaked shot: its own plain bake, the steered pass, the verify.

@@ -5,7 +5,9 @@ pipeline with the shot's defaults merged with overrides. Works under ``blender -
 and under plain Python with the bpy wheel.
 """
 
+import contextlib
 import importlib.util
+import os
 import sys
 import time
 from pathlib import Path
@@ -121,51 +123,15 @@ def parse_frames(text):
     return start, end
 
 
-def apply_shot(scene, shot):
-    """Write a SHOT dict into the scene: frame range, fps and the panel's settings.
-
-    The explosion ``center`` becomes the 3D cursor with "Centre at 3D Cursor" on, exactly as
-    an artist would set it, so the "Make Camera-Safe" button on this scene makes the same
-    shot. Returns ``{"fracture": {...}, "explosion": {...}, "dodge": {...}}``: the keys
-    that are not panel settings, to pass to ``make_camera_safe`` as overrides.
-    """
-    if "frame_start" in shot or "frame_end" in shot:
-        start = int(shot.get("frame_start", scene.frame_start))
-        end = int(shot.get("frame_end", scene.frame_end))
-        # frame_end is clamped to >= frame_start (and back): order the writes.
-        if start > scene.frame_end:
-            scene.frame_end, scene.frame_start = end, start
-        else:
-            scene.frame_start, scene.frame_end = start, end
-    if "fps" in shot:
-        scene.render.fps, scene.render.fps_base = int(shot["fps"]), 1.0
-    extras = {}
-    for group in ("fracture", "explosion", "dodge"):
-        props = getattr(scene.camdodge, group)
-        extras[group] = {}
-        for key, value in shot.get(group, {}).items():
-            if group == "explosion" and key == "center":
-                scene.cursor.location = value
-                props.use_cursor_center = True
-            elif key in props.bl_rna.properties and key != "rna_type":
-                try:
-                    setattr(props, key, value)
-                except (TypeError, ValueError) as exc:
-                    raise ShotError(f"{group} setting {key}={value!r}: {exc}") from None
-            else:
-                extras[group][key] = value
-    return extras
-
-
 def run_shot(scene, obj, shot, *, dodge=True, progress=True):
     """Fracture, explode, bake and (``dodge``) dodge with the SHOT dict's settings.
 
-    The settings go into the scene's panel settings first (``apply_shot``), so the saved
+    The settings go into the scene's panel settings first (``apply_settings``), so the saved
     file reproduces the shot with its own button. Returns a metrics dict with the keys of
     metrics.json.
     """
     cd = api()
-    extras = apply_shot(scene, shot)
+    extras = cd.apply_settings(scene, shot)
     # A file that was dodged before (a shot.blend run again): its motors hold the fragments
     # that fracturing anew deletes, and Blender crashes on motors that lost their fragment.
     cd.clear_dodge(scene, bake=False, progress=False)
@@ -206,3 +172,33 @@ def end_positions(scene, fragments):
 def _evaluate_options(shot):
     dodge = shot.get("dodge", {})
     return {k: dodge[k] for k in ("safety_radius", "mode", "camera_speed") if k in dodge}
+
+
+@contextlib.contextmanager
+def blender_stdout_silenced(enabled=True):
+    """Blender's bake prints a line per frame on the C stdout; keep it out of the table."""
+    if not enabled:
+        yield
+        return
+    sys.stdout.flush()
+    saved = os.dup(1)
+    devnull = os.open(os.devnull, os.O_WRONLY)
+    try:
+        os.dup2(devnull, 1)
+        yield
+    finally:
+        sys.stdout.flush()
+        os.dup2(saved, 1)
+        os.close(saved)
+        os.close(devnull)
+
+
+def json_default(value):
+    """numpy scalars and arrays as JSON numbers and lists."""
+    import numpy as np
+
+    if isinstance(value, np.generic):
+        return value.item()
+    if isinstance(value, np.ndarray):
+        return value.tolist()
+    return float(value)

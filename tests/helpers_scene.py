@@ -106,15 +106,16 @@ def build_paper_shot(count=125, frame_end=48, bake=True):
         sys.path.insert(0, scenes)
     import paper_cube
 
-    from camdodge_addon import explosion, fracture
+    from camdodge_addon.blender import world
+    from camdodge_addon.stages import explode, fracture
 
     source = paper_cube.build(bpy.context)
     scene = bpy.context.scene
     scene.frame_end = frame_end
     fragments = fracture.fracture(source, method="GRID", count=count, progress=False)
-    explosion.explode(fragments, scene=scene, frame_end=frame_end, **paper_cube.SHOT["explosion"])
+    explode.explode(fragments, scene=scene, frame_end=frame_end, **paper_cube.SHOT["explosion"])
     if bake:
-        explosion.bake(scene, progress=False)
+        world.bake(scene, progress=False)
     return scene, list(fragments)
 
 

@@ -5,32 +5,32 @@ from helpers_scene import make_grid_fragments
 
 
 def _setup(scene, frames=24):
-    from camdodge_addon import explosion
+    from camdodge_addon.stages import explode
 
     scene.frame_start, scene.frame_end = 1, frames
     fragments = make_grid_fragments(n=2, size=0.4, center=(0, 0, 30), gap=1.0)
-    explosion.explode(fragments, speed=0.0, spin=0.0, randomness=0.0, up_bias=0.0, add_ground=False,
+    explode.explode(fragments, speed=0.0, spin=0.0, randomness=0.0, up_bias=0.0, add_ground=False,
                       ground_z=-100.0, start_frame=2, frame_end=frames, scene=scene)  # fmt: skip
     return fragments
 
 
 def test_keyed_motors_push_with_the_asked_force_and_nothing_else(scene):
-    from camdodge_addon import actuators, explosion
+    from camdodge_addon.blender import motors, world
 
     fragments = _setup(scene)
-    world = scene.rigidbody_world
-    weights_before = (world.effector_weights.gravity, world.effector_weights.all)
+    rigid_world = scene.rigidbody_world
+    weights_before = (rigid_world.effector_weights.gravity, rigid_world.effector_weights.all)
     masses = np.array([f.rigid_body.mass for f in fragments])
     fragments[1].rigid_body.mass = 3.0  # the push must not depend on who else is heavy
     masses[1] = 3.0
     pushed = fragments[:2]
-    bank = actuators.MotorBank.create(scene, pushed)
+    bank = motors.MotorBank.create(scene, pushed)
     forces = np.array([[2.0, -1.0, 0.5], [0.0, 0.0, -6.0]])
     bank.write(8, forces)
     bank.write(16, np.zeros((2, 3)))
-    explosion.bake(scene, progress=False)
+    world.bake(scene, progress=False)
     frames = np.arange(4, 22)
-    positions, _ = explosion.read_transforms(fragments, frames, scene=scene)
+    positions, _ = world.read_transforms(fragments, frames, scene=scene)
     fps = scene.render.fps
     accel = (positions[2:] - 2 * positions[1:-1] + positions[:-2]) * fps**2  # at frames[1:-1]
     gravity = np.array([0.0, 0.0, -9.81])
@@ -49,29 +49,32 @@ def test_keyed_motors_push_with_the_asked_force_and_nothing_else(scene):
     np.testing.assert_allclose(accel[mid == 7][0, :2] - gravity, 0.55 * expected, atol=2e-3)
     # Fragments without motors only feel gravity, all along.
     np.testing.assert_allclose(accel[:, 2:] - gravity, 0.0, atol=2e-3)
-    assert (world.effector_weights.gravity, world.effector_weights.all) == weights_before
+    assert (
+        rigid_world.effector_weights.gravity,
+        rigid_world.effector_weights.all,
+    ) == weights_before
 
 
 def test_keyed_forces_read_back_and_remove_restores_the_scene(scene):
-    from camdodge_addon import actuators
+    from camdodge_addon.blender import motors
 
     fragments = _setup(scene)
     names_before = sorted(o.name for o in scene.objects)
     collections_before = sorted(c.name for c in bpy_collections())
-    bank = actuators.MotorBank.create(scene, fragments[:3])
-    assert len(actuators.actuator_objects(scene)) == 3 * 3 + 1  # motors and the anchor
+    bank = motors.MotorBank.create(scene, fragments[:3])
+    assert len(motors.actuator_objects(scene)) == 3 * 3 + 1  # motors and the anchor
     forces = np.array([[1.0, 0.0, -2.0], [0.0, 4.0, 0.0], [0.0, 0.0, 0.0]])
     assert bank.write(5, forces) == 3  # only non-zero components get keys
     assert bank.write(6, forces) == 0  # unchanged values cost nothing
     np.testing.assert_allclose(bank.keyed_forces(5.0), forces)
     np.testing.assert_allclose(bank.keyed_forces(4.0), 0.0)
-    found = actuators.MotorBank.find(scene)
+    found = motors.MotorBank.find(scene)
     assert [f.name for f in found.fragments] == [f.name for f in fragments[:3]]
     np.testing.assert_allclose(found.keyed_forces(7.0), forces)
-    assert actuators.remove_actuators(scene)
+    assert motors.remove_actuators(scene)
     assert sorted(o.name for o in scene.objects) == names_before
     assert sorted(c.name for c in bpy_collections()) == collections_before
-    assert not actuators.remove_actuators(scene)
+    assert not motors.remove_actuators(scene)
 
 
 def bpy_collections():

@@ -25,7 +25,7 @@ def _camera(scene, location, lens=24.0):
 
 def _shot_at_camera(scene, gravity=True):
     """27 fragments 1.6 m in front of a camera, blown straight at it at up to 6 m/s."""
-    from camdodge_addon import explosion
+    from camdodge_addon.stages import explode
     from tests.helpers_scene import make_grid_fragments
 
     scene.frame_start, scene.frame_end = 1, FRAMES
@@ -34,17 +34,17 @@ def _shot_at_camera(scene, gravity=True):
         scene.gravity = (0.0, 0.0, 0.0)
     fragments = make_grid_fragments(n=3, size=0.3, center=(0.0, 0.0, 1.5))
     camera = _camera(scene, (0.0, -1.6, 1.5))
-    explosion.explode(
+    explode.explode(
         fragments, speed=6.0, center=(0.0, 0.4, 1.5), up_bias=0.0, spin=1.0, randomness=0.0
     )
     return fragments, camera
 
 
 def _bake_positions(scene, fragments):
-    from camdodge_addon import explosion
+    from camdodge_addon.blender import world
 
-    explosion.bake(scene, progress=False)
-    positions, _ = explosion.read_transforms(fragments, range(1, FRAMES + 1), scene)
+    world.bake(scene, progress=False)
+    positions, _ = world.read_transforms(fragments, range(1, FRAMES + 1), scene)
     return positions
 
 
@@ -60,7 +60,7 @@ def _camera_local(positions, camera):
 
 
 def test_wall_is_an_invisible_kinematic_passive_body_covering_the_frame(scene):
-    from camdodge_addon import baselines
+    from camdodge_addon.stages import baselines
 
     fragments, camera = _shot_at_camera(scene)
     wall = baselines.add_wall(scene, distance=0.6)
@@ -81,8 +81,8 @@ def test_wall_is_an_invisible_kinematic_passive_body_covering_the_frame(scene):
 
 
 def test_wall_stops_fragments_in_front_of_the_camera_and_they_pile_up(scene):
-    from camdodge_addon import baselines
     from camdodge_addon.core import metrics
+    from camdodge_addon.stages import baselines
 
     fragments, camera = _shot_at_camera(scene, gravity=False)
     plain = _bake_positions(scene, fragments)
@@ -105,7 +105,7 @@ def test_wall_stops_fragments_in_front_of_the_camera_and_they_pile_up(scene):
 
 
 def test_wall_follows_a_moving_camera(scene):
-    from camdodge_addon import baselines
+    from camdodge_addon.stages import baselines
 
     fragments, camera = _shot_at_camera(scene)
     camera.keyframe_insert("location", frame=1)
@@ -120,8 +120,8 @@ def test_wall_follows_a_moving_camera(scene):
 
 
 def test_wall_rejects_bad_input_and_leaves_the_scene_unchanged(scene):
-    from camdodge_addon import baselines
     from camdodge_addon.errors import CamDodgeError
+    from camdodge_addon.stages import baselines
     from tests.helpers_scene import scene_signature
 
     _shot_at_camera(scene)
@@ -137,8 +137,8 @@ def test_wall_rejects_bad_input_and_leaves_the_scene_unchanged(scene):
 
 
 def test_baselines_need_a_rigid_body_world_and_a_camera(scene):
-    from camdodge_addon import baselines
     from camdodge_addon.errors import CamDodgeError
+    from camdodge_addon.stages import baselines
 
     with pytest.raises(CamDodgeError, match="no camera"):
         baselines.add_wall(scene)
@@ -152,8 +152,8 @@ def test_baselines_need_a_rigid_body_world_and_a_camera(scene):
 
 
 def test_repel_strength_helpers_match_blender_conventions():
-    from camdodge_addon import baselines
     from camdodge_addon.errors import CamDodgeError
+    from camdodge_addon.stages import baselines
 
     assert baselines.repel_strength_for(30.0, 2.0, 24.0) == pytest.approx(1440.0)
     assert baselines.sphere_falloff(1.0, 2.0) == pytest.approx(0.25)
@@ -164,7 +164,7 @@ def test_repel_strength_helpers_match_blender_conventions():
 
 def _single_fragment(scene, distance):
     """One 8 kg fragment at rest ``distance`` m in front of a camera, no gravity."""
-    from camdodge_addon import explosion
+    from camdodge_addon.stages import explode
     from tests.helpers_scene import make_grid_fragments
 
     scene.frame_start, scene.frame_end = 1, 12
@@ -172,12 +172,13 @@ def _single_fragment(scene, distance):
     scene.gravity = (0.0, 0.0, 0.0)
     fragments = make_grid_fragments(n=1, size=0.2, center=(0.0, distance, 1.5))
     _camera(scene, (0.0, 0.0, 1.5))
-    explosion.explode(fragments, speed=0.0, spin=0.0, randomness=0.0, up_bias=0.0, add_ground=False)
+    explode.explode(fragments, speed=0.0, spin=0.0, randomness=0.0, up_bias=0.0, add_ground=False)
     return fragments
 
 
 def test_repel_field_pushes_away_with_the_tuned_acceleration(scene):
-    from camdodge_addon import baselines, explosion
+    from camdodge_addon.blender import world
+    from camdodge_addon.stages import baselines
 
     fragments = _single_fragment(scene, 1.0)
     field = baselines.add_repel_field(scene)
@@ -187,8 +188,8 @@ def test_repel_field_pushes_away_with_the_tuned_acceleration(scene):
     assert field.field.strength == pytest.approx(
         baselines.REPEL_ACCELERATION_MPS2 * 8.0 * FPS / 0.25, rel=1e-6
     )
-    explosion.bake(scene, progress=False)
-    positions, _ = explosion.read_transforms(fragments, range(1, 13), scene)
+    world.bake(scene, progress=False)
+    positions, _ = world.read_transforms(fragments, range(1, 13), scene)
     y = positions[:, 0, 1]
     assert np.all(np.diff(y) >= 0.0) and y[-1] > 2.0  # pushed away from the camera
     # From the second dynamic frame on: a = 4 * 30 / (1 + r)^2 m/s^2, while r < 2 m.
@@ -217,17 +218,18 @@ def test_repel_field_pushes_away_with_the_tuned_acceleration(scene):
 
 
 def test_repel_field_leaves_fragments_beyond_its_reach_alone(scene):
-    from camdodge_addon import baselines, explosion
+    from camdodge_addon.blender import world
+    from camdodge_addon.stages import baselines
 
     fragments = _single_fragment(scene, 3.0)
     baselines.add_repel_field(scene, distance_max=2.0)
-    explosion.bake(scene, progress=False)
-    positions, _ = explosion.read_transforms(fragments, range(1, 13), scene)
+    world.bake(scene, progress=False)
+    positions, _ = world.read_transforms(fragments, range(1, 13), scene)
     assert positions[:, 0] == pytest.approx(np.array([[0.0, 3.0, 1.5]] * 12), abs=1e-6)
 
 
 def test_repel_field_turns_fragments_away_from_the_camera(scene):
-    from camdodge_addon import baselines
+    from camdodge_addon.stages import baselines
 
     fragments, camera = _shot_at_camera(scene, gravity=False)
     plain = _bake_positions(scene, fragments)
@@ -247,8 +249,8 @@ def test_repel_field_turns_fragments_away_from_the_camera(scene):
 def test_repel_field_joins_a_world_that_limits_fields_to_a_collection(scene):
     import bpy
 
-    from camdodge_addon import baselines
     from camdodge_addon.errors import CamDodgeError
+    from camdodge_addon.stages import baselines
 
     _shot_at_camera(scene)
     weights = scene.rigidbody_world.effector_weights
@@ -271,7 +273,7 @@ def test_repel_field_joins_a_world_that_limits_fields_to_a_collection(scene):
 def test_remove_baselines_restores_the_scene(scene):
     import bpy
 
-    from camdodge_addon import baselines
+    from camdodge_addon.stages import baselines
     from tests.helpers_scene import scene_signature
 
     _shot_at_camera(scene)

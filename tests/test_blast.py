@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from camdodge_addon.core import blast
+from camdodge_addon.core import blast, rotations
 
 
 def grid(n=3, pitch=1.0):
@@ -81,31 +81,33 @@ def test_quaternion_round_trips():
     q = rng.normal(size=(200, 4))
     q /= np.linalg.norm(q, axis=1, keepdims=True)
     q *= np.sign(q[:, :1])
-    m = blast.quaternions_to_matrices(q)
-    np.testing.assert_allclose(blast.matrices_to_quaternions(m), q, atol=1e-9)
+    m = rotations.quaternions_to_matrices(q)
+    np.testing.assert_allclose(rotations.matrices_to_quaternions(m), q, atol=1e-9)
     # Scaled 4x4 matrices give the same rotation.
     m4 = np.zeros((200, 4, 4))
     m4[:, :3, :3] = m * np.array([2.0, 0.5, 3.0])
     m4[:, 3, 3] = 1
-    np.testing.assert_allclose(blast.matrices_to_quaternions(m4), q, atol=1e-9)
-    euler = blast.quaternions_to_euler_xyz(q)
-    np.testing.assert_allclose(np.abs(np.sum(blast.euler_xyz_to_quaternions(euler) * q, 1)), 1)
+    np.testing.assert_allclose(rotations.matrices_to_quaternions(m4), q, atol=1e-9)
+    euler = rotations.quaternions_to_euler_xyz(q)
+    np.testing.assert_allclose(np.abs(np.sum(rotations.euler_xyz_to_quaternions(euler) * q, 1)), 1)
 
 
 def test_euler_convention_matches_blender_xyz():
     # Blender 'XYZ': R = Rz @ Ry @ Rx.
     x, y, z = 0.3, -0.7, 2.0
     expected = rotation_z(z) @ rotation_y(y) @ rotation_x(x)
-    q = blast.euler_xyz_to_quaternions([x, y, z])
-    np.testing.assert_allclose(blast.quaternions_to_matrices(q)[0], expected, atol=1e-12)
-    np.testing.assert_allclose(blast.quaternions_to_euler_xyz(q)[0], [x, y, z], atol=1e-12)
+    q = rotations.euler_xyz_to_quaternions([x, y, z])
+    np.testing.assert_allclose(rotations.quaternions_to_matrices(q)[0], expected, atol=1e-12)
+    np.testing.assert_allclose(rotations.quaternions_to_euler_xyz(q)[0], [x, y, z], atol=1e-12)
 
 
 def test_handoff_rotation_is_world_frame_spin():
-    rest = blast.euler_xyz_to_quaternions([[0.2, 0.0, 3.1]])
+    rest = rotations.euler_xyz_to_quaternions([[0.2, 0.0, 3.1]])
     turned = blast.handoff_rotations(rest, [[0.0, 0.0, 2.4]], fps=24)
-    delta = blast.quaternions_to_matrices(turned)[0] @ blast.quaternions_to_matrices(rest)[0].T
+    delta = (
+        rotations.quaternions_to_matrices(turned)[0] @ rotations.quaternions_to_matrices(rest)[0].T
+    )
     np.testing.assert_allclose(delta, rotation_z(0.1), atol=1e-12)
     # Compatible Euler angles cross +-pi without a jump.
-    euler = blast.quaternions_to_euler_xyz(turned, compatible_with=[[0.2, 0.0, 3.1]])
+    euler = rotations.quaternions_to_euler_xyz(turned, compatible_with=[[0.2, 0.0, 3.1]])
     np.testing.assert_allclose(euler[0], [0.2, 0.0, 3.2], atol=1e-9)

@@ -42,7 +42,7 @@ def test_projection_matches_world_to_camera_view(scene, cam_type, sensor_fit):
     from bpy_extras.object_utils import world_to_camera_view
     from mathutils import Vector
 
-    from camdodge_addon.camera import camera_model
+    from camdodge_addon.blender.camera import camera_model
 
     seed = 10 * ("PERSP", "ORTHO").index(cam_type) + ("AUTO", "HORIZONTAL", "VERTICAL").index(
         sensor_fit
@@ -79,7 +79,7 @@ def test_projection_matches_world_to_camera_view(scene, cam_type, sensor_fit):
 def test_frame_corners_project_to_unit_square(scene):
     """Camera.view_frame corners (camera space) land exactly on x, y = +-1."""
     rng = np.random.default_rng(7)
-    from camdodge_addon.camera import camera_model
+    from camdodge_addon.blender.camera import camera_model
 
     for cam_type in ("PERSP", "ORTHO"):
         for fit in ("AUTO", "HORIZONTAL", "VERTICAL"):
@@ -96,7 +96,7 @@ def test_frame_corners_project_to_unit_square(scene):
 def test_camera_model_uses_evaluated_parent_and_constraints(scene):
     import bpy
 
-    from camdodge_addon.camera import camera_model
+    from camdodge_addon.blender.camera import camera_model
 
     parent = bpy.data.objects.new("Rig", None)
     scene.collection.objects.link(parent)
@@ -129,7 +129,7 @@ def test_camera_model_uses_evaluated_parent_and_constraints(scene):
 def test_camera_models_for_frames_follow_animation_and_restore_frame(scene):
     import bpy
 
-    from camdodge_addon.camera import camera_models_for_frames
+    from camdodge_addon.blender.camera import camera_models_for_frames
 
     cam = bpy.data.objects.new("Cam", bpy.data.cameras.new("Cam"))
     scene.collection.objects.link(cam)
@@ -152,7 +152,7 @@ def test_camera_models_for_frames_follow_animation_and_restore_frame(scene):
 
 
 def _fcurves(id_data):
-    from camdodge_addon import compat
+    from camdodge_addon.blender import compat
 
     return list(compat.fcurve_collection(id_data) or [])
 
@@ -160,7 +160,7 @@ def _fcurves(id_data):
 def test_camera_model_rejects_non_camera_and_panoramic(scene):
     import bpy
 
-    from camdodge_addon.camera import camera_model
+    from camdodge_addon.blender.camera import camera_model
     from camdodge_addon.errors import CamDodgeError
 
     empty = bpy.data.objects.new("Empty", None)

@@ -19,7 +19,18 @@ def run_shot(seed):
     import bpy
     import numpy as np
     import paper_cube
-    from camdodge_addon import api, dodge
+    from camdodge_addon import api
+    from camdodge_addon.stages import dodge
+    from camdodge_addon.blender.shot import shot_fragments
+    from camdodge_addon.blender.shot import bounding_radii
+    from camdodge_addon.blender.shot import shot_gravity
+    from camdodge_addon.core import control
+    from camdodge_addon.stages.controller import Controller
+    from camdodge_addon.stages import live
+    from camdodge_addon.blender import world
+    from camdodge_addon.blender.camera import camera_track
+    from camdodge_addon.settings import DodgeOptions
+    from camdodge_addon import session
 
     bpy.ops.wm.read_homefile(use_empty=True)
     cube = paper_cube.build(bpy.context)

@@ -14,10 +14,10 @@ def _dodge_settings():
 
 
 def _trajectories(scene, fragments):
-    from camdodge_addon import explosion
+    from camdodge_addon.blender import world
 
     frames = np.arange(scene.frame_start, scene.frame_end + 1)
-    return explosion.read_transforms(fragments, frames, scene=scene)[0]
+    return world.read_transforms(fragments, frames, scene=scene)[0]
 
 
 @pytest.fixture
@@ -26,7 +26,7 @@ def shot(scene):
 
 
 def test_dodge_clears_the_camera_and_rebakes_exactly(shot):
-    from camdodge_addon import dodge
+    from camdodge_addon.stages import dodge
 
     scene, fragments = shot
     result = dodge.dodge(scene, progress=False, **_dodge_settings())
@@ -46,17 +46,18 @@ def test_dodge_clears_the_camera_and_rebakes_exactly(shot):
 
 
 def test_dodging_twice_equals_once_and_clear_restores_the_plain_bake(shot):
-    from camdodge_addon import actuators, dodge
+    from camdodge_addon.blender import motors
+    from camdodge_addon.stages import dodge
 
     scene, fragments = shot
     plain = _trajectories(scene, fragments)
     first = dodge.dodge(scene, progress=False, verify=False, **_dodge_settings())
     once = _trajectories(scene, fragments)
     assert np.abs(once - plain).max() > 0.05  # the dodge changed the shot
-    motors = sorted(o.name for o in actuators.actuator_objects(scene))
+    motor_names = sorted(o.name for o in motors.actuator_objects(scene))
     second = dodge.dodge(scene, progress=False, verify=False, **_dodge_settings())
     # Nothing stacks, and the second dodge is the first to the bit.
-    assert sorted(o.name for o in actuators.actuator_objects(scene)) == motors
+    assert sorted(o.name for o in motors.actuator_objects(scene)) == motor_names
     np.testing.assert_array_equal(_trajectories(scene, fragments), once)
     assert (second.actuated, second.touched, second.effort_dv) == (
         first.actuated,
@@ -64,7 +65,7 @@ def test_dodging_twice_equals_once_and_clear_restores_the_plain_bake(shot):
         first.effort_dv,
     )
     assert dodge.clear_dodge(scene, progress=False)
-    assert actuators.actuator_objects(scene) == []
+    assert motors.actuator_objects(scene) == []
     np.testing.assert_array_equal(_trajectories(scene, fragments), plain)
     assert not scene.camdodge.results.valid
 
@@ -72,7 +73,11 @@ def test_dodging_twice_equals_once_and_clear_restores_the_plain_bake(shot):
 def test_pushes_only_airborne_fragments_and_leaves_everything_else_alone(shot):
     import bpy
 
-    from camdodge_addon import dodge, evaluation, explosion
+    from camdodge_addon.blender import world
+    from camdodge_addon.blender.shot import bounding_radii
+    from camdodge_addon.core import control
+    from camdodge_addon.stages import dodge
+    from camdodge_addon.stages import evaluate as evaluation
 
     scene, fragments = shot
     # A user's own rigid body, far from the blast: nothing of the dodge may reach it.
@@ -80,7 +85,7 @@ def test_pushes_only_airborne_fragments_and_leaves_everything_else_alone(shot):
     bystander = bpy.context.object
     scene.rigidbody_world.collection.objects.link(bystander)
     bystander.rigid_body.mass = 2.0
-    explosion.bake(scene, progress=False)
+    world.bake(scene, progress=False)
     weights = scene.rigidbody_world.effector_weights
     weights_before = (weights.gravity, weights.all, weights.force, weights.collection)
     body_before = (
@@ -89,11 +94,11 @@ def test_pushes_only_airborne_fragments_and_leaves_everything_else_alone(shot):
         bystander.rigid_body.friction,
     )
     frames = np.arange(scene.frame_start, scene.frame_end + 1)
-    bystander_plain = explosion.read_transforms([bystander], frames, scene=scene)[0]
+    bystander_plain = world.read_transforms([bystander], frames, scene=scene)[0]
 
     dodge.dodge(scene, progress=False, verify=False, **_dodge_settings())
     np.testing.assert_array_equal(
-        explosion.read_transforms([bystander], frames, scene=scene)[0], bystander_plain
+        world.read_transforms([bystander], frames, scene=scene)[0], bystander_plain
     )
     assert (weights.gravity, weights.all, weights.force, weights.collection) == weights_before
     assert (
@@ -104,9 +109,9 @@ def test_pushes_only_airborne_fragments_and_leaves_everything_else_alone(shot):
 
     positions = _trajectories(scene, fragments)
     delta_v = evaluation.keyed_delta_v(scene, fragments, frames)  # over the step into frame i
-    radii = dodge.bounding_radii(fragments)
+    radii = bounding_radii(fragments)
     ground = scene.camdodge.explosion.ground_z
-    touched_ground = positions[:, :, 2] - radii <= ground + dodge.GROUND_TOLERANCE_M
+    touched_ground = positions[:, :, 2] - radii <= ground + control.GROUND_TOLERANCE_M
     landed_before = np.cumsum(touched_ground, axis=0) > 0  # landed at or before frame i
     pushed = np.linalg.norm(delta_v, axis=2) > 0
     assert pushed.any()
@@ -118,8 +123,10 @@ def test_live_mode_steers_a_camera_moved_by_hand(scene):
     """The paper's game case: nobody knows where the camera goes; it still is not hit."""
     import bpy
 
-    from camdodge_addon import dodge, explosion
+    from camdodge_addon.blender import world
+    from camdodge_addon.blender.shot import bounding_radii
     from camdodge_addon.core import metrics
+    from camdodge_addon.stages.live import start_live, stop_live
 
     scene, fragments = build_paper_shot(count=125, frame_end=FRAMES, bake=False)
     camera = scene.camera
@@ -130,10 +137,10 @@ def test_live_mode_steers_a_camera_moved_by_hand(scene):
 
     def run(live):
         rng = np.random.default_rng(5)
-        explosion.free_bake(scene)
+        world.free_bake(scene)
         camera.location = start
         if live:
-            dodge.start_live(
+            start_live(
                 scene,
                 camera_speed=1.5,
                 **{k: v for k, v in _dodge_settings().items() if k != "camera_speed"},
@@ -155,26 +162,26 @@ def test_live_mode_steers_a_camera_moved_by_hand(scene):
                 cameras.append(np.array(camera.matrix_world.translation))
         finally:
             bpy.app.handlers.frame_change_pre.remove(user_moves_camera)
-        radii = dodge.bounding_radii(fragments)
+        radii = bounding_radii(fragments)
         hits, _ = metrics.camera_hits(np.array(positions), radii, np.array(cameras), 0.35)
         return int(hits.sum())
 
     assert run(live=False) > 0
     assert run(live=True) == 0
     assert scene.camdodge.dodge.live
-    assert dodge.stop_live(scene)
+    assert stop_live(scene)
     assert not scene.camdodge.dodge.live
-    from camdodge_addon import actuators
+    from camdodge_addon.blender import motors
 
-    assert actuators.actuator_objects(scene) == []  # switching live off cleans its motors up
+    assert motors.actuator_objects(scene) == []  # switching live off cleans its motors up
 
 
 @pytest.mark.parametrize(
     "case", ["no_world", "no_camera", "disabled_world", "bad_mode", "negative_k", "bad_range"]
 )
 def test_bad_input_is_refused_and_leaves_the_scene_as_it_was(scene, case):
-    from camdodge_addon import dodge
     from camdodge_addon.errors import CamDodgeError
+    from camdodge_addon.stages import dodge
 
     settings = {}
     if case == "no_world":

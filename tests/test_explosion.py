@@ -4,8 +4,9 @@ import bpy
 import numpy as np
 import pytest
 
-from camdodge_addon import api, compat
-from camdodge_addon.core import blast
+from camdodge_addon import api
+from camdodge_addon.blender import compat
+from camdodge_addon.core import rotations
 from camdodge_addon.errors import CamDodgeError
 from tests.helpers_scene import make_grid_fragments, scene_signature
 
@@ -54,7 +55,7 @@ def test_loose_fragments_fly_at_the_requested_velocities_and_spins(scene):
     # Spin: rotation over one free-flight frame equals angular velocity / fps.
     s = result.start_frame
     _, q = api.read_transforms(fragments, [s + 3, s + 4], scene=scene)
-    step = blast.quaternion_multiply(q[1], q[0] * [1, -1, -1, -1])
+    step = rotations.quaternion_multiply(q[1], q[0] * [1, -1, -1, -1])
     step *= np.sign(step[:, :1])
     rotation_vectors = (
         2

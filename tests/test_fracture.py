@@ -7,9 +7,10 @@ import numpy as np
 import pytest
 
 from camdodge_addon import api
+from camdodge_addon.blender.mesh import INTERIOR_MATERIAL_NAME
 from camdodge_addon.core import cells as core
 from camdodge_addon.errors import CamDodgeError
-from camdodge_addon.fracture import INTERIOR_MATERIAL_NAME, MASS_PROPERTY
+from camdodge_addon.tags import MASS as MASS_PROPERTY
 
 
 def add_cube(size=2.0, location=(0, 0, 0)):
@@ -260,7 +261,7 @@ def test_non_convex_source_is_cut_to_its_shape(scene):
 def test_failure_while_building_removes_what_was_made(scene, monkeypatch):
     from mathutils import Matrix
 
-    import camdodge_addon.fracture as fracture_module
+    from camdodge_addon.blender import mesh as fracture_module
 
     cube = add_cube()
     before = snapshot()
@@ -517,7 +518,7 @@ def test_refracture_after_reopening_the_file_keeps_the_fragments_in_place(scene,
     import bmesh
     import bpy
 
-    from camdodge_addon.fracture import fracture
+    from camdodge_addon.stages.fracture import fracture
 
     mesh = bpy.data.meshes.new("Box")
     bm = bmesh.new()

@@ -17,7 +17,7 @@ from helpers_scene import scene_signature  # noqa: E402
 
 from camdodge_addon import api  # noqa: E402
 
-UI_PY = Path(__file__).resolve().parent.parent / "camdodge_addon" / "ui.py"
+UI_PY = Path(__file__).resolve().parent.parent / "camdodge_addon" / "ui" / "panels.py"
 FRAMES = 24
 
 
@@ -195,8 +195,8 @@ def test_explode_in_a_disabled_world_cancels(scene):
 
 
 def _runner(scene, source):
-    from camdodge_addon.operators.common import StepRunner
-    from camdodge_addon.pipeline import STEPS, camera_safe_steps
+    from camdodge_addon.stages.pipeline import STEPS, camera_safe_steps
+    from camdodge_addon.ui.operators.common import StepRunner
 
     return StepRunner(camera_safe_steps(source, scene, progress=False), len(STEPS))
 
@@ -248,7 +248,7 @@ def test_step_runner_reports_bad_input_at_start(scene):
 
 
 def _panel_operator_idnames():
-    """Every idname in a layout.operator("...") call of ui.py."""
+    """Every idname in a layout.operator("...") call of ui/panels.py."""
     names = set()
     for node in ast.walk(ast.parse(UI_PY.read_text())):
         if (
@@ -312,7 +312,7 @@ def draw(panel_name):
 
 
 def test_panels_register_in_workflow_order_and_draw(scene):
-    from camdodge_addon import ui
+    from camdodge_addon.ui import panels as ui
 
     names = [cls.__name__ for cls in ui.classes]
     assert names == [
@@ -397,22 +397,20 @@ def test_dodge_steps_cancelled_midway_put_the_plain_shot_back(scene):
     """Esc on the modal Dodge: closing its step generator leaves the plain bake, no motors."""
     from helpers_scene import build_paper_shot
 
-    from camdodge_addon import actuators, explosion
-    from camdodge_addon.dodge import DODGE_STEPS, dodge_steps
-    from camdodge_addon.operators.common import StepRunner
+    from camdodge_addon.blender import motors, world
+    from camdodge_addon.stages.dodge import DODGE_STEPS, dodge_steps
+    from camdodge_addon.ui.operators.common import StepRunner
 
     scene, fragments = build_paper_shot(count=27, frame_end=24)
     frames = list(range(scene.frame_start, scene.frame_end + 1))
-    plain = explosion.read_transforms(fragments, frames, scene=scene)[0]
+    plain = world.read_transforms(fragments, frames, scene=scene)[0]
     runner = StepRunner(dodge_steps(scene, progress=False), len(DODGE_STEPS))
     assert runner.start() == DODGE_STEPS[0]
     for label in DODGE_STEPS[1:3]:
         assert runner.step() == (False, label)
     # The motors exist and the steered bake is next: Esc now.
-    assert actuators.actuator_objects(scene)
+    assert motors.actuator_objects(scene)
     runner.cancel()
-    assert actuators.actuator_objects(scene) == []
+    assert motors.actuator_objects(scene) == []
     assert scene.rigidbody_world.point_cache.is_baked
-    np.testing.assert_array_equal(
-        explosion.read_transforms(fragments, frames, scene=scene)[0], plain
-    )
+    np.testing.assert_array_equal(world.read_transforms(fragments, frames, scene=scene)[0], plain)

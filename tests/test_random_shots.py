@@ -126,20 +126,22 @@ def _dodge_settings(shot):
 
 @pytest.mark.parametrize("seed", range(SHOTS))
 def test_random_shot_dodges_every_steerable_fragment(scene, seed):
-    from camdodge_addon import api, dodge
+    from camdodge_addon import api
+    from camdodge_addon.blender.camera import camera_track
+    from camdodge_addon.blender.shot import bounding_radii, shot_fragments
     from camdodge_addon.core import metrics
 
     shot = _draw(seed)
     scene, fragments = _build(shot)
     settings = _dodge_settings(shot)
     frames = np.arange(scene.frame_start, scene.frame_end + 1)
-    fragments = dodge.shot_fragments(scene)
+    fragments = shot_fragments(scene)
     plain = api.read_transforms(fragments, frames, scene=scene)[0]
     result = api.dodge(scene, progress=False, verify=False, **settings)
     steered = api.read_transforms(fragments, frames, scene=scene)[0]
 
-    cam_positions = np.array([dodge.camera_track(scene, scene.camera, [f])[0][0] for f in frames])
-    radii = dodge.bounding_radii(fragments)
+    cam_positions = np.array([camera_track(scene, scene.camera, [f])[0][0] for f in frames])
+    radii = bounding_radii(fragments)
     r_safe = settings["safety_radius"]
     plain_hit, plain_first = metrics.camera_hits(plain, radii, cam_positions, r_safe)
     hit, _ = metrics.camera_hits(steered, radii, cam_positions, r_safe)

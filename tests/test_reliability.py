@@ -23,15 +23,15 @@ def _signature(scene):
     """scene_signature plus what the dodge and fracture steps own (motors, keys, meshes)."""
     import bpy
 
-    from camdodge_addon import actuators, compat
+    from camdodge_addon.blender import compat, motors
 
     signature = scene_signature(scene)
     signature["meshes"] = sorted((m.name, len(m.vertices)) for m in bpy.data.meshes)
     signature["roles"] = sorted((o.name, o.camdodge.role) for o in bpy.data.objects)
     signature["hidden"] = sorted((o.name, o.hide_viewport, o.hide_render) for o in bpy.data.objects)
     keys = []
-    for obj in actuators.actuator_objects(scene):
-        curve = compat.find_fcurve(obj, actuators.IMPULSE_PATH)
+    for obj in motors.actuator_objects(scene):
+        curve = compat.find_fcurve(obj, motors.IMPULSE_PATH)
         keys.append((obj.name, len(curve.keyframe_points) if curve else 0))
     signature["motor_keys"] = sorted(keys)
     signature["constraints"] = sorted(
@@ -58,11 +58,11 @@ def _refused(function, scene, /, *args, match=None, **kwargs):
 
 
 def _trajectories(scene, fragments, frames=None):
-    from camdodge_addon import explosion
+    from camdodge_addon.blender import world
 
     if frames is None:
         frames = np.arange(scene.frame_start, scene.frame_end + 1)
-    return explosion.read_transforms(fragments, frames, scene=scene)[0]
+    return world.read_transforms(fragments, frames, scene=scene)[0]
 
 
 @pytest.fixture
@@ -400,7 +400,8 @@ def test_fragments_deleted_by_hand_after_a_bake(shot):
     """Deleting debris by hand is an edit, not an error: the dodge works on what is left."""
     import bpy
 
-    from camdodge_addon import api, dodge
+    from camdodge_addon import api
+    from camdodge_addon.blender.shot import shot_fragments
 
     scene, fragments = shot
     doomed = fragments[:3]
@@ -409,7 +410,7 @@ def test_fragments_deleted_by_hand_after_a_bake(shot):
     for obj in doomed:
         obj.select_set(True)
     bpy.ops.object.delete()
-    left = dodge.shot_fragments(scene)
+    left = shot_fragments(scene)
     assert len(left) == len(fragments) - 3 and not names & {o.name for o in left}
     result = api.dodge(scene, progress=False, **PAPER_DODGE)
     assert result.fragments == len(left)
@@ -426,13 +427,14 @@ def _dodged(shot):
 
 
 def _motor_hosts(scene):
-    from camdodge_addon import actuators
+    from camdodge_addon.blender import motors
 
-    return [o for o in actuators.actuator_objects(scene) if o["camdodge_actuator"] == "motor"]
+    return [o for o in motors.actuator_objects(scene) if o["camdodge_actuator"] == "motor"]
 
 
 def test_renamed_motor_keeps_its_axis_and_evaluates_the_same(shot):
-    from camdodge_addon import api, evaluation
+    from camdodge_addon import api
+    from camdodge_addon.stages import evaluate as evaluation
 
     scene, fragments = _dodged(shot)
     frames = np.arange(scene.frame_start, scene.frame_end + 1)
@@ -456,14 +458,15 @@ def test_renamed_motor_keeps_its_axis_and_evaluates_the_same(shot):
 
 
 def test_renamed_fragment_keeps_its_motors(shot):
-    from camdodge_addon import actuators, api
+    from camdodge_addon import api
+    from camdodge_addon.blender import motors
 
     scene, fragments = _dodged(shot)
     before = api.evaluate(scene, **PAPER_DODGE)
-    bank = actuators.MotorBank.find(scene)
+    bank = motors.MotorBank.find(scene)
     fragment = bank.fragments[0]
     fragment.name = "Renamed Rock"
-    again = actuators.MotorBank.find(scene)
+    again = motors.MotorBank.find(scene)
     assert "Renamed Rock" in [f.name for f in again.fragments]
     assert api.evaluate(scene, **PAPER_DODGE)["effort_dv"] == pytest.approx(before["effort_dv"])
 
@@ -480,14 +483,15 @@ def _delete_by_hand(victim):
 
 def test_deleted_motor_then_dodge_again_and_clear(shot):
     """One motor host deleted by hand: the rest still read, dodge and clear cleanly."""
-    from camdodge_addon import actuators, api
+    from camdodge_addon import api
+    from camdodge_addon.blender import motors
 
     scene, fragments = _dodged(shot)
     _delete_by_hand(_motor_hosts(scene)[0])
     api.evaluate(scene, **PAPER_DODGE)
     assert api.dodge(scene, progress=False, **PAPER_DODGE).hits_after == 0
     assert api.clear_dodge(scene, progress=False)
-    assert actuators.actuator_objects(scene) == []
+    assert motors.actuator_objects(scene) == []
     assert scene.rigidbody_world.point_cache.is_baked
 
 
@@ -519,12 +523,13 @@ import bpy
 import camdodge_addon
 camdodge_addon.register()
 from helpers_scene import build_paper_shot
-from camdodge_addon import actuators, api
+from camdodge_addon import api
+from camdodge_addon.blender import motors
 from test_reliability import PAPER_DODGE, _delete_by_hand, _motor_hosts, _signature
 scene, _ = build_paper_shot(count=27, frame_end=24)
 api.dodge(scene, progress=False, verify=False, **PAPER_DODGE)
 if {which!r} == "anchor":
-    victim = bpy.data.objects[actuators.ANCHOR_NAME]
+    victim = bpy.data.objects[motors.ANCHOR_NAME]
 else:
     victim = _motor_hosts(scene)[0].rigid_body_constraint.object2
 _delete_by_hand(victim)
@@ -548,12 +553,13 @@ sys.path[:0] = [{root!r}, {root!r} + "/tests", {root!r} + "/scenes"]
 import bpy
 import camdodge_addon
 camdodge_addon.register()
-from camdodge_addon import actuators, api
+from camdodge_addon import api
+from camdodge_addon.blender import motors
 from test_reliability import PAPER_DODGE
 bpy.ops.wm.open_mainfile(filepath={path!r})
 scene = bpy.context.scene
 assert api.clear_dodge(scene, progress=False)
-assert actuators.actuator_objects(scene) == []
+assert motors.actuator_objects(scene) == []
 print("HITS AFTER", api.dodge(scene, progress=False, **PAPER_DODGE).hits_after)
 import os
 sys.stdout.flush()
@@ -801,7 +807,9 @@ def test_undo_of_make_camera_safe_restores_the_cube(paper):
 def test_dodged_shot_reopens_with_its_animation_motors_and_settings(shot, tmp_path):
     import bpy
 
-    from camdodge_addon import actuators, api, dodge
+    from camdodge_addon import api
+    from camdodge_addon.blender import motors
+    from camdodge_addon.blender.shot import shot_fragments
 
     scene, fragments = shot
     scene.camdodge.dodge.k = 4.5
@@ -809,23 +817,23 @@ def test_dodged_shot_reopens_with_its_animation_motors_and_settings(shot, tmp_pa
     scene.camdodge.fracture.seed = 7
     scene.camdodge.explosion.speed = 5.5
     api.dodge(scene, progress=False, verify=False, **PAPER_DODGE)
-    names = [f.name for f in dodge.shot_fragments(scene)]
+    names = [f.name for f in shot_fragments(scene)]
     frames = [1, 6, 12, 18, FRAMES]
-    positions = _trajectories(scene, dodge.shot_fragments(scene), frames)
-    motors = sorted(o.name for o in actuators.actuator_objects(scene))
-    keyed = actuators.MotorBank.find(scene).keyed_forces(8)
+    positions = _trajectories(scene, shot_fragments(scene), frames)
+    motor_names = sorted(o.name for o in motors.actuator_objects(scene))
+    keyed = motors.MotorBank.find(scene).keyed_forces(8)
     results = scene.camdodge.results.hits_after, scene.camdodge.results.touched
     path = str(tmp_path / "dodged.blend")
     bpy.ops.wm.save_as_mainfile(filepath=path)
     bpy.ops.wm.open_mainfile(filepath=path)
 
     scene = bpy.context.scene
-    reopened = dodge.shot_fragments(scene)
+    reopened = shot_fragments(scene)
     assert [f.name for f in reopened] == names
     assert scene.rigidbody_world.point_cache.is_baked
     np.testing.assert_array_equal(_trajectories(scene, reopened, frames), positions)
-    assert sorted(o.name for o in actuators.actuator_objects(scene)) == motors
-    np.testing.assert_array_equal(actuators.MotorBank.find(scene).keyed_forces(8), keyed)
+    assert sorted(o.name for o in motors.actuator_objects(scene)) == motor_names
+    np.testing.assert_array_equal(motors.MotorBank.find(scene).keyed_forces(8), keyed)
     assert scene.camdodge.dodge.k == pytest.approx(4.5)
     assert tuple(scene.camdodge.dodge.edge_weights) == pytest.approx((1.0, 0.5, 2.0, 1.0))
     assert scene.camdodge.fracture.seed == 7
@@ -835,12 +843,12 @@ def test_dodged_shot_reopens_with_its_animation_motors_and_settings(shot, tmp_pa
 
 
 def _ours(handler_list):
-    from camdodge_addon import dodge
+    from camdodge_addon import session
 
     return [
         h
         for h in handler_list
-        if getattr(h, "__module__", "") == dodge.__name__
+        if getattr(h, "__module__", "") == session.__name__
         and h.__name__ in ("frame_change_pre", "on_load_post")
     ]
 
@@ -860,7 +868,7 @@ def test_handlers_registered_once_through_loads_and_register_cycles(addon, scene
             addon.register()
             addon.register.__globals__  # noqa: B018  (registered again below on purpose)
         # A stray second register (add-on reloaded without unregister) must not double up.
-        from camdodge_addon import handlers as handler_module
+        from camdodge_addon.ui import handlers as handler_module
 
         handler_module.register()
         assert len(_ours(handlers.frame_change_pre)) == 1

@@ -56,7 +56,7 @@ def test_render_writes_pngs_and_restores_the_scene(scene, tmp_path):
     import bpy
     from matplotlib import image
 
-    from camdodge_addon.render import render
+    from camdodge_addon.stages.render import render
 
     _cube_shot(scene)
     scene.render.engine = "BLENDER_WORKBENCH"
@@ -101,7 +101,7 @@ def test_render_without_the_cube_is_uniform(scene, tmp_path):
     """The centre/corner difference above comes from the cube, not from vignetting or light."""
     from matplotlib import image
 
-    from camdodge_addon.render import render
+    from camdodge_addon.stages.render import render
 
     _cube_shot(scene, cube=False)
     (path,) = render(scene, tmp_path, frames=[2], resolution=SIZE, samples=2, progress=False)
@@ -112,7 +112,7 @@ def test_render_without_the_cube_is_uniform(scene, tmp_path):
 
 def test_render_rejects_bad_input_before_changing_anything(scene, tmp_path):
     from camdodge_addon.errors import CamDodgeError
-    from camdodge_addon.render import render
+    from camdodge_addon.stages.render import render
 
     with pytest.raises(CamDodgeError, match="no camera"):
         render(scene, tmp_path)

@@ -54,10 +54,10 @@ class BakeWatch:
 
 
 def _positions(scene, fragments):
-    from camdodge_addon import explosion
+    from camdodge_addon.blender import world
 
     frames = np.arange(scene.frame_start, scene.frame_end + 1)
-    return explosion.read_transforms(fragments, frames, scene=scene)[0]
+    return world.read_transforms(fragments, frames, scene=scene)[0]
 
 
 def true_resimulation(scene, fragments):
@@ -126,10 +126,11 @@ def test_verify_catches_keys_that_the_pass_did_not_simulate(shot, monkeypatch):
     """A key changed behind the pass (at a frame already simulated) shows in the verify.
 
     Only a true re-simulation sees it: a verify that played the pass back reads 0."""
-    from camdodge_addon import api, dodge
+    from camdodge_addon import api
+    from camdodge_addon.stages.controller import Controller
 
     scene, fragments, _ = shot
-    original = dodge.Controller.control
+    original = Controller.control
 
     def control_then_tamper(self, frame, positions, velocities):
         accel = original(self, frame, positions, velocities)
@@ -138,7 +139,7 @@ def test_verify_catches_keys_that_the_pass_did_not_simulate(shot, monkeypatch):
             curve.keyframe_points.insert(10, 500.0, options={"FAST"}).interpolation = "CONSTANT"
         return accel
 
-    monkeypatch.setattr(dodge.Controller, "control", control_then_tamper)
+    monkeypatch.setattr(Controller, "control", control_then_tamper)
     result = api.dodge(scene, progress=False, verify=True, **PAPER_DODGE)
     assert result.rebake_max_deviation_m > 1e-3
 
@@ -180,7 +181,9 @@ def test_dodge_clear_dodge_with_other_settings(shot):
 def test_dodge_save_reopen_edit_rebake(shot, tmp_path):
     import bpy
 
-    from camdodge_addon import api, compat, dodge
+    from camdodge_addon import api
+    from camdodge_addon.blender import compat
+    from camdodge_addon.blender.shot import shot_fragments
 
     scene, fragments, _ = shot
     result = api.dodge(scene, progress=False, verify=False, **PAPER_DODGE)
@@ -200,7 +203,7 @@ def test_dodge_save_reopen_edit_rebake(shot, tmp_path):
     _assert_dodge_figures(scene, result, PAPER_DODGE)
 
     # An artist's edit: one fragment's launch is keyed 5 cm further along X.
-    edited = next(f for f in dodge.shot_fragments(scene) if f.name == names[3])
+    edited = next(f for f in shot_fragments(scene) if f.name == names[3])
     key = compat.find_fcurve(edited, "location", 0).keyframe_points[-1]
     key.co.y += 0.05
     key.handle_left.y += 0.05
@@ -269,7 +272,7 @@ def test_live_mode_then_bake_keeps_what_played(shot):
 
 
 def test_esc_during_the_dodge_puts_the_plain_shot_back(shot):
-    from camdodge_addon import dodge
+    from camdodge_addon.stages import dodge
 
     scene, fragments, plain = shot
     scene.frame_set(30)
@@ -284,14 +287,15 @@ def test_esc_during_the_dodge_puts_the_plain_shot_back(shot):
 
 
 def test_an_error_half_way_puts_the_plain_shot_back(shot, monkeypatch):
-    from camdodge_addon import api, dodge
+    from camdodge_addon import api
+    from camdodge_addon.stages.controller import Controller
 
     scene, fragments, plain = shot
 
     def broken(self):
         raise RuntimeError("boom")
 
-    monkeypatch.setattr(dodge.Controller, "effort", broken)  # after the steered pass
+    monkeypatch.setattr(Controller, "effort", broken)  # after the steered pass
     with BakeWatch(scene).watching() as watch, pytest.raises(RuntimeError, match="boom"):
         api.dodge(scene, progress=False, verify=False, **PAPER_DODGE)
     watch.assert_resimulated(2)  # the steered pass and the restore

@@ -101,14 +101,27 @@ def camera_axes(camera):
     return right, up, -back
 
 
+def camera_space(positions, matrices):
+    """World positions (F, N, 3) to camera space (x right, y up, depth in front), (F, N, 3).
+
+    ``matrices`` (F, 4, 4): the camera's world matrix per frame. Scale on the camera does not
+    change what it sees, so the rotation's axis columns are normalized (as Blender's
+    ``world_to_camera_view`` does with ``Matrix.normalized()``).
+    """
+    matrices = np.asarray(matrices, dtype=np.float64)
+    rotation = matrices[:, :3, :3]
+    rotation = rotation / np.linalg.norm(rotation, axis=1, keepdims=True)
+    offset = np.asarray(positions, dtype=np.float64) - matrices[:, None, :3, 3]
+    local = np.einsum("fij,fni->fnj", rotation, offset)  # R^T (p - t)
+    local[..., 2] *= -1.0  # looking down -Z: depth grows in front of the camera
+    return local
+
+
 def world_to_camera_local(points, camera):
     """(N,3) world points (m) in the camera's unscaled local frame (camera looks down -Z)."""
-    matrix = camera.matrix_world.copy()
-    # Matrix.normalized(): unit axis columns, translation kept (as world_to_camera_view does).
-    matrix[:3, :3] /= np.linalg.norm(matrix[:3, :3], axis=0)
-    inverse = np.linalg.inv(matrix)
-    points = np.asarray(points, dtype=np.float64)
-    return points @ inverse[:3, :3].T + inverse[:3, 3]
+    local = camera_space(np.asarray(points, dtype=np.float64)[None], camera.matrix_world[None])[0]
+    local[:, 2] *= -1.0
+    return local
 
 
 def _frame_factors(camera):
@@ -164,3 +177,45 @@ def project_to_frame(points, camera):
         x[at_eye] = 0.0
         y[at_eye] = 0.0
     return x, y, depth
+
+
+@dataclass
+class FrameGeometry:
+    """The shape of the camera's frame, per frame or constant (what the metrics measure).
+
+    Perspective (``ortho=False``): ``half_width`` and ``half_height`` are the frame's half
+    extents at unit depth, i.e. the tangents of the half field-of-view angles after sensor
+    fit and render aspect (pixel aspect included) are applied. Orthographic: the half
+    extents in metres. ``clip_start`` is the near-clip distance in metres. Each may be a
+    scalar or an ``(F,)`` array (an animated lens or clip).
+
+    Lens shift is ignored: the frame is taken as centred on the view axis. With a shifted
+    camera, measure edges from the shifted frame before calling these functions.
+    """
+
+    half_width: float | np.ndarray
+    half_height: float | np.ndarray
+    clip_start: float | np.ndarray
+    ortho: bool = False
+
+
+def frame_geometry(models):
+    """FrameGeometry of per-frame CameraModels, measured through ``project_to_frame``.
+
+    Half extents come from projecting camera-space points one unit right and up at unit
+    depth, so sensor fit, pixel aspect and ortho scale follow the projection exactly.
+    """
+    probe = np.array([[0.0, 0.0, -1.0], [1.0, 0.0, -1.0], [0.0, 1.0, -1.0]])
+    half_width, half_height = [], []
+    for model in models:
+        m = np.asarray(model.matrix_world, dtype=float)
+        x, y, _ = project_to_frame(probe @ m[:3, :3].T + m[:3, 3], model)
+        half_width.append(1.0 / (x[1] - x[0]))
+        half_height.append(1.0 / (y[2] - y[0]))
+    first = models[0]
+    return FrameGeometry(
+        half_width=np.array(half_width),
+        half_height=np.array(half_height),
+        clip_start=first.clip_start,
+        ortho=first.type == "ORTHO",
+    )

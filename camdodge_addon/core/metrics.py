@@ -16,11 +16,12 @@ Everything here is plain numpy, vectorized over frames x fragments. Conventions:
   frames are still counted.
 """
 
-from dataclasses import dataclass
-
 import numpy as np
 
 from ..errors import CamDodgeError
+from .camera import FrameGeometry
+from .camera import camera_space as _camera_space
+from .steering import nearest_edge as _steering_edge
 
 EDGE_RIGHT = 0
 EDGE_LEFT = 1
@@ -50,26 +51,6 @@ EXIT_NAMES = {
 # bracket shrinks by 0.618 per step, so 48 steps reach about 1e-10 of a frame.
 _GOLDEN_STEPS = 48
 _GOLDEN = (np.sqrt(5.0) - 1.0) / 2.0
-
-
-@dataclass
-class FrameGeometry:
-    """The shape of the camera's frame, per frame or constant.
-
-    Perspective (``ortho=False``): ``half_width`` and ``half_height`` are the frame's half
-    extents at unit depth, i.e. the tangents of the half field-of-view angles after sensor
-    fit and render aspect (pixel aspect included) are applied. Orthographic: the half
-    extents in metres. ``clip_start`` is the near-clip distance in metres. Each may be a
-    scalar or an ``(F,)`` array (an animated lens or clip).
-
-    Lens shift is ignored: the frame is taken as centred on the view axis. With a shifted
-    camera, measure edges from the shifted frame before calling these functions.
-    """
-
-    half_width: float | np.ndarray
-    half_height: float | np.ndarray
-    clip_start: float | np.ndarray
-    ortho: bool = False
 
 
 # ---------------------------------------------------------------------------------------
@@ -187,15 +168,6 @@ def camera_space(positions, cam_matrices):
     return _camera_space(positions, matrices)
 
 
-def _camera_space(positions, matrices):
-    rotation = matrices[:, :3, :3]
-    rotation = rotation / np.linalg.norm(rotation, axis=1, keepdims=True)
-    offset = positions - matrices[:, None, :3, 3]
-    local = np.einsum("fij,fni->fnj", rotation, offset)  # R^T (p - t)
-    local[..., 2] *= -1.0  # looking down -Z: depth grows in front of the camera
-    return local
-
-
 def frame_coordinates(positions, cam_matrices, frame_geometry):
     """Normalized frame coordinates: (x, y, depth), each (F, N).
 
@@ -224,25 +196,16 @@ def _normalized(local, half_width, half_height, ortho):
 def nearest_edge(x, y, half_width, half_height):
     """The frame edge nearest to normalized coordinates (x, y), as an EDGE_* code (int8).
 
-    Distances are compared in the same units on both axes (normalized distance times the
-    half extent), so a wide frame's side edges are not favoured. NaN coordinates (behind a
+    The steering's own measure (``core.steering.nearest_edge``): distances in the same units
+    on both axes, so a wide frame's side edges are not favoured. NaN coordinates (behind a
     perspective camera) give -1.
     """
     x = np.asarray(x, dtype=np.float64)
     y = np.asarray(y, dtype=np.float64)
-    half_width = np.asarray(half_width, dtype=np.float64)
-    half_height = np.asarray(half_height, dtype=np.float64)
-    distances = np.stack(
-        [
-            (1.0 - x) * half_width,
-            (1.0 + x) * half_width,
-            (1.0 - y) * half_height,
-            (1.0 + y) * half_height,
-        ],
-        axis=-1,
-    )
-    unknown = np.any(np.isnan(distances), axis=-1)
-    edge = np.argmin(np.where(np.isnan(distances), np.inf, distances), axis=-1).astype(np.int8)
+    aspect = np.asarray(half_width, dtype=np.float64) / np.asarray(half_height, dtype=np.float64)
+    x, y, aspect = np.broadcast_arrays(x, y, aspect)
+    unknown = np.isnan(x) | np.isnan(y)
+    edge = _steering_edge(np.where(unknown, 0.0, x), np.where(unknown, 0.0, y), aspect)
     return np.where(unknown, np.int8(-1), edge).astype(np.int8)
 
 

@@ -44,8 +44,9 @@ def nearest_edge(x, y, aspect, edge_weights=(1.0, 1.0, 1.0, 1.0)):
     """Index of the frame edge each point should leave through.
 
     x, y: (N,) normalized frame coordinates (-1..1 inside the frame, as project_to_frame).
-    aspect: frame width / height in equal units. The distance to each edge is measured in
-    units of half the frame height (x distances are scaled by the aspect). edge_weights
+    aspect: frame width / height in equal units (a number, or one per point). The distance
+    to each edge is measured in units of half the frame height (x distances are scaled by
+    the aspect). edge_weights
     (right, left, top, bottom) bias the choice: a point inside picks the smallest
     distance / weight; a point already past an edge (negative distance) picks the most
     negative distance * weight, i.e. keeps going out; weight 0 disables an edge.
@@ -54,8 +55,8 @@ def nearest_edge(x, y, aspect, edge_weights=(1.0, 1.0, 1.0, 1.0)):
     weights = _edge_weights(edge_weights)
     x = np.asarray(x, dtype=np.float64)
     y = np.asarray(y, dtype=np.float64)
-    aspect = float(aspect)
-    if not (np.isfinite(aspect) and aspect > 0):
+    aspect = np.asarray(aspect, dtype=np.float64)
+    if not (np.all(np.isfinite(aspect)) and np.all(aspect > 0)):
         raise CamDodgeError(f"aspect must be a positive number, got {aspect}")
     distances = (aspect * (1.0 - x), aspect * (1.0 + x), 1.0 - y, 1.0 + y)
     best_score = np.full(x.shape, np.inf)

@@ -21,9 +21,9 @@ import os
 import bpy
 import numpy as np
 
-from .camera import resolve_camera
-from .errors import CamDodgeError
-from .progress import Progress
+from ..blender.camera import resolve_camera
+from ..blender.progress import Progress
+from ..errors import CamDodgeError
 
 FILE_FORMATS = {"PNG": "png", "JPEG": "jpg"}
 SUN_NAME = "CamDodge Render Sun"

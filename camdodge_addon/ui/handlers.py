@@ -6,12 +6,12 @@ first so that reloading the add-on never leaves two.
 
 import bpy
 
-from . import dodge
+from .. import session
 
 # (handler list name, function) pairs.
 HANDLERS = (
-    ("frame_change_pre", dodge.frame_change_pre),
-    ("load_post", dodge.on_load_post),
+    ("frame_change_pre", session.frame_change_pre),
+    ("load_post", session.on_load_post),
 )
 
 

@@ -36,7 +36,7 @@ class CAMDODGE_OT_dodge(StepModalMixin, bpy.types.Operator):
     poll = classmethod(_dodge_poll)
 
     def execute(self, context):
-        from ..dodge import dodge
+        from ...stages.dodge import dodge
 
         status, result = run_reported(self, dodge, context.scene, verify=self.verify)
         if result is not None:
@@ -44,7 +44,7 @@ class CAMDODGE_OT_dodge(StepModalMixin, bpy.types.Operator):
         return status
 
     def _steps(self, context):
-        from ..dodge import DODGE_STEPS, dodge_steps
+        from ...stages.dodge import DODGE_STEPS, dodge_steps
 
         total = len(DODGE_STEPS) - (0 if self.verify else 1)
         return dodge_steps(context.scene, verify=self.verify), total
@@ -75,7 +75,7 @@ class CAMDODGE_OT_clear_dodge(bpy.types.Operator):
     bl_options = {"REGISTER", "UNDO"}
 
     def execute(self, context):
-        from ..dodge import clear_dodge
+        from ...stages.dodge import clear_dodge
 
         status, removed = run_reported(self, clear_dodge, context.scene)
         if status == {"FINISHED"} and not removed:
@@ -93,7 +93,7 @@ class CAMDODGE_OT_live(bpy.types.Operator):
     poll = classmethod(_dodge_poll)
 
     def execute(self, context):
-        from ..dodge import start_live, stop_live
+        from ...stages.live import start_live, stop_live
 
         scene = context.scene
         if scene.camdodge.dodge.live:

@@ -35,11 +35,12 @@ class CAMDODGE_OT_fracture(bpy.types.Operator):
         return obj is not None
 
     def execute(self, context):
-        from ..fracture import fracture
-        from ..pipeline import fracture_kwargs
+        from ...stages.fracture import fracture
+        from ...stages.pipeline import panel_settings
 
         target, _ = _fracture_target(context)
-        status, fragments = run_reported(self, fracture, target, **fracture_kwargs(context.scene))
+        settings = panel_settings(context.scene)["fracture"]
+        status, fragments = run_reported(self, fracture, target, **settings)
         if fragments:
             # All fragments selected: Explode works on the selection, so the next button
             # takes the whole set.
@@ -66,7 +67,7 @@ class CAMDODGE_OT_restore_source(bpy.types.Operator):
         return True
 
     def execute(self, context):
-        from ..fracture import restore_source
+        from ...stages.fracture import restore_source
 
         source = context.active_object
         if source.camdodge.role == "FRAGMENT":

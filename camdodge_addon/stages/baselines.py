@@ -30,11 +30,11 @@ Blender facts used here (measured on 4.2 and 5.0.1, see tests/test_baselines.py)
 import bpy
 import numpy as np
 
-from .camera import resolve_camera
-from .errors import CamDodgeError
-from .explosion import HELPER_KEY, free_bake, scene_fps
+from .. import tags
+from ..blender.camera import resolve_camera
+from ..blender.world import free_bake, scene_fps
+from ..errors import CamDodgeError
 
-BASELINE_KEY = "camdodge_baseline"  # "wall" or "repel"
 WALL_NAME = "CamDodge Baseline Wall"
 REPEL_NAME = "CamDodge Baseline Repel"
 
@@ -128,7 +128,7 @@ def _baseline_objects(scene, kind=None):
     return [
         o
         for o in scene.objects
-        if o.get(BASELINE_KEY) is not None and (kind is None or o.get(BASELINE_KEY) == kind)
+        if o.get(tags.BASELINE) is not None and (kind is None or o.get(tags.BASELINE) == kind)
     ]
 
 
@@ -142,9 +142,9 @@ def _refuse_duplicate(scene, kind):
 
 
 def _mark(obj, kind):
-    obj[BASELINE_KEY] = kind
+    obj[tags.BASELINE] = kind
     # Keeps explode from taking the wall for a user's ground, and tells tools it is ours.
-    obj[HELPER_KEY] = f"BASELINE_{kind.upper()}"
+    obj[tags.HELPER] = f"BASELINE_{kind.upper()}"
     if hasattr(obj, "camdodge"):
         obj.camdodge.role = "HELPER"
 

@@ -2,7 +2,7 @@
 
 import bpy
 
-from ..errors import CamDodgeError
+from ...errors import CamDodgeError
 
 
 def run_reported(operator, function, *args, **kwargs):

@@ -34,7 +34,7 @@ class CAMDODGE_OT_make_camera_safe(StepModalMixin, bpy.types.Operator):
         return True
 
     def execute(self, context):
-        from ..pipeline import make_camera_safe
+        from ...stages.pipeline import make_camera_safe
 
         status, report = run_reported(self, make_camera_safe, context.active_object, context.scene)
         if report is not None:
@@ -42,7 +42,7 @@ class CAMDODGE_OT_make_camera_safe(StepModalMixin, bpy.types.Operator):
         return status
 
     def _steps(self, context):
-        from ..pipeline import STEPS, camera_safe_steps
+        from ...stages.pipeline import STEPS, camera_safe_steps
 
         return camera_safe_steps(context.active_object, context.scene), len(STEPS)
 

@@ -28,13 +28,12 @@ class CAMDODGE_OT_explode(bpy.types.Operator):
         return True
 
     def execute(self, context):
-        from .. import explosion
-        from ..pipeline import explosion_kwargs
+        from ...stages.explode import explode
+        from ...stages.pipeline import panel_settings
 
         scene = context.scene
-        status, result = run_reported(
-            self, explosion.explode, _fragments(context), scene=scene, **explosion_kwargs(scene)
-        )
+        settings = panel_settings(scene)["explosion"]
+        status, result = run_reported(self, explode, _fragments(context), scene=scene, **settings)
         if result is not None:
             self.report(
                 {"INFO"},
@@ -64,19 +63,19 @@ class CAMDODGE_OT_bake(bpy.types.Operator):
     def invoke(self, context, event):
         if bpy.app.background:
             return self.execute(context)
-        from .. import explosion
+        from ...blender import world
 
         # Blender's own bake job: progress bar in the status bar, cancellable with Esc.
-        status, cache = run_reported(self, explosion.prepare_bake, context.scene)
+        status, cache = run_reported(self, world.prepare_bake, context.scene)
         if cache is None:
             return status
         with context.temp_override(point_cache=cache):
             return bpy.ops.ptcache.bake("INVOKE_DEFAULT", bake=True)
 
     def execute(self, context):
-        from .. import explosion
+        from ...blender import world
 
-        status, result = run_reported(self, explosion.bake, context.scene)
+        status, result = run_reported(self, world.bake, context.scene)
         if result is not None:
             self.report({"INFO"}, f"Baked {result.frames} frames in {result.seconds:.1f} s")
         return status
@@ -98,9 +97,9 @@ class CAMDODGE_OT_free_bake(bpy.types.Operator):
         return True
 
     def execute(self, context):
-        from .. import explosion
+        from ...blender import world
 
-        explosion.free_bake(context.scene)
+        world.free_bake(context.scene)
         return {"FINISHED"}
 
 

@@ -1,14 +1,16 @@
-"""Blender glue for the camera model: read a camera object into core.camera.CameraModel.
+"""Blender glue for the camera: read a camera object into core.camera.CameraModel, over a shot.
 
 The core does the maths without bpy; this module only copies the evaluated camera (world
 matrix with parents and constraints, animated lens and shift) and the scene's render
-settings into that plain data object.
+settings into that plain data object, one frame or a whole track at a time.
 """
 
 import numpy as np
 
-from .core.camera import CameraModel
-from .errors import CamDodgeError
+from ..core.camera import CameraModel
+from ..core.metrics import camera_speeds
+from ..errors import CamDodgeError
+from .world import kept_frame
 
 
 def camera_model(cam_obj, scene, depsgraph=None, *, evaluate=True):
@@ -69,14 +71,11 @@ def camera_models_for_frames(cam_obj, scene, frames):
         name = getattr(cam_obj, "name", cam_obj)
         raise CamDodgeError(f"{name!r} is not a camera object")
     frames = [int(f) for f in frames]
-    original_frame, original_subframe = scene.frame_current, scene.frame_subframe
     models = []
-    try:
+    with kept_frame(scene):
         for frame in frames:
             scene.frame_set(frame)
             models.append(camera_model(cam_obj, scene))
-    finally:
-        scene.frame_set(original_frame, subframe=original_subframe)
     return models
 
 
@@ -93,3 +92,31 @@ def resolve_camera(scene, camera=None):
     if camera.name not in scene.objects:
         raise CamDodgeError(f"Camera '{camera.name}' is not in scene '{scene.name}'")
     return camera
+
+
+def camera_track(scene, camera, frames):
+    """Camera positions (F,3), world matrices (F,4,4) and CameraModels at ``frames``.
+
+    The world matrix is the evaluated one (parents, constraints, drivers included). The
+    scene's frame is restored afterwards.
+    """
+    models = camera_models_for_frames(camera, scene, frames)
+    matrices = np.array([m.matrix_world for m in models], dtype=float)
+    return matrices[:, :3, 3].copy(), matrices, models
+
+
+def current_camera_model(camera, scene):
+    """The camera as the scene shows it now, without asking for a depsgraph evaluation.
+
+    For frame-change handlers: in ``frame_change_pre`` the original object still holds the
+    previous frame's evaluated transform (or where a user just moved it), the same moment
+    the fragments show. Evaluating the depsgraph from inside a handler would step the world.
+    """
+    return camera_model(camera, scene, evaluate=False)
+
+
+def measured_camera_speed(cam_positions, fps):
+    """The camera's top speed over the track in m/s (0 for a still camera)."""
+    if len(cam_positions) < 2:
+        return 0.0
+    return camera_speeds(cam_positions, fps)[1]

@@ -1,4 +1,4 @@
-"""Force actuators: three saturated MOTOR constraints per steered fragment.
+"""Force actuators: saturated MOTOR constraints on the steered fragments (two or three each).
 
 Why motors and not force fields (measured, BLENDER_NOTES.md and scripts/bench_dodge.py):
 Blender evaluates every force field for every body on every substep, so one field per
@@ -25,8 +25,10 @@ processes and on time in about 1 in 30 (measured over 40 processes each way).
 import bpy
 import numpy as np
 
+from .. import tags
+from ..core import control
+from ..errors import CamDodgeError
 from . import compat
-from .errors import CamDodgeError
 
 ANCHOR_NAME = "CamDodge Anchor"
 HOST_MESH_NAME = "CamDodge Motor Host"
@@ -34,7 +36,7 @@ COLLECTION_NAME = "CamDodge Actuators"
 IMPULSE_PATH = "rigid_body_constraint.motor_lin_max_impulse"
 VELOCITY_PATH = "rigid_body_constraint.motor_lin_target_velocity"
 SATURATED_VELOCITY = 1e4
-WORLD_AXES = ((1.0, 0.0, 0.0), (0.0, 1.0, 0.0), (0.0, 0.0, 1.0))
+WORLD_AXES = control.WORLD_AXES
 # The anchor lives alone on the last collision layer, far below the shot.
 ANCHOR_LAYER = 19
 ANCHOR_LOCATION = (0.0, 0.0, -10000.0)
@@ -43,13 +45,9 @@ ANCHOR_LOCATION = (0.0, 0.0, -10000.0)
 _scenes_with_live_bullet_motors = set()
 
 
-def _is_actuator(obj):
-    return obj.get("camdodge_actuator") is not None
-
-
 def actuator_objects(scene):
     """Every object CamDodge made to push fragments in ``scene`` (motors and the anchor)."""
-    return [obj for obj in scene.objects if _is_actuator(obj)]
+    return [obj for obj in scene.objects if tags.is_actuator(obj)]
 
 
 def _ensure_collection(scene):
@@ -79,9 +77,9 @@ def _find_layer_collection(layer, name):
 
 def motor_direction(host):
     """The world direction a motor host pushes along (+X of its constraint)."""
-    direction = host.get("camdodge_direction")
+    direction = host.get(tags.MOTOR_DIRECTION)
     if direction is None:  # made before motors had free directions: world X, Y, Z
-        direction = WORLD_AXES[host.get("camdodge_axis", 0)]
+        direction = WORLD_AXES[host.get(tags.MOTOR_AXIS, 0)]
     return np.asarray(direction, dtype=float)
 
 
@@ -92,7 +90,7 @@ def _rotation_taking_x_to(direction):
     return Vector(direction).to_track_quat("X", "Z").to_euler()
 
 
-def _tetrahedron(name, size):
+def tetrahedron(name, size):
     mesh = bpy.data.meshes.new(name)
     h = size / 2
     mesh.from_pydata(
@@ -103,7 +101,7 @@ def _tetrahedron(name, size):
     return mesh
 
 
-def _add_passive_body(obj, world):
+def add_passive_body(obj, world):
     """Make ``obj`` a passive body alone on the actuators' collision layer."""
     world.collection.objects.link(obj)  # creates the rigid body data at once
     body = obj.rigid_body
@@ -112,12 +110,12 @@ def _add_passive_body(obj, world):
 
 
 def _make_anchor(scene, collection, rigidbody_world):
-    anchor = bpy.data.objects.new(ANCHOR_NAME, _tetrahedron(ANCHOR_NAME, 1.0))
+    anchor = bpy.data.objects.new(ANCHOR_NAME, tetrahedron(ANCHOR_NAME, 1.0))
     anchor.location = ANCHOR_LOCATION
-    anchor["camdodge_actuator"] = "anchor"
+    anchor[tags.ACTUATOR] = tags.ANCHOR
     anchor.hide_render = True
     collection.objects.link(anchor)
-    _add_passive_body(anchor, rigidbody_world)
+    add_passive_body(anchor, rigidbody_world)
     return anchor
 
 
@@ -151,23 +149,23 @@ class MotorBank:
         if world.constraints is None:
             world.constraints = bpy.data.collections.new("RigidBodyConstraints")
         bank.anchor = _make_anchor(scene, collection, world)
-        host_mesh = _tetrahedron(HOST_MESH_NAME, 0.002)
+        host_mesh = tetrahedron(HOST_MESH_NAME, 0.002)
         for fragment in bank.fragments:
             row = []
             for axis, direction in enumerate(axes):
                 name = f"CamDodge Motor {fragment.name} {'XYZ'[axis]}"
                 host = bpy.data.objects.new(name, host_mesh)
-                host["camdodge_actuator"] = "motor"
-                host["camdodge_fragment"] = fragment.name
-                host["camdodge_axis"] = axis  # the order survives renaming in the outliner
-                host["camdodge_direction"] = [float(v) for v in direction]
+                host[tags.ACTUATOR] = tags.MOTOR
+                host[tags.MOTOR_FRAGMENT] = fragment.name
+                host[tags.MOTOR_AXIS] = axis  # the order survives renaming in the outliner
+                host[tags.MOTOR_DIRECTION] = [float(v) for v in direction]
                 host.hide_render = True
                 # The pivot must sit on the fragment's centre of mass when the world is built
                 # (in the rest pose), or the push would also twist it.
                 host.location = _rest_location(fragment)
                 host.rotation_euler = _rotation_taking_x_to(direction)
                 collection.objects.link(host)
-                _add_passive_body(host, world)
+                add_passive_body(host, world)
                 # A keyed transform ties the host's animation (the motor keys included) to
                 # the simulation step: without it Blender may apply a key one step late.
                 compat.set_keys(
@@ -191,29 +189,27 @@ class MotorBank:
     @classmethod
     def find(cls, scene):
         """The bank already in ``scene`` (from an earlier pass or a saved file), or None."""
-        anchor = next(
-            (o for o in actuator_objects(scene) if o["camdodge_actuator"] == "anchor"), None
-        )
+        anchor = next((o for o in actuator_objects(scene) if o[tags.ACTUATOR] == tags.ANCHOR), None)
         if anchor is None:
             return None
         # The constraint names the fragment even after either object was renamed by hand.
         by_fragment = {}
         for obj in actuator_objects(scene):
             constraint = obj.rigid_body_constraint
-            if obj["camdodge_actuator"] == "motor" and constraint is not None:
-                fragment = constraint.object2 or scene.objects.get(obj["camdodge_fragment"])
+            if obj[tags.ACTUATOR] == tags.MOTOR and constraint is not None:
+                fragment = constraint.object2 or scene.objects.get(obj[tags.MOTOR_FRAGMENT])
                 if fragment is not None:
                     by_fragment.setdefault(fragment.name, (fragment, []))[1].append(obj)
         bank = cls(scene, [fragment for fragment, _ in by_fragment.values()])
         bank.anchor = anchor
         bank.motors = [
-            sorted(hosts, key=lambda o: (o.get("camdodge_axis", 0), o.name))
+            sorted(hosts, key=lambda o: (o.get(tags.MOTOR_AXIS, 0), o.name))
             for _, hosts in by_fragment.values()
         ]
         directions = {}
         for hosts in bank.motors:
             for host in hosts:
-                directions.setdefault(host.get("camdodge_axis", 0), motor_direction(host))
+                directions.setdefault(host.get(tags.MOTOR_AXIS, 0), motor_direction(host))
         bank.axes = np.array([directions[k] for k in sorted(directions)]).reshape(-1, 3)
         bank._bind_curves(reset=False)
         return bank
@@ -273,7 +269,7 @@ class MotorBank:
 
 
 def _rest_location(fragment):
-    rest = fragment.get("camdodge_rest_location")  # written by explosion.explode
+    rest = fragment.get(tags.REST_LOCATION)  # written by stages.explode
     return tuple(rest) if rest is not None else tuple(fragment.matrix_world.translation)
 
 

@@ -1,0 +1,238 @@
+"""Mesh I/O of the fracture: read a source mesh in bulk, write fragment meshes in bulk.
+
+``SourceMesh`` reads a mesh object's world-space arrays with ``foreach_get``;
+``build_objects`` writes one mesh and object per cell with ``foreach_set``;
+``cut_with_mesh`` intersects cells with a non-convex source by an EXACT Boolean.
+The cell maths itself is in ``core/cells.py`` (no bpy).
+"""
+
+import bpy
+import numpy as np
+from mathutils import Matrix
+
+from ..core import cells as core
+from . import compat
+
+INTERIOR_MATERIAL_NAME = "CamDodge Interior"
+
+
+def world_matrix(obj):
+    """The object's world matrix, also when it is disabled in the viewport.
+
+    A hidden source (``hide_viewport``) is not evaluated, so after a file is reopened its
+    ``matrix_world`` is the identity: rebuild it from the parent chain and the object's own
+    transform (constraints do not apply to a disabled object anyway).
+    """
+    if not obj.hide_viewport:
+        return np.array(obj.matrix_world, dtype=float)
+    basis = np.array(obj.matrix_basis, dtype=float)
+    if obj.parent is None:
+        return basis
+    return world_matrix(obj.parent) @ np.array(obj.matrix_parent_inverse, dtype=float) @ basis
+
+
+class SourceMesh:
+    """World-space arrays of the source mesh (float64), read in bulk."""
+
+    def __init__(self, obj):
+        mesh = obj.data
+        n_vertices, n_loops, n_polygons = len(mesh.vertices), len(mesh.loops), len(mesh.polygons)
+        co = np.empty(n_vertices * 3, np.float32)
+        mesh.vertices.foreach_get("co", co)
+        matrix = world_matrix(obj)
+        self.co = co.reshape(-1, 3).astype(float) @ matrix[:3, :3].T + matrix[:3, 3]
+        self.sizes = np.empty(n_polygons, np.int32)
+        mesh.polygons.foreach_get("loop_total", self.sizes)
+        self.sizes = self.sizes.astype(np.int64)
+        self.loop_vertices = np.empty(n_loops, np.int32)
+        mesh.loops.foreach_get("vertex_index", self.loop_vertices)
+        self.loop_edges = np.empty(n_loops, np.int32)
+        mesh.loops.foreach_get("edge_index", self.loop_edges)
+        self.material_index = np.empty(n_polygons, np.int32)
+        mesh.polygons.foreach_get("material_index", self.material_index)
+        self.n_edges = len(mesh.edges)
+        self.uv_name = None
+        self.loop_uv = None
+        uv_layer = mesh.uv_layers.active
+        if uv_layer is not None and n_loops:
+            self.uv_name = uv_layer.name
+            uv = np.empty(n_loops * 2, np.float32)
+            uv_layer.data.foreach_get("uv", uv)
+            self.loop_uv = uv.reshape(-1, 2).astype(float)
+        # A mirroring transform turns faces inside out: reverse the loop order to match.
+        if n_loops and np.linalg.det(matrix[:3, :3]) < 0:
+            starts = np.cumsum(self.sizes) - self.sizes
+            poly = np.repeat(np.arange(n_polygons), self.sizes)
+            local = np.arange(n_loops) - starts[poly]
+            order = starts[poly] + (self.sizes[poly] - 1 - local)
+            self.loop_vertices = self.loop_vertices[order]
+            if self.loop_uv is not None:
+                self.loop_uv = self.loop_uv[order]
+        self.low = self.co.min(axis=0) if n_vertices else np.zeros(3)
+        self.high = self.co.max(axis=0) if n_vertices else np.zeros(3)
+        self.scale = float(np.linalg.norm(self.high - self.low))
+
+
+def polygon_uv_and_materials(welded, source, planes, n_source_materials, interior_index):
+    """Material index per fragment polygon and UV per loop (or None without a UV map)."""
+    plane_n, plane_h, plane_of_polygon, source_centroids = planes
+    tags = welded["polygon_tags"]
+    sizes = welded["polygon_sizes"]
+    loop_xyz = welded["loop_xyz"]
+    poly = np.repeat(np.arange(len(sizes)), sizes)
+    poly_centre = (
+        np.stack([np.bincount(poly, loop_xyz[:, k], len(sizes)) for k in range(3)], axis=1)
+        / sizes[:, None]
+    )
+    outer = np.flatnonzero(tags >= 0)
+    source_polygon = np.full(len(sizes), -1, np.int64)
+    if len(outer):
+        source_polygon[outer] = core.nearest_polygon_on_plane(
+            poly_centre[outer], tags[outer], plane_of_polygon, source_centroids
+        )
+    material = np.full(len(sizes), interior_index, np.int32)
+    if len(outer):
+        material[outer] = np.minimum(
+            source.material_index[source_polygon[outer]], max(n_source_materials - 1, 0)
+        )
+    if source.loop_uv is None:
+        return material, None
+    # Interior faces: a planar projection in world units; outer faces: the source's UVs.
+    normals = np.zeros((len(sizes), 3))
+    inner = tags < 0
+    if inner.any():
+        starts = np.cumsum(sizes) - sizes
+        following = np.arange(1, len(loop_xyz) + 1)
+        following[starts + sizes - 1] = starts
+        newell = np.cross(loop_xyz, loop_xyz[following])
+        normals = np.stack([np.bincount(poly, newell[:, k], len(sizes)) for k in range(3)], 1)
+        normals /= np.maximum(np.linalg.norm(normals, axis=1, keepdims=True), 1e-300)
+    uv = np.zeros((len(loop_xyz), 2))
+    inner_loops = np.flatnonzero(inner[poly])
+    if len(inner_loops):
+        u, v = core._plane_basis(normals[poly[inner_loops]])
+        p = loop_xyz[inner_loops]
+        uv[inner_loops] = np.stack([np.einsum("ij,ij->i", p, u), np.einsum("ij,ij->i", p, v)], 1)
+    outer_loops = np.flatnonzero(~inner[poly])
+    if len(outer_loops):
+        source_normals = core.polygon_planes(source.co, source.loop_vertices, source.sizes)[0]
+        maps = core.fit_uv_maps(
+            source.co, source.loop_vertices, source.sizes, source.loop_uv, source_normals
+        )
+        uv[outer_loops] = core.evaluate_uv(
+            loop_xyz[outer_loops], source_polygon[poly[outer_loops]], maps
+        )
+    return material, uv
+
+
+# --- Scene changes -----------------------------------------------------------------------
+
+
+def interior_material(given):
+    if given is not None:
+        return given
+    material = bpy.data.materials.get(INTERIOR_MATERIAL_NAME)
+    if material is None or material.library is not None:
+        material = bpy.data.materials.new(INTERIOR_MATERIAL_NAME)
+        material.diffuse_color = (0.42, 0.36, 0.3, 1.0)
+        compat.use_material_nodes(material)
+        tree = material.node_tree
+        bsdf = tree.nodes.get("Principled BSDF") if tree is not None else None
+        if bsdf is not None:
+            bsdf.inputs["Base Color"].default_value = (0.42, 0.36, 0.3, 1.0)
+    return material
+
+
+def build_objects(
+    names, welded, centroid, materials_list, material, uv, uv_name, collection, progress, journal
+):
+    """One mesh and object per cell; everything made is noted in ``journal``."""
+    vertex_offsets = welded["vertex_offsets"]
+    loop_offsets = welded["loop_offsets"]
+    polygon_offsets = welded["polygon_offsets"]
+    sizes = welded["polygon_sizes"]
+    vertex_cell = np.repeat(np.arange(len(vertex_offsets) - 1), np.diff(vertex_offsets))
+    local = (welded["vertices"] - centroid[vertex_cell]).astype(np.float32)
+    loops = welded["loop_vertices"].astype(np.int32)
+    loop_start = (np.cumsum(sizes) - sizes).astype(np.int64)
+    loop_start -= loop_offsets[
+        np.repeat(np.arange(len(polygon_offsets) - 1), np.diff(polygon_offsets))
+    ]
+    loop_start = loop_start.astype(np.int32)
+    material = material.astype(np.int32)
+    uv32 = uv.astype(np.float32) if uv is not None else None
+    # All meshes first, then all objects: Mesh.materials.append scans every object in the
+    # file, so appending while thousands of fragment objects exist is quadratic.
+    meshes = []
+    for i, (cell, name) in enumerate(names):
+        v0, v1 = vertex_offsets[cell], vertex_offsets[cell + 1]
+        l0, l1 = loop_offsets[cell], loop_offsets[cell + 1]
+        p0, p1 = polygon_offsets[cell], polygon_offsets[cell + 1]
+        mesh = bpy.data.meshes.new(name)
+        mesh.vertices.add(v1 - v0)
+        mesh.vertices.foreach_set("co", local[v0:v1].ravel())
+        mesh.loops.add(l1 - l0)
+        mesh.loops.foreach_set("vertex_index", loops[l0:l1])
+        mesh.polygons.add(p1 - p0)
+        mesh.polygons.foreach_set("loop_start", loop_start[p0:p1])
+        mesh.polygons.foreach_set("material_index", material[p0:p1])
+        mesh.update(calc_edges=True)
+        for mat in materials_list:
+            mesh.materials.append(mat)
+        if uv32 is not None:
+            mesh.uv_layers.new(name=uv_name).data.foreach_set("uv", uv32[l0:l1].ravel())
+        meshes.append(mesh)
+        journal.created(mesh)
+        if i % 64 == 0:
+            progress.update(40 + 45 * i // max(len(names), 1))
+    objects = []
+    for (cell, name), mesh in zip(names, meshes, strict=True):
+        ob = bpy.data.objects.new(name, mesh)
+        # Through matrix_world, so it is right before the next depsgraph update.
+        ob.matrix_world = Matrix.Translation(centroid[cell])
+        collection.objects.link(ob)
+        objects.append(ob)
+        journal.created(ob)
+    progress.update(90)
+    return objects
+
+
+def cut_with_mesh(objects, source_obj):
+    """Intersect each (convex) cell object with the source mesh; returns their volumes.
+
+    The cell meshes are replaced by the cut ones (removed; the journal skips them).
+    """
+    for ob in objects:
+        mod = ob.modifiers.new("CamDodge Cut", "BOOLEAN")
+        mod.operation = "INTERSECT"
+        mod.solver = "EXACT"
+        mod.object = source_obj
+        mod.material_mode = "TRANSFER"
+    depsgraph = bpy.context.evaluated_depsgraph_get()
+    old_meshes = []
+    for ob in objects:
+        cut = bpy.data.meshes.new_from_object(ob.evaluated_get(depsgraph))
+        ob.modifiers.clear()
+        old_meshes.append(ob.data)
+        cut.name = ob.data.name
+        ob.data = cut
+    bpy.data.batch_remove(old_meshes)
+    volumes, centroids = [], []
+    for ob in objects:
+        mesh = ob.data
+        co = np.empty(len(mesh.vertices) * 3, np.float32)
+        mesh.vertices.foreach_get("co", co)
+        co = co.reshape(-1, 3).astype(float)
+        sizes = np.empty(len(mesh.polygons), np.int32)
+        mesh.polygons.foreach_get("loop_total", sizes)
+        lv = np.empty(len(mesh.loops), np.int32)
+        mesh.loops.foreach_get("vertex_index", lv)
+        volume, centre = core.mesh_volume_centroid(co, lv, sizes)
+        if volume > 0:
+            # Move the origin to the piece's own centre of mass.
+            mesh.vertices.foreach_set("co", (co - centre).astype(np.float32).ravel())
+            mesh.update()
+            ob.matrix_world = Matrix.Translation(np.array(ob.location) + centre)
+        volumes.append(volume)
+        centroids.append(centre)
+    return np.array(volumes)

@@ -1,0 +1,263 @@
+"""The rigid body world: its set-up, its cache, baking, and reading transforms in bulk.
+
+Every bake CamDodge runs goes through ``bake`` here, and is a true simulation of the current
+scene (never a playback of frames cached before: see ``free_bake``).
+
+Blender facts met here (same on 4.2 LTS, 4.5 LTS and 5.0.1 unless noted):
+- ``bpy.ops.rigidbody.world_add`` makes a world without a collection; ``ensure_world``
+  makes the collection ("RigidBodyWorld", as Blender names it) itself.
+- ``bpy.ops.ptcache.bake`` bakes just the rigid body world with a context override
+  ``point_cache=world.point_cache``; it works in background mode and its frames are saved
+  in the .blend. Run with ``'INVOKE_DEFAULT'`` in the UI it is a job with a progress bar
+  that Esc cancels (the frames done so far stay cached, the cache is not marked baked).
+- The bake puts ``frame_current`` back but leaves animated objects (the camera) where its
+  last frame had them: ``bake`` sets the frame again afterwards.
+"""
+
+import contextlib
+import time
+from dataclasses import dataclass
+
+import bpy
+import numpy as np
+
+from ..core.rotations import matrices_to_quaternions
+from ..errors import CamDodgeError
+from .progress import Progress
+
+WORLD_COLLECTION_NAME = "RigidBodyWorld"
+
+
+@dataclass
+class BakeResult:
+    seconds: float
+    frames: int
+
+
+def scene_fps(scene):
+    """Frames per second of the scene (fps / fps_base)."""
+    return scene.render.fps / scene.render.fps_base
+
+
+@contextlib.contextmanager
+def kept_frame(scene):
+    """Put the scene's frame (and subframe) back afterwards, also when something fails."""
+    frame, subframe = scene.frame_current, scene.frame_subframe
+    try:
+        yield
+    finally:
+        scene.frame_set(frame, subframe=subframe)
+
+
+def ensure_world(scene, journal=None):
+    """The scene's rigid body world with a collection, made if missing (noted in ``journal``)."""
+    world = scene.rigidbody_world
+    if world is None:
+        with bpy.context.temp_override(scene=scene):
+            bpy.ops.rigidbody.world_add()
+        world = scene.rigidbody_world
+        if journal is not None:
+            journal.add(lambda: remove_world(scene))
+    if world.collection is None:
+        collection = bpy.data.collections.new(WORLD_COLLECTION_NAME)
+        world.collection = collection
+        if journal is not None:
+            journal.created(collection)
+    return world
+
+
+def remove_world(scene):
+    """Remove the scene's rigid body world (its collection goes when nothing else uses it)."""
+    world = scene.rigidbody_world
+    if world is None:
+        return
+    collection = world.collection
+    with bpy.context.temp_override(scene=scene):
+        bpy.ops.rigidbody.world_remove()
+    if collection is not None and not collection.objects and collection.users <= 1:
+        bpy.data.collections.remove(collection)
+
+
+def cache_range(scene):
+    cache = scene.rigidbody_world.point_cache
+    return cache.frame_start, cache.frame_end
+
+
+def set_cache_range(cache, start, end):
+    """Set the cache's range; the order matters (frame_end is clamped to >= frame_start)."""
+    if start > cache.frame_end:
+        cache.frame_end = end
+        cache.frame_start = start
+    else:
+        cache.frame_start = start
+        cache.frame_end = end
+
+
+def prepare_bake(scene, frame_start=None, frame_end=None):
+    """Validate and return the world's point cache, freed, outdated and with its range set.
+
+    Nothing is changed on bad input. Every bake starts here (``bake`` and the UI's bake job),
+    so none of them can play stale frames back (see ``free_bake``).
+    """
+    world = scene.rigidbody_world
+    if world is None:
+        raise CamDodgeError("The scene has no rigid body world: run Explode first")
+    if not world.enabled:
+        raise CamDodgeError(
+            "The scene's rigid body world is disabled: enable it (Scene > Rigid Body World)"
+        )
+    if world.collection is None or len(world.collection.objects) == 0:
+        raise CamDodgeError("The rigid body world has no bodies to simulate: run Explode first")
+    cache = world.point_cache
+    start = cache.frame_start if frame_start is None else int(frame_start)
+    end = cache.frame_end if frame_end is None else int(frame_end)
+    if end <= start:
+        raise CamDodgeError(f"Invalid frame range {start}..{end}: the end must be after the start")
+    if (cache.frame_start, cache.frame_end) != (start, end):
+        set_cache_range(cache, start, end)
+    free_bake(scene)
+    return cache
+
+
+class _ResimulationProbe:
+    """Tells whether a bake simulated or played frames back (``frame_change_post``).
+
+    A true simulation starts from an outdated, emptied cache: at the bake's first frame
+    (the cache start) ``is_outdated`` still reads True. A playback finds every frame cached.
+    """
+
+    def __init__(self, cache, progress_meter=None, frames=0):
+        self.cache = cache
+        self.first_seen = None
+        self.meter = progress_meter
+        self.frames = frames
+        self.done = 0
+
+    def __call__(self, scene, *_args):
+        if self.first_seen is None:
+            self.first_seen = (scene.frame_current, self.cache.is_outdated)
+        self.done += 1
+        if self.meter is not None:
+            self.meter.update(min(self.done, self.frames))
+
+    @property
+    def resimulated(self):
+        return self.first_seen is not None and self.first_seen == (self.cache.frame_start, True)
+
+
+def bake(scene=None, *, frame_start=None, frame_end=None, progress=True):
+    """Simulate the rigid body world from the current scene and bake it (blocking).
+
+    Always a true simulation, never a playback of frames cached before: the cache is freed
+    and marked outdated first, and the bake checks that it started from an empty cache.
+    The frames are saved with the .blend. Frame range defaults to the cache's (set by
+    ``explode``). For a cancellable bake with a progress bar in the UI, use the
+    ``camdodge.bake`` operator, which runs Blender's bake job on the same prepared cache.
+    """
+    scene = scene or bpy.context.scene
+    cache = prepare_bake(scene, frame_start, frame_end)
+    frames = cache.frame_end - cache.frame_start + 1
+    original_frame = scene.frame_current
+    began = time.perf_counter()
+    with Progress("Baking rigid bodies", frames, quiet=not progress) as meter:
+        probe = _ResimulationProbe(cache, meter, frames)
+        bpy.app.handlers.frame_change_post.append(probe)
+        try:
+            with bpy.context.temp_override(scene=scene, point_cache=cache):
+                bpy.ops.ptcache.bake(bake=True)
+        finally:
+            bpy.app.handlers.frame_change_post.remove(probe)
+    seconds = time.perf_counter() - began
+    # Always: the bake puts frame_current back but leaves animated objects (the camera) where
+    # its last frame had them.
+    scene.frame_set(original_frame)
+    if not cache.is_baked:
+        raise CamDodgeError("The rigid body bake did not complete")
+    if not probe.resimulated:
+        raise CamDodgeError(
+            "The rigid body bake played cached frames back instead of simulating "
+            f"(first frame seen: {probe.first_seen}); free the bake and try again"
+        )
+    return BakeResult(seconds=seconds, frames=frames)
+
+
+def free_bake(scene=None):
+    """Free the rigid body world's baked cache and mark it outdated (no-op without a world).
+
+    Blender's own Free Bake only clears the "baked" flag: the frames stay in memory, and a
+    bake right after it plays them back whatever the keys now say (the dodge's motor keys,
+    written while a bake runs, are such a change Blender never notices). Writing a world
+    setting to its own value marks the cache outdated, so the next bake, ours or Blender's,
+    and the timeline simulate anew from the current scene.
+    """
+    scene = scene or bpy.context.scene
+    world = scene.rigidbody_world
+    if world is None:
+        return
+    cache = world.point_cache
+    if cache.is_baked:
+        with bpy.context.temp_override(scene=scene, point_cache=cache):
+            bpy.ops.ptcache.free_bake()
+    world.substeps_per_frame = world.substeps_per_frame  # marks the cache outdated
+    if not cache.is_outdated:
+        raise CamDodgeError("Could not mark the rigid body cache outdated; bake refused")
+
+
+def read_transforms(objects, frames, scene=None):
+    """World positions (F, N, 3) and rotations (F, N, 4, w first) of ``objects`` at ``frames``.
+
+    Each frame is set in the given order and all objects' matrices are read with one
+    ``foreach_get`` on ``bpy.data.objects``. An unbaked cache only simulates when frames
+    advance by one from its start, so pass consecutive frames from there in that case; a
+    baked cache can be read in any order. The scene's frame is restored afterwards.
+    """
+    scene = scene or bpy.context.scene
+    objects = list(objects)
+    frames = [int(f) for f in np.asarray(frames).ravel()]
+    reader = MatrixReader(bpy.data.objects, objects)
+    matrices = np.empty((len(frames), len(objects), 4, 4), dtype=np.float64)
+    with kept_frame(scene):
+        for k, frame in enumerate(frames):
+            scene.frame_set(frame)
+            matrices[k] = reader.matrices()
+    positions = matrices[:, :, :3, 3].copy()
+    quaternions = matrices_to_quaternions(matrices)
+    return positions, quaternions
+
+
+class MatrixReader:
+    """Reads the world matrices of ``objects`` in bulk through a collection of objects.
+
+    ``pool`` is any collection of objects holding every one of them (it may hold others
+    too): the rigid body world's ``collection.objects``, or ``bpy.data.objects``. The rows of
+    ours are picked by pointer, so objects of the same name from a library are told apart.
+    """
+
+    def __init__(self, pool, objects):
+        self.pool = pool
+        self.objects = list(objects)
+        self._reindex()
+
+    def _reindex(self):
+        position = {obj.as_pointer(): i for i, obj in enumerate(self.pool)}
+        missing = [obj.name for obj in self.objects if obj.as_pointer() not in position]
+        if missing:
+            raise CamDodgeError(
+                f"{len(missing)} object(s) are not in the shot any more "
+                f"(first: '{missing[0]}'); run Explode again"
+            )
+        self._index = np.array([position[o.as_pointer()] for o in self.objects], dtype=np.int64)
+        self._count = len(position)
+        self._buffer = np.empty(self._count * 16, dtype=np.float32)
+
+    def matrices(self):
+        """(N,4,4) world matrices (row-major, translation in [:, :3, 3])."""
+        if len(self.pool) != self._count:
+            self._reindex()
+        self.pool.foreach_get("matrix_world", self._buffer)
+        # foreach_get gives column-major 4x4 blocks; transpose to row-major.
+        all_matrices = self._buffer.reshape(self._count, 4, 4).transpose(0, 2, 1)
+        return all_matrices[self._index].astype(np.float64)
+
+    def positions(self):
+        return self.matrices()[:, :3, 3]

@@ -1,0 +1,121 @@
+"""The controller: steers a shot's fragments through their motors, one simulated frame at a time.
+
+It runs in ``frame_change_pre`` (the dodge's steered pass and live mode, see
+``session.frame_change_pre``). In the handler of frame f the fragments still show frame
+f-1; the controller reads them in bulk, estimates velocities from the last two positions,
+runs the core's control step (``core.control``) and keys the motors of the fragments in
+danger for the step into frame f. The keys stay, so a plain bake reproduces the pass.
+"""
+
+import numpy as np
+
+from ..blender.camera import current_camera_model
+from ..blender.world import MatrixReader, cache_range
+from ..core import control, metrics
+
+
+class Controller:
+    """Steers ``shot.fragments`` through ``bank`` with settings.DodgeOptions ``options``."""
+
+    def __init__(self, shot, bank, options, *, camera_speed, live=False, camera_path=None):
+        scene = shot.scene
+        self.scene = scene
+        self.camera = shot.camera
+        self.fragments = shot.fragments
+        self.bank = bank
+        self.options = options
+        self.live = live
+        self.frame_start, self.frame_end = cache_range(scene)
+        self.camera_speed = camera_speed
+        self.camera_path = camera_path  # (frames (F,), positions (F,3)) or None
+        self.reader = MatrixReader(scene.rigidbody_world.collection.objects, shot.fragments)
+        self.masses = shot.masses
+        self.fps = shot.fps
+        self.dt = 1.0 / self.fps
+        self.substeps = shot.substeps
+        self.gravity = shot.gravity
+        self.step_settings = control.StepSettings.from_options(
+            options,
+            camera_speed=camera_speed,
+            gravity=shot.gravity,
+            ground_z=shot.ground_z,
+            radii=shot.radii,
+            masses=shot.masses,
+            dt=self.dt,
+        )
+        # The hand-off keeps fragments kinematic through blast+1 (stages/explode.py); the
+        # first free step, into blast+2, is the first one steered.
+        self.kinematic_end = max(shot.blast_frame + 1, self.frame_start + 1)
+        row_of = {f.name: i for i, f in enumerate(bank.fragments)}
+        self.bank_rows = np.array([row_of.get(o.name, -1) for o in shot.fragments])
+        self.reset()
+
+    def reset(self):
+        n = len(self.fragments)
+        self.step = control.ControlStep(self.step_settings, n)
+        self.last_frame = None
+        self.last_positions = None
+        self.candidates_per_frame = {}
+        # frame f -> (N,3) acceleration keyed at f, acting on the step from f-1 into f
+        self.pushes = {}
+        self.unactuated = np.zeros(n, dtype=bool)
+        self.bank.reset_keys()
+
+    def on_frame_change_pre(self, scene):
+        frame = scene.frame_current
+        if frame <= self.frame_start or frame == self.last_frame:
+            if frame <= self.frame_start:
+                self.reset()
+                self.last_frame = frame
+                self.last_positions = self.reader.positions()
+            return
+        if self.last_frame is None or frame != self.last_frame + 1 or frame > self.frame_end:
+            return  # a jump: Bullet does not simulate it, so neither do we
+        positions = self.reader.positions()  # the state of frame - 1
+        dynamic = frame - 1 > self.kinematic_end  # the last step was a free one
+        velocities = control.end_velocities(
+            self.last_positions,
+            positions,
+            self.fps,
+            gravity=self.gravity if dynamic else np.zeros(3),
+            substeps=self.substeps,
+            pushes=self.pushes.get(frame - 1, 0.0) if dynamic else 0.0,
+        )
+        self.last_frame, self.last_positions = frame, positions
+        if frame - 1 < self.kinematic_end:
+            return
+        self.control(frame, positions, velocities)
+
+    def control(self, frame, positions, velocities):
+        """Decide the push over the step into ``frame`` from the state of frame-1; key it.
+
+        A motor value keyed at ``frame`` acts on the step from frame-1 into ``frame``
+        (blender/motors.py), so the push starts at once. Returns the (N,3) accelerations.
+        """
+        camera = current_camera_model(self.camera, self.scene)
+        horizon = max((self.frame_end - (frame - 1)) * self.dt, self.dt)
+        camera_path = None
+        if self.options.mode == "PATH" and self.camera_path is not None:
+            frames, points = self.camera_path
+            ahead = frames >= frame - 1
+            camera_path = ((frames[ahead] - (frame - 1)) * self.dt, points[ahead])
+        candidate, tau_c = self.step.candidates(
+            positions, velocities, camera.matrix_world[:3, 3], horizon, camera_path
+        )
+        self.candidates_per_frame[frame - 1] = int(candidate.sum())
+        accel = self.step.push(positions, velocities, candidate, tau_c, camera)
+        actuated = self.bank_rows >= 0
+        accel[~actuated] = 0.0
+        self.unactuated |= candidate & ~actuated
+        bank_forces = np.zeros((len(self.bank.fragments), 3))
+        bank_forces[self.bank_rows[actuated]] = accel[actuated] * self.masses[actuated, None]
+        self.bank.write(frame, bank_forces)
+        self.pushes[frame] = accel
+        return accel
+
+    def effort(self):
+        """(total added velocity in m/s, fragments touched)."""
+        if not self.pushes:
+            return 0.0, 0
+        summary = metrics.effort(np.stack(list(self.pushes.values())) * self.dt)
+        return summary["total_dv"], summary["touched"]

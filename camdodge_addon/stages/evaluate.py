@@ -1,0 +1,109 @@
+"""Measure a baked shot: hits, near-clip intrusions, effort, exits, pile-up, candidates.
+
+Everything is read from the scene itself (the baked cache, the camera's animation and the
+motors' keys), so a shot saved to .blend and reopened evaluates the same.
+"""
+
+import bpy
+import numpy as np
+
+from ..blender import compat, motors, world
+from ..blender.shot import Shot, shot_fragments
+from ..core import control, metrics
+from ..errors import CamDodgeError
+from ..settings import DodgeOptions
+
+
+def keyed_delta_v(scene, fragments, frames):
+    """(F,N,3) velocity the motors' keys add over the step into each frame (m/s)."""
+    delta_v = np.zeros((len(frames), len(fragments), 3))
+    bank = motors.MotorBank.find(scene)
+    if bank is None:
+        return delta_v
+    column = {f.name: i for i, f in enumerate(fragments)}
+    dt = 1.0 / world.scene_fps(scene)
+    # The value keyed at frame f is the push over the step into f (blender/motors.py).
+    key_frames = np.asarray(frames, dtype=float)
+    for fragment, row in zip(bank.fragments, bank.motors, strict=True):
+        if fragment.name not in column:
+            continue
+        mass = fragment.rigid_body.mass
+        for empty in row:
+            size = _step_curve(compat.find_fcurve(empty, motors.IMPULSE_PATH), key_frames)
+            sign = -np.sign(
+                _step_curve(compat.find_fcurve(empty, motors.VELOCITY_PATH), key_frames)
+            )
+            direction = motors.motor_direction(empty)
+            delta_v[:, column[fragment.name]] += (size * sign / mass * dt)[:, None] * direction
+    return delta_v
+
+
+def _step_curve(fcurve, frames):
+    """Values of a CONSTANT-interpolated F-curve at ``frames``, from its keys in bulk."""
+    if fcurve is None or not len(fcurve.keyframe_points):
+        return np.zeros(len(frames))
+    co = np.empty(2 * len(fcurve.keyframe_points), dtype=np.float32)
+    fcurve.keyframe_points.foreach_get("co", co)
+    key_frames, key_values = co[0::2].astype(float), co[1::2].astype(float)
+    order = np.argsort(key_frames, kind="stable")
+    key_frames, key_values = key_frames[order], key_values[order]
+    index = np.searchsorted(key_frames, frames, side="right") - 1
+    return key_values[np.clip(index, 0, None)]
+
+
+def evaluate(scene=None, *, camera=None, plain_positions=None, **settings):
+    """Metrics of the scene's current (baked) shot as a JSON-ready dict.
+
+    ``settings`` override the dodge settings used for the prediction replay and the protected
+    sphere (safety_radius, mode, camera_speed, ...). ``plain_positions`` (F,N,3), the same
+    shot without control, adds the drift of never-steered fragments. Keys: fragments,
+    frames, hits, clip_intrusions, candidates_per_frame, touched, effort_dv,
+    nearest_edge_share, pile_up_max, untouched_drift_max_m, steered_exits, camera_speed.
+    """
+    scene = scene or bpy.context.scene
+    options = DodgeOptions.from_group(scene.camdodge.dodge, **settings)
+    if not shot_fragments(scene):
+        raise CamDodgeError("Nothing to evaluate: no CamDodge fragments with rigid bodies")
+    cache = scene.rigidbody_world.point_cache
+    if scene.frame_start < cache.frame_start or scene.frame_end > cache.frame_end:
+        # Past the cache the bodies freeze: metrics there would describe no real motion.
+        raise CamDodgeError(
+            f"Frame range {scene.frame_start}-{scene.frame_end} is outside the simulation "
+            f"cache {cache.frame_start}-{cache.frame_end}: bake the whole range first"
+        )
+    shot = Shot.open(scene, camera)
+    positions, _ = world.read_transforms(shot.fragments, shot.frames, scene=scene)
+    track = shot.track
+    delta_v = keyed_delta_v(scene, shot.fragments, shot.frames)
+    summary = metrics.summarize(
+        positions,
+        shot.radii,
+        track.matrices,
+        track.geometry,
+        shot.fps,
+        options.safety_radius,
+        delta_v=delta_v,
+        plain_positions=plain_positions,
+    )
+    camera_speed = options.resolve_camera_speed(summary["camera_max_speed_mps"])
+    step_settings = control.StepSettings.from_options(
+        options,
+        camera_speed=camera_speed,
+        gravity=shot.gravity,
+        ground_z=shot.ground_z,
+        radii=shot.radii,
+        masses=shot.masses,
+        dt=1.0 / shot.fps,
+    )
+    summary["candidates_per_frame"] = control.replay_candidates(
+        positions,
+        track.positions,
+        delta_v,
+        step_settings,
+        shot.fps,
+        shot.substeps,
+        first_free=int(shot.blast_frame + 2 - shot.frames[0]),
+    )
+    summary["camera_speed"] = camera_speed
+    summary["frame_start"] = int(shot.frames[0])
+    return summary

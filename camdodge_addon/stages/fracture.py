@@ -1,0 +1,340 @@
+"""Fracture a mesh object into fragment objects: the Blender side of ``core/cells.py``.
+
+``fracture(obj, ...)`` validates everything first (bad input raises ``CamDodgeError`` and
+changes nothing), computes the cells in numpy, then builds one mesh per fragment with
+``foreach_set`` and links the objects into a new collection ``"<source> fragments"``.
+
+Convex sources are cut exactly: each cell is the source's face half-spaces intersected
+with its Voronoi (or grid) walls. Non-convex closed sources are cut in two steps: cells of
+the source's bounding box clipped by the faces that support the whole mesh, then each cell
+intersected with the mesh by an EXACT Boolean modifier (evaluated for all cells in one
+depsgraph update). That costs roughly 10-40 ms per fragment on top of the convex path, so
+a non-convex source into 512 fragments takes seconds rather than a fraction of one, and a
+cell that straddles a hole or a notch can come out as two pieces in one fragment.
+"""
+
+import bpy
+import numpy as np
+
+from .. import tags
+from ..blender import mesh
+from ..blender.journal import Journal
+from ..blender.progress import Progress
+from ..core import cells as core
+from ..errors import CamDodgeError
+from ..settings import FractureOptions
+
+
+class FragmentList(list):
+    """The fragments, in order; ``warnings`` lists what the artist should know."""
+
+    def __init__(self, items=(), warnings=()):
+        super().__init__(items)
+        self.warnings = list(warnings)
+
+
+# --- Reading and validating the source ---------------------------------------------------
+
+
+def _validate_object(obj):
+    if obj is None:
+        raise CamDodgeError("Nothing to fracture: select a mesh object")
+    if not isinstance(obj, bpy.types.Object):
+        raise CamDodgeError(f"Cannot fracture {obj!r}: it is not a Blender object")
+    if obj.type != "MESH":
+        raise CamDodgeError(f"'{obj.name}' is a {obj.type.lower()}, not a mesh: select a mesh")
+    if obj.library is not None or obj.data.library is not None:
+        raise CamDodgeError(
+            f"'{obj.name}' is linked from a library file: make it local first (Object > "
+            "Relations > Make Local)"
+        )
+    if obj.mode == "EDIT" or obj.data.is_editmode:
+        raise CamDodgeError(f"'{obj.name}' is in Edit Mode: switch to Object Mode first")
+    if obj.camdodge.role == "FRAGMENT":
+        raise CamDodgeError(
+            f"'{obj.name}' is already a CamDodge fragment: fracture its source instead"
+        )
+    bpy.context.view_layer.update()  # syncs membership and matrix_world after edits
+    if obj.name not in bpy.context.view_layer.objects:
+        raise CamDodgeError(f"'{obj.name}' is not in the current view layer")
+
+
+def _validate_interior(interior_material):
+    if interior_material is not None and not isinstance(interior_material, bpy.types.Material):
+        raise CamDodgeError("interior_material must be a Blender material (or None)")
+
+
+def _validate_mesh(obj, source):
+    if not len(source.sizes):
+        raise CamDodgeError(f"'{obj.name}' has no faces: nothing to fracture")
+    uses = np.bincount(source.loop_edges, minlength=source.n_edges)
+    open_edges = int((uses == 1).sum())
+    crowded_edges = int((uses > 2).sum())
+    if open_edges:
+        raise CamDodgeError(
+            f"'{obj.name}' is not closed ({open_edges} open edges): fracture needs a solid; "
+            "fill the holes (Select > All by Trait > Non Manifold)"
+        )
+    if crowded_edges:
+        raise CamDodgeError(
+            f"'{obj.name}' is not manifold ({crowded_edges} edges shared by more than two "
+            "faces): fracture needs a clean solid"
+        )
+    volume = core.mesh_volume(source.co, source.loop_vertices, source.sizes)
+    if not volume > 1e-9 * max(source.scale, 1e-9) ** 3:
+        raise CamDodgeError(
+            f"'{obj.name}' encloses no volume or its normals point inward: recalculate "
+            "normals (Mesh > Normals > Recalculate Outside)"
+        )
+    return volume
+
+
+# --- Geometry ---------------------------------------------------------------------------
+
+
+def _compute(source, method, count, grid, seed, cluster, center, noise, progress):
+    """Cells of the source: (cells, n_cells, volume, centroid, plane data, convex)."""
+    eps = 1e-9 * source.scale
+    normals, offsets, centroids, areas = core.polygon_planes(
+        source.co, source.loop_vertices, source.sizes
+    )
+    usable = areas > 1e-12 * source.scale**2
+    first, plane_of_polygon = core.coplanar_groups(normals, offsets, source.scale)
+    plane_n, plane_h = normals[first], offsets[first]
+    plane_ok = np.zeros(len(first), bool)
+    np.logical_or.at(plane_ok, plane_of_polygon, usable)
+    convex = core.is_convex(source.co, plane_n[plane_ok], plane_h[plane_ok], 1e-6 * source.scale)
+    if convex:
+        cut_planes = plane_ok
+    else:
+        cut_planes = plane_ok & core.supporting_planes(
+            source.co, plane_n, plane_h, 1e-6 * source.scale
+        )
+
+    # Box faces lying in a source plane take that plane's tag (an outer face).
+    box_h = np.array([-source.low[0], source.high[0], -source.low[1], source.high[1],
+                      -source.low[2], source.high[2]])  # fmt: skip
+    box_tags = np.full(6, core.INTERIOR, np.int64)
+    for face in range(6):
+        match = cut_planes & (plane_n @ core.BOX_NORMALS[face] > 1 - 1e-9)
+        match &= np.abs(plane_h - box_h[face]) <= 1e-6 * source.scale
+        if match.any():
+            box_tags[face] = int(np.flatnonzero(match)[0])
+
+    rng = np.random.default_rng(seed)
+    bounds = (np.where(cut_planes[:, None], plane_n, 0.0), np.where(cut_planes, plane_h, 1.0))
+    if method == "GRID":
+        n = grid if grid is not None else core.grid_size(count)
+        n_cells = n**3
+        reference = core.grid_seeds(source.low, source.high, n, noise, rng)
+        if noise > 0:
+            # Voronoi cells of jittered box centres: even sizes, irregular shapes.
+            cells = core.voronoi_cells(
+                reference, source.low, source.high, box_tags, eps, bounds=bounds
+            )
+        else:
+            cells = core.grid_cells(source.low, source.high, n, box_tags)
+    else:
+        if convex:
+            sel_n, sel_h = plane_n[cut_planes], plane_h[cut_planes]
+
+            def inside(points):
+                return np.all(points @ sel_n.T <= sel_h, axis=1)
+        else:
+            triangles = source.co[core.fan_triangles(source.loop_vertices, source.sizes)]
+
+            def inside(points):
+                return core.inside_closed_mesh(points, triangles)
+
+        seeds = core.sample_seeds(count, rng, source.low, source.high, inside, center, cluster)
+        seeds = np.unique(seeds, axis=0) if len(seeds) else seeds  # sorted by x, y, z
+        n_cells = len(seeds)
+        if n_cells < 2:
+            raise CamDodgeError("Could not place seed points inside the mesh: is it too thin?")
+
+        def on_round(done_rounds, alive):
+            progress.update(min(done_rounds, 40))
+
+        cells = core.voronoi_cells(
+            seeds, source.low, source.high, box_tags, eps, on_round=on_round, bounds=bounds
+        )
+        reference = seeds
+    cells = core.clip_to_planes(cells, bounds[0], bounds[1], n_cells, eps)
+    volume, centroid = core.volumes_centroids(cells, n_cells, reference)
+    planes = (plane_n, plane_h, plane_of_polygon, centroids)
+    return cells, n_cells, volume, centroid, planes, convex
+
+
+def fragments_of(source):
+    """The fragment objects made from ``source``, by fragment index."""
+    found = [
+        o for o in bpy.data.objects if o.camdodge.role == "FRAGMENT" and o.camdodge.source == source
+    ]
+    return sorted(found, key=lambda o: o.camdodge.fragment_index)
+
+
+def _remove_fragments(source):
+    objects = fragments_of(source)
+    meshes = {o.data for o in objects if o.data is not None}
+    collections = [c for c in bpy.data.collections if c.get(tags.FRAGMENTS_OF) == source]
+    if objects:
+        bpy.data.batch_remove(objects)
+    orphans = [m for m in meshes if m.users == 0]
+    if orphans:
+        bpy.data.batch_remove(orphans)
+    empty = [c for c in collections if not c.all_objects and not c.children]
+    if empty:
+        bpy.data.batch_remove(empty)
+
+
+def _parent_collection(obj, scene):
+    own = obj.users_collection[0] if obj.users_collection else scene.collection
+    if own == scene.collection:
+        return scene.collection
+    for candidate in [scene.collection, *scene.collection.children_recursive]:
+        if own.name in candidate.children:
+            return candidate
+    return scene.collection
+
+
+def fracture(obj, *, center=None, interior_material=None, progress=True, journal=None, **settings):
+    """Break mesh ``obj`` into fragment objects; returns them as a ``FragmentList``.
+
+    ``settings``: the FractureOptions fields (method, count, seed, cluster, noise, density,
+    grid), defaults from there. What it made is noted in ``journal`` when given (a failure
+    takes it back either way).
+
+    method: "VORONOI" (``count`` cells around random seed points inside the mesh, pulled
+        toward ``center`` (world point, default the object's bounding-box centre) by
+        ``cluster`` in [0, 1]) or "GRID" (n x n x n boxes of the bounding box with
+        n = round(count^(1/3)), e.g. 125 -> 5, 500 -> 8; or give ``grid=n``). GRID with
+        ``noise`` in (0, 1]: the Voronoi cells of the box centres, each moved at random by
+        up to noise/2 of a box (even sizes, irregular shapes). ``noise`` has no effect on
+        VORONOI (its seeds are random already).
+    seed: same seed, same fragments. density: kg/m^3; each fragment's mass (volume x
+        density) goes into its custom property ``"camdodge_mass"``.
+    Fragments are named ``"<obj>_frag_0000"`` ... in a new collection ``"<obj> fragments"``
+    beside the source's collection, origins at their centres of mass, with identity
+    rotation and scale. ``obj`` becomes role SOURCE and is hidden (not deleted); an earlier
+    fracture of ``obj`` is replaced. Cells that come out empty are dropped and listed in
+    ``result.warnings``. Limit: ``settings.MAX_FRAGMENTS`` fragments.
+    """
+    _validate_object(obj)
+    options = FractureOptions.from_values(settings)
+    _validate_interior(interior_material)
+    method, count, grid = options.method, options.count, options.grid
+    source = mesh.SourceMesh(obj)
+    source_volume = _validate_mesh(obj, source)
+    if center is not None:
+        center = np.asarray(center, float)
+        if center.shape != (3,) or not np.all(np.isfinite(center)):
+            raise CamDodgeError("center must be a 3D point (x, y, z)")
+
+    with Progress("Fracturing", 100, quiet=not progress) as bar:
+        cells, n_cells, volume, centroid, planes, convex = _compute(
+            source, method, count, grid, options.seed, options.cluster, center, options.noise, bar
+        )
+        warnings = []
+        kept = np.flatnonzero(volume > 1e-12 * source.scale**3)
+        requested = (
+            (grid**3 if grid is not None else core.grid_size(count) ** 3)
+            if method == "GRID"
+            else count
+        )
+        if method == "GRID" and grid is None and requested != count:
+            warnings.append(
+                f"Grid: {count} fragments rounded to {requested} "
+                f"(n = {round(requested ** (1 / 3))})"
+            )
+        if n_cells < requested and method == "VORONOI":
+            warnings.append(f"Only {n_cells} seed points fit inside '{obj.name}'")
+        welded = core.weld(cells, n_cells)
+
+        source_materials = [slot.material for slot in obj.material_slots] or [None]
+        had_interior = bpy.data.materials.get(mesh.INTERIOR_MATERIAL_NAME)
+        interior = mesh.interior_material(interior_material)
+        materials_list = [*source_materials, interior]
+        material, uv = mesh.polygon_uv_and_materials(
+            welded, source, planes, len(source_materials), len(source_materials)
+        )
+
+        # Everything is computed: now change the scene.
+        scene = bpy.context.scene
+        _remove_fragments(obj)
+        with Journal() as own:
+            if interior not in (interior_material, had_interior):
+                own.created(interior)
+            collection = own.created(bpy.data.collections.new(f"{obj.name} fragments"))
+            collection[tags.FRAGMENTS_OF] = obj
+            _parent_collection(obj, scene).children.link(collection)
+            prefix = f"{obj.name}_frag_" if convex else f"{obj.name}_cut_"
+            names = [(int(c), f"{prefix}{i:04d}") for i, c in enumerate(kept)]
+            objects = mesh.build_objects(
+                names, welded, centroid, materials_list, material, uv, source.uv_name,
+                collection, bar, own,
+            )  # fmt: skip
+            volumes = volume[kept]
+            if not convex:
+                volumes = mesh.cut_with_mesh(objects, obj)
+                empty = [o for o, v in zip(objects, volumes, strict=True) if not v > 0]
+                if empty:
+                    meshes = [o.data for o in empty]
+                    bpy.data.batch_remove(empty)
+                    bpy.data.batch_remove(meshes)
+                objects = [o for o, v in zip(objects, volumes, strict=True) if v > 0]
+                volumes = volumes[volumes > 0]
+                for i, ob in enumerate(objects):
+                    ob.name = ob.data.name = f"{obj.name}_frag_{i:04d}"
+            dropped = n_cells - len(objects)
+            if dropped:
+                warnings.append(f"{dropped} empty cells dropped: {len(objects)} fragments made")
+            for i, (ob, vol) in enumerate(zip(objects, volumes, strict=True)):
+                ob.camdodge.role = "FRAGMENT"
+                ob.camdodge.source = obj
+                ob.camdodge.fragment_index = i
+                ob.camdodge.volume = float(vol)
+                ob[tags.MASS] = float(vol * options.density)
+
+        obj.camdodge.role = "SOURCE"
+        obj.hide_set(True)
+        obj.hide_viewport = True
+        obj.hide_render = True
+        bar.update(100)
+    total = float(np.sum(volumes))
+    if abs(total - source_volume) > (1e-3 if convex else 1e-2) * source_volume:
+        warnings.append(
+            f"Fragment volumes sum to {total:.6g} m^3, the source has {source_volume:.6g} m^3"
+        )
+    if journal is not None:  # the caller's run may still take it all back
+        journal.add(lambda: undo_fracture(obj))
+    return FragmentList(objects, warnings)
+
+
+def undo_fracture(obj):
+    """Take a fracture back: the source as it was, the fragments and their launch keys gone."""
+    actions = {
+        o.animation_data.action
+        for o in fragments_of(obj)
+        if o.animation_data is not None and o.animation_data.action is not None
+    }
+    restore_source(obj)
+    for action in actions:
+        if action.users == 0:
+            bpy.data.actions.remove(action)
+
+
+def restore_source(obj):
+    """Delete the fragments of ``obj`` (a source or one of its fragments); show the source."""
+    if obj is None:
+        raise CamDodgeError("Nothing selected: select a fractured object or a fragment")
+    source = obj.camdodge.source if obj.camdodge.role == "FRAGMENT" else obj
+    if source is None:
+        raise CamDodgeError(f"'{obj.name}' is a fragment whose source no longer exists")
+    if source.camdodge.role != "SOURCE" and not fragments_of(source):
+        raise CamDodgeError(f"'{source.name}' has not been fractured")
+    _remove_fragments(source)
+    source.camdodge.role = "NONE"
+    source.hide_viewport = False
+    source.hide_render = False
+    if source.name in bpy.context.view_layer.objects:
+        source.hide_set(False)

@@ -1,0 +1,117 @@
+"""Live mode: steer while the timeline plays on an unbaked cache, the camera maybe moved by hand.
+
+The same controller as the dodge's pass; it reads the camera where it is now and never
+looks at its future keys. Motors are made up front (constraints cannot be added while the
+world simulates) for every fragment the blast can send into the camera's reach sphere.
+"""
+
+import bpy
+import numpy as np
+
+from .. import session
+from ..blender import compat, motors, world
+from ..blender.shot import Shot, shot_fragments
+from ..core import control
+from ..core.prospect import collision_prospect
+from ..settings import DodgeOptions
+from .controller import Controller
+
+
+def start_live(scene=None, *, camera=None, **settings):
+    """Steer live while the timeline plays on an unbaked cache (the camera may be moved).
+
+    Motors are made up front (constraints cannot be added mid-simulation) for every fragment
+    the blast sends into the camera's reach sphere (``launch_danger``): with a top camera
+    speed, that is every fragment the camera could possibly meet. Returns the controller.
+    """
+    scene = scene or bpy.context.scene
+    options = DodgeOptions.from_group(scene.camdodge.dodge, **settings)
+    shot = Shot.open(scene, camera, options.frame_start, options.frame_end)
+    stop_live(scene)
+    motors.remove_actuators(scene)
+    world.free_bake(scene)
+    camera_speed = options.resolve_camera_speed(shot.measured_camera_speed(), live=True)
+    danger = launch_danger(shot, options, camera_speed)
+    bank = motors.MotorBank.create(
+        scene, [f for f, d in zip(shot.fragments, danger, strict=True) if d], control.WORLD_AXES
+    )
+    controller = Controller(shot, bank, options, camera_speed=camera_speed, live=True)
+    session.attach(scene, controller)
+    scene.camdodge.dodge.live = True
+    return controller
+
+
+def launch_velocities(scene, fragments):
+    """Positions and velocities right after the blast, from the hand-off keys; None if absent.
+
+    The explosion keys each fragment at the blast frame S (rest) and S+1 (rest + v/fps), so
+    the launch state is known before anything is simulated.
+    """
+    blast = scene.camdodge.explosion.start_frame
+    fps = world.scene_fps(scene)
+    positions = np.empty((len(fragments), 3))
+    velocities = np.empty((len(fragments), 3))
+    for i, obj in enumerate(fragments):
+        for axis in range(3):
+            fcurve = compat.find_fcurve(obj, "location", axis)
+            if fcurve is None:
+                return None
+            before, after = fcurve.evaluate(blast), fcurve.evaluate(blast + 1)
+            positions[i, axis] = after
+            velocities[i, axis] = (after - before) * fps
+    return positions, velocities
+
+
+def launch_danger(shot, options, camera_speed):
+    """Fragments the blast sends into the camera's reach sphere (the paper's t = 0 test).
+
+    With a top camera speed, the sphere holds every place the camera can get to before a
+    fragment lands, so these are all the fragments it could meet, wherever it is driven;
+    the margin is doubled for fragments knocked off course by others. All fragments when
+    the launch is not known (a force-field launch, or a simulation made elsewhere).
+    """
+    launch = launch_velocities(shot.scene, shot.fragments)
+    if launch is None:
+        return np.ones(len(shot.fragments), dtype=bool)
+    positions, velocities = launch
+    start, end = world.cache_range(shot.scene)
+    candidate, _ = collision_prospect(
+        positions,
+        velocities,
+        shot.track.positions[0],
+        camera_speed=camera_speed * 1.5,
+        gravity=shot.gravity,
+        ground_z=shot.ground_z,
+        safety_radius=2 * (options.safety_radius + options.margin),
+        fragment_radius=shot.radii,
+        mode="SPHERE",
+        horizon=max((end - start) / shot.fps, 1e-3),
+    )
+    return candidate
+
+
+def resume_live(scene):
+    """Resume live mode in a file saved with it on (its motors are already there)."""
+    bank = motors.MotorBank.find(scene)
+    if bank is None or scene.camera is None or not shot_fragments(scene):
+        return None
+    options = DodgeOptions.from_group(scene.camdodge.dodge)
+    shot = Shot.open(scene, scene.camera, *world.cache_range(scene))
+    # The camera's future is the user's: a measured speed would read it from its keys.
+    camera_speed = options.resolve_camera_speed(0.0, live=True)
+    controller = Controller(shot, bank, options, camera_speed=camera_speed, live=True)
+    return session.attach(scene, controller)
+
+
+def stop_live(scene=None, *, remove=True):
+    """Switch live mode off and (``remove``) delete its motors and keys."""
+    scene = scene or bpy.context.scene
+    was_live = scene.camdodge.dodge.live
+    controller = session.detach(scene)
+    if was_live:
+        scene.camdodge.dodge.live = False
+        if remove:
+            motors.remove_actuators(scene)
+            if scene.rigidbody_world is not None:
+                world.free_bake(scene)
+    return controller is not None or was_live

@@ -1,0 +1,49 @@
+"""Every custom-property key and role CamDodge writes on the artist's data, in one place.
+
+Keys are stored in the .blend, so renaming one breaks files made before: add, never rename.
+bpy-free: the helpers take any object that behaves like an ID with custom properties.
+"""
+
+# Object.camdodge.role (ui/properties.py): what an object is to CamDodge.
+ROLES = (
+    ("NONE", "None", ""),
+    ("SOURCE", "Source", "An object that was fractured (hidden, kept)"),
+    ("FRAGMENT", "Fragment", "A fragment made by CamDodge"),
+    ("HELPER", "Helper", "Ground, anchor or actuator made by CamDodge"),
+)
+
+# Fragments (fracture, explode).
+MASS = "camdodge_mass"  # kg: volume x density, read by explode
+REST_LOCATION = "camdodge_rest_location"  # the pose before the blast (explode)
+REST_ROTATION = "camdodge_rest_rotation"  # its quaternion, w first
+FRAGMENTS_OF = "camdodge_fragments_of"  # on a fragment collection: its source object
+
+# Helpers CamDodge made: HELPER names the job.
+HELPER = "camdodge_helper"
+GROUND = "GROUND"
+BLAST_FIELD = "BLAST_FIELD"
+
+# Motors (blender/motors.py).
+ACTUATOR = "camdodge_actuator"  # "anchor" or "motor"
+ANCHOR = "anchor"
+MOTOR = "motor"
+MOTOR_FRAGMENT = "camdodge_fragment"  # the fragment's name when the motor was made
+MOTOR_AXIS = "camdodge_axis"  # index of the motor's axis: the order survives renames
+MOTOR_DIRECTION = "camdodge_direction"  # world direction it pushes along
+
+# Baselines of the comparison (stages/compare.py): "wall" or "repel".
+BASELINE = "camdodge_baseline"
+
+
+def helper_kind(obj):
+    """The job of a helper CamDodge made (GROUND, BLAST_FIELD, BASELINE_...), or None."""
+    return obj.get(HELPER)
+
+
+def find_helper(objects, kind):
+    """The first object of ``objects`` that is the helper ``kind``, or None."""
+    return next((obj for obj in objects if obj.get(HELPER) == kind), None)
+
+
+def is_actuator(obj):
+    return obj.get(ACTUATOR) is not None
