@@ -843,12 +843,12 @@ def test_dodged_shot_reopens_with_its_animation_motors_and_settings(shot, tmp_pa
 
 
 def _ours(handler_list):
-    from camdodge_addon import session
+    from camdodge_addon.ui import handlers
 
     return [
         h
         for h in handler_list
-        if getattr(h, "__module__", "") == session.__name__
+        if getattr(h, "__module__", "") == handlers.__name__
         and h.__name__ in ("frame_change_pre", "on_load_post")
     ]
 

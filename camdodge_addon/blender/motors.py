@@ -1,13 +1,15 @@
 """Force actuators: saturated MOTOR constraints on the steered fragments (two or three each).
 
-Why motors and not force fields (measured, BLENDER_NOTES.md and scripts/bench_dodge.py):
+Why motors and not force fields (measured, docs/METHOD.md section 3):
 Blender evaluates every force field for every body on every substep, so one field per
 fragment made a 512-fragment bake 13x slower. A MOTOR constraint between a far passive
 anchor and the fragment, with its target velocity saturated at +-1e4 m/s, pushes with
 exactly ``motor_lin_max_impulse`` newtons along the constraint's X axis, costs about 20 us
 per motor per frame whatever the body count, and touches nothing else in the shot.
 
-Each fragment gets motors along world X, Y and Z. The sign of the push is the sign of the
+Each fragment gets two motors along the camera's right and up axes when the camera never
+turns (every push lies in its image plane), else three along world X, Y and Z
+(``core.control.push_axes``). The sign of the push is the sign of the
 keyed target velocity (-1e4 pushes along +X), its size the keyed max impulse. Keys are
 CONSTANT and written only when a value changes, directly on the F-curves: setting the
 property through RNA resets the simulation cache (and from a handler while the world

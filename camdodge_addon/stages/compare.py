@@ -121,15 +121,15 @@ def wall_size(scene, camera, distance, safety_radius):
     return (2 * (half_width + 2 * safety_radius), 2 * (half_height + 2 * safety_radius))
 
 
-def evaluate_state(shot, plain, mode="CONE", paper_bookkeeping=False):
+def evaluate_state(comparison, plain, mode="CONE", paper_bookkeeping=False):
 
     options = {
-        k: shot.dodge_options[k]
+        k: comparison.dodge_options[k]
         for k in ("safety_radius", "camera_speed")
-        if k in shot.dodge_options
+        if k in comparison.dodge_options
     }
     return evaluation.evaluate(
-        shot.scene,
+        comparison.scene,
         plain_positions=plain,
         mode=mode,
         paper_bookkeeping=paper_bookkeeping,
@@ -137,49 +137,51 @@ def evaluate_state(shot, plain, mode="CONE", paper_bookkeeping=False):
     )
 
 
-def repel_metrics(shot, strength, plain):
+def repel_metrics(comparison, strength, plain):
     """Metrics of a repel bake with the field's added velocity as effort."""
 
-    positions = shot.positions()
-    blast = shot.scene.camdodge.explosion.start_frame
+    positions = comparison.positions()
+    blast = comparison.scene.camdodge.explosion.start_frame
     # Kinematic through blast+1 (the launch hand-off): fields act from the next step on.
-    dynamic = np.repeat((np.array(shot.frames) >= blast + 2)[:, None], len(shot.fragments), 1)
+    dynamic = np.repeat(
+        (np.array(comparison.frames) >= blast + 2)[:, None], len(comparison.fragments), 1
+    )
     delta_v = baselines.repel_delta_v(
         positions,
-        shot.cam_positions,
-        np.array(shot.masses),
+        comparison.cam_positions,
+        np.array(comparison.masses),
         strength,
-        shot.fps,
+        comparison.fps,
         distance_max=REPEL_DISTANCE_MAX_M,
         dynamic=dynamic,
     )
     summary = metrics.summarize(
         positions,
-        bounding_radii(shot.fragments),
-        shot.cam_matrices,
-        frame_geometry(shot.models),
-        shot.fps,
-        shot.safety_radius,
+        bounding_radii(comparison.fragments),
+        comparison.cam_matrices,
+        frame_geometry(comparison.models),
+        comparison.fps,
+        comparison.safety_radius,
         delta_v=delta_v,
         plain_positions=plain,
     )
     return summary
 
 
-def run_method(method, shot, plain, options, log):
-    """Set up ``method`` on the plain shot, bake, measure; returns its metrics dict."""
+def run_method(method, comparison, plain, options, log):
+    """Set up ``method`` on the plain comparison, bake, measure; returns its metrics dict."""
 
-    scene = shot.scene
+    scene = comparison.scene
     restore_plain(scene)
     extra = {"rebake_max_deviation_m": None, "control_seconds": 0.0}
     if method == "none":
         extra["bake_seconds"] = bake(scene)
-        result = evaluate_state(shot, plain)
+        result = evaluate_state(comparison, plain)
     elif method == "wall":
-        size = wall_size(scene, scene.camera, WALL_DISTANCE_M, shot.safety_radius)
+        size = wall_size(scene, scene.camera, WALL_DISTANCE_M, comparison.safety_radius)
         baselines.add_wall(scene, distance=WALL_DISTANCE_M, size=size)
         extra["bake_seconds"] = bake(scene)
-        result = evaluate_state(shot, plain)
+        result = evaluate_state(comparison, plain)
         extra["wall_size_m"] = [round(s, 3) for s in size]
         extra["wall_distance_m"] = WALL_DISTANCE_M
     elif method == "repel":
@@ -197,11 +199,11 @@ def run_method(method, shot, plain, options, log):
             )
             strength = field.field.strength
             seconds = bake(scene)
-            result = evaluate_state(shot, plain)
+            result = evaluate_state(comparison, plain)
             result.update(
                 {
                     k: v
-                    for k, v in repel_metrics(shot, strength, plain).items()
+                    for k, v in repel_metrics(comparison, strength, plain).items()
                     if k in ("touched", "effort_dv", "nearest_edge_share", "steered_exits")
                 }
             )
@@ -216,9 +218,9 @@ def run_method(method, shot, plain, options, log):
             repel_tuning=tuning,
         )
     else:
-        settings = dict(shot.dodge_options)
+        settings = dict(comparison.dodge_options)
         if method == "paper":
-            median_mass = float(sorted(shot.masses)[len(shot.masses) // 2])
+            median_mass = float(sorted(comparison.masses)[len(comparison.masses) // 2])
             settings.update(
                 mode="SPHERE",
                 paper_bookkeeping=True,
@@ -240,28 +242,28 @@ def run_method(method, shot, plain, options, log):
             warnings=list(outcome.warnings),
         )
         result = evaluate_state(
-            shot,
+            comparison,
             plain,
             mode=settings.get("mode", "CONE"),
             paper_bookkeeping=settings.get("paper_bookkeeping", False),
         )
     result.update(extra)
     result["method"] = method
-    result["fracture_seconds"] = shot.fracture_seconds
+    result["fracture_seconds"] = comparison.fracture_seconds
     return result
 
 
 # --- renders ------------------------------------------------------------------------------------
 
 
-def view_frames(shot, plain_metrics, plain):
+def view_frames(comparison, plain_metrics, plain):
     """Four frames around the moment the plain bake goes wrong: the frame where most
     fragments straddle the near-clip plane inside the frame (the cut), else the first hit."""
 
-    geometry = frame_geometry(shot.models)
-    local = camera_space(plain, shot.cam_matrices)
+    geometry = frame_geometry(comparison.models)
+    local = camera_space(plain, comparison.cam_matrices)
     depth = local[..., 2]
-    radii = bounding_radii(shot.fragments)
+    radii = bounding_radii(comparison.fragments)
     half_w = np.broadcast_to(geometry.half_width, depth.shape[:1])[:, None]
     half_h = np.broadcast_to(geometry.half_height, depth.shape[:1])[:, None]
     clip = np.broadcast_to(geometry.clip_start, depth.shape[:1])[:, None]
@@ -271,20 +273,20 @@ def view_frames(shot, plain_metrics, plain):
         & (np.abs(local[..., 0]) <= half_w * reach + radii)
         & (np.abs(local[..., 1]) <= half_h * reach + radii)
     ).sum(1)
-    first = shot.frames[0]
+    first = comparison.frames[0]
     if cut.max() > 0:
         event = int(np.argmax(cut))
     elif plain_metrics.get("first_hit_frame") is not None:
         event = int(plain_metrics["first_hit_frame"])
     else:
-        event = len(shot.frames) // 3
-    blast = shot.scene.camdodge.explosion.start_frame - first
+        event = len(comparison.frames) // 3
+    blast = comparison.scene.camdodge.explosion.start_frame - first
     start = max(blast + 2, event - 9)
     picks = np.linspace(start, event, 3).round().astype(int).tolist()
-    picks.append(min(event + 3, len(shot.frames) - 1))
+    picks.append(min(event + 3, len(comparison.frames) - 1))
     picks = sorted(set(picks))
     while len(picks) < 4:  # very short shots
-        picks.append(min(picks[-1] + 1, len(shot.frames) - 1))
+        picks.append(min(picks[-1] + 1, len(comparison.frames) - 1))
     return [first + i for i in picks]
 
 
@@ -355,14 +357,16 @@ def _share(value):
     return "-" if value is None else f"{100 * value:.0f}%"
 
 
-def pile_up_per_frame(shot, positions):
+def pile_up_per_frame(comparison, positions):
 
-    return metrics.pile_up(positions, shot.cam_matrices, 0.5, 2.0, 0.5, shot.fps)["per_frame"]
+    return metrics.pile_up(positions, comparison.cam_matrices, 0.5, 2.0, 0.5, comparison.fps)[
+        "per_frame"
+    ]
 
 
-def steered_mask(shot):
+def steered_mask(comparison):
 
-    delta_v = evaluation.keyed_delta_v(shot.scene, shot.fragments, shot.frames)
+    delta_v = evaluation.keyed_delta_v(comparison.scene, comparison.fragments, comparison.frames)
     return np.linalg.norm(delta_v, axis=-1).max(0) > 0
 
 

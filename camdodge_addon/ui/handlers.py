@@ -7,11 +7,31 @@ first so that reloading the add-on never leaves two.
 import bpy
 
 from .. import session
+from ..blender import motors
+from ..stages.live import resume_live
+
+
+@bpy.app.handlers.persistent
+def frame_change_pre(scene, depsgraph=None):
+    """Dispatch to the controller steering this scene, if any; tiny and exception-safe."""
+    controller = session.controller_of(scene)
+    if controller is None and scene.camdodge.dodge.live and scene.rigidbody_world is not None:
+        controller = resume_live(scene)  # a file saved with live mode on
+    if controller is not None:
+        controller.on_frame_change_pre(scene)
+
+
+@bpy.app.handlers.persistent
+def on_load_post(*_args):
+    """A new file: no controller of the old one may survive (live mode resumes lazily)."""
+    session.forget_all()
+    motors.forget_session_motors()
+
 
 # (handler list name, function) pairs.
 HANDLERS = (
-    ("frame_change_pre", session.frame_change_pre),
-    ("load_post", session.on_load_post),
+    ("frame_change_pre", frame_change_pre),
+    ("load_post", on_load_post),
 )
 
 
