@@ -172,3 +172,21 @@ def test_camera_model_rejects_non_camera_and_panoramic(scene):
     cam.data.type = "PANO"
     with pytest.raises(CamDodgeError, match="PANO"):
         camera_model(cam, scene)
+
+
+@pytest.mark.parametrize("cam_type", ["PERSP", "ORTHO"])
+@pytest.mark.parametrize("sensor_fit", ["AUTO", "HORIZONTAL", "VERTICAL"])
+def test_frame_half_extents_match_blenders_view_frame(scene, cam_type, sensor_fit):
+    """The one camera model gives the frame's size as Blender's own Camera.view_frame does."""
+    from camdodge_addon.blender.camera import camera_model
+    from camdodge_addon.core.camera import frame_half_extents
+
+    rng = np.random.default_rng(7)
+    for _ in range(4):
+        obj = _random_camera(scene, rng, cam_type, sensor_fit)
+        corners = np.array([tuple(c) for c in obj.data.view_frame(scene=scene)])
+        distance = float(rng.uniform(0.3, 5.0))
+        xy = corners[:, :2] if cam_type == "ORTHO" else corners[:, :2] * distance / -corners[:, 2:]
+        expected = np.abs(xy).max(axis=0)
+        got = frame_half_extents(camera_model(obj, scene), distance)
+        np.testing.assert_allclose(got, expected, rtol=1e-5)

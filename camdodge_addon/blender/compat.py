@@ -1,4 +1,4 @@
-"""Differences between the Blender versions we support (4.2 LTS to 5.x), in one place.
+"""Differences between the Blender versions we support (4.2 LTS, 4.5 LTS, 5.x), in one place.
 
 Blender 4.4 introduced layered ("slotted") actions and 5.0 removed ``Action.fcurves``:
 F-curves now live in a channelbag of the action's layer/strip for one slot. Everything
@@ -41,9 +41,25 @@ def fcurve_collection(id_data, create=False):
             return None
         ensure_action(id_data)
     if create:
-        return anim_utils.action_ensure_channelbag_for_slot(action, anim.action_slot).fcurves
+        return _ensure_channelbag(action, anim.action_slot).fcurves
     bag = anim_utils.action_get_channelbag_for_slot(action, anim.action_slot)
     return None if bag is None else bag.fcurves
+
+
+def _ensure_channelbag(action, slot):
+    """The slot's channelbag in the action's first layer and strip, made when missing.
+
+    5.0 has ``anim_utils.action_ensure_channelbag_for_slot``; 4.4 and 4.5 have the layered
+    API without that helper, so the layer, strip and channelbag are made directly.
+    """
+    from bpy_extras import anim_utils
+
+    ensure = getattr(anim_utils, "action_ensure_channelbag_for_slot", None)
+    if ensure is not None:
+        return ensure(action, slot)
+    layer = action.layers[0] if len(action.layers) else action.layers.new("Layer")
+    strip = layer.strips[0] if len(layer.strips) else layer.strips.new(type="KEYFRAME")
+    return strip.channelbag(slot, ensure=True)
 
 
 def find_fcurve(id_data, data_path, index=0):

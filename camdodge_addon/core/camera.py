@@ -150,6 +150,14 @@ def _frame_factors(camera):
     return x_scale, y_scale, shift_x / x_scale, shift_y / y_scale
 
 
+def frame_half_extents(camera, distance):
+    """Half width and height (m) of the frame ``distance`` m in front of the camera, to its
+    farthest edges (lens shift moves the frame off the view axis); ORTHO ignores distance."""
+    x_scale, y_scale, x_shift, y_shift = _frame_factors(camera)
+    depth = 1.0 if camera.type == "ORTHO" else float(distance)
+    return (1.0 + abs(x_shift)) * x_scale * depth, (1.0 + abs(y_shift)) * y_scale * depth
+
+
 def project_to_frame(points, camera):
     """Project world points into the camera frame.
 

@@ -106,7 +106,7 @@ def box_cells(lows, highs, face_tags):
     )
 
 
-def _plane_basis(normals):
+def plane_basis(normals):
     """Unit vectors u, v with u x v = normal, for each normal (m, 3)."""
     helper = np.zeros_like(normals)
     helper[np.arange(len(normals)), np.argmin(np.abs(normals), axis=1)] = 1.0
@@ -209,7 +209,7 @@ def _cap_polygons(xyz, cell, normals, tags):
     centre = np.zeros((len(cap_cells), 3))
     np.add.at(centre, slot, xyz)
     centre /= cap_count[:, None]
-    u, v = _plane_basis(normals[cap_cells])
+    u, v = plane_basis(normals[cap_cells])
     rel = xyz - centre[slot]
     angle = np.arctan2(np.einsum("ij,ij->i", rel, v[slot]), np.einsum("ij,ij->i", rel, u[slot]))
     order = np.lexsort((angle, slot))
@@ -627,7 +627,7 @@ def fit_uv_maps(co, loop_vertices, polygon_sizes, loop_uv, normals):
     starts = np.cumsum(sizes) - sizes
     poly = np.repeat(np.arange(len(sizes)), sizes)
     origin = co[loop_vertices[starts]]
-    u, v = _plane_basis(normals)
+    u, v = plane_basis(normals)
     rel = co[loop_vertices] - origin[poly]
     design = np.stack(
         [np.einsum("ij,ij->i", rel, u[poly]), np.einsum("ij,ij->i", rel, v[poly]),

@@ -31,8 +31,9 @@ import bpy
 import numpy as np
 
 from .. import tags
-from ..blender.camera import resolve_camera
+from ..blender.camera import camera_model, resolve_camera
 from ..blender.world import free_bake, scene_fps
+from ..core import camera as core_camera
 from ..errors import CamDodgeError
 
 WALL_NAME = "CamDodge Baseline Wall"
@@ -160,12 +161,7 @@ def _parent_to_camera(obj, camera):
 def frame_half_extents(scene, camera, distance):
     """Half width and height (m) of the camera's frame at ``distance`` m in front of it,
     after sensor fit, render aspect and lens shift (the frame's farthest edges)."""
-    corners = np.array([tuple(c) for c in camera.data.view_frame(scene=scene)])
-    if camera.data.type == "ORTHO":
-        xy = corners[:, :2]
-    else:
-        xy = corners[:, :2] * (distance / np.abs(corners[:, 2:3]))
-    return float(np.abs(xy[:, 0]).max()), float(np.abs(xy[:, 1]).max())
+    return core_camera.frame_half_extents(camera_model(camera, scene), distance)
 
 
 def _box_mesh(name, half_x, half_y, half_z):

@@ -16,6 +16,7 @@ import numpy as np
 from .. import session
 from ..blender import motors, world
 from ..blender.camera import current_camera_model
+from ..blender.journal import Journal
 from ..blender.shot import CameraTrack, Shot, shot_fragments
 from ..blender.world import MatrixReader
 from ..core import control, metrics
@@ -156,6 +157,9 @@ def dodge_steps(scene=None, *, camera=None, verify=True, progress=True, **settin
     had_dodge = bool(motors.actuator_objects(scene))
     was_baked = scene.rigidbody_world.point_cache.is_baked
     yield DODGE_STEPS[0]
+    # Whatever happens half-way (an error, Esc: GeneratorExit), the plain shot comes back.
+    journal = Journal()
+    journal.add(lambda: _restore_plain(scene, was_baked))
     try:
         motors.remove_actuators(scene)
         if had_dodge or not was_baked:
@@ -248,16 +252,20 @@ def dodge_steps(scene=None, *, camera=None, verify=True, progress=True, **settin
         result.candidates_per_frame = history
         result.effort_dv, result.touched = controller.effort()
     except BaseException:
-        # Leave the plain shot, never a half-built dodge (also on Esc: GeneratorExit).
-        session.detach(scene)
-        motors.remove_actuators(scene)
-        if was_baked:
-            world.bake(scene, progress=False)
-        else:
-            world.free_bake(scene)
+        journal.rollback()
         raise
     _store_results(scene, result)
     return result
+
+
+def _restore_plain(scene, was_baked):
+    """Never a half-built dodge: no controller, no motors, the plain shot (re-simulated)."""
+    session.detach(scene)
+    motors.remove_actuators(scene)
+    if was_baked:
+        world.bake(scene, progress=False)
+    else:
+        world.free_bake(scene)
 
 
 def _store_results(scene, result):
