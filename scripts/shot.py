@@ -68,7 +68,29 @@ def build_parser():
     parser.add_argument("--samples", type=int, default=8, help="Cycles samples for --render")
     parser.add_argument("--every", type=int, default=1, help="render every Nth frame")
     parser.add_argument("--quiet", action="store_true", help="no progress lines")
+    farm = parser.add_argument_group("batches (with --batch; see README, 'Farm batches')")
+    farm.add_argument("--workers", type=int, help="shots at a time here (default: the cores)")
+    farm.add_argument("--shot-timeout", type=float, help="seconds before a shot is stopped")
+    farm.add_argument("--resume", action="store_true", help="skip shots done with these settings")
+    farm.add_argument("--scheduler", help="run on a Dask cluster: tcp://HOST:PORT")
+    farm.add_argument("--emit-commands", help="write one command per shot to FILE, run none")
+    farm.add_argument("--render-chunk", type=int, help="with --render: N frames per task")
+    parser.add_argument("--entry-hash", help=argparse.SUPPRESS)  # batch.py: entry.sha256
     return parser
+
+
+# Options of a whole batch: not batch entry keys, not passed on to each shot.
+BATCH_OPTIONS = {
+    "batch": True,
+    "out": True,
+    "workers": True,
+    "shot_timeout": True,
+    "resume": False,
+    "scheduler": True,
+    "emit_commands": True,
+    "render_chunk": True,
+    "entry_hash": True,
+}
 
 
 def _inside_blender():
@@ -146,6 +168,8 @@ class Plan:
     samples: int = 8
     every: int = 1
     quiet: bool = False
+    entry_hash: str = ""  # written to OUT/entry.sha256 beside metrics.json (batches)
+    options: dict = None  # the parsed options it was planned from (batches)
 
 
 def plan_shot(options, out_dir):
@@ -167,6 +191,7 @@ def plan_shot(options, out_dir):
         samples=int(samples),
         every=int(every),
         quiet=bool(options.get("quiet")),
+        entry_hash=options.get("entry_hash") or "",
     )
     if options.get("blend") or (options.get("object") and not options.get("scene")):
         if not options.get("object"):
@@ -255,6 +280,8 @@ def run_plan(plan):
         )
         metrics["renders"] = [str(p) for p in paths]
     (plan.out_dir / "metrics.json").write_text(json.dumps(metrics, indent=2, default=float))
+    if plan.entry_hash:  # after metrics.json: a batch's --resume trusts the pair
+        (plan.out_dir / "entry.sha256").write_text(plan.entry_hash + "\n")
     _progress(
         plan.quiet,
         f"{plan.name}: hits {metrics['hits_before']} -> {metrics['hits']}, clip intrusions "
@@ -308,7 +335,7 @@ def load_batch(path):
 
 def plan_batch(path, out_dir, defaults=()):
     """Check every entry of a batch file (``defaults``: command-line words for all of them)."""
-    allowed = {a.dest for a in build_parser()._actions} - {"batch", "out", "help"}
+    allowed = {a.dest for a in build_parser()._actions} - set(BATCH_OPTIONS) - {"help"}
     name = Path(path).name
     plans, names = [], set()
     for i, entry in enumerate(load_batch(path), start=1):
@@ -326,77 +353,44 @@ def plan_batch(path, out_dir, defaults=()):
                 raise ShotError(f"name '{label}' is used twice or is not a folder name")
             names.add(label)
             plans.append(plan_shot(vars(args), Path(out_dir) / label))
+            plans[-1].options = vars(args)
         except ShotError as exc:
             raise ShotError(f"{where}: {exc}") from None
     return plans
 
 
-SUMMARY_KEYS = (
-    "shot",
-    "fragments",
-    "frames",
-    "hits_before",
-    "hits",
-    "clip_intrusions_before",
-    "clip_intrusions",
-    "touched",
-    "effort_dv",
-    "rebake_max_deviation_m",
-    "fracture_seconds",
-    "bake_seconds",
-    "control_seconds",
-    "total_seconds",
-)
-
-
-def summary_markdown(summary):
-    """A small Markdown table of a batch: one row per shot."""
-    lines = [
-        "| shot | fragments | frames | hits | clip intrusions | pushed | added dv (m/s) "
-        "| re-bake dev (m) | seconds |",
-        "|---|---:|---:|---:|---:|---:|---:|---:|---:|",
-    ]
-    for row in summary:
-        deviation = row.get("rebake_max_deviation_m")
-        lines.append(
-            f"| {row['name']} | {row['fragments']} | {row['frames']} "
-            f"| {row['hits_before']} -> {row['hits']} "
-            f"| {row['clip_intrusions_before']} -> {row['clip_intrusions']} "
-            f"| {row['touched']} | {row['effort_dv']:.2f} "
-            f"| {'-' if deviation is None else f'{deviation:.2g}'} "
-            f"| {row['total_seconds']:.1f} |"
-        )
-    return "\n".join(lines) + "\n"
-
-
-def run_batch(path, out_dir, quiet=False, defaults=()):
-    """Run every shot of a batch file; writes OUT/summary.json and OUT/summary.md."""
-    plans = plan_batch(path, out_dir, [*defaults, *(["--quiet"] if quiet else [])])
-    summary = []
-    for i, plan in enumerate(plans, start=1):
-        _progress(plan.quiet, f"batch {i}/{len(plans)}: {plan.out_dir.name}")
-        metrics = run_plan(plan)
-        summary.append(
-            {"name": plan.out_dir.name, **{k: metrics[k] for k in SUMMARY_KEYS if k in metrics}}
-        )
-    out_dir = Path(out_dir)
-    out_dir.mkdir(parents=True, exist_ok=True)
-    (out_dir / "summary.json").write_text(json.dumps(summary, indent=2, default=float))
-    (out_dir / "summary.md").write_text(summary_markdown(summary))
-    return summary
-
-
 def _batch_defaults(argv):
-    """The command-line words other than --batch/--out: defaults for every batch entry."""
+    """The command-line words other than the batch's own options: defaults for every entry."""
+    flags = {"--" + dest.replace("_", "-"): takes for dest, takes in BATCH_OPTIONS.items()}
     words, skip = [], False
     for word in argv:
         if skip:
             skip = False
-        elif word in ("--batch", "--out"):
-            skip = True
-        elif not word.startswith(("--batch=", "--out=")):
+        elif word in flags:
+            skip = flags[word]
+        elif word.split("=", 1)[0] not in flags:
             words.append(word)
     return words
+
+
+def _batch_only(args):
+    """A batch option given without --batch: a one-line error."""
+    for dest in BATCH_OPTIONS.keys() - {"batch", "out", "entry_hash"}:
+        if getattr(args, dest) not in (None, False):
+            raise ShotError(f"--{dest.replace('_', '-')} goes with --batch FILE")
+
+
+def run_batch(args, defaults=()):
+    """The batch of ``args``; returns the exit code: 0 all done, 1 when a shot failed."""
+    import batch
+
+    rows = batch.run(args, defaults)
+    failed = [row for row in rows if row["status"] != "ok"]
+    if failed:
+        where = Path(args.out) / "summary.md"
+        print(f"shot.py: {len(failed)} of {len(rows)} shots failed (see {where})", file=sys.stderr)
+        return 1
+    return 0
 
 
 def main(argv=None):
@@ -407,9 +401,9 @@ def main(argv=None):
     try:
         args = build_parser().parse_args(argv)
         if args.batch:
-            run_batch(args.batch, args.out, defaults=_batch_defaults(argv))
-        else:
-            run_one(vars(args), args.out)
+            return run_batch(args, defaults=_batch_defaults(argv))
+        _batch_only(args)
+        run_one(vars(args), args.out)
     except Exception as exc:
         if not shotlib.is_camdodge_error(exc):  # a bug: let it show with its traceback
             raise
