@@ -8,12 +8,16 @@ Examples:
     --scene pillar_crane --fracture VORONOI --count 125 --frames 1:48 --no-dodge --out out/p
     --blend shot.blend --object Cube --mode SPHERE --k 2 --out out/mine --render --every 6
     --object Cube --out out/mine          (under blender -b file.blend: the file Blender opened)
-    --batch shots.toml --out out/batch
+    --batch shots.toml --out out/batch [--workers 2] [--resume] [--shot-timeout 600]
+    --batch shots.toml --out /shared/out --scheduler tcp://HOST:8786 [--render-chunk 12]
+    --batch shots.toml --out /shared/out --emit-commands commands.txt
 
 Writes OUT/shot.blend and OUT/metrics.json (with --render also OUT/frames/frame_NNNN.png);
-a batch writes OUT/<name>/... per shot and OUT/summary.json plus OUT/summary.md. Every
-option is checked before anything is built or written. Exit code 0 on success, 2 with one
-line on stderr for bad input, 1 (with a traceback) for anything else.
+a batch (scripts/batch.py) runs each shot as this CLI in its own process and writes
+OUT/<name>/... plus shot.log per shot and OUT/summary.json plus OUT/summary.md. Every option
+(of every batch entry) is checked before anything is built or written. Exit code 0 on
+success, 2 with one line on stderr for bad input, 1 (with a traceback) for anything else;
+for a batch, 1 (with the count on stderr) when some of its shots failed.
 """
 
 import argparse
