@@ -3,9 +3,10 @@
     .venv/bin/python scripts/bench_batch.py [--count 64] [--frames 1:48] [--repeat 2]
 
 Each run is the whole command (`shot.py --batch ... --out ...`, planning included) into a
-fresh folder; the best of --repeat runs counts. The Dask cluster (a `dask scheduler` and two
-`dask worker --nworkers 1 --nthreads 1`, all on 127.0.0.1) is started before and stopped
-after, outside the timing. Prints the figures and writes out/bench_batch.json. Not part of
+fresh folder; the three ways take turns, --repeat times, and the best run of each counts.
+The Dask cluster (a `dask scheduler` and two `dask worker --nworkers 1 --nthreads 1`, all on
+127.0.0.1) is started before and stopped after, outside the timing; it idles during the
+local runs. Prints the figures and writes out/bench_batch.json. Not part of
 the test suite.
 """
 
@@ -47,10 +48,6 @@ def _timed(batch, out, *extra):
     return seconds
 
 
-def _best(repeat, *args):
-    return min(_timed(*args) for _ in range(repeat))
-
-
 def _cluster(log):
     import distributed
 
@@ -88,19 +85,30 @@ def main():
     with tempfile.TemporaryDirectory() as tmp:
         batch, out = _batch(tmp, args.count, args.frames), Path(tmp) / "out"
         figures = {"shots": 8, "count": args.count, "frames": args.frames, "cores": os.cpu_count()}
-        figures["workers_1_s"] = _best(args.repeat, batch, out, "--workers", "1")
-        figures["workers_2_s"] = _best(args.repeat, batch, out, "--workers", "2")
+        figures["load_average_before"] = os.getloadavg()[0]
         with open(Path(tmp) / "cluster.log", "wb") as log:
             address, processes = _cluster(log)
-            try:
-                figures["dask_2_workers_s"] = _best(args.repeat, batch, out, "--scheduler", address)
+            modes = {
+                "workers_1_s": ["--workers", "1"],
+                "workers_2_s": ["--workers", "2"],
+                "dask_2_workers_s": ["--scheduler", address],
+            }
+            runs = {key: [] for key in modes}
+            try:  # interleaved, so that load from elsewhere weighs on every mode alike
+                for _ in range(args.repeat):
+                    for key, extra in modes.items():
+                        runs[key].append(_timed(batch, out, *extra))
             finally:
                 _stop(processes)
+        figures.update({key: min(times) for key, times in runs.items()})
+        figures["runs"] = runs
     figures["workers_2_over_1"] = figures["workers_2_s"] / figures["workers_1_s"]
     figures["dask_over_workers_2"] = figures["dask_2_workers_s"] / figures["workers_2_s"]
     Path(args.json).parent.mkdir(parents=True, exist_ok=True)
     Path(args.json).write_text(json.dumps(figures, indent=2))
     for key, value in figures.items():
+        if key == "runs":
+            continue
         print(f"{key:>22}: {value:.3f}" if isinstance(value, float) else f"{key:>22}: {value}")
     print(f"wrote {args.json}")
 
