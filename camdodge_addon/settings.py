@@ -316,7 +316,12 @@ class DodgeOptions(_Options):
         soft_max=4.0,
     )
     margin: float = setting(
-        0.1, "Margin", "Extra radius (m) the prediction keeps clear beyond the sphere", panel=False
+        0.1,
+        "Margin",
+        "Extra radius the prediction keeps clear beyond the protected sphere",
+        panel=False,
+        min=0.0,
+        unit="LENGTH",
     )
     frame_start: int | None = setting(None, "Frame Start", panel=False)
     frame_end: int | None = setting(None, "Frame End", panel=False)

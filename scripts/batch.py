@@ -1,6 +1,6 @@
 """Shot batches at farm scale: ``shot.py --batch FILE --out OUT [--workers N] ...`` runs here.
 
-Every entry of the batch file is checked first (``shot.plan_batch``); then each shot runs as
+Every entry of the batch file is checked first (``batchfile.plan_batch``); then each shot runs as
 the shot CLI in its own process (``farmtask.run_task``), on a local thread pool
 (``--workers N``) or on a Dask cluster (``--scheduler tcp://HOST:PORT``, see ``farm.py``).
 A shot that fails, crashes or times out is recorded in OUT/summary.json and summary.md and
@@ -8,6 +8,7 @@ the others go on. Each shot's folder holds shot.log and, once done, entry.sha256
 of its settings, which ``--resume`` compares before it skips a finished shot.
 """
 
+import argparse
 import hashlib
 import json
 import os
@@ -15,9 +16,11 @@ import shlex
 import tempfile
 from pathlib import Path
 
+import batchfile
 import farm
 import farmtask
 import shot
+import shotargs
 import summary
 from shotlib import ShotError
 
@@ -29,14 +32,17 @@ NOT_HASHED = ("--quiet",)  # words that change no result
 def shot_words(plan):
     """The shot CLI's words for a planned entry: its non-default options, absolute paths."""
     words = []
-    for action in shot.build_parser()._actions:
+    for action in shotargs.build_parser()._actions:
         value = plan.options.get(action.dest)
-        if action.dest not in plan.options or value in (None, False, action.default):
+        switch = isinstance(action, argparse.BooleanOptionalAction)  # False is --no-x there
+        if action.dest not in plan.options or value is None or value == action.default:
+            continue
+        if value is False and not switch:
             continue
         if action.dest == "blend" or (action.dest == "scene" and str(value).endswith(".py")):
             value = str(Path(value).resolve())
         flag = action.option_strings[0]
-        words += [flag] if value is True else [flag, str(value)]
+        words += [flag] if value is True and not switch else shotargs.entry_words(flag, value)
     if plan.module is None and not plan.blend:  # the file blender -b opened
         words += ["--blend", str(Path(shot._open_file()).resolve())]
     return words
@@ -140,7 +146,7 @@ def run(args, defaults=()):
         raise ShotError(f"--shot-timeout must be more than 0 seconds, not {args.shot_timeout}")
     if args.render_chunk is not None and args.render_chunk < 1:
         raise ShotError(f"--render-chunk must be at least 1, not {args.render_chunk}")
-    jobs = [Job(plan) for plan in shot.plan_batch(args.batch, args.out, words)]
+    jobs = [Job(plan) for plan in batchfile.plan_batch(args.batch, args.out, words)]
     if args.emit_commands:
         emit_commands(jobs, args.emit_commands)
         return []

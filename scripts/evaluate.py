@@ -12,7 +12,6 @@ moments around the first near-clip intrusion or hit).
 Exit code 0 on success, 2 with one line on stderr for bad input.
 """
 
-import argparse
 import json
 import os
 import sys
@@ -22,19 +21,15 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 import shotlib  # noqa: E402, I001  (registers the add-on tree on sys.path)
+from shotargs import CliParser, parse_resolution  # noqa: E402
 from shotlib import ShotError, blender_stdout_silenced, json_default  # noqa: E402
 
 from camdodge_addon.stages import compare  # noqa: E402
 from camdodge_addon.stages.compare import METHODS, markdown_table  # noqa: E402
 
 
-class _Parser(argparse.ArgumentParser):
-    def error(self, message):
-        raise ShotError(message)
-
-
 def build_parser():
-    parser = _Parser(prog="evaluate.py", description=__doc__.split("\n")[0])
+    parser = CliParser(prog="evaluate.py", description=__doc__.split("\n")[0])
     parser.add_argument("--scene", default="paper_cube", help="name in scenes/ or a .py path")
     parser.add_argument("--methods", default=",".join(METHODS), help="comma-separated")
     parser.add_argument("--count", type=int, help="fragments (overrides the shot)")
@@ -140,23 +135,13 @@ def write_report(folder, scene_name, results, arrays, views):
 # --- the run ------------------------------------------------------------------------------------
 
 
-def _resolution(text):
-    try:
-        width, height = (int(v) for v in text.lower().split("x"))
-    except ValueError:
-        raise ShotError(f"bad resolution '{text}': use WIDTHxHEIGHT, e.g. 320x180") from None
-    if width <= 0 or height <= 0:
-        raise ShotError(f"bad resolution '{text}': both sides must be positive")
-    return width, height
-
-
 def run(options):
     """Run the evaluation from parsed options; returns (results dict, report paths)."""
     from shot import shot_settings
 
     quiet = options.quiet
     methods = parse_methods(options.methods)
-    resolution = _resolution(options.resolution)
+    resolution = parse_resolution(options.resolution, ShotError)
     if options.samples < 1:
         raise ShotError(f"--samples must be at least 1, not {options.samples}")
     if options.repel_acceleration is not None and options.repel_acceleration <= 0:

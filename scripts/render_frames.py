@@ -16,11 +16,12 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 import shot  # noqa: E402  (the shot CLI: argument conventions, exit codes)
+import shotargs  # noqa: E402
 from shotlib import ShotError  # noqa: E402
 
 
 def build_parser():
-    parser = shot._Parser(prog="render_frames.py", description=__doc__.splitlines()[0])
+    parser = shotargs.CliParser(prog="render_frames.py", description=__doc__.splitlines()[0])
     parser.add_argument("--blend", required=True, help="a shot.blend written by shot.py")
     parser.add_argument("--frames", required=True, help="START:END (END included)")
     parser.add_argument("--every", type=int, default=1, help="render every Nth frame")
@@ -49,7 +50,7 @@ def main(argv=None):
     try:
         args = build_parser().parse_args(shot.script_argv(argv))
         frames = frames_of(args.frames, args.every)
-        resolution = shot._resolution(args.resolution)
+        resolution = shotargs.parse_resolution(args.resolution, shotlib.ShotError)
         if not Path(args.blend).is_file():
             raise ShotError(f"no such .blend file: {args.blend}")
         cd = shotlib.api()  # registers the add-on before the file's settings are read

@@ -20,7 +20,6 @@ success, 2 with one line on stderr for bad input, 1 (with a traceback) for anyth
 for a batch, 1 (with the count on stderr) when some of its shots failed.
 """
 
-import argparse
 import dataclasses
 import json
 import sys
@@ -29,72 +28,8 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
+from shotargs import DEFAULT_SCENE, build_parser, parse_resolution, shot_settings  # noqa: E402
 from shotlib import ShotError  # noqa: E402
-
-MODES = ("SPHERE", "CONE", "PATH")
-FRACTURE_METHODS = ("GRID", "VORONOI")
-DEFAULT_SCENE = "paper_cube"
-
-
-class _Parser(argparse.ArgumentParser):
-    def error(self, message):  # one line and exit code 2, as for every other bad input
-        raise ShotError(message)
-
-
-def _upper_choice(choices):
-    def convert(text):
-        value = str(text).upper()
-        if value not in choices:
-            raise argparse.ArgumentTypeError(f"'{text}' is not one of {', '.join(choices)}")
-        return value
-
-    return convert
-
-
-def build_parser():
-    parser = _Parser(prog="shot.py", description="Run a CamDodge shot without the UI.")
-    source = parser.add_mutually_exclusive_group()
-    source.add_argument("--scene", help="shot name in scenes/ or path to a shot .py file")
-    source.add_argument("--blend", help="a .blend holding the object to destroy")
-    source.add_argument("--batch", help="TOML ([[shot]] tables) or JSON (a list) of shots")
-    parser.add_argument("--object", help="the object to destroy (with --blend, or blender -b FILE)")
-    parser.add_argument("--fracture", type=_upper_choice(FRACTURE_METHODS), help="GRID|VORONOI")
-    parser.add_argument("--count", type=int, help="fragments")
-    parser.add_argument("--seed", type=int, help="fracture seed")
-    parser.add_argument("--no-dodge", action="store_true", help="plain bake only (baseline)")
-    parser.add_argument("--k", type=float, help="steering strength")
-    parser.add_argument("--camera-speed", type=float, help="top camera speed in m/s")
-    parser.add_argument("--mode", type=_upper_choice(MODES), help="SPHERE|CONE|PATH")
-    parser.add_argument("--frames", help="START:END")
-    parser.add_argument("--out", default="out/shot", help="output folder (default out/shot)")
-    parser.add_argument("--render", action="store_true", help="render PNG frames (Cycles, CPU)")
-    parser.add_argument("--resolution", default="320x180", help="WxH for --render")
-    parser.add_argument("--samples", type=int, default=8, help="Cycles samples for --render")
-    parser.add_argument("--every", type=int, default=1, help="render every Nth frame")
-    parser.add_argument("--quiet", action="store_true", help="no progress lines")
-    farm = parser.add_argument_group("batches (with --batch; see README, 'Farm batches')")
-    farm.add_argument("--workers", type=int, help="shots at a time here (default: the cores)")
-    farm.add_argument("--shot-timeout", type=float, help="seconds before a shot is stopped")
-    farm.add_argument("--resume", action="store_true", help="skip shots done with these settings")
-    farm.add_argument("--scheduler", help="run on a Dask cluster: tcp://HOST:PORT")
-    farm.add_argument("--emit-commands", help="write one command per shot to FILE, run none")
-    farm.add_argument("--render-chunk", type=int, help="with --render: N frames per task")
-    parser.add_argument("--entry-hash", help=argparse.SUPPRESS)  # batch.py: entry.sha256
-    return parser
-
-
-# Options of a whole batch: not batch entry keys, not passed on to each shot.
-BATCH_OPTIONS = {
-    "batch": True,
-    "out": True,
-    "workers": True,
-    "shot_timeout": True,
-    "resume": False,
-    "scheduler": True,
-    "emit_commands": True,
-    "render_chunk": True,
-    "entry_hash": True,
-}
 
 
 def _inside_blender():
@@ -115,45 +50,6 @@ def script_argv(argv=None):
     if "--" in sys.argv:
         return sys.argv[sys.argv.index("--") + 1 :]
     return [] if _inside_blender() else sys.argv[1:]
-
-
-def _resolution(text):
-    try:
-        width, height = (int(v) for v in str(text).lower().split("x"))
-    except ValueError:
-        raise ShotError(f"bad resolution '{text}': use WIDTHxHEIGHT, e.g. 320x180") from None
-    if width <= 0 or height <= 0:
-        raise ShotError(f"bad resolution '{text}': both sides must be positive")
-    return width, height
-
-
-def shot_settings(base, options):
-    """The shot's SHOT dict with command-line (or batch entry) overrides applied."""
-    shot = json.loads(json.dumps(base))  # deep copy of plain data
-    fracture = shot.setdefault("fracture", {})
-    dodge = shot.setdefault("dodge", {})
-    for key, target, name in (
-        ("fracture", fracture, "method"),
-        ("count", fracture, "count"),
-        ("seed", fracture, "seed"),
-        ("k", dodge, "k"),
-        ("camera_speed", dodge, "camera_speed"),
-        ("mode", dodge, "mode"),
-    ):
-        if options.get(key) is not None:
-            target[name] = options[key]
-    if options.get("count") is not None and options["count"] < 2:
-        raise ShotError(f"--count must be at least 2, not {options['count']}")
-    if options.get("seed") is not None and options["seed"] < 0:
-        raise ShotError(f"--seed must be >= 0, not {options['seed']}")
-    if options.get("frames"):
-        from shotlib import parse_frames
-
-        shot["frame_start"], shot["frame_end"] = parse_frames(options["frames"])
-    for key in ("k", "camera_speed"):
-        if options.get(key) is not None and not options[key] >= 0:  # also refuses nan
-            raise ShotError(f"--{key.replace('_', '-')} must be >= 0, not {options[key]}")
-    return shot
 
 
 @dataclasses.dataclass
@@ -180,7 +76,7 @@ def plan_shot(options, out_dir):
     """Check one shot's options (the command line's names) and return its Plan."""
     import shotlib
 
-    resolution = _resolution(options.get("resolution") or "320x180")
+    resolution = parse_resolution(options.get("resolution") or "320x180", ShotError)
     every = options.get("every", 1)
     samples = options.get("samples", 8)
     if every is None or every < 1:
@@ -300,113 +196,17 @@ def run_one(options, out_dir):
     return run_plan(plan_shot(options, out_dir))
 
 
-# --- batches -----------------------------------------------------------------------------------
-
-
-def _entry_argv(entry):
-    """A batch entry {"scene": "x", "count": 27, "no_dodge": true} as command-line words."""
-    words = []
-    for key, value in entry.items():
-        flag = "--" + key.replace("_", "-")
-        if isinstance(value, bool):
-            if value:
-                words.append(flag)
-        else:
-            words += [flag, str(value)]
-    return words
-
-
-def load_batch(path):
-    """The list of shot entries (dicts) from TOML ([[shot]] tables) or JSON (a list)."""
-    path = Path(path)
-    if not path.is_file():
-        raise ShotError(f"no such batch file: {path}")
-    text = path.read_text()
-    try:
-        if path.suffix.lower() == ".toml":
-            import tomllib
-
-            data = tomllib.loads(text)
-        else:
-            data = json.loads(text)
-    except ValueError as exc:  # TOMLDecodeError and JSONDecodeError are ValueErrors
-        raise ShotError(f"cannot read batch file {path.name}: {exc}") from None
-    shots = data.get("shot", data.get("shots")) if isinstance(data, dict) else data
-    if not isinstance(shots, list) or not shots or not all(isinstance(s, dict) for s in shots):
-        raise ShotError(f"{path.name} must list shots: [[shot]] tables (TOML) or a JSON list")
-    return shots
-
-
-def plan_batch(path, out_dir, defaults=()):
-    """Check every entry of a batch file (``defaults``: command-line words for all of them)."""
-    allowed = {a.dest for a in build_parser()._actions} - set(BATCH_OPTIONS) - {"help"}
-    name = Path(path).name
-    plans, names = [], set()
-    for i, entry in enumerate(load_batch(path), start=1):
-        where = f"shot {i} in {name}"
-        entry = dict(entry)
-        label = entry.pop("name", None)
-        unknown = set(entry) - allowed
-        if unknown:
-            raise ShotError(f"{where}: unknown key(s) {', '.join(sorted(unknown))}")
-        try:
-            args = build_parser().parse_args([*defaults, *_entry_argv(entry)])
-            source = entry.get("scene") or Path(entry.get("blend") or DEFAULT_SCENE).stem
-            label = str(label or f"{i:02d}_{Path(str(source)).stem}")
-            if label in names or not label or "/" in label or label.startswith("."):
-                raise ShotError(f"name '{label}' is used twice or is not a folder name")
-            names.add(label)
-            plans.append(plan_shot(vars(args), Path(out_dir) / label))
-            plans[-1].options = vars(args)
-        except ShotError as exc:
-            raise ShotError(f"{where}: {exc}") from None
-    return plans
-
-
-def _batch_defaults(argv):
-    """The command-line words other than the batch's own options: defaults for every entry."""
-    flags = {"--" + dest.replace("_", "-"): takes for dest, takes in BATCH_OPTIONS.items()}
-    words, skip = [], False
-    for word in argv:
-        if skip:
-            skip = False
-        elif word in flags:
-            skip = flags[word]
-        elif word.split("=", 1)[0] not in flags:
-            words.append(word)
-    return words
-
-
-def _batch_only(args):
-    """A batch option given without --batch: a one-line error."""
-    for dest in BATCH_OPTIONS.keys() - {"batch", "out", "entry_hash"}:
-        if getattr(args, dest) not in (None, False):
-            raise ShotError(f"--{dest.replace('_', '-')} goes with --batch FILE")
-
-
-def run_batch(args, defaults=()):
-    """The batch of ``args``; returns the exit code: 0 all done, 1 when a shot failed."""
-    import batch
-
-    rows = batch.run(args, defaults)
-    failed = [row for row in rows if row["status"] != "ok"]
-    if failed:
-        where = Path(args.out) / "summary.md"
-        print(f"shot.py: {len(failed)} of {len(rows)} shots failed (see {where})", file=sys.stderr)
-        return 1
-    return 0
-
-
 def main(argv=None):
     """Run the CLI with ``argv`` (default: this process's arguments); returns the exit code."""
+    import batchfile
     import shotlib
 
     argv = script_argv(argv)
     try:
         args = build_parser().parse_args(argv)
         if args.batch:
-            return run_batch(args, defaults=_batch_defaults(argv))
-        _batch_only(args)
+            return batchfile.run_batch(args, defaults=batchfile.batch_defaults(argv))
+        batchfile.batch_only(args)
         run_one(vars(args), args.out)
     except Exception as exc:
         if not shotlib.is_camdodge_error(exc):  # a bug: let it show with its traceback

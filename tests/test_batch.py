@@ -329,11 +329,11 @@ def test_bad_input_exits_2_with_one_line(case, tmp_path):
 
 
 def test_batch_options_are_not_passed_on_to_each_shot():
-    import shot
+    import batchfile
 
     argv = ["--batch", "b.toml", "--workers", "2", "--resume", "--count=8", "--quiet",
             "--out=o", "--scheduler", "tcp://h:1", "--render-chunk", "4", "--k", "2"]  # fmt: skip
-    assert shot._batch_defaults(argv) == ["--count=8", "--quiet", "--k", "2"]
+    assert batchfile.batch_defaults(argv) == ["--count=8", "--quiet", "--k", "2"]
 
 
 def test_exit_codes_and_logs_make_one_line_verdicts(tmp_path):

@@ -130,11 +130,11 @@ def test_batch_writes_each_shot_and_one_summary(tmp_path):
 
 
 def test_batch_json_list_is_read(tmp_path):
-    import shot
+    import batchfile
 
     batch = tmp_path / "shots.json"
     batch.write_text(json.dumps([{"scene": "paper_cube", "count": 8, "mode": "sphere"}]))
-    (plan,) = shot.plan_batch(batch, tmp_path / "out")
+    (plan,) = batchfile.plan_batch(batch, tmp_path / "out")
     assert plan.shot["fracture"]["count"] == 8 and plan.shot["dodge"]["mode"] == "SPHERE"
     assert plan.out_dir == tmp_path / "out" / "01_paper_cube"
 
@@ -318,7 +318,9 @@ def test_cli_api_and_button_make_the_same_shot(paper_shot, scene):
 
 
 def test_the_example_batch_file_is_valid(shot_module, tmp_path):
-    plans = shot_module.plan_batch(ROOT / "shots.example.toml", tmp_path)
+    import batchfile
+
+    plans = batchfile.plan_batch(ROOT / "shots.example.toml", tmp_path)
     assert [p.out_dir.name for p in plans] == [
         "paper_cube",
         "paper_cube_plain",
