@@ -260,6 +260,12 @@ PREDICTION_MODES = (
 CAP_MODES = (("ACCELERATION", "Acceleration", "Cap in m/s^2"), ("FORCE", "Force", "Cap in newtons"))
 ACTUATE = (("DANGER", "In Danger", "Fragments a plain bake shows near the camera"),
            ("ALL", "All", "Every fragment"))  # fmt: skip
+DANGER_SOURCES = (
+    ("LAUNCH", "From Launch", "Predict which fragments need motors from the launch state: "
+     "no plain bake first (a plain shot already baked is used)"),
+    ("PLAIN", "From Plain Bake", "Bake the plain shot first: the danger set and the before "
+     "figures come from it"),
+)  # fmt: skip
 # Camera speed assumed in live mode when the camera is not animated (m/s).
 LIVE_DEFAULT_CAMERA_SPEED = 2.0
 
@@ -314,6 +320,13 @@ class DodgeOptions(_Options):
         size=4,
         min=0.0,
         soft_max=4.0,
+    )
+    danger_from: str = setting("LAUNCH", "Danger Set", items=DANGER_SOURCES)
+    verify: bool = setting(
+        False,
+        "Verify by Re-simulation",
+        "After the steered pass, simulate the shot again from the keys alone (a second bake) "
+        "and report the largest difference; the result is the same either way (tested)",
     )
     margin: float = setting(
         0.1,

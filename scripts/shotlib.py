@@ -7,6 +7,7 @@ and under plain Python with the bpy wheel.
 
 import contextlib
 import importlib.util
+import math
 import os
 import sys
 import time
@@ -154,7 +155,8 @@ def run_shot(scene, obj, shot, *, dodge=True, progress=True):
     result = report.dodge
     metrics["control_seconds"] = result.control_seconds if result else 0.0
     metrics["verify_seconds"] = result.verify_seconds if result else 0.0
-    metrics["rebake_max_deviation_m"] = result.rebake_max_deviation_m if result else None
+    verified = result is not None and math.isfinite(result.rebake_max_deviation_m)
+    metrics["rebake_max_deviation_m"] = result.rebake_max_deviation_m if verified else None
     metrics["hits_before"] = result.hits_before if result else metrics["hits"]
     metrics["clip_intrusions_before"] = result.clip_before if result else metrics["clip_intrusions"]
     metrics["actuated"] = result.actuated if result else 0

@@ -59,7 +59,9 @@ def shot_files(tmp_path_factory):
 
 @pytest.fixture(scope="module")
 def failing_batch(tmp_path_factory, shot_files):
-    """One good shot, one that segfaults, one whose build raises, one that times out."""
+    """One good shot, one that segfaults, one whose build raises, one that times out.
+
+    The timeout leaves the good shot (about 3 s alone) room on a busy machine."""
     tmp = tmp_path_factory.mktemp("failing")
     batch = write_batch(
         tmp / "shots.json",
@@ -71,7 +73,7 @@ def failing_batch(tmp_path_factory, shot_files):
         ],
     )
     out = tmp / "out"
-    done = run_cli("--batch", batch, "--out", out, "--workers", "2", "--shot-timeout", "4")
+    done = run_cli("--batch", batch, "--out", out, "--workers", "2", "--shot-timeout", "12")
     return out, done
 
 
@@ -88,7 +90,7 @@ def test_failures_are_recorded_and_the_others_go_on(failing_batch):
     }  # fmt: skip
     assert rows["crash"]["error"] == "killed by SIGSEGV"
     assert rows["boom"]["error"] == "RuntimeError: this build is broken"
-    assert rows["slow"]["error"] == "no result after 4 s: stopped"
+    assert rows["slow"]["error"] == "no result after 12 s: stopped"
     for name, row in rows.items():
         assert row["log"] == str((out / name / "shot.log").resolve())
         assert Path(row["log"]).is_file()

@@ -46,7 +46,7 @@ def run_cli(*args, cwd=None):
 @pytest.fixture(scope="module")
 def paper_shot(tmp_path_factory):
     out = tmp_path_factory.mktemp("cli") / "paper"
-    done = run_cli("--scene", "paper_cube", *SMALL, "--out", out)
+    done = run_cli("--scene", "paper_cube", *SMALL, "--verify", "--out", out)
     assert done.returncode == 0, done.stderr
     return out, json.loads((out / "metrics.json").read_text()), done
 

@@ -29,7 +29,7 @@ def test_dodge_clears_the_camera_and_rebakes_exactly(shot):
     from camdodge_addon.stages import dodge
 
     scene, fragments = shot
-    result = dodge.dodge(scene, progress=False, **_dodge_settings())
+    result = dodge.dodge(scene, progress=False, verify=True, **_dodge_settings())
     assert result.hits_before > 0, "the plain shot must threaten the camera, or this proves nothing"
     assert result.clip_before > 0
     assert result.hits_after == 0
@@ -211,7 +211,7 @@ def test_operators_dodge_and_clear(shot):
     import bpy
 
     scene, _ = shot
-    assert bpy.ops.camdodge.dodge(verify=False) == {"FINISHED"}
+    assert bpy.ops.camdodge.dodge() == {"FINISHED"}
     assert scene.camdodge.results.valid and scene.camdodge.results.hits_after == 0
     assert bpy.ops.camdodge.clear_dodge() == {"FINISHED"}
     camera = scene.camera

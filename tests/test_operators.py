@@ -121,6 +121,7 @@ def test_the_steps_one_button_at_a_time(scene):
     assert bpy.ops.camdodge.explode() == {"FINISHED"}
     assert bpy.ops.camdodge.bake() == {"FINISHED"}
     assert scene.rigidbody_world.point_cache.is_baked
+    scene.camdodge.dodge.verify = True  # the panel's checkbox: re-simulate and compare
     assert bpy.ops.camdodge.dodge() == {"FINISHED"}
     results = scene.camdodge.results
     assert results.valid and results.fragments == 27
@@ -343,6 +344,7 @@ def test_panels_register_in_workflow_order_and_draw(scene):
 def test_results_section_shows_what_the_last_dodge_did(scene):
     source = paper_cube(scene)
     select_only(source)
+    scene.camdodge.dodge.verify = True
     result = api.make_camera_safe(source, scene, progress=False).dodge
     shown = [text for kind, text in draw("CAMDODGE_PT_results") if kind == "label"]
     pairs = dict(zip(shown[::2], shown[1::2], strict=True))

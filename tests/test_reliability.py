@@ -733,13 +733,13 @@ def test_operators_report_errors_and_cancel_without_changes(shot):
     scene.camdodge.dodge.safety_radius = 0.0  # the panel allows 0; the dodge refuses it
     before = _signature(scene)
     with pytest.raises(RuntimeError, match="Safety radius"):  # reported as an ERROR
-        bpy.ops.camdodge.dodge(verify=False)
+        bpy.ops.camdodge.dodge()
     assert _signature(scene) == before
     scene.camdodge.dodge.safety_radius = 0.35
     scene.frame_end = FRAMES + 40  # beyond the cache
     before = _signature(scene)
     with pytest.raises(RuntimeError, match="outside the simulation cache"):
-        bpy.ops.camdodge.dodge(verify=False)
+        bpy.ops.camdodge.dodge()
     assert _signature(scene) == before
 
 
@@ -770,7 +770,7 @@ def test_each_operator_is_one_undo_step(paper):
         ("fracture", lambda: bpy.ops.camdodge.fracture("EXEC_DEFAULT", True)),
         ("explode", lambda: bpy.ops.camdodge.explode("EXEC_DEFAULT", True)),
         ("bake", lambda: bpy.ops.camdodge.bake("EXEC_DEFAULT", True)),
-        ("dodge", lambda: bpy.ops.camdodge.dodge("EXEC_DEFAULT", True, verify=False)),
+        ("dodge", lambda: bpy.ops.camdodge.dodge("EXEC_DEFAULT", True)),
         ("clear_dodge", lambda: bpy.ops.camdodge.clear_dodge("EXEC_DEFAULT", True)),
     ]
     for name, run in steps:

@@ -224,7 +224,7 @@ def test_dodge_undo_redo(shot):
     scene, fragments, plain = shot
     names = [f.name for f in fragments]
     bpy.ops.ed.undo_push(message="plain shot")
-    assert bpy.ops.camdodge.dodge("EXEC_DEFAULT", True, verify=False) == {"FINISHED"}
+    assert bpy.ops.camdodge.dodge("EXEC_DEFAULT", True) == {"FINISHED"}
     scene = bpy.context.scene
     dodged = _positions(scene, [bpy.data.objects[n] for n in names])
     assert _max_deviation(dodged, plain) > 0.05

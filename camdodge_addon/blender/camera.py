@@ -10,7 +10,7 @@ import numpy as np
 from ..core.camera import CameraModel
 from ..core.metrics import camera_speeds
 from ..errors import CamDodgeError
-from .world import kept_frame
+from .frames import kept_frame
 
 
 def camera_model(cam_obj, scene, depsgraph=None, *, evaluate=True):

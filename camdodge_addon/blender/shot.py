@@ -57,6 +57,11 @@ class CameraTrack:
         if self.geometry is None:
             self.geometry = frame_geometry(self.models)
 
+    @classmethod
+    def from_models(cls, models):
+        matrices = np.array([m.matrix_world for m in models], dtype=float)
+        return cls(matrices[:, :3, 3].copy(), matrices, models)
+
 
 @dataclass
 class Shot:

@@ -14,7 +14,6 @@ Blender facts met here (same on 4.2 LTS, 4.5 LTS and 5.0.1 unless noted):
   last frame had them: ``bake`` sets the frame again afterwards.
 """
 
-import contextlib
 import time
 from dataclasses import dataclass
 
@@ -23,6 +22,8 @@ import numpy as np
 
 from ..core.rotations import matrices_to_quaternions
 from ..errors import CamDodgeError
+from .camera import current_camera_model
+from .frames import kept_frame
 from .progress import Progress
 
 WORLD_COLLECTION_NAME = "RigidBodyWorld"
@@ -32,21 +33,16 @@ WORLD_COLLECTION_NAME = "RigidBodyWorld"
 class BakeResult:
     seconds: float
     frames: int
+    recording: object = None  # BakeRecording: what the bake showed, frame by frame
+
+
+# scene.session_uid -> BakeRecording of this session's last bake (not saved with the file)
+_last_bakes = {}
 
 
 def scene_fps(scene):
     """Frames per second of the scene (fps / fps_base)."""
     return scene.render.fps / scene.render.fps_base
-
-
-@contextlib.contextmanager
-def kept_frame(scene):
-    """Put the scene's frame (and subframe) back afterwards, also when something fails."""
-    frame, subframe = scene.frame_current, scene.frame_subframe
-    try:
-        yield
-    finally:
-        scene.frame_set(frame, subframe=subframe)
 
 
 def ensure_world(scene, journal=None):
@@ -119,30 +115,85 @@ def prepare_bake(scene, frame_start=None, frame_end=None):
     return cache
 
 
-class _ResimulationProbe:
-    """Tells whether a bake simulated or played frames back (``frame_change_post``).
+class BakeRecording:
+    """What a bake showed, frame by frame: every body's position and the scene's camera.
 
-    A true simulation starts from an outdated, emptied cache: at the bake's first frame
-    (the cache start) ``is_outdated`` still reads True. A playback finds every frame cached.
+    Recorded in ``frame_change_post`` while the bake steps (the bodies show the frame just
+    simulated), so nothing has to be read back from the cache afterwards, frame by frame.
+    ``positions_of`` gives the rows of some of the bodies; ``matches`` checks the recording
+    still is what the cache holds (one frame read back).
     """
 
-    def __init__(self, cache, progress_meter=None, frames=0):
+    def __init__(self, scene, cache):
+        self.scene = scene
         self.cache = cache
-        self.first_seen = None
-        self.meter = progress_meter
-        self.frames = frames
-        self.done = 0
+        bodies = scene.rigidbody_world.collection.objects
+        self.reader = MatrixReader(bodies, list(bodies))
+        self.column = {o.as_pointer(): i for i, o in enumerate(self.reader.objects)}
+        self.first = cache.frame_start
+        frames = cache.frame_end - cache.frame_start + 1
+        self.positions = np.full((frames, len(self.column), 3), np.nan)
+        self.camera = scene.camera
+        self.camera_models = [None] * frames
+        self.first_seen = None  # (frame, cache.is_outdated) at the first frame stepped
 
     def __call__(self, scene, *_args):
         if self.first_seen is None:
             self.first_seen = (scene.frame_current, self.cache.is_outdated)
-        self.done += 1
-        if self.meter is not None:
-            self.meter.update(min(self.done, self.frames))
+        index = scene.frame_current - self.first
+        if 0 <= index < len(self.positions):
+            self.positions[index] = self.reader.positions()
+            if self.camera is not None:
+                self.camera_models[index] = current_camera_model(self.camera, scene)
 
     @property
     def resimulated(self):
+        """A true simulation starts from an outdated, emptied cache: at the bake's first
+        frame (the cache start) ``is_outdated`` still reads True. A playback finds every
+        frame cached."""
         return self.first_seen is not None and self.first_seen == (self.cache.frame_start, True)
+
+    def complete(self):
+        return not np.isnan(self.positions).any()
+
+    def positions_of(self, objects, frames):
+        """(F,N,3) positions of ``objects`` at ``frames``, or None if not all recorded."""
+        columns = [self.column.get(o.as_pointer()) for o in objects]
+        rows = np.asarray(frames) - self.first
+        if None in columns or rows.min() < 0 or rows.max() >= len(self.positions):
+            return None
+        found = self.positions[rows][:, columns]
+        return None if np.isnan(found).any() else found
+
+    def camera_models_at(self, camera, frames):
+        rows = np.asarray(frames) - self.first
+        if camera != self.camera or rows.min() < 0 or rows.max() >= len(self.positions):
+            return None
+        models = [self.camera_models[r] for r in rows]
+        return None if any(m is None for m in models) else models
+
+    def matches(self, scene):
+        """True when the cache still holds this bake: same range, baked, same last frame.
+
+        One frame is read back (any change to the shot since shows in its end), and the
+        camera there is compared too (a camera edited after the bake is re-read)."""
+        cache = scene.rigidbody_world.point_cache if scene.rigidbody_world else None
+        last = self.first + len(self.positions) - 1
+        if cache is None or not cache.is_baked or not self.complete():
+            return False
+        if (cache.frame_start, cache.frame_end) != (self.first, last):
+            return False
+        try:
+            with kept_frame(scene):
+                scene.frame_set(last)
+                now = self.reader.positions()
+                camera = current_camera_model(self.camera, scene) if self.camera else None
+        except (CamDodgeError, ReferenceError):  # a body or the camera was deleted since
+            return False
+        if not np.array_equal(now, self.positions[-1]):
+            return False
+        recorded = self.camera_models[-1]
+        return camera is None or np.array_equal(camera.matrix_world, recorded.matrix_world)
 
 
 def bake(scene=None, *, frame_start=None, frame_end=None, progress=True):
@@ -159,26 +210,45 @@ def bake(scene=None, *, frame_start=None, frame_end=None, progress=True):
     frames = cache.frame_end - cache.frame_start + 1
     original_frame = scene.frame_current
     began = time.perf_counter()
+    recording = BakeRecording(scene, cache)
     with Progress("Baking rigid bodies", frames, quiet=not progress) as meter:
-        probe = _ResimulationProbe(cache, meter, frames)
-        bpy.app.handlers.frame_change_post.append(probe)
+
+        def on_frame(*args):
+            recording(*args)
+            meter.update(min(scene.frame_current - cache.frame_start + 1, frames))
+
+        bpy.app.handlers.frame_change_post.append(on_frame)
         try:
             with bpy.context.temp_override(scene=scene, point_cache=cache):
                 bpy.ops.ptcache.bake(bake=True)
         finally:
-            bpy.app.handlers.frame_change_post.remove(probe)
+            bpy.app.handlers.frame_change_post.remove(on_frame)
     seconds = time.perf_counter() - began
     # Always: the bake puts frame_current back but leaves animated objects (the camera) where
     # its last frame had them.
     scene.frame_set(original_frame)
     if not cache.is_baked:
         raise CamDodgeError("The rigid body bake did not complete")
-    if not probe.resimulated:
+    if not recording.resimulated:
         raise CamDodgeError(
             "The rigid body bake played cached frames back instead of simulating "
-            f"(first frame seen: {probe.first_seen}); free the bake and try again"
+            f"(first frame seen: {recording.first_seen}); free the bake and try again"
         )
-    return BakeResult(seconds=seconds, frames=frames)
+    _last_bakes[scene.session_uid] = recording
+    return BakeResult(seconds=seconds, frames=frames, recording=recording)
+
+
+def forget_bakes():
+    """A new file: the recordings of the old one describe nothing any more."""
+    _last_bakes.clear()
+
+
+def last_bake(scene):
+    """The recording of this session's last bake of ``scene`` if the cache still holds it."""
+    recording = _last_bakes.get(scene.session_uid)
+    if recording is None or not recording.matches(scene):
+        return None
+    return recording
 
 
 def free_bake(scene=None):

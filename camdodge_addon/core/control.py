@@ -139,14 +139,7 @@ def danger_set(positions, cam_positions, settings, fps, substeps, *, radius_fact
     from the plain one (pushed fragments knock into others), so the set errs on the large
     side. PATH is screened as CONE (the plain bake's camera is the one the pass will see).
     """
-    wide = StepSettings(
-        **{
-            **settings.__dict__,
-            "safety_radius": radius_factor * settings.safety_radius,
-            "camera_speed": speed_factor * settings.camera_speed,
-            "mode": "CONE" if settings.mode == "PATH" else settings.mode,
-        }
-    )
+    wide = _widened(settings, radius_factor, speed_factor)
     count = positions.shape[1]
     danger = np.zeros(count, dtype=bool)
     grounded = np.zeros(count, dtype=bool)
@@ -170,6 +163,43 @@ def danger_set(positions, cam_positions, settings, fps, substeps, *, radius_fact
         )
         danger |= candidate & ~grounded
     return danger
+
+
+def _widened(settings, radius_factor, speed_factor):
+    return StepSettings(
+        **{
+            **settings.__dict__,
+            "safety_radius": radius_factor * settings.safety_radius,
+            "camera_speed": speed_factor * settings.camera_speed,
+            "mode": "CONE" if settings.mode == "PATH" else settings.mode,
+        }
+    )
+
+
+def launch_danger_set(
+    positions, velocities, camera_position, settings, horizon, *, radius_factor, speed_factor
+):
+    """Fragments the launch state (N,3 positions and velocities) sends near the camera.
+
+    The same prediction and the same widening as ``danger_set``, from one state instead of
+    a whole plain bake: no bake is needed first. Fragments knocked into danger later by
+    collisions are missed; the dodge finds them as candidates without motors and runs the
+    pass again with motors for them.
+    """
+    wide = _widened(settings, radius_factor, speed_factor)
+    candidate, _ = collision_prospect(
+        positions,
+        velocities,
+        camera_position,
+        camera_speed=wide.camera_speed,
+        gravity=wide.gravity,
+        ground_z=wide.ground_z,
+        safety_radius=wide.safety_radius,
+        fragment_radius=wide.radii,
+        mode=wide.mode,
+        horizon=horizon,
+    )
+    return candidate
 
 
 def replay_candidates(positions, cam_positions, delta_v, settings, fps, substeps, first_free):

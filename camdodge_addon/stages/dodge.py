@@ -15,14 +15,12 @@ import numpy as np
 
 from .. import session
 from ..blender import motors, world
-from ..blender.camera import current_camera_model
 from ..blender.journal import Journal
 from ..blender.shot import CameraTrack, Shot, shot_fragments
-from ..blender.world import MatrixReader
 from ..core import control, metrics
 from ..settings import DodgeOptions
 from .controller import Controller
-from .live import stop_live
+from .live import launch_velocities, stop_live
 
 # How much the plain bake's danger set over-reaches (radius, camera speed): the steered run
 # differs from the plain one (pushed fragments knock into others). On the three shipped shots
@@ -30,6 +28,9 @@ from .live import stop_live
 # with a third fewer motors than 2 and 1.5 (fragments without one are warned about).
 DANGER_RADIUS_FACTOR = 1.5
 DANGER_SPEED_FACTOR = 1.25
+# A fragment knocked into danger without motors gets them and the pass runs again, at most
+# this many passes in all (then a warning names them).
+MAX_PASSES = 3
 
 
 @dataclasses.dataclass
@@ -43,14 +44,15 @@ class DodgeResult:
     candidates_per_frame: list = dataclasses.field(default_factory=list)
     touched: int = 0
     effort_dv: float = 0.0
-    hits_before: int = 0
+    hits_before: int | None = 0  # None: no plain bake was needed, the "before" is not measured
     hits_after: int = 0
-    clip_before: int = 0
+    clip_before: int | None = 0
     clip_after: int = 0
     rebake_max_deviation_m: float = float("nan")
     plain_bake_seconds: float = 0.0
-    control_seconds: float = 0.0
+    control_seconds: float = 0.0  # the steered pass (all of them, see reruns)
     verify_seconds: float = 0.0
+    reruns: int = 0  # passes run again for fragments knocked into danger without motors
     warnings: list = dataclasses.field(default_factory=list)
 
     def to_dict(self):
@@ -63,54 +65,28 @@ def shot_metrics(positions, radii, cam_positions, cam_matrices, geometry, protec
     return int(hits.sum()), int(clip.sum())
 
 
-class _PositionRecorder:
-    """Records the fragments' positions at ``frames`` while a bake steps through them.
-
-    Saves reading the baked cache back afterwards (a frame_set per frame): in
-    ``frame_change_post`` the fragments show the frame just simulated.
-    """
-
-    def __init__(self, shot, with_camera=False):
-        self.reader = MatrixReader(shot.scene.rigidbody_world.collection.objects, shot.fragments)
-        self.first = int(shot.frames[0])
-        self.positions = np.full((len(shot.frames), len(shot.fragments), 3), np.nan)
-        self.camera = shot.camera if with_camera else None
-        self.camera_models = [None] * len(shot.frames)
-
-    def __call__(self, scene, depsgraph=None):
-        index = scene.frame_current - self.first
-        if 0 <= index < len(self.positions):
-            self.positions[index] = self.reader.positions()
-            if self.camera is not None:
-                self.camera_models[index] = current_camera_model(self.camera, scene)
-
-    def complete(self):
-        return not np.isnan(self.positions).any()
-
-    def camera_track(self):
-        """The camera as the bake showed it (a CameraTrack), or None if incomplete."""
-        if self.camera is None or any(m is None for m in self.camera_models):
-            return None
-        matrices = np.array([m.matrix_world for m in self.camera_models], dtype=float)
-        return CameraTrack(matrices[:, :3, 3].copy(), matrices, self.camera_models)
-
-
-def _baked_positions(shot, progress, with_camera=False):
+def _baked_positions(shot, progress):
     """Bake (a true simulation); returns (seconds, positions (F,N,3) at the shot's frames,
-    the recorder)."""
-    recorder = _PositionRecorder(shot, with_camera)
-    bpy.app.handlers.frame_change_post.append(recorder)
-    try:
-        seconds = world.bake(shot.scene, progress=progress).seconds
-    finally:
-        bpy.app.handlers.frame_change_post.remove(recorder)
-    if recorder.complete():
-        return seconds, recorder.positions, recorder
-    return seconds, _positions(shot), recorder
+    the camera over them as the bake showed it, or None)."""
+    baked = world.bake(shot.scene, progress=progress)
+    positions = baked.recording.positions_of(shot.fragments, shot.frames)
+    models = baked.recording.camera_models_at(shot.camera, shot.frames)
+    track = None if models is None else CameraTrack.from_models(models)
+    if positions is None:  # not every frame was seen stepping: read the cache back
+        positions = _positions(shot)
+    return baked.seconds, positions, track
 
 
 def _positions(shot):
     return world.read_transforms(shot.fragments, shot.frames, scene=shot.scene)[0]
+
+
+def _recorded_or_read(shot):
+    """The cached shot's positions: from this session's recording of its bake when the cache
+    still holds it, else read back frame by frame."""
+    recording = world.last_bake(shot.scene)
+    positions = None if recording is None else recording.positions_of(shot.fragments, shot.frames)
+    return _positions(shot) if positions is None else positions
 
 
 # What dodge_steps yields before each stage (the modal operator's progress).
@@ -122,21 +98,20 @@ DODGE_STEPS = (
 )
 
 
-def dodge(scene=None, *, camera=None, verify=True, progress=True, **settings):
+def dodge(scene=None, *, camera=None, progress=True, **settings):
     """Steer the scene's fragments clear of the camera and bake the result.
 
-    Keyword settings override ``scene.camdodge.dodge``: k, camera_speed (m/s, 0 = measured),
-    safety_radius (m), margin (m), mode ("SPHERE", "CONE", "PATH"), paper_bookkeeping, cap,
-    cap_mode ("ACCELERATION", "FORCE"), scale_by_mass, use_impact_point, edge_weights
-    (right, left, top, bottom), frame_start, frame_end, actuate ("DANGER", "ALL").
+    Keyword settings (settings.DodgeOptions: k, camera_speed, safety_radius, mode, cap, ...,
+    verify) override the panel's ``scene.camdodge.dodge``.
 
     Bakes the plain shot first when it is not baked (the "before"), makes motors for the
-    fragments in danger, bakes the controlled pass, then (``verify``) re-simulates from the
-    keys alone, a second full bake, and reports the largest difference and its seconds.
+    fragments in danger, bakes the controlled pass, then (``verify``, off by default: the
+    pass is deterministic, which the tests check) re-simulates from the keys alone, a second
+    full bake, and reports the largest difference and its seconds.
     Returns a DodgeResult and stores a summary in ``scene.camdodge.results``. Dodging again
     replaces the earlier dodge.
     """
-    steps = dodge_steps(scene, camera=camera, verify=verify, progress=progress, **settings)
+    steps = dodge_steps(scene, camera=camera, progress=progress, **settings)
     try:
         while True:
             next(steps)
@@ -144,7 +119,7 @@ def dodge(scene=None, *, camera=None, verify=True, progress=True, **settings):
         return done.value
 
 
-def dodge_steps(scene=None, *, camera=None, verify=True, progress=True, **settings):
+def dodge_steps(scene=None, *, camera=None, progress=True, **settings):
     """``dodge`` one stage at a time: a generator yielding each stage's label (DODGE_STEPS)
     before it runs and returning the DodgeResult. Checks its input before the first yield;
     closing it early (Esc in the modal operator) puts the plain shot back.
@@ -162,13 +137,17 @@ def dodge_steps(scene=None, *, camera=None, verify=True, progress=True, **settin
     journal.add(lambda: _restore_plain(scene, was_baked))
     try:
         motors.remove_actuators(scene)
-        if had_dodge or not was_baked:
-            result.plain_bake_seconds, plain, recorder = _baked_positions(
-                shot, progress, with_camera=True
-            )
-            shot.track = recorder.camera_track() or shot.track
-        else:
-            plain = _positions(shot)
+        # The danger set comes from the launch state when it is keyed (no plain bake first),
+        # else from a plain bake; a plain shot already in the cache gives the "before".
+        launch = launch_velocities(scene, shot.fragments)  # None for a launch not keyed
+        if options.danger_from == "PLAIN":
+            launch = None
+        plain = None
+        if was_baked and not had_dodge:
+            plain = _recorded_or_read(shot)
+        elif launch is None:
+            result.plain_bake_seconds, plain, track = _baked_positions(shot, progress)
+            shot.track = track or shot.track
         yield DODGE_STEPS[1]
         track = shot.track
         camera_speed = options.resolve_camera_speed(shot.measured_camera_speed())
@@ -182,30 +161,17 @@ def dodge_steps(scene=None, *, camera=None, verify=True, progress=True, **settin
             masses=shot.masses,
             dt=1.0 / shot.fps,
         )
-        if options.k == 0 or options.cap == 0:  # the push is off: no motor would ever act
-            danger = np.zeros(len(shot.fragments), dtype=bool)
-        elif options.actuate == "ALL":
-            danger = np.ones(len(shot.fragments), dtype=bool)
-        else:
-            danger = control.danger_set(
-                plain,
-                track.positions,
-                step_settings,
-                shot.fps,
-                shot.substeps,
-                radius_factor=DANGER_RADIUS_FACTOR,
-                speed_factor=DANGER_SPEED_FACTOR,
-            )
-        result.actuated = int(danger.sum())
-        result.hits_before, result.clip_before = shot_metrics(
-            plain,
-            shot.radii,
-            track.positions,
-            track.matrices,
-            track.geometry,
-            options.safety_radius,
-        )
-        start_inside = np.linalg.norm(plain[0] - track.positions[0], axis=1) < (
+        danger = _danger(shot, options, step_settings, plain if launch is None else None, launch)
+        if plain is not None:
+            result.hits_before, result.clip_before = shot_metrics(
+                plain, shot.radii, track.positions, track.matrices, track.geometry,
+                options.safety_radius,
+            )  # fmt: skip
+            start = plain[0]
+        else:  # no plain bake was needed: the "before" is not measured
+            result.hits_before = result.clip_before = None
+            start = world.read_transforms(shot.fragments, shot.frames[:1], scene=scene)[0][0]
+        start_inside = np.linalg.norm(start - track.positions[0], axis=1) < (
             options.safety_radius + shot.radii
         )
         if start_inside.any():
@@ -213,35 +179,34 @@ def dodge_steps(scene=None, *, camera=None, verify=True, progress=True, **settin
                 f"{int(start_inside.sum())} fragment(s) start inside the camera's protected "
                 "sphere (is the camera inside the object?): they cannot be steered clear"
             )
-        bank = motors.MotorBank.create(
-            scene,
-            [f for f, d in zip(shot.fragments, danger, strict=True) if d],
-            control.push_axes(track.matrices),
-        )
-        controller = Controller(
-            shot,
-            bank,
-            options,
-            camera_speed=camera_speed,
-            camera_path=(shot.frames, track.positions),
-        )
+        controller = _arm(shot, danger, options, camera_speed, track)
         yield DODGE_STEPS[2]
-        session.attach(scene, controller)
-        try:
-            result.control_seconds, controlled, _ = _baked_positions(shot, progress)
-        finally:
-            session.detach(scene)
+        for attempt in range(MAX_PASSES):
+            if attempt:
+                controller = _arm(shot, danger, options, camera_speed, track)
+            session.attach(scene, controller)
+            try:
+                seconds, controlled, _ = _baked_positions(shot, progress)
+            finally:
+                session.detach(scene)
+            result.control_seconds += seconds
+            missed = controller.unactuated
+            if not missed.any() or attempt == MAX_PASSES - 1:
+                break
+            # Knocked into danger by others: give them motors too and steer once more.
+            danger = danger | missed
+            result.reruns += 1
+            motors.remove_actuators(scene)
+        result.actuated = int(danger.sum())
         if controller.unactuated.any():
             result.warnings.append(
                 f"{int(controller.unactuated.sum())} fragment(s) became candidates without a "
                 "motor (knocked into danger by others); dodge with actuate='ALL' if they hit"
             )
-        if verify:
+        if options.verify:
             yield DODGE_STEPS[3]
-            result.verify_seconds = world.bake(scene, progress=progress).seconds
-            # Read back from the baked cache: what plays and renders, checked against what
-            # the steered pass showed while it ran.
-            rebaked = _positions(shot)
+            # What the re-simulation showed, checked against what the steered pass showed.
+            result.verify_seconds, rebaked, _ = _baked_positions(shot, progress)
             result.rebake_max_deviation_m = float(np.abs(rebaked - controlled).max())
             controlled = rebaked
         result.hits_after, result.clip_after = shot_metrics(
@@ -256,6 +221,39 @@ def dodge_steps(scene=None, *, camera=None, verify=True, progress=True, **settin
         raise
     _store_results(scene, result)
     return result
+
+
+def _danger(shot, options, step_settings, plain, launch):
+    """(N,) bool: the fragments that get motors, from the plain bake or the launch state."""
+    count = len(shot.fragments)
+    if options.k == 0 or options.cap == 0:  # the push is off: no motor would ever act
+        return np.zeros(count, dtype=bool)
+    if options.actuate == "ALL":
+        return np.ones(count, dtype=bool)
+    factors = dict(radius_factor=DANGER_RADIUS_FACTOR, speed_factor=DANGER_SPEED_FACTOR)
+    if plain is not None:
+        return control.danger_set(
+            plain, shot.track.positions, step_settings, shot.fps, shot.substeps, **factors
+        )
+    positions, velocities = launch  # at the blast frame + 1, from the hand-off keys
+    index = int(np.clip(shot.blast_frame + 1 - shot.frames[0], 0, len(shot.frames) - 1))
+    horizon = max((shot.frames[-1] - shot.frames[index]) / shot.fps, 1.0 / shot.fps)
+    camera = shot.track.positions[index]
+    return control.launch_danger_set(
+        positions, velocities, camera, step_settings, horizon, **factors
+    )
+
+
+def _arm(shot, danger, options, camera_speed, track):
+    """Motors for the fragments in ``danger`` and the controller that drives them."""
+    bank = motors.MotorBank.create(
+        shot.scene,
+        [f for f, d in zip(shot.fragments, danger, strict=True) if d],
+        control.push_axes(track.matrices),
+    )
+    return Controller(
+        shot, bank, options, camera_speed=camera_speed, camera_path=(shot.frames, track.positions)
+    )
 
 
 def _restore_plain(scene, was_baked):
@@ -276,8 +274,10 @@ def _store_results(scene, result):
     nonzero = [c for c in history if c]
     out.candidates_start = nonzero[0] if nonzero else 0
     out.candidates_end = history[-1] if history else 0
-    out.hits_before, out.hits_after = result.hits_before, result.hits_after
-    out.clip_before, out.clip_after = result.clip_before, result.clip_after
+    unknown = -1  # the panel shows "not measured"
+    out.hits_before = unknown if result.hits_before is None else result.hits_before
+    out.clip_before = unknown if result.clip_before is None else result.clip_before
+    out.hits_after, out.clip_after = result.hits_after, result.clip_after
     out.touched = result.touched
     out.effort_dv = result.effort_dv
     dev = result.rebake_max_deviation_m

@@ -8,7 +8,7 @@ import bpy
 import numpy as np
 
 from ..blender import compat, motors, world
-from ..blender.shot import Shot, shot_fragments
+from ..blender.shot import CameraTrack, Shot, shot_fragments
 from ..core import control, metrics
 from ..errors import CamDodgeError
 from ..settings import DodgeOptions
@@ -36,6 +36,19 @@ def keyed_delta_v(scene, fragments, frames):
             direction = motors.motor_direction(empty)
             delta_v[:, column[fragment.name]] += (size * sign / mass * dt)[:, None] * direction
     return delta_v
+
+
+def _baked_positions(shot):
+    """(F,N,3) positions of the shot: from this session's recording of the bake when the
+    cache still holds it (the camera with it), else read back frame by frame."""
+    recording = world.last_bake(shot.scene)
+    if recording is not None:
+        positions = recording.positions_of(shot.fragments, shot.frames)
+        models = recording.camera_models_at(shot.camera, shot.frames)
+        if positions is not None and models is not None:
+            shot.track = CameraTrack.from_models(models)
+            return positions
+    return world.read_transforms(shot.fragments, shot.frames, scene=shot.scene)[0]
 
 
 def _step_curve(fcurve, frames):
@@ -72,7 +85,7 @@ def evaluate(scene=None, *, camera=None, plain_positions=None, **settings):
             f"cache {cache.frame_start}-{cache.frame_end}: bake the whole range first"
         )
     shot = Shot.open(scene, camera)
-    positions, _ = world.read_transforms(shot.fragments, shot.frames, scene=scene)
+    positions = _baked_positions(shot)
     track = shot.track
     delta_v = keyed_delta_v(scene, shot.fragments, shot.frames)
     summary = metrics.summarize(

@@ -91,6 +91,8 @@ class CAMDODGE_PT_dodge(CamDodgePanel, bpy.types.Panel):
         layout.prop(settings, "scale_by_mass")
         layout.prop(settings, "use_impact_point")
         layout.prop(settings, "edge_weights", text="Right/Left/Top/Bottom")
+        layout.prop(settings, "danger_from")
+        layout.prop(settings, "verify")
         row = layout.row(align=True)
         row.operator("camdodge.dodge", icon="CON_CAMERASOLVER")
         row.operator("camdodge.clear_dodge", text="", icon="X")
@@ -113,8 +115,8 @@ class CAMDODGE_PT_results(CamDodgePanel, bpy.types.Panel):
         rows = (
             ("Fragments", f"{results.fragments}"),
             ("Candidates start/end", f"{results.candidates_start} / {results.candidates_end}"),
-            ("Camera hits", f"{results.hits_before} -> {results.hits_after}"),
-            ("Clip intrusions", f"{results.clip_before} -> {results.clip_after}"),
+            ("Camera hits", f"{_before(results.hits_before)} -> {results.hits_after}"),
+            ("Clip intrusions", f"{_before(results.clip_before)} -> {results.clip_after}"),
             ("Fragments pushed", f"{results.touched}"),
             ("Added velocity", f"{results.effort_dv:.2f} m/s"),
         )
@@ -125,6 +127,10 @@ class CAMDODGE_PT_results(CamDodgePanel, bpy.types.Panel):
         for label, value in rows:
             grid.label(text=label)
             grid.label(text=value)
+
+
+def _before(count):
+    return "not measured" if count < 0 else f"{count}"
 
 
 classes = (

@@ -24,13 +24,6 @@ class CAMDODGE_OT_dodge(StepModalMixin, bpy.types.Operator):
     bl_label = "Dodge Camera"
     bl_options = {"REGISTER", "UNDO"}
 
-    verify: bpy.props.BoolProperty(
-        name="Verify by Re-simulation",
-        description="Simulate the shot again from the keys alone (a second bake) and report "
-        "the largest difference to the steered pass",
-        default=True,
-    )
-
     _cancel_message = "Dodge cancelled: the plain shot is back"
 
     poll = classmethod(_dodge_poll)
@@ -38,7 +31,7 @@ class CAMDODGE_OT_dodge(StepModalMixin, bpy.types.Operator):
     def execute(self, context):
         from ...stages.dodge import dodge
 
-        status, result = run_reported(self, dodge, context.scene, verify=self.verify)
+        status, result = run_reported(self, dodge, context.scene)
         if result is not None:
             self._report_done(result)
         return status
@@ -46,16 +39,20 @@ class CAMDODGE_OT_dodge(StepModalMixin, bpy.types.Operator):
     def _steps(self, context):
         from ...stages.dodge import DODGE_STEPS, dodge_steps
 
-        total = len(DODGE_STEPS) - (0 if self.verify else 1)
-        return dodge_steps(context.scene, verify=self.verify), total
+        total = len(DODGE_STEPS) - (0 if context.scene.camdodge.dodge.verify else 1)
+        return dodge_steps(context.scene), total
 
     def _report_done(self, result):
         self.report(
             {"INFO"},
-            f"Dodged: hits {result.hits_before} -> {result.hits_after}, clip intrusions "
-            f"{result.clip_before} -> {result.clip_after}, {result.touched} fragment(s) pushed"
-            + _verify_note(result),
+            f"Dodged: hits {_before(result.hits_before)} -> {result.hits_after}, clip "
+            f"intrusions {_before(result.clip_before)} -> {result.clip_after}, "
+            f"{result.touched} fragment(s) pushed" + _verify_note(result),
         )
+
+
+def _before(count):
+    return "(not measured)" if count is None else count
 
 
 def _verify_note(result):
