@@ -1,0 +1,104 @@
+"""The dodge's fast paths give the results of the slow ones.
+
+- The danger set from the launch state: no plain bake first, the same shot whether or not a
+  plain bake is in the cache, and a second pass only for fragments knocked into danger.
+- The bake's own recording instead of reading the cache back frame by frame: the same
+  numbers, and never a stale recording (an edit after the bake is read anew).
+"""
+
+import numpy as np
+import pytest
+from helpers_scene import build_paper_shot
+from test_round_trips import BakeWatch
+
+FRAMES = 48
+PAPER_DODGE = {"mode": "CONE", "k": 3.0, "camera_speed": 1.0, "safety_radius": 0.35}
+
+
+def _positions(scene, fragments):
+    from camdodge_addon.blender import world
+
+    frames = np.arange(scene.frame_start, scene.frame_end + 1)
+    return world.read_transforms(fragments, frames, scene=scene)[0]
+
+
+def test_dodge_without_a_plain_bake_is_one_bake_and_the_same_shot(scene):
+    from camdodge_addon import api
+
+    scene, fragments = build_paper_shot(count=125, frame_end=FRAMES, bake=False)
+    with BakeWatch(scene).watching() as watch:
+        first = api.dodge(scene, progress=False, **PAPER_DODGE)
+    watch.assert_resimulated(1 + first.reruns)  # the steered pass(es), no plain bake
+    assert len(watch.starts) == 1 + first.reruns
+    assert first.hits_before is None and first.plain_bake_seconds == 0.0
+    assert first.hits_after == 0 and first.clip_after == 0
+    dodged = _positions(scene, fragments)
+    # From a baked plain shot the danger set is the same (the launch's): so is the shot,
+    # and now the "before" is measured from the cache.
+    api.clear_dodge(scene, progress=False)
+    second = api.dodge(scene, progress=False, **PAPER_DODGE)
+    assert second.hits_before > 0
+    assert second.actuated == first.actuated
+    np.testing.assert_array_equal(_positions(scene, fragments), dodged)
+
+
+def test_a_fragment_knocked_into_danger_gets_motors_and_a_second_pass(scene, monkeypatch):
+    from camdodge_addon import api
+    from camdodge_addon.core import control
+
+    scene, _ = build_paper_shot(count=125, frame_end=FRAMES, bake=False)
+    # A launch prediction that misses every fragment: all the pass's candidates lack motors.
+    monkeypatch.setattr(
+        control, "launch_danger_set", lambda positions, *a, **k: np.zeros(len(positions), bool)
+    )
+    result = api.dodge(scene, progress=False, **PAPER_DODGE)
+    assert result.reruns >= 1
+    assert result.actuated > 0 and result.hits_after == 0
+    assert not any("without a motor" in w for w in result.warnings)
+
+
+def test_danger_from_plain_bakes_the_plain_shot_first(scene):
+    from camdodge_addon import api
+
+    scene, _ = build_paper_shot(count=125, frame_end=FRAMES, bake=False)
+    with BakeWatch(scene).watching() as watch:
+        result = api.dodge(scene, progress=False, danger_from="PLAIN", **PAPER_DODGE)
+    watch.assert_resimulated(2)
+    assert result.plain_bake_seconds > 0 and result.hits_before > 0 and result.hits_after == 0
+
+
+@pytest.fixture
+def baked(scene):
+    return build_paper_shot(count=27, frame_end=24)
+
+
+def test_evaluate_from_the_recording_equals_reading_the_cache(baked, monkeypatch):
+    from camdodge_addon import api
+    from camdodge_addon.blender import world
+
+    scene, _ = baked
+    assert world.last_bake(scene) is not None
+    recorded = api.evaluate(scene, **PAPER_DODGE)
+    monkeypatch.setattr(world, "last_bake", lambda scene: None)
+    read_back = api.evaluate(scene, **PAPER_DODGE)
+    assert recorded.keys() == read_back.keys()
+    for key in recorded:
+        np.testing.assert_equal(recorded[key], read_back[key], err_msg=key)
+
+
+def test_a_recording_is_not_used_once_the_shot_or_camera_changed(baked):
+    from camdodge_addon import api
+    from camdodge_addon.blender import world
+
+    scene, _ = baked
+    assert world.last_bake(scene) is not None
+    before = api.evaluate(scene, **PAPER_DODGE)
+    camera = scene.camera
+    camera.delta_location = (0.0, 0.0, 3.0)  # 3 m up, keys kept: the debris misses it
+    assert world.last_bake(scene) is None
+    after = api.evaluate(scene, **PAPER_DODGE)
+    assert before["hits"] > 0 and after["hits"] == 0
+    camera.delta_location = (0.0, 0.0, 0.0)
+    assert world.last_bake(scene) is not None  # the same shot and camera again
+    api.free_bake(scene)
+    assert world.last_bake(scene) is None
