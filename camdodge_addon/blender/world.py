@@ -49,8 +49,12 @@ def ensure_world(scene, journal=None):
     """The scene's rigid body world with a collection, made if missing (noted in ``journal``)."""
     world = scene.rigidbody_world
     if world is None:
+        import _bpy
+
+        # The C entry behind bpy.ops: the Python wrapper updates the view layer before and
+        # after, which costs more than the world itself with thousands of objects.
         with bpy.context.temp_override(scene=scene):
-            bpy.ops.rigidbody.world_add()
+            _bpy.ops.call("RIGIDBODY_OT_world_add", {}, "EXEC_DEFAULT")
         world = scene.rigidbody_world
         if journal is not None:
             journal.add(lambda: remove_world(scene))

@@ -30,16 +30,20 @@ def clear_launch_keys(obj):
         compat.remove_fcurve(obj, "rotation_quaternion", index)
 
 
-def set_rest(obj, location, quaternion):
-    obj[tags.REST_LOCATION] = list(map(float, location))
-    obj[tags.REST_ROTATION] = list(map(float, quaternion))
-    obj.location = location
-    if obj.rotation_mode == "QUATERNION":
-        obj.rotation_quaternion = quaternion
-    elif obj.rotation_mode == "XYZ":
-        obj.rotation_euler = rotations.quaternions_to_euler_xyz(
-            np.asarray(quaternion)[None], compatible_with=np.array(obj.rotation_euler)[None]
-        )[0]
+def set_rests(objects, locations, quaternions):
+    """Put each object at its rest pose and remember it (the Euler angles in one go)."""
+    current = np.array([tuple(o.rotation_euler) for o in objects]).reshape(-1, 3)
+    eulers = rotations.quaternions_to_euler_xyz(quaternions, compatible_with=current)
+    for obj, location, quaternion, euler in zip(
+        objects, locations, quaternions, eulers, strict=True
+    ):
+        obj[tags.REST_LOCATION] = list(map(float, location))
+        obj[tags.REST_ROTATION] = list(map(float, quaternion))
+        obj.location = location
+        if obj.rotation_mode == "QUATERNION":
+            obj.rotation_quaternion = quaternion
+        elif obj.rotation_mode == "XYZ":
+            obj.rotation_euler = euler
 
 
 def write_handoff_keys(fragments, rest_loc, rest_quat, velocities, omegas, start, fps, warnings):
@@ -52,9 +56,9 @@ def write_handoff_keys(fragments, rest_loc, rest_quat, velocities, omegas, start
     turned_quat = turned * np.where(np.sum(turned * rest_quat, axis=1) < 0.0, -1.0, 1.0)[:, None]
     key_frames = (start, start + 1)
     skipped_spin = []
+    set_rests(fragments, rest_loc, rest_quat)
     for i, obj in enumerate(fragments):
         clear_launch_keys(obj)
-        set_rest(obj, rest_loc[i], rest_quat[i])
         for axis in range(3):
             fcurve = compat.ensure_fcurve(obj, "location", axis)
             compat.set_keys(fcurve, key_frames, (rest_loc[i, axis], moved[i, axis]))
@@ -83,9 +87,9 @@ def write_field_launch(scene, world, fragments, rest_loc, rest_quat, center, spe
     Returns the velocities the field gives (strength / (mass * fps^2) along each ray), with
     the strength chosen so a fragment of the mean mass gets ``speed``.
     """
-    for i, obj in enumerate(fragments):
+    set_rests(fragments, rest_loc, rest_quat)
+    for obj in fragments:
         clear_launch_keys(obj)
-        set_rest(obj, rest_loc[i], rest_quat[i])
         fcurve = compat.ensure_fcurve(obj, "rigid_body.kinematic", 0)
         compat.set_keys(fcurve, (start, start + 1), (1.0, 0.0), interpolation="CONSTANT")
     masses = np.array([o.rigid_body.mass for o in fragments])
