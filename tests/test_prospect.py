@@ -184,7 +184,7 @@ def test_matches_brute_force_on_random_trajectories(mode, gravity):
     options = dict(camera_speed=speed, gravity=gravity, ground_z=0.0, safety_radius=0.5)
     candidate, tau = collision_prospect(
         positions, velocities, CAMERA, mode=mode, fragment_radius=fragment_radius,
-        horizon=3.0, **options,
+        fragment_extent=fragment_radius, horizon=3.0, **options,
     )  # fmt: skip
     t_ground = ground_time(
         positions, velocities, gravity=gravity, ground_z=0.0, fragment_radius=fragment_radius,

@@ -6,19 +6,25 @@ and the replay of a baked shot's candidates all call these, so they see the same
 - ``end_velocities``: Bullet stores no velocities, so they come from the last two positions.
   A finite difference is the mean velocity over the step; Bullet's n semi-implicit substeps
   end it faster by a*dt*(n-1)/(2n) for the acceleration a of that step (gravity plus push).
-- ``ControlStep``: per step, which fragments are landed, which are collision candidates
-  (``core.prospect``) and the push each candidate gets (``core.steering``).
+- ``ControlStep``: per step, which fragments have come to rest (``core.extent``), which
+  are collision candidates (``core.prospect``) and the push each candidate gets
+  (``core.steering``).
+
+A fragment's lowest point is its real extent below its centre in its current orientation
+(``core.extent.lowest_depths`` from its world matrix and support points); without support
+points the centre stands for it (the longest flight: the safe side).
 """
 
 from dataclasses import dataclass, field
 
 import numpy as np
 
+from .extent import REST_TOLERANCE_M, at_rest, lowest_depths
 from .prospect import ProspectTracker, collision_prospect
 from .steering import steering_forces
 
-# Fragments whose lowest point is this close to the ground count as landed (metres).
-GROUND_TOLERANCE_M = 0.02
+# Fragments whose lowest point is this close to the ground touch it (metres).
+GROUND_TOLERANCE_M = REST_TOLERANCE_M
 WORLD_AXES = ((1.0, 0.0, 0.0), (0.0, 1.0, 0.0), (0.0, 0.0, 1.0))
 
 
@@ -33,9 +39,25 @@ def end_velocities(previous, positions, fps, *, gravity, substeps, pushes=0.0):
     return mean + (np.asarray(gravity) + pushes) * dt * factor
 
 
-def landed(positions, radii, ground_z):
-    """(N,) bool: the fragment's lowest point is at the ground."""
-    return positions[:, 2] - radii <= ground_z + GROUND_TOLERANCE_M
+def extents(settings, linear):
+    """(N,) depth of each fragment's lowest point below its centre (0 without support points
+    or matrices: the centre stands for the fragment)."""
+    if settings.support is None or linear is None:
+        return np.zeros(len(settings.radii))
+    return np.maximum(lowest_depths(linear, settings.support), 0.0)
+
+
+def on_ground(positions, velocities, depths, ground_z):
+    """(N,) bool: the lowest point is on the ground and the fragment is not rising off it
+    (sliding, rolling or resting)."""
+    touching = positions[:, 2] - depths <= ground_z + GROUND_TOLERANCE_M
+    return touching & (np.asarray(velocities)[:, 2] <= 0.5)
+
+
+def landed(positions, velocities, depths, ground_z):
+    """(N,) bool: the fragment has come to rest on the ground (its real lowest point on it,
+    nearly still). Flying low is not landed."""
+    return at_rest(positions, velocities, depths, ground_z)
 
 
 @dataclass
@@ -58,6 +80,7 @@ class StepSettings:
     use_impact_point: bool = False
     edge_weights: tuple = (1.0, 1.0, 1.0, 1.0)
     path_margin_rate: float = 0.5
+    support: np.ndarray | None = None  # (N,K,3) support points about the centres, or None
 
     @classmethod
     def from_options(cls, options, **shot):
@@ -85,10 +108,23 @@ class ControlStep:
         )
         self.grounded = np.zeros(self.count, dtype=bool)
 
-    def candidates(self, positions, velocities, camera_position, horizon, camera_path=None):
-        """(candidate (N,) bool, tau_c (N,) s) for the state at one step."""
+    def candidates(
+        self, positions, velocities, camera_position, horizon, camera_path=None, *,
+        linear=None, free=None,
+    ):  # fmt: skip
+        """(candidate (N,) bool, tau_c (N,) s) for the state at one step.
+
+        ``linear`` (N,3,3): the fragments' world matrices without translation, for their
+        real lowest points; ``free`` (N,) bool: fragments already moving freely (others,
+        still animated, are neither tested nor dropped).
+        """
         s = self.settings
-        self.grounded |= landed(positions, s.radii, s.ground_z)
+        depths = extents(s, linear)
+        rest = landed(positions, velocities, depths, s.ground_z)
+        sliding = on_ground(positions, velocities, depths, s.ground_z) & ~rest
+        if free is not None:
+            rest &= free
+        self.grounded |= rest
         mode = s.mode
         if mode == "PATH" and camera_path is None:
             mode = "CONE"  # the future of a camera in a user's hands is unknown
@@ -97,11 +133,14 @@ class ControlStep:
             velocities,
             camera_position,
             grounded=self.grounded,
+            skip=None if free is None else ~free,
+            sliding=sliding,
             camera_speed=s.camera_speed,
             gravity=s.gravity,
             ground_z=s.ground_z,
             safety_radius=s.safety_radius,
             fragment_radius=s.radii,
+            fragment_extent=depths,
             mode=mode,
             horizon=horizon,
             camera_path=camera_path,
@@ -132,12 +171,17 @@ class ControlStep:
         return steer.forces / np.asarray(s.masses, dtype=float)[:, None]
 
 
-def danger_set(positions, cam_positions, settings, fps, substeps, *, radius_factor, speed_factor):
+def danger_set(
+    positions, cam_positions, settings, fps, substeps, *, radius_factor, speed_factor,
+    linear=None,
+):  # fmt: skip
     """Fragments a plain bake (F,N,3) shows could come near the camera, by the prediction.
 
     Tested at every frame with a wider radius and a faster camera: the steered run differs
     from the plain one (pushed fragments knock into others), so the set errs on the large
     side. PATH is screened as CONE (the plain bake's camera is the one the pass will see).
+    ``linear`` (F,N,3,3): the fragments' world matrices without translation (their real
+    lowest points); None: the centres.
     """
     wide = StepSettings(
         **{
@@ -155,7 +199,8 @@ def danger_set(positions, cam_positions, settings, fps, substeps, *, radius_fact
         velocities = end_velocities(
             positions[i - 1], positions[i], fps, gravity=wide.gravity, substeps=substeps
         )
-        grounded |= landed(positions[i], wide.radii, wide.ground_z)
+        depths = extents(wide, None if linear is None else linear[i])
+        grounded |= landed(positions[i], velocities, depths, wide.ground_z)
         candidate, _ = collision_prospect(
             positions[i],
             velocities,
@@ -165,6 +210,7 @@ def danger_set(positions, cam_positions, settings, fps, substeps, *, radius_fact
             ground_z=wide.ground_z,
             safety_radius=wide.safety_radius,
             fragment_radius=wide.radii,
+            fragment_extent=depths,
             mode=wide.mode,
             horizon=max((len(positions) - 1 - i) * dt, dt),
         )
@@ -172,19 +218,23 @@ def danger_set(positions, cam_positions, settings, fps, substeps, *, radius_fact
     return danger
 
 
-def replay_candidates(positions, cam_positions, delta_v, settings, fps, substeps, first_free):
+def replay_candidates(
+    positions, cam_positions, delta_v, settings, fps, substeps, first_free, linear=None
+):
     """Candidates per frame as the controller's prediction sees the trajectories (F,N,3).
 
     ``delta_v`` (F,N,3): the velocity the pushes added over the step into each frame.
     ``first_free``: index of the first frame after a free step (the launch hand-off before
-    it is kinematic). The count at frame i is the controller's decision for the step into
-    frame i + 1, made from the state of frame i.
+    it is kinematic), one for all or (N,) per fragment. The count at frame i is the
+    controller's decision for the step into frame i + 1, made from the state of frame i.
+    ``linear`` (F,N,3,3): world matrices without translation (real lowest points).
     """
     frames = len(positions)
     step = ControlStep(settings, positions.shape[1])
     dt = 1.0 / fps
     history = [0] * frames
-    for i in range(max(first_free, 1), frames):
+    first_free = np.broadcast_to(np.asarray(first_free), (positions.shape[1],))
+    for i in range(max(int(first_free.min()), 1), frames):
         velocities = end_velocities(
             positions[i - 1],
             positions[i],
@@ -195,8 +245,9 @@ def replay_candidates(positions, cam_positions, delta_v, settings, fps, substeps
         )
         camera = cam_positions[i]
         candidate, _ = step.candidates(
-            positions[i], velocities, camera, max((frames - 1 - i) * dt, dt)
-        )
+            positions[i], velocities, camera, max((frames - 1 - i) * dt, dt),
+            linear=None if linear is None else linear[i], free=first_free <= i,
+        )  # fmt: skip
         history[i] = int(candidate.sum())
     return history
 

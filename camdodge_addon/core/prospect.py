@@ -358,6 +358,7 @@ def collision_prospect(
     ground_z,
     safety_radius,
     fragment_radius=0.0,
+    fragment_extent=0.0,
     mode="SPHERE",
     horizon=None,
     camera_path=None,
@@ -373,6 +374,10 @@ def collision_prospect(
         ground_z: ground plane height (m). Ground time uses each fragment's lowest point.
         safety_radius: camera protection radius r_safe (m): camera body + near clip distance.
         fragment_radius: fragment bounding radius (m), scalar or (N,); added to safety_radius.
+        fragment_extent: how far the fragment reaches below its centre in its current
+            orientation (m, scalar or (N,), ``core.extent.lowest_depths``): its lowest point
+            lands. 0 (the default) lands the centre, the longest flight; never pass the
+            bounding radius, with which debris flying low would look landed already.
         mode: "SPHERE" (paper: |P(tau)-C| <= V_cam*tau_G + r), "CONE" (|P(tau)-C| <= V_cam*tau
             + r) or "PATH" (|P(tau)-C(tau)| <= r + path_margin_rate*tau along camera_path),
             with r = safety_radius + fragment_radius, tau in [0, tau_G].
@@ -398,6 +403,7 @@ def collision_prospect(
     ground_z = _finite_scalar("ground_z", ground_z)
     safety_radius = _finite_scalar("safety_radius", safety_radius, minimum=0.0)
     fragment_radius = _per_fragment("fragment_radius", fragment_radius, n, minimum=0.0)
+    fragment_extent = _per_fragment("fragment_extent", fragment_extent, n)
     if mode != "PATH":
         camera_speed = _finite_scalar("camera_speed", camera_speed, minimum=0.0)
     if horizon is not None:
@@ -413,7 +419,7 @@ def collision_prospect(
     position_t = np.ascontiguousarray(positions.T)
     velocity_t = np.ascontiguousarray(velocities.T)
     tau_ground = _ground_time(
-        position_t[2], velocity_t[2], gravity[2], ground_z, fragment_radius, horizon
+        position_t[2], velocity_t[2], gravity[2], ground_z, fragment_extent, horizon
     )
     radius = safety_radius + fragment_radius
     if mode == "PATH":
@@ -486,6 +492,22 @@ def touching_ground(positions, *, ground_z, fragment_radius=0.0, tolerance=1e-3)
     return positions[:, 2] - fragment_radius - ground_z <= tolerance
 
 
+def _sliding_prospect(positions, velocities, camera_position, radius, kwargs):
+    """Debris skimming along the ground toward the camera: it keeps its height (gravity's
+    pull into the ground is held by it, no rise is lost), so it is predicted in a straight
+    line over the ground, without friction (the safe side), up to the horizon."""
+    options = dict(kwargs)
+    gravity = np.array(options.pop("gravity"), dtype=np.float64)
+    gravity[2] = 0.0
+    velocities = np.array(velocities, dtype=np.float64)
+    velocities[:, 2] = np.maximum(velocities[:, 2], 0.0)
+    options["ground_z"] = float(positions[:, 2].min()) - 1e6  # on it, it cannot land
+    return collision_prospect(
+        positions, velocities, camera_position, gravity=gravity, fragment_radius=radius,
+        **options,
+    )  # fmt: skip
+
+
 class ProspectTracker:
     """The paper's bookkeeping of collision candidates over the control steps of one shot.
 
@@ -522,8 +544,15 @@ class ProspectTracker:
             mask &= self.candidate
         return mask
 
-    def update(self, positions, velocities, camera_position, grounded=None, **prospect_kwargs):
-        """Test the fragments still in play; returns (candidate (N,) bool, tau_c (N,) s)."""
+    def update(
+        self, positions, velocities, camera_position, grounded=None, skip=None, sliding=None,
+        **prospect_kwargs,
+    ):  # fmt: skip
+        """Test the fragments still in play; returns (candidate (N,) bool, tau_c (N,) s).
+
+        ``grounded`` drops fragments for good; ``skip`` (N,) leaves some out of this step
+        only (still animated, not yet free); ``sliding`` (N,) marks fragments moving along
+        the ground, not resting: they are predicted along it (``_sliding_prospect``)."""
         positions = _finite_array("positions", positions, (3,), n=self.n)
         velocities = _finite_array("velocities", velocities, (3,), n=self.n)
         if grounded is not None:
@@ -533,15 +562,28 @@ class ProspectTracker:
         tested = self.tested_mask()
         if grounded is not None:
             tested &= ~grounded
+        if skip is not None:
+            tested &= ~np.asarray(skip, dtype=bool)
         idx = np.flatnonzero(tested)
         radius = prospect_kwargs.pop("fragment_radius", 0.0)
         radius = _per_fragment("fragment_radius", radius, self.n, minimum=0.0)
         if not np.isscalar(radius):
             radius = radius[idx]
+        extent = _per_fragment("fragment_extent", prospect_kwargs.pop("fragment_extent", 0.0),
+                               self.n)  # fmt: skip
+        if not np.isscalar(extent):
+            extent = extent[idx]
         sub_candidate, sub_tau = collision_prospect(
             positions[idx], velocities[idx], camera_position, fragment_radius=radius,
-            **prospect_kwargs,
+            fragment_extent=extent, **prospect_kwargs,
         )  # fmt: skip
+        sliding = None if sliding is None else np.asarray(sliding, dtype=bool)
+        if sliding is not None and np.any(sliding[idx]):
+            rows = np.flatnonzero(sliding[idx])
+            sub_candidate[rows], sub_tau[rows] = _sliding_prospect(
+                positions[idx[rows]], velocities[idx[rows]], camera_position,
+                radius if np.isscalar(radius) else radius[rows], prospect_kwargs,
+            )  # fmt: skip
         # Commit state only after the prospect succeeded (bad kwargs leave the tracker as it was).
         if grounded is not None:
             self.grounded |= grounded
