@@ -315,6 +315,11 @@ class DodgeOptions(_Options):
         min=0.0,
         soft_max=4.0,
     )
+    selected_only: bool = setting(
+        False,
+        "Selected Only",
+        "Dodge, measure and steer only the selected rigid bodies (else every active body)",
+    )
     margin: float = setting(
         0.1, "Margin", "Extra radius (m) the prediction keeps clear beyond the sphere", panel=False
     )

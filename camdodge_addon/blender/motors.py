@@ -145,6 +145,7 @@ class MotorBank:
         axes = np.asarray(axes, dtype=float)
         bank = cls(scene, fragments)
         bank.axes = axes
+        rest = _rest_locations(scene, bank.fragments)  # before anything is added
         _scenes_with_live_bullet_motors.add(scene.as_pointer())
         world = scene.rigidbody_world
         collection = _ensure_collection(scene)
@@ -152,7 +153,7 @@ class MotorBank:
             world.constraints = bpy.data.collections.new("RigidBodyConstraints")
         bank.anchor = _make_anchor(scene, collection, world)
         host_mesh = tetrahedron(HOST_MESH_NAME, 0.002)
-        for fragment in bank.fragments:
+        for fragment, rest_location in zip(bank.fragments, rest, strict=True):
             row = []
             for axis, direction in enumerate(axes):
                 name = f"CamDodge Motor {fragment.name} {'XYZ'[axis]}"
@@ -164,7 +165,7 @@ class MotorBank:
                 host.hide_render = True
                 # The pivot must sit on the fragment's centre of mass when the world is built
                 # (in the rest pose), or the push would also twist it.
-                host.location = _rest_location(fragment)
+                host.location = rest_location
                 host.rotation_euler = _rotation_taking_x_to(direction)
                 collection.objects.link(host)
                 add_passive_body(host, world)
@@ -270,9 +271,19 @@ class MotorBank:
         return out @ self.axes
 
 
-def _rest_location(fragment):
-    rest = fragment.get(tags.REST_LOCATION)  # written by stages.explode
-    return tuple(rest) if rest is not None else tuple(fragment.matrix_world.translation)
+def _rest_locations(scene, fragments):
+    """Where each body's centre of mass is when the world is built: explode's rest pose
+    for its fragments, else the body's origin at the cache start (Bullet puts a Blender
+    body's centre of mass on its object origin, whatever the mesh: measured)."""
+    from .world import read_matrices
+
+    rest = [f.get(tags.REST_LOCATION) for f in fragments]  # written by stages.explode
+    others = [f for f, r in zip(fragments, rest, strict=True) if r is None]
+    if others:
+        start = scene.rigidbody_world.point_cache.frame_start
+        origins = iter(read_matrices(others, [start], scene)[0, :, :3, 3])
+        rest = [tuple(r) if r is not None else tuple(next(origins)) for r in rest]
+    return [tuple(r) for r in rest]
 
 
 def remove_actuators(scene):

@@ -8,22 +8,103 @@ radii, masses, substeps, the blast frame; the camera track is read on first use.
 from dataclasses import dataclass, field
 
 import numpy as np
+from mathutils import Vector
 
+from .. import tags
+from ..core import extent
 from ..core.camera import frame_geometry
 from ..errors import CamDodgeError
+from . import compat
 from .camera import camera_track, measured_camera_speed, resolve_camera
-from .world import scene_fps
+from .world import MatrixReader, read_matrices, scene_fps
+
+# What a body of the world is to the dodge when it is not one to steer (CamDodge's own).
+_NOT_DEBRIS_ROLES = ("HELPER", "SOURCE")
 
 
-def shot_fragments(scene):
-    """The scene's CamDodge fragments that are rigid bodies, in a stable order."""
+def _is_camdodge_helper(obj):
+    return (
+        tags.is_actuator(obj)
+        or obj.get(tags.HELPER) is not None
+        or obj.get(tags.BASELINE) is not None
+        or obj.camdodge.role in _NOT_DEBRIS_ROLES
+    )
+
+
+def kinematic_at(obj, frame):
+    """Whether ``obj`` is animated (kinematic) at ``frame``: its keyed Animated switch, or
+    the switch itself when it is not keyed."""
+    fcurve = compat.find_fcurve(obj, "rigid_body.kinematic")
+    if fcurve is None or not len(fcurve.keyframe_points):
+        return bool(obj.rigid_body.kinematic)
+    return fcurve.evaluate(frame) >= 0.5
+
+
+def world_bodies(scene):
+    """Every active, enabled rigid body of the scene's world (meshes), whoever made it,
+    except CamDodge's helpers (motors, anchors, grounds, fields, baselines)."""
     world = scene.rigidbody_world
     if world is None or world.collection is None:
         return []
-    return sorted(
-        (o for o in world.collection.objects if o.camdodge.role == "FRAGMENT" and o.rigid_body),
-        key=lambda o: o.name,
-    )
+    bodies = []
+    for obj in world.collection.objects:
+        body = obj.rigid_body
+        if body is None or body.type != "ACTIVE" or not body.enabled or obj.type != "MESH":
+            continue
+        if not _is_camdodge_helper(obj):
+            bodies.append(obj)
+    return bodies
+
+
+def shot_fragments(scene, objects=None):
+    """The debris to protect the camera from, in a stable order: every active (dynamic)
+    rigid body of the world that is not still animated at the cache's end, or only those
+    of ``objects`` (each must be such a body). CamDodge's own helpers never are."""
+    bodies = world_bodies(scene)
+    if scene.rigidbody_world is not None and bodies:
+        end = scene.rigidbody_world.point_cache.frame_end
+        bodies = [o for o in bodies if not kinematic_at(o, end)]
+    if objects is not None:
+        wanted = list(objects)
+        pointers = {o.as_pointer() for o in bodies}
+        for obj in wanted:
+            if getattr(obj, "as_pointer", None) is None or obj.as_pointer() not in pointers:
+                name = getattr(obj, "name", obj)
+                raise CamDodgeError(
+                    f"'{name}' is not an active rigid body of the scene's rigid body world "
+                    "that moves freely by the end of the cache (Physics > Rigid Body, Type "
+                    "Active, Animated off at the end)"
+                )
+        chosen = {o.as_pointer() for o in wanted}
+        bodies = [o for o in bodies if o.as_pointer() in chosen]
+    return sorted(bodies, key=lambda o: o.name)
+
+
+def chosen_objects(scene, objects=None, selected_only=False):
+    """``objects``, or with ``selected_only`` the selected bodies of the world, or None
+    (every body)."""
+    if objects is not None or not selected_only:
+        return objects
+    selected = [o for o in world_bodies(scene) if o.select_get()]
+    if not selected:
+        raise CamDodgeError(
+            "Selected Only is on, but no active rigid body of the scene's world is selected"
+        )
+    return selected
+
+
+def check_bodies(fragments):
+    """Refuse what the dodge cannot steer truly, with what to do about it."""
+    for obj in fragments:
+        if obj.parent is not None:
+            raise CamDodgeError(
+                f"Rigid body '{obj.name}' is parented to '{obj.parent.name}': Blender "
+                "simulates rigid bodies in world space and a parent makes the shot play "
+                "differently from its simulation; clear the parent (Object > Parent > Clear "
+                "and Keep Transformation) or leave it out with Selected Only / objects="
+            )
+        if obj.data is None or not len(obj.data.vertices):
+            raise CamDodgeError(f"Rigid body '{obj.name}' has no vertices")
 
 
 def shot_gravity(scene):
@@ -34,16 +115,95 @@ def shot_gravity(scene):
     return np.array(scene.gravity, dtype=float) * weight
 
 
-def bounding_radii(fragments):
-    """Bounding-sphere radius of each fragment about its origin (its centre of mass)."""
+def _local_vertices(obj):
+    mesh = obj.data
+    co = np.empty(len(mesh.vertices) * 3, dtype=np.float32)
+    mesh.vertices.foreach_get("co", co)
+    return co.reshape(-1, 3).astype(np.float64)
+
+
+def centre_offsets(fragments):
+    """(N,3) where each fragment's centre sits in its object space: the origin for
+    CamDodge's fragments (made at their centre of mass), else the middle of the mesh's
+    bounding box when the origin is off it (Bullet turns a body about its origin, but the
+    camera sees the mesh)."""
+    offsets = np.zeros((len(fragments), 3))
+    for i, obj in enumerate(fragments):
+        if obj.camdodge.role == "FRAGMENT":
+            continue
+        co = _local_vertices(obj)
+        if len(co):
+            middle = 0.5 * (co.min(axis=0) + co.max(axis=0))
+            if np.linalg.norm(middle) > 1e-3:
+                offsets[i] = middle
+    return offsets
+
+
+def bounding_radii(fragments, offsets=None):
+    """Bounding-sphere radius of each fragment about its centre (its origin, or ``offsets``
+    in object space), in world units."""
     radii = np.empty(len(fragments))
     for i, obj in enumerate(fragments):
-        mesh = obj.data
-        co = np.empty(len(mesh.vertices) * 3, dtype=np.float32)
-        mesh.vertices.foreach_get("co", co)
+        co = _local_vertices(obj)
+        if offsets is not None:
+            co = co - offsets[i]
         scale = max(abs(s) for s in obj.matrix_world.to_scale())
-        radii[i] = float(np.sqrt((co.reshape(-1, 3) ** 2).sum(1).max())) * scale if len(co) else 0
+        radii[i] = float(np.sqrt((co**2).sum(1).max())) * scale if len(co) else 0
     return radii
+
+
+def support_sets(fragments, offsets):
+    """(N,K,3) support points of each fragment about its centre, in object space."""
+    return extent.pack_points(
+        [extent.support_points(_local_vertices(o) - offsets[i]) for i, o in enumerate(fragments)]
+    )
+
+
+def kinematic_ends(scene, fragments, start, end):
+    """(N,) the last frame each body is still animated (kinematic): the first free step
+    goes into the next one. At least start+1 (Blender builds the world at start+1); for
+    CamDodge's fragments at least the blast frame + 1 (the launch hand-off)."""
+    blast = scene.camdodge.explosion.start_frame
+    ends = np.full(len(fragments), start + 1, dtype=int)
+    for i, obj in enumerate(fragments):
+        if obj.camdodge.role == "FRAGMENT":
+            ends[i] = max(ends[i], blast + 1)
+        fcurve = compat.find_fcurve(obj, "rigid_body.kinematic")
+        if fcurve is not None and len(fcurve.keyframe_points):
+            animated = [f for f in range(start, end + 1) if fcurve.evaluate(f) >= 0.5]
+            if animated:
+                ends[i] = max(ends[i], animated[-1])
+    return ends
+
+
+def centres(matrices, offsets):
+    """(..., N, 3) world centres from world matrices (..., N, 4, 4) and object-space
+    ``offsets`` (N,3)."""
+    return np.einsum("...nij,nj->...ni", matrices[..., :3, :3], offsets) + matrices[..., :3, 3]
+
+
+class StateReader:
+    """The fragments' centres and linear parts (rotation and scale) read in bulk."""
+
+    def __init__(self, shot, pool=None):
+        pool = pool if pool is not None else shot.scene.rigidbody_world.collection.objects
+        self.reader = MatrixReader(pool, shot.fragments)
+        self.offsets = shot.offsets
+
+    def state(self):
+        """(centres (N,3), linear (N,3,3))."""
+        matrices = self.reader.matrices()
+        return centres(matrices, self.offsets), matrices[:, :3, :3].copy()
+
+    def positions(self):
+        return self.state()[0]
+
+
+def read_states(shot, frames=None):
+    """(centres (F,N,3), linear (F,N,3,3)) of the fragments at ``frames`` (the shot's)."""
+    frames = shot.frames if frames is None else frames
+    matrices = read_matrices(shot.fragments, frames, scene=shot.scene)
+    return centres(matrices, shot.offsets), matrices[..., :3, :3].copy()
 
 
 @dataclass
@@ -56,6 +216,42 @@ class CameraTrack:
     def __post_init__(self):
         if self.geometry is None:
             self.geometry = frame_geometry(self.models)
+
+
+def _world_boxes_z(objects):
+    """(bottoms, tops) of the objects' world bounding boxes (m)."""
+    lows, highs = [], []
+    for obj in objects:
+        corners = np.array([obj.matrix_world @ Vector(c) for c in obj.bound_box])
+        lows.append(corners[:, 2].min())
+        highs.append(corners[:, 2].max())
+    return np.array(lows), np.array(highs)
+
+
+NO_GROUND_Z = -1.0e6  # a shot with nothing under its debris: it never lands
+
+
+def shot_ground(scene, fragments):
+    """The ground height the prediction uses: the one Explode set for CamDodge's shots,
+    else the top of the highest passive collider below the debris (a floor), else none."""
+    if any(o.camdodge.role == "FRAGMENT" for o in fragments):
+        return float(scene.camdodge.explosion.ground_z)
+    world = scene.rigidbody_world
+    own = {o.as_pointer() for o in fragments}
+    passive = [
+        o
+        for o in world.collection.objects
+        if o.rigid_body is not None
+        and o.rigid_body.type == "PASSIVE"
+        and o.as_pointer() not in own
+        and not tags.is_actuator(o)
+        and o.get(tags.BASELINE) is None
+    ]
+    if not passive or not fragments:
+        return NO_GROUND_Z
+    tops = _world_boxes_z(passive)[1]
+    below = tops[tops <= _world_boxes_z(fragments)[0].min() + 1e-3]
+    return float(below.max()) if len(below) else NO_GROUND_Z
 
 
 @dataclass
@@ -71,21 +267,32 @@ class Shot:
     masses: np.ndarray
     substeps: int
     blast_frame: int
+    offsets: np.ndarray = None  # (N,3) centres in object space (zeros: the origins)
+    support: np.ndarray = None  # (N,K,3) support points about the centres, object space
+    kinematic_ends: np.ndarray = None  # (N,) last animated frame of each body
     _track: CameraTrack | None = field(default=None, repr=False)
 
     @classmethod
-    def open(cls, scene, camera=None, frame_start=None, frame_end=None):
-        """The scene's shot, checked (CamDodgeError with advice on what is missing)."""
+    def open(cls, scene, camera=None, frame_start=None, frame_end=None, objects=None):
+        """The scene's shot, checked (CamDodgeError with advice on what is missing).
+
+        The debris is every active rigid body of the world (``shot_fragments``), or only
+        ``objects``."""
         world = scene.rigidbody_world
         if world is None:
-            raise CamDodgeError("The scene has no rigid body world; run Explode first")
+            raise CamDodgeError(
+                "The scene has no rigid body world: run Explode, or make your objects rigid "
+                "bodies (Object > Rigid Body > Add Active)"
+            )
         if not world.enabled:
             raise CamDodgeError("The rigid body world is disabled; enable it to dodge")
-        fragments = shot_fragments(scene)
+        fragments = shot_fragments(scene, objects)
         if not fragments:
             raise CamDodgeError(
-                "No CamDodge fragments with rigid bodies in the scene; run Explode first"
+                "No active rigid bodies in the scene's rigid body world to dodge: run "
+                "Explode, or make your debris rigid bodies (Object > Rigid Body > Add Active)"
             )
+        check_bodies(fragments)
         camera = resolve_camera(scene, camera)
         cache = world.point_cache
         start = scene.frame_start if frame_start is None else frame_start
@@ -97,6 +304,7 @@ class Shot:
                 f"Frame range {start}-{end} is outside the simulation cache "
                 f"{cache.frame_start}-{cache.frame_end}"
             )
+        offsets = centre_offsets(fragments)
         return cls(
             scene=scene,
             camera=camera,
@@ -104,12 +312,19 @@ class Shot:
             frames=np.arange(start, end + 1),
             fps=scene_fps(scene),
             gravity=shot_gravity(scene),
-            ground_z=scene.camdodge.explosion.ground_z,
-            radii=bounding_radii(fragments),
+            ground_z=shot_ground(scene, fragments),
+            radii=bounding_radii(fragments, offsets),
             masses=np.array([o.rigid_body.mass for o in fragments]),
             substeps=world.substeps_per_frame,
             blast_frame=scene.camdodge.explosion.start_frame,
+            offsets=offsets,
+            support=support_sets(fragments, offsets),
+            kinematic_ends=kinematic_ends(scene, fragments, cache.frame_start, cache.frame_end),
         )
+
+    def first_free(self):
+        """(N,) index into ``frames`` of each body's first state after a free step."""
+        return self.kinematic_ends + 1 - int(self.frames[0])
 
     @property
     def track(self):

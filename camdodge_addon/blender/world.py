@@ -211,6 +211,14 @@ def read_transforms(objects, frames, scene=None):
     advance by one from its start, so pass consecutive frames from there in that case; a
     baked cache can be read in any order. The scene's frame is restored afterwards.
     """
+    matrices = read_matrices(objects, frames, scene)
+    positions = matrices[:, :, :3, 3].copy()
+    quaternions = matrices_to_quaternions(matrices)
+    return positions, quaternions
+
+
+def read_matrices(objects, frames, scene=None):
+    """World matrices (F, N, 4, 4) of ``objects`` at ``frames`` (as ``read_transforms``)."""
     scene = scene or bpy.context.scene
     objects = list(objects)
     frames = [int(f) for f in np.asarray(frames).ravel()]
@@ -220,9 +228,7 @@ def read_transforms(objects, frames, scene=None):
         for k, frame in enumerate(frames):
             scene.frame_set(frame)
             matrices[k] = reader.matrices()
-    positions = matrices[:, :, :3, 3].copy()
-    quaternions = matrices_to_quaternions(matrices)
-    return positions, quaternions
+    return matrices
 
 
 class MatrixReader:

@@ -10,7 +10,8 @@ danger for the step into frame f. The keys stay, so a plain bake reproduces the 
 import numpy as np
 
 from ..blender.camera import current_camera_model
-from ..blender.world import MatrixReader, cache_range
+from ..blender.shot import StateReader
+from ..blender.world import cache_range
 from ..core import control, metrics
 
 
@@ -28,7 +29,7 @@ class Controller:
         self.frame_start, self.frame_end = cache_range(scene)
         self.camera_speed = camera_speed
         self.camera_path = camera_path  # (frames (F,), positions (F,3)) or None
-        self.reader = MatrixReader(scene.rigidbody_world.collection.objects, shot.fragments)
+        self.reader = StateReader(shot)
         self.masses = shot.masses
         self.fps = shot.fps
         self.dt = 1.0 / self.fps
@@ -42,10 +43,13 @@ class Controller:
             radii=shot.radii,
             masses=shot.masses,
             dt=self.dt,
+            support=shot.support,
         )
-        # The hand-off keeps fragments kinematic through blast+1 (stages/explode.py); the
-        # first free step, into blast+2, is the first one steered.
-        self.kinematic_end = max(shot.blast_frame + 1, self.frame_start + 1)
+        # Each body is animated (kinematic) through its kinematic end (explode's hand-off
+        # through blast+1, an artist's animated-to-dynamic switch wherever it is keyed); its
+        # first free step, into the frame after, is the first one steered.
+        self.kinematic_ends = np.maximum(shot.kinematic_ends, self.frame_start + 1)
+        self.kinematic_end = int(self.kinematic_ends.min())
         row_of = {f.name: i for i, f in enumerate(bank.fragments)}
         self.bank_rows = np.array([row_of.get(o.name, -1) for o in shot.fragments])
         self.reset()
@@ -55,6 +59,7 @@ class Controller:
         self.step = control.ControlStep(self.step_settings, n)
         self.last_frame = None
         self.last_positions = None
+        self.last_linear = None
         self.candidates_per_frame = {}
         # frame f -> (N,3) acceleration keyed at f, acting on the step from f-1 into f
         self.pushes = {}
@@ -63,25 +68,30 @@ class Controller:
 
     def on_frame_change_pre(self, scene):
         frame = scene.frame_current
+        if not self.live and self.last_frame is not None and self.last_frame >= self.frame_end:
+            # The steered pass is over: the bake's return to the artist's frame (the cache
+            # start when the cache begins at the scene's first frame) must not reset its keys.
+            return
         if frame <= self.frame_start or frame == self.last_frame:
             if frame <= self.frame_start:
                 self.reset()
                 self.last_frame = frame
-                self.last_positions = self.reader.positions()
+                self.last_positions, self.last_linear = self.reader.state()
             return
         if self.last_frame is None or frame != self.last_frame + 1 or frame > self.frame_end:
             return  # a jump: Bullet does not simulate it, so neither do we
-        positions = self.reader.positions()  # the state of frame - 1
-        dynamic = frame - 1 > self.kinematic_end  # the last step was a free one
+        positions, linear = self.reader.state()  # the state of frame - 1
+        dynamic = (frame - 1 > self.kinematic_ends)[:, None]  # the last step was a free one
+        pushes = self.pushes.get(frame - 1, 0.0)
         velocities = control.end_velocities(
             self.last_positions,
             positions,
             self.fps,
-            gravity=self.gravity if dynamic else np.zeros(3),
+            gravity=np.where(dynamic, self.gravity, 0.0),
             substeps=self.substeps,
-            pushes=self.pushes.get(frame - 1, 0.0) if dynamic else 0.0,
+            pushes=np.where(dynamic, pushes, 0.0),
         )
-        self.last_frame, self.last_positions = frame, positions
+        self.last_frame, self.last_positions, self.last_linear = frame, positions, linear
         if frame - 1 < self.kinematic_end:
             return
         self.control(frame, positions, velocities)
@@ -100,8 +110,9 @@ class Controller:
             ahead = frames >= frame - 1
             camera_path = ((frames[ahead] - (frame - 1)) * self.dt, points[ahead])
         candidate, tau_c = self.step.candidates(
-            positions, velocities, camera.matrix_world[:3, 3], horizon, camera_path
-        )
+            positions, velocities, camera.matrix_world[:3, 3], horizon, camera_path,
+            linear=self.last_linear, free=frame - 1 >= self.kinematic_ends,
+        )  # fmt: skip
         self.candidates_per_frame[frame - 1] = int(candidate.sum())
         accel = self.step.push(positions, velocities, candidate, tau_c, camera)
         actuated = self.bank_rows >= 0

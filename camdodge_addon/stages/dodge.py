@@ -17,8 +17,14 @@ from .. import session
 from ..blender import motors, world
 from ..blender.camera import current_camera_model
 from ..blender.journal import Journal
-from ..blender.shot import CameraTrack, Shot, shot_fragments
-from ..blender.world import MatrixReader
+from ..blender.shot import (
+    CameraTrack,
+    Shot,
+    StateReader,
+    chosen_objects,
+    read_states,
+    shot_fragments,
+)
 from ..core import control, metrics
 from ..settings import DodgeOptions
 from .controller import Controller
@@ -71,16 +77,17 @@ class _PositionRecorder:
     """
 
     def __init__(self, shot, with_camera=False):
-        self.reader = MatrixReader(shot.scene.rigidbody_world.collection.objects, shot.fragments)
+        self.reader = StateReader(shot)
         self.first = int(shot.frames[0])
         self.positions = np.full((len(shot.frames), len(shot.fragments), 3), np.nan)
+        self.linear = np.full((len(shot.frames), len(shot.fragments), 3, 3), np.nan)
         self.camera = shot.camera if with_camera else None
         self.camera_models = [None] * len(shot.frames)
 
     def __call__(self, scene, depsgraph=None):
         index = scene.frame_current - self.first
         if 0 <= index < len(self.positions):
-            self.positions[index] = self.reader.positions()
+            self.positions[index], self.linear[index] = self.reader.state()
             if self.camera is not None:
                 self.camera_models[index] = current_camera_model(self.camera, scene)
 
@@ -97,20 +104,20 @@ class _PositionRecorder:
 
 def _baked_positions(shot, progress, with_camera=False):
     """Bake (a true simulation); returns (seconds, positions (F,N,3) at the shot's frames,
-    the recorder)."""
+    the recorder, whose ``linear`` holds the matrices' linear parts)."""
     recorder = _PositionRecorder(shot, with_camera)
     bpy.app.handlers.frame_change_post.append(recorder)
     try:
         seconds = world.bake(shot.scene, progress=progress).seconds
     finally:
         bpy.app.handlers.frame_change_post.remove(recorder)
-    if recorder.complete():
-        return seconds, recorder.positions, recorder
-    return seconds, _positions(shot), recorder
+    if not recorder.complete():
+        recorder.positions, recorder.linear = read_states(shot)
+    return seconds, recorder.positions, recorder
 
 
 def _positions(shot):
-    return world.read_transforms(shot.fragments, shot.frames, scene=shot.scene)[0]
+    return read_states(shot)[0]
 
 
 # What dodge_steps yields before each stage (the modal operator's progress).
@@ -122,8 +129,13 @@ DODGE_STEPS = (
 )
 
 
-def dodge(scene=None, *, camera=None, verify=True, progress=True, **settings):
-    """Steer the scene's fragments clear of the camera and bake the result.
+def dodge(scene=None, *, camera=None, objects=None, verify=True, progress=True, **settings):
+    """Steer the scene's debris clear of the camera and bake the result.
+
+    The debris is every active rigid body of the scene's rigid body world, whoever made it
+    (CamDodge's Explode, Blender's Add Active, another add-on), or only ``objects``
+    (``selected_only=True``: the selected ones). Their objects and settings are left as
+    they were; Clear Dodge gives the plain shot back.
 
     Keyword settings override ``scene.camdodge.dodge``: k, camera_speed (m/s, 0 = measured),
     safety_radius (m), margin (m), mode ("SPHERE", "CONE", "PATH"), paper_bookkeeping, cap,
@@ -136,7 +148,9 @@ def dodge(scene=None, *, camera=None, verify=True, progress=True, **settings):
     Returns a DodgeResult and stores a summary in ``scene.camdodge.results``. Dodging again
     replaces the earlier dodge.
     """
-    steps = dodge_steps(scene, camera=camera, verify=verify, progress=progress, **settings)
+    steps = dodge_steps(
+        scene, camera=camera, objects=objects, verify=verify, progress=progress, **settings
+    )
     try:
         while True:
             next(steps)
@@ -144,14 +158,15 @@ def dodge(scene=None, *, camera=None, verify=True, progress=True, **settings):
         return done.value
 
 
-def dodge_steps(scene=None, *, camera=None, verify=True, progress=True, **settings):
+def dodge_steps(scene=None, *, camera=None, objects=None, verify=True, progress=True, **settings):
     """``dodge`` one stage at a time: a generator yielding each stage's label (DODGE_STEPS)
     before it runs and returning the DodgeResult. Checks its input before the first yield;
     closing it early (Esc in the modal operator) puts the plain shot back.
     """
     scene = scene or bpy.context.scene
     options = DodgeOptions.from_group(scene.camdodge.dodge, **settings)
-    shot = Shot.open(scene, camera, options.frame_start, options.frame_end)
+    objects = chosen_objects(scene, objects, options.selected_only)
+    shot = Shot.open(scene, camera, options.frame_start, options.frame_end, objects=objects)
     stop_live(scene)
     result = DodgeResult(fragments=len(shot.fragments), frames=len(shot.frames))
     had_dodge = bool(motors.actuator_objects(scene))
@@ -167,8 +182,9 @@ def dodge_steps(scene=None, *, camera=None, verify=True, progress=True, **settin
                 shot, progress, with_camera=True
             )
             shot.track = recorder.camera_track() or shot.track
+            plain_linear = recorder.linear
         else:
-            plain = _positions(shot)
+            plain, plain_linear = read_states(shot)
         yield DODGE_STEPS[1]
         track = shot.track
         camera_speed = options.resolve_camera_speed(shot.measured_camera_speed())
@@ -181,6 +197,7 @@ def dodge_steps(scene=None, *, camera=None, verify=True, progress=True, **settin
             radii=shot.radii,
             masses=shot.masses,
             dt=1.0 / shot.fps,
+            support=shot.support,
         )
         if options.k == 0 or options.cap == 0:  # the push is off: no motor would ever act
             danger = np.zeros(len(shot.fragments), dtype=bool)
@@ -195,6 +212,7 @@ def dodge_steps(scene=None, *, camera=None, verify=True, progress=True, **settin
                 shot.substeps,
                 radius_factor=DANGER_RADIUS_FACTOR,
                 speed_factor=DANGER_SPEED_FACTOR,
+                linear=plain_linear,
             )
         result.actuated = int(danger.sum())
         result.hits_before, result.clip_before = shot_metrics(

@@ -8,7 +8,7 @@ import bpy
 import numpy as np
 
 from ..blender import compat, motors, world
-from ..blender.shot import Shot, shot_fragments
+from ..blender.shot import Shot, chosen_objects, read_states
 from ..core import control, metrics
 from ..errors import CamDodgeError
 from ..settings import DodgeOptions
@@ -51,8 +51,11 @@ def _step_curve(fcurve, frames):
     return key_values[np.clip(index, 0, None)]
 
 
-def evaluate(scene=None, *, camera=None, plain_positions=None, **settings):
+def evaluate(scene=None, *, camera=None, objects=None, plain_positions=None, **settings):
     """Metrics of the scene's current (baked) shot as a JSON-ready dict.
+
+    The debris is every active rigid body of the world, or ``objects`` (or, with
+    ``selected_only``, the selected ones), as for ``dodge``.
 
     ``settings`` override the dodge settings used for the prediction replay and the protected
     sphere (safety_radius, mode, camera_speed, ...). ``plain_positions`` (F,N,3), the same
@@ -62,8 +65,8 @@ def evaluate(scene=None, *, camera=None, plain_positions=None, **settings):
     """
     scene = scene or bpy.context.scene
     options = DodgeOptions.from_group(scene.camdodge.dodge, **settings)
-    if not shot_fragments(scene):
-        raise CamDodgeError("Nothing to evaluate: no CamDodge fragments with rigid bodies")
+    if scene.rigidbody_world is None:
+        raise CamDodgeError("Nothing to evaluate: the scene has no rigid body world")
     cache = scene.rigidbody_world.point_cache
     if scene.frame_start < cache.frame_start or scene.frame_end > cache.frame_end:
         # Past the cache the bodies freeze: metrics there would describe no real motion.
@@ -71,8 +74,9 @@ def evaluate(scene=None, *, camera=None, plain_positions=None, **settings):
             f"Frame range {scene.frame_start}-{scene.frame_end} is outside the simulation "
             f"cache {cache.frame_start}-{cache.frame_end}: bake the whole range first"
         )
-    shot = Shot.open(scene, camera)
-    positions, _ = world.read_transforms(shot.fragments, shot.frames, scene=scene)
+    objects = chosen_objects(scene, objects, options.selected_only)
+    shot = Shot.open(scene, camera, objects=objects)
+    positions, linear = read_states(shot)
     track = shot.track
     delta_v = keyed_delta_v(scene, shot.fragments, shot.frames)
     summary = metrics.summarize(
@@ -94,6 +98,7 @@ def evaluate(scene=None, *, camera=None, plain_positions=None, **settings):
         radii=shot.radii,
         masses=shot.masses,
         dt=1.0 / shot.fps,
+        support=shot.support,
     )
     summary["candidates_per_frame"] = control.replay_candidates(
         positions,
@@ -102,7 +107,8 @@ def evaluate(scene=None, *, camera=None, plain_positions=None, **settings):
         step_settings,
         shot.fps,
         shot.substeps,
-        first_free=int(shot.blast_frame + 2 - shot.frames[0]),
+        first_free=shot.first_free(),
+        linear=linear,
     )
     summary["camera_speed"] = camera_speed
     summary["frame_start"] = int(shot.frames[0])

@@ -10,14 +10,14 @@ import numpy as np
 
 from .. import session
 from ..blender import compat, motors, world
-from ..blender.shot import Shot, shot_fragments
+from ..blender.shot import Shot, chosen_objects, shot_fragments
 from ..core import control
 from ..core.prospect import collision_prospect
 from ..settings import DodgeOptions
 from .controller import Controller
 
 
-def start_live(scene=None, *, camera=None, **settings):
+def start_live(scene=None, *, camera=None, objects=None, **settings):
     """Steer live while the timeline plays on an unbaked cache (the camera may be moved).
 
     Motors are made up front (constraints cannot be added mid-simulation) for every fragment
@@ -26,7 +26,8 @@ def start_live(scene=None, *, camera=None, **settings):
     """
     scene = scene or bpy.context.scene
     options = DodgeOptions.from_group(scene.camdodge.dodge, **settings)
-    shot = Shot.open(scene, camera, options.frame_start, options.frame_end)
+    objects = chosen_objects(scene, objects, options.selected_only)
+    shot = Shot.open(scene, camera, options.frame_start, options.frame_end, objects=objects)
     stop_live(scene)
     motors.remove_actuators(scene)
     world.free_bake(scene)
@@ -45,8 +46,11 @@ def launch_velocities(scene, fragments):
     """Positions and velocities right after the blast, from the hand-off keys; None if absent.
 
     The explosion keys each fragment at the blast frame S (rest) and S+1 (rest + v/fps), so
-    the launch state is known before anything is simulated.
+    the launch state is known before anything is simulated. None for bodies CamDodge did
+    not launch (an adopted shot has no such keys).
     """
+    if any(obj.camdodge.role != "FRAGMENT" for obj in fragments):
+        return None
     blast = scene.camdodge.explosion.start_frame
     fps = world.scene_fps(scene)
     positions = np.empty((len(fragments), 3))

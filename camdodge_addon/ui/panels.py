@@ -80,6 +80,7 @@ class CAMDODGE_PT_dodge(CamDodgePanel, bpy.types.Panel):
         layout = self.layout
         layout.use_property_split = True
         layout.use_property_decorate = False
+        layout.prop(settings, "selected_only")
         layout.prop(settings, "mode")
         layout.prop(settings, "k")
         layout.prop(settings, "camera_speed")

@@ -7,9 +7,17 @@ from .common import StepModalMixin, run_reported
 
 
 def _dodge_poll(cls, context):
+    from ...blender.shot import world_bodies
+
     scene = context.scene
     if scene.rigidbody_world is None:
-        cls.poll_message_set("No rigid body world: run Explode first")
+        cls.poll_message_set(
+            "No rigid body world: run Explode, or make your debris rigid bodies "
+            "(Object > Rigid Body > Add Active)"
+        )
+        return False
+    if not world_bodies(scene):
+        cls.poll_message_set("The rigid body world has no active (dynamic) bodies to dodge")
         return False
     if scene.camera is None:
         cls.poll_message_set("The scene has no active camera")

@@ -1,0 +1,149 @@
+"""Artists' own rigid-body shots, built with Blender's operators only (no CamDodge step).
+
+Each builder fills the current empty scene and returns ``(scene, debris)``: a grid of cubes
+made rigid with *Object > Rigid Body > Add Active* (``rigidbody.objects_add``), a passive
+floor, a camera in the way, and a launch: a keyed force field, or an animated-to-dynamic
+hand-off keyed on the cubes' Animated switch.
+"""
+
+import math
+
+FPS = 24
+FRAME_END = 36
+
+
+def _select_only(objects):
+    import bpy
+
+    for obj in bpy.context.view_layer.objects:
+        obj.select_set(False)
+    for obj in objects:
+        obj.select_set(True)
+    bpy.context.view_layer.objects.active = objects[0]
+
+
+def add_cubes(n=4, size=0.15, gap=0.01, center=(0.0, 3.0, 1.2), name="Debris"):
+    """n^3 cubes from primitive_cube_add (origin at each cube's centre)."""
+    import bpy
+
+    cubes = []
+    pitch = size + gap
+    for ix in range(n):
+        for iy in range(n):
+            for iz in range(n):
+                offset = [(i - (n - 1) / 2) * pitch for i in (ix, iy, iz)]
+                location = tuple(c + o for c, o in zip(center, offset, strict=True))
+                bpy.ops.mesh.primitive_cube_add(size=size, location=location)
+                cube = bpy.context.object
+                cube.name = f"{name}.{len(cubes):03d}"
+                cubes.append(cube)
+    return cubes
+
+
+def make_active(objects):
+    """Blender's Add Active on ``objects`` (the user's way)."""
+    import bpy
+
+    _select_only(objects)
+    bpy.ops.rigidbody.objects_add(type="ACTIVE")
+
+
+def add_floor(z=0.0, size=30.0):
+    import bpy
+
+    bpy.ops.mesh.primitive_plane_add(size=size, location=(0.0, 0.0, z))
+    floor = bpy.context.object
+    floor.name = "Floor"
+    _select_only([floor])
+    bpy.ops.rigidbody.objects_add(type="PASSIVE")
+    return floor
+
+
+def add_camera(location=(0.0, 0.0, 1.2), name="Camera", ortho_scale=None, clip_start=0.1):
+    """A camera looking along +Y from ``location``."""
+    import bpy
+
+    bpy.ops.object.camera_add(location=location, rotation=(math.pi / 2, 0.0, 0.0))
+    camera = bpy.context.object
+    camera.name = name
+    camera.data.lens = 28.0
+    camera.data.clip_start = clip_start
+    if ortho_scale is not None:
+        camera.data.type = "ORTHO"
+        camera.data.ortho_scale = ortho_scale
+    bpy.context.scene.camera = camera
+    return camera
+
+
+def add_keyed_field(location, strength, frames=(2, 4)):
+    """A FORCE field whose strength is keyed on for ``frames`` (inclusive), off around."""
+    import bpy
+
+    bpy.ops.object.effector_add(type="FORCE", location=location)
+    field = bpy.context.object
+    field.name = "Blast"
+    first, last = frames
+    for frame, value in ((first - 1, 0.0), (first, strength), (last, strength), (last + 1, 0.0)):
+        field.field.strength = value
+        field.keyframe_insert("field.strength", frame=frame)
+    for fcurve in _fcurves(field):
+        for key in fcurve.keyframe_points:
+            key.interpolation = "CONSTANT"
+    return field
+
+
+def _fcurves(obj):
+    from camdodge_addon.blender import compat
+
+    collection = compat.fcurve_collection(obj)
+    return list(collection) if collection is not None else []
+
+
+def hand_off(objects, velocity, frame=3):
+    """Animated-to-dynamic: each object animated (kinematic) through ``frame``, moving at
+    ``velocity`` (m/s) over its last animated step, dynamic from frame + 1."""
+    fps = FPS
+    for obj in objects:
+        rest = tuple(obj.location)
+        obj.rigid_body.kinematic = True
+        obj.keyframe_insert("rigid_body.kinematic", frame=frame)
+        obj.rigid_body.kinematic = False
+        obj.keyframe_insert("rigid_body.kinematic", frame=frame + 1)
+        obj.location = rest
+        obj.keyframe_insert("location", frame=frame - 1)
+        obj.location = tuple(r + v / fps for r, v in zip(rest, velocity, strict=True))
+        obj.keyframe_insert("location", frame=frame)
+        obj.location = rest
+        for fcurve in _fcurves(obj):
+            for key in fcurve.keyframe_points:
+                key.interpolation = "LINEAR" if fcurve.data_path == "location" else "CONSTANT"
+
+
+def setup_scene(frame_end=FRAME_END):
+    import bpy
+
+    scene = bpy.context.scene
+    scene.frame_start, scene.frame_end = 1, frame_end
+    scene.render.fps = FPS
+    world = scene.rigidbody_world
+    if world is None:
+        bpy.ops.rigidbody.world_add()
+        world = scene.rigidbody_world
+    world.point_cache.frame_start, world.point_cache.frame_end = 1, frame_end
+    return scene
+
+
+def build_user_shot(kind="field", **options):
+    """One of the artist's shots: ``field`` (64 cubes, a keyed force field), ``handoff``
+    (the cubes animated, then dynamic at a keyed frame)."""
+    scene = setup_scene()
+    add_floor()
+    cubes = add_cubes(**options)
+    make_active(cubes)
+    add_camera()
+    if kind == "field":
+        add_keyed_field((0.0, 3.9, 0.9), 2500.0)
+    elif kind == "handoff":
+        hand_off(cubes, (0.0, -6.0, 1.6))
+    setup_scene()
+    return scene, cubes

@@ -1,0 +1,186 @@
+"""Any shot (issue 'any shot', item 1): an artist's own rigid-body shot, made with Blender's
+operators only, is dodged, measured and cleared like CamDodge's own.
+
+Each shot: hits in the plain bake, none after the dodge, a true re-simulation (BakeWatch,
+true_resimulation) equal to the dodge, the artist's data unchanged, and Clear Dodge giving
+back exactly the plain bake.
+"""
+
+import numpy as np
+import pytest
+from helpers_adopt import build_user_shot
+from test_round_trips import BakeWatch, true_resimulation
+
+TOLERANCE_M = 1e-4
+
+
+class SimulationWatch(BakeWatch):
+    """BakeWatch for caches that start on the scene's first frame, which a shot visits
+    often outside bakes (the playback of a valid cache shows there too): counts the true
+    simulations, the visits that found the cache outdated. A bake that played back adds
+    none, so the count falls short."""
+
+    def assert_resimulated(self, bakes):
+        assert sum(self.starts) == bakes, f"expected {bakes} true simulation(s): {self.starts}"
+
+
+def _user_data(scene):
+    """Everything of the artist's that the dodge must leave as it was."""
+    import bpy
+
+    bodies = []
+    for obj in bpy.data.objects:
+        body = obj.rigid_body
+        if body is not None and not obj.get("camdodge_actuator"):
+            bodies.append((
+                obj.name, body.type, body.mass, body.kinematic, body.collision_shape,
+                body.friction, body.restitution, body.enabled, tuple(obj.location),
+                tuple(obj.scale), tuple(obj.rotation_euler), tuple(obj.users_collection),
+                obj.parent, tuple(m.name for m in obj.material_slots),
+            ))  # fmt: skip
+    fields = [
+        (o.name, o.field.type, o.field.strength, tuple(o.location))
+        for o in bpy.data.objects
+        if o.field is not None and o.field.type != "NONE"
+    ]
+    world = scene.rigidbody_world
+    return {
+        "bodies": sorted(bodies, key=lambda b: b[0]),
+        "fields": fields,
+        "collections": sorted(c.name for c in bpy.data.collections),
+        "world": sorted(o.name for o in world.collection.objects),
+        "constraints": world.constraints,
+        "camera": scene.camera.name,
+    }
+
+
+def _positions(scene, objects):
+    from camdodge_addon.blender import world
+
+    frames = np.arange(scene.frame_start, scene.frame_end + 1)
+    return world.read_transforms(objects, frames, scene=scene)[0]
+
+
+def _dodge_and_check(scene, debris, **dodge_kwargs):
+    """The whole round trip on an adopted shot; returns (plain metrics, dodge result)."""
+    from camdodge_addon import api
+
+    api.bake(scene, progress=False)
+    before = _user_data(scene)
+    plain = _positions(scene, debris)
+    plain_metrics = api.evaluate(scene, **dodge_kwargs)
+    assert plain_metrics["fragments"] == len(debris)
+    assert plain_metrics["hits"] > 0, "the artist's shot must endanger the camera"
+    with SimulationWatch(scene).watching() as watch:
+        result = api.dodge(scene, progress=False, **dodge_kwargs)
+    watch.assert_resimulated(2)
+    assert result.fragments == len(debris)
+    assert result.hits_before == plain_metrics["hits"]
+    assert result.clip_before == plain_metrics["clip_intrusions"]
+    assert result.hits_after == 0 and result.clip_after == 0, result
+    # 0 (to the rounding of a centre off the origin: the same bake read twice)
+    assert result.rebake_max_deviation_m < 1e-12
+    dodged = _positions(scene, debris)
+    assert np.abs(dodged - plain).max() > 0.05  # it was steered
+    assert np.abs(true_resimulation(scene, debris) - dodged).max() < TOLERANCE_M
+    measured = api.evaluate(scene, **dodge_kwargs)
+    assert (measured["hits"], measured["clip_intrusions"]) == (0, 0)
+    assert measured["touched"] == result.touched > 0
+    with SimulationWatch(scene).watching() as watch:
+        assert api.clear_dodge(scene, progress=False)
+    watch.assert_resimulated(1)
+    assert np.abs(_positions(scene, debris) - plain).max() == 0.0  # exactly the plain shot
+    assert _user_data(scene) == before
+    return plain_metrics, result
+
+
+@pytest.mark.parametrize("kind", ["field", "handoff"])
+def test_an_artists_shot_is_dodged_and_cleared_exactly(scene, kind):
+    scene, debris = build_user_shot(kind)
+    plain, result = _dodge_and_check(scene, debris)
+    print(f"{kind}: hits {result.hits_before} -> {result.hits_after}, clip "
+          f"{result.clip_before} -> {result.clip_after}, pushed {result.touched}")  # fmt: skip
+
+
+def test_origins_off_centre_and_scaled_bodies(scene):
+    """Origins moved off the meshes (Bullet turns them about the origin) and scaled cubes."""
+    import bpy
+
+    scene, debris = build_user_shot("handoff")
+    bpy.context.scene.cursor.location = (0.0, 3.0, 0.0)
+    for i, obj in enumerate(debris):
+        for o in bpy.context.view_layer.objects:
+            o.select_set(False)
+        obj.select_set(True)
+        bpy.context.view_layer.objects.active = obj
+        if i % 2:
+            bpy.ops.object.origin_set(type="ORIGIN_CURSOR")
+        else:
+            obj.scale = (1.3, 0.8, 1.1)
+    from camdodge_addon.blender.shot import Shot
+
+    shot = Shot.open(scene)
+    offsets = np.linalg.norm(shot.offsets, axis=1)
+    assert (offsets[1::2] > 0.5).all() and (offsets[0::2] == 0).all()
+    assert (shot.radii < 0.2).all()  # about the meshes' centres, not the far origins
+    _dodge_and_check(scene, debris)
+
+
+def test_objects_restricts_the_debris_and_others_are_untouched(scene):
+    from camdodge_addon import api
+
+    scene, debris = build_user_shot("handoff")
+    api.bake(scene, progress=False)
+    plain = _positions(scene, debris)
+    chosen = debris[::2]
+    result = api.dodge(scene, objects=chosen, progress=False)
+    assert result.fragments == len(chosen)
+    from camdodge_addon.blender import motors
+
+    steered = {host.rigid_body_constraint.object2.name for host in motors.actuator_objects(scene)
+               if host.rigid_body_constraint is not None}  # fmt: skip
+    assert steered and steered <= {o.name for o in chosen}
+    # Selected Only reads the selection.
+    for obj in scene.objects:
+        obj.select_set(obj in debris[:3])
+    metrics = api.evaluate(scene, selected_only=True)
+    assert metrics["fragments"] == 3
+    api.clear_dodge(scene, progress=False)
+    assert np.abs(_positions(scene, debris) - plain).max() == 0.0
+
+
+def test_what_cannot_be_dodged_is_refused_and_left_as_it_was(scene):
+    import bpy
+
+    from camdodge_addon import api
+    from camdodge_addon.errors import CamDodgeError
+
+    scene, debris = build_user_shot("handoff")
+    api.bake(scene, progress=False)
+    floor = bpy.data.objects["Floor"]
+    with pytest.raises(CamDodgeError, match="'Floor' is not an active rigid body"):
+        api.dodge(scene, objects=[floor], progress=False)
+    debris[5].parent = debris[6]
+    before = _user_data(scene)
+    with pytest.raises(CamDodgeError, match="parented to"):
+        api.dodge(scene, progress=False)
+    assert _user_data(scene) == before
+    assert not [o for o in scene.objects if o.get("camdodge_actuator")]
+    # Without the parented body it dodges.
+    result = api.dodge(scene, objects=[o for o in debris if o.parent is None and o is not
+                                       debris[6]], progress=False)  # fmt: skip
+    assert result.hits_after == 0
+
+
+def test_no_active_bodies_says_what_to_do(scene):
+    import bpy
+
+    from camdodge_addon import api
+    from camdodge_addon.errors import CamDodgeError
+
+    bpy.ops.rigidbody.world_add()
+    bpy.ops.object.camera_add()
+    scene.camera = bpy.context.object
+    with pytest.raises(CamDodgeError, match="Add Active"):
+        api.dodge(scene, progress=False)
+    assert not bpy.ops.camdodge.dodge.poll()
