@@ -58,6 +58,9 @@ def build_parser():
     source.add_argument("--blend", help="a .blend holding the object to destroy")
     source.add_argument("--batch", help="TOML ([[shot]] tables) or JSON (a list) of shots")
     parser.add_argument("--object", help="the object to destroy (with --blend, or blender -b FILE)")
+    parser.add_argument(
+        "--as-is", action="store_true", help="dodge the file's own rigid-body shot (no fracture)"
+    )
     parser.add_argument("--fracture", type=_upper_choice(FRACTURE_METHODS), help="GRID|VORONOI")
     parser.add_argument("--count", type=int, help="fragments")
     parser.add_argument("--seed", type=int, help="fracture seed")
@@ -166,6 +169,7 @@ class Plan:
     module: object = None  # a shot file from scenes/, or None for a .blend
     blend: str = ""  # "" with module set; the file Blender opened when both are empty
     object_name: str = ""
+    as_is: bool = False  # the file's own shot: no fracture, no explosion
     dodge: bool = True
     render: bool = False
     resolution: tuple = (320, 180)
@@ -197,6 +201,16 @@ def plan_shot(options, out_dir):
         quiet=bool(options.get("quiet")),
         entry_hash=options.get("entry_hash") or "",
     )
+    if options.get("as_is"):
+        if not options.get("blend") or options.get("object"):
+            raise ShotError(
+                "--as-is goes with --blend FILE (and no --object: nothing is destroyed)"
+            )
+        if not Path(options["blend"]).is_file():
+            raise ShotError(f"no such .blend file: {options['blend']}")
+        shot = shot_settings({}, options)
+        name = Path(options["blend"]).stem
+        return Plan(name=name, shot=shot, blend=options["blend"], as_is=True, **common)
     if options.get("blend") or (options.get("object") and not options.get("scene")):
         if not options.get("object"):
             raise ShotError("--blend needs --object NAME (the object to destroy)")
@@ -251,6 +265,11 @@ def run_plan(plan):
     import bpy
     import shotlib
 
+    if plan.as_is:
+        scene = shotlib.open_blend_as_is(plan.blend)
+        _progress(plan.quiet, f"{plan.name}: the file's own shot: bake" + (", dodge" * plan.dodge))
+        metrics = shotlib.run_as_is(scene, plan.shot, dodge=plan.dodge, progress=not plan.quiet)
+        return _write_plan(plan, scene, metrics)
     if plan.module is not None:
         scene, obj = shotlib.build_shot(plan.module)
     elif plan.blend:
@@ -263,9 +282,15 @@ def run_plan(plan):
     _progress(plan.quiet, f"{plan.name}: {steps}")
     began = time.perf_counter()
     metrics = shotlib.run_shot(scene, obj, plan.shot, dodge=plan.dodge, progress=not plan.quiet)
-    metrics["shot"] = plan.name
     metrics["total_seconds"] = time.perf_counter() - began
+    return _write_plan(plan, scene, metrics)
 
+
+def _write_plan(plan, scene, metrics):
+    import bpy
+    import shotlib
+
+    metrics["shot"] = plan.name
     # Only a finished shot writes anything into the output folder.
     plan.out_dir.mkdir(parents=True, exist_ok=True)
     bpy.ops.wm.save_as_mainfile(filepath=str((plan.out_dir / "shot.blend").resolve()))

@@ -163,6 +163,47 @@ def run_shot(scene, obj, shot, *, dodge=True, progress=True):
     return metrics
 
 
+def open_blend_as_is(path):
+    """Open a .blend whose own rigid-body shot is to be dodged; returns its scene."""
+    path = Path(path)
+    if not path.is_file():
+        raise ShotError(f"no such .blend file: {path}")
+    addon_package()
+    bpy.ops.wm.open_mainfile(filepath=str(path))
+    return bpy.context.scene
+
+
+def run_as_is(scene, shot, *, dodge=True, progress=True):
+    """The file's own shot, as it is: bake it (a true simulation), dodge (``dodge``) every
+    active rigid body of its world, measure. Returns the metrics dict of ``run_shot``."""
+    cd = api()
+    if shot.get("frame_start") is not None:
+        scene.frame_start, scene.frame_end = shot["frame_start"], shot["frame_end"]
+    dodge_options = dict(shot.get("dodge", {}))
+    cd.clear_dodge(scene, bake=False, progress=False)
+    began = time.perf_counter()
+    cd.bake(scene, progress=progress)
+    bake_seconds = time.perf_counter() - began
+    result = cd.dodge(scene, progress=progress, **dodge_options) if dodge else None
+    began = time.perf_counter()
+    metrics = cd.evaluate(scene, **_evaluate_options(shot))
+    metrics["evaluate_seconds"] = time.perf_counter() - began
+    metrics.update(fracture_seconds=0.0, explode_seconds=0.0, bake_seconds=bake_seconds)
+    metrics["dodge_seconds"] = (result.control_seconds + result.verify_seconds) if result else 0.0
+    metrics["control_seconds"] = result.control_seconds if result else 0.0
+    metrics["verify_seconds"] = result.verify_seconds if result else 0.0
+    metrics["rebake_max_deviation_m"] = result.rebake_max_deviation_m if result else None
+    metrics["hits_before"] = result.hits_before if result else metrics["hits"]
+    metrics["clip_intrusions_before"] = result.clip_before if result else metrics["clip_intrusions"]
+    metrics["actuated"] = result.actuated if result else 0
+    metrics["warnings"] = list(result.warnings) if result else []
+    import importlib
+
+    shot_module = importlib.import_module(addon_package().__name__ + ".blender.shot")
+    metrics["end_positions"] = end_positions(scene, shot_module.shot_fragments(scene))
+    return metrics
+
+
 def end_positions(scene, fragments):
     """{fragment name: [x, y, z]} at the last frame, to check a reopened shot.blend against."""
     positions, _ = api().read_transforms(fragments, [scene.frame_end], scene=scene)

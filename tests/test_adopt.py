@@ -184,3 +184,32 @@ def test_no_active_bodies_says_what_to_do(scene):
     with pytest.raises(CamDodgeError, match="Add Active"):
         api.dodge(scene, progress=False)
     assert not bpy.ops.camdodge.dodge.poll()
+
+
+def test_the_shot_cli_dodges_a_files_own_shot_as_is(scene, tmp_path):
+    """``shot.py --blend FILE --as-is``: no fracture, no explosion; the file's shot is
+    baked, dodged and measured; a batch entry takes ``as_is = true`` too."""
+    import json
+
+    import bpy
+    from test_cli import run_cli
+
+    scene, debris = build_user_shot("handoff")
+    blend = tmp_path / "mine.blend"
+    bpy.ops.wm.save_as_mainfile(filepath=str(blend))
+    out = tmp_path / "out"
+    done = run_cli("--blend", blend, "--as-is", "--out", out, "--quiet")
+    assert done.returncode == 0, done.stderr[-2000:]
+    metrics = json.loads((out / "metrics.json").read_text())
+    assert metrics["fragments"] == 64 and metrics["shot"] == "mine"
+    assert metrics["hits_before"] > 0 and metrics["hits"] == 0
+    assert metrics["clip_intrusions"] == 0 and metrics["rebake_max_deviation_m"] == 0.0
+    assert sorted(metrics["end_positions"]) == sorted(o.name for o in debris)
+    bad = run_cli("--blend", blend, "--as-is", "--object", "Debris.000", "--out", tmp_path / "x")
+    assert bad.returncode == 2 and "--as-is goes with --blend" in bad.stderr
+    batch = tmp_path / "b.toml"
+    batch.write_text(f'[[shot]]\nblend = "{blend}"\nas_is = true\nno_dodge = true\n')
+    import shot as shot_cli
+
+    plans = shot_cli.plan_batch(batch, tmp_path / "batch")
+    assert plans[0].as_is and not plans[0].dodge and not plans[0].object_name
