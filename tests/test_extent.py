@@ -96,18 +96,3 @@ def test_fragments_not_yet_free_are_skipped_not_dropped():
     assert not candidate[0] and not step.grounded[0]
     candidate, _ = step.candidates(*state, free=np.array([True]))
     assert candidate[0]
-
-
-def test_debris_sliding_along_the_floor_at_a_low_camera_is_predicted():
-    """On the floor but not at rest: predicted along it, not dropped as landed."""
-    settings = control.StepSettings(
-        k=3.0, safety_radius=0.35, camera_speed=0.0, gravity=G, ground_z=0.0,
-        radii=np.array([0.13]), masses=np.array([1.0]), dt=1 / 24,
-        support=extent.pack_points([CUBE / 0.175 * 0.075]),
-    )  # fmt: skip
-    step = control.ControlStep(settings, 1)
-    sliding = (np.array([[0, 2.0, 0.075]]), np.array([[0, -5.0, -0.01]]), np.array([0, 0, 0.3]))
-    candidate, tau = step.candidates(*sliding, 2.0, linear=np.eye(3)[None])
-    assert candidate[0] and not step.grounded[0]
-    # |(0, 2 - 5 tau, -0.225)| = 0.48 at tau = (2 - sqrt(0.48^2 - 0.225^2)) / 5
-    assert tau[0] == pytest.approx((2 - np.sqrt(0.48**2 - 0.225**2)) / 5)

@@ -47,13 +47,6 @@ def extents(settings, linear):
     return np.maximum(lowest_depths(linear, settings.support), 0.0)
 
 
-def on_ground(positions, velocities, depths, ground_z):
-    """(N,) bool: the lowest point is on the ground and the fragment is not rising off it
-    (sliding, rolling or resting)."""
-    touching = positions[:, 2] - depths <= ground_z + GROUND_TOLERANCE_M
-    return touching & (np.asarray(velocities)[:, 2] <= 0.5)
-
-
 def landed(positions, velocities, depths, ground_z):
     """(N,) bool: the fragment has come to rest on the ground (its real lowest point on it,
     nearly still). Flying low is not landed."""
@@ -121,7 +114,6 @@ class ControlStep:
         s = self.settings
         depths = extents(s, linear)
         rest = landed(positions, velocities, depths, s.ground_z)
-        sliding = on_ground(positions, velocities, depths, s.ground_z) & ~rest
         if free is not None:
             rest &= free
         self.grounded |= rest
@@ -134,7 +126,6 @@ class ControlStep:
             camera_position,
             grounded=self.grounded,
             skip=None if free is None else ~free,
-            sliding=sliding,
             camera_speed=s.camera_speed,
             gravity=s.gravity,
             ground_z=s.ground_z,

@@ -492,22 +492,6 @@ def touching_ground(positions, *, ground_z, fragment_radius=0.0, tolerance=1e-3)
     return positions[:, 2] - fragment_radius - ground_z <= tolerance
 
 
-def _sliding_prospect(positions, velocities, camera_position, radius, kwargs):
-    """Debris skimming along the ground toward the camera: it keeps its height (gravity's
-    pull into the ground is held by it, no rise is lost), so it is predicted in a straight
-    line over the ground, without friction (the safe side), up to the horizon."""
-    options = dict(kwargs)
-    gravity = np.array(options.pop("gravity"), dtype=np.float64)
-    gravity[2] = 0.0
-    velocities = np.array(velocities, dtype=np.float64)
-    velocities[:, 2] = np.maximum(velocities[:, 2], 0.0)
-    options["ground_z"] = float(positions[:, 2].min()) - 1e6  # on it, it cannot land
-    return collision_prospect(
-        positions, velocities, camera_position, gravity=gravity, fragment_radius=radius,
-        **options,
-    )  # fmt: skip
-
-
 class ProspectTracker:
     """The paper's bookkeeping of collision candidates over the control steps of one shot.
 
@@ -545,14 +529,12 @@ class ProspectTracker:
         return mask
 
     def update(
-        self, positions, velocities, camera_position, grounded=None, skip=None, sliding=None,
-        **prospect_kwargs,
-    ):  # fmt: skip
+        self, positions, velocities, camera_position, grounded=None, skip=None, **prospect_kwargs
+    ):
         """Test the fragments still in play; returns (candidate (N,) bool, tau_c (N,) s).
 
         ``grounded`` drops fragments for good; ``skip`` (N,) leaves some out of this step
-        only (still animated, not yet free); ``sliding`` (N,) marks fragments moving along
-        the ground, not resting: they are predicted along it (``_sliding_prospect``)."""
+        only (still animated, not yet free)."""
         positions = _finite_array("positions", positions, (3,), n=self.n)
         velocities = _finite_array("velocities", velocities, (3,), n=self.n)
         if grounded is not None:
@@ -577,13 +559,6 @@ class ProspectTracker:
             positions[idx], velocities[idx], camera_position, fragment_radius=radius,
             fragment_extent=extent, **prospect_kwargs,
         )  # fmt: skip
-        sliding = None if sliding is None else np.asarray(sliding, dtype=bool)
-        if sliding is not None and np.any(sliding[idx]):
-            rows = np.flatnonzero(sliding[idx])
-            sub_candidate[rows], sub_tau[rows] = _sliding_prospect(
-                positions[idx[rows]], velocities[idx[rows]], camera_position,
-                radius if np.isscalar(radius) else radius[rows], prospect_kwargs,
-            )  # fmt: skip
         # Commit state only after the prospect succeeded (bad kwargs leave the tracker as it was).
         if grounded is not None:
             self.grounded |= grounded

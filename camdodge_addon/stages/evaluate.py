@@ -66,7 +66,10 @@ def evaluate(scene=None, *, camera=None, objects=None, plain_positions=None, **s
     scene = scene or bpy.context.scene
     options = DodgeOptions.from_group(scene.camdodge.dodge, **settings)
     if scene.rigidbody_world is None:
-        raise CamDodgeError("Nothing to evaluate: the scene has no rigid body world")
+        raise CamDodgeError(
+            "Nothing to evaluate: the scene has no rigid body world (no CamDodge fragments "
+            "nor other rigid bodies)"
+        )
     cache = scene.rigidbody_world.point_cache
     if scene.frame_start < cache.frame_start or scene.frame_end > cache.frame_end:
         # Past the cache the bodies freeze: metrics there would describe no real motion.
