@@ -62,6 +62,7 @@ class Plan:
     module: object = None  # a shot file from scenes/, or None for a .blend
     blend: str = ""  # "" with module set; the file Blender opened when both are empty
     object_name: str = ""
+    as_is: bool = False  # the file's own shot: no fracture, no explosion
     dodge: bool = True
     render: bool = False
     resolution: tuple = (320, 180)
@@ -93,6 +94,16 @@ def plan_shot(options, out_dir):
         quiet=bool(options.get("quiet")),
         entry_hash=options.get("entry_hash") or "",
     )
+    if options.get("as_is"):
+        if not options.get("blend") or options.get("object"):
+            raise ShotError(
+                "--as-is goes with --blend FILE (and no --object: nothing is destroyed)"
+            )
+        if not Path(options["blend"]).is_file():
+            raise ShotError(f"no such .blend file: {options['blend']}")
+        shot = shot_settings({}, options)
+        name = Path(options["blend"]).stem
+        return Plan(name=name, shot=shot, blend=options["blend"], as_is=True, **common)
     if options.get("blend") or (options.get("object") and not options.get("scene")):
         if not options.get("object"):
             raise ShotError("--blend needs --object NAME (the object to destroy)")
@@ -147,6 +158,11 @@ def run_plan(plan):
     import bpy
     import shotlib
 
+    if plan.as_is:
+        scene = shotlib.open_blend_as_is(plan.blend)
+        _progress(plan.quiet, f"{plan.name}: the file's own shot: bake" + (", dodge" * plan.dodge))
+        metrics = shotlib.run_as_is(scene, plan.shot, dodge=plan.dodge, progress=not plan.quiet)
+        return _write_plan(plan, scene, metrics)
     if plan.module is not None:
         scene, obj = shotlib.build_shot(plan.module)
     elif plan.blend:
@@ -159,9 +175,15 @@ def run_plan(plan):
     _progress(plan.quiet, f"{plan.name}: {steps}")
     began = time.perf_counter()
     metrics = shotlib.run_shot(scene, obj, plan.shot, dodge=plan.dodge, progress=not plan.quiet)
-    metrics["shot"] = plan.name
     metrics["total_seconds"] = time.perf_counter() - began
+    return _write_plan(plan, scene, metrics)
 
+
+def _write_plan(plan, scene, metrics):
+    import bpy
+    import shotlib
+
+    metrics["shot"] = plan.name
     # Only a finished shot writes anything into the output folder.
     plan.out_dir.mkdir(parents=True, exist_ok=True)
     bpy.ops.wm.save_as_mainfile(filepath=str((plan.out_dir / "shot.blend").resolve()))

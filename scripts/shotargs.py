@@ -166,6 +166,9 @@ def build_parser():
     source.add_argument("--blend", help="a .blend holding the object to destroy")
     source.add_argument("--batch", help="TOML ([[shot]] tables) or JSON (a list) of shots")
     parser.add_argument("--object", help="the object to destroy (with --blend, or blender -b FILE)")
+    parser.add_argument(
+        "--as-is", action="store_true", help="dodge the file's own rigid-body shot (no fracture)"
+    )
     parser.add_argument("--no-dodge", action="store_true", help="plain bake only (baseline)")
     parser.add_argument("--frames", help="START:END")
     parser.add_argument("--out", default="out/shot", help="output folder (default out/shot)")

@@ -13,6 +13,7 @@ from test_round_trips import BakeWatch
 
 FRAMES = 48
 PAPER_DODGE = {"mode": "CONE", "k": 3.0, "camera_speed": 1.0, "safety_radius": 0.35}
+FROM_LAUNCH = {**PAPER_DODGE, "danger_from": "LAUNCH"}
 
 
 def _positions(scene, fragments):
@@ -27,7 +28,7 @@ def test_dodge_without_a_plain_bake_is_one_bake_and_the_same_shot(scene):
 
     scene, fragments = build_paper_shot(count=125, frame_end=FRAMES, bake=False)
     with BakeWatch(scene).watching() as watch:
-        first = api.dodge(scene, progress=False, **PAPER_DODGE)
+        first = api.dodge(scene, progress=False, **FROM_LAUNCH)
     watch.assert_resimulated(1 + first.reruns)  # the steered pass(es), no plain bake
     assert len(watch.starts) == 1 + first.reruns
     assert first.hits_before is None and first.plain_bake_seconds == 0.0
@@ -36,7 +37,7 @@ def test_dodge_without_a_plain_bake_is_one_bake_and_the_same_shot(scene):
     # From a baked plain shot the danger set is the same (the launch's): so is the shot,
     # and now the "before" is measured from the cache.
     api.clear_dodge(scene, progress=False)
-    second = api.dodge(scene, progress=False, **PAPER_DODGE)
+    second = api.dodge(scene, progress=False, **FROM_LAUNCH)
     assert second.hits_before > 0
     assert second.actuated == first.actuated
     np.testing.assert_array_equal(_positions(scene, fragments), dodged)
@@ -51,18 +52,18 @@ def test_a_fragment_knocked_into_danger_gets_motors_and_a_second_pass(scene, mon
     monkeypatch.setattr(
         control, "launch_danger_set", lambda positions, *a, **k: np.zeros(len(positions), bool)
     )
-    result = api.dodge(scene, progress=False, **PAPER_DODGE)
+    result = api.dodge(scene, progress=False, **FROM_LAUNCH)
     assert result.reruns >= 1
     assert result.actuated > 0 and result.hits_after == 0
     assert not any("without a motor" in w for w in result.warnings)
 
 
-def test_danger_from_plain_bakes_the_plain_shot_first(scene):
+def test_by_default_the_plain_shot_is_baked_first_when_none_is_cached(scene):
     from camdodge_addon import api
 
     scene, _ = build_paper_shot(count=125, frame_end=FRAMES, bake=False)
     with BakeWatch(scene).watching() as watch:
-        result = api.dodge(scene, progress=False, danger_from="PLAIN", **PAPER_DODGE)
+        result = api.dodge(scene, progress=False, **PAPER_DODGE)  # PLAIN, the default
     watch.assert_resimulated(2)
     assert result.plain_bake_seconds > 0 and result.hits_before > 0 and result.hits_after == 0
 

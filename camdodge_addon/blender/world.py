@@ -120,12 +120,13 @@ def prepare_bake(scene, frame_start=None, frame_end=None):
 
 
 class BakeRecording:
-    """What a bake showed, frame by frame: every body's position and the scene's camera.
+    """What a bake showed, frame by frame: every body's world matrix and the scene's camera.
 
     Recorded in ``frame_change_post`` while the bake steps (the bodies show the frame just
     simulated), so nothing has to be read back from the cache afterwards, frame by frame.
-    ``positions_of`` gives the rows of some of the bodies; ``matches`` checks the recording
-    still is what the cache holds (one frame read back).
+    ``matrices_of`` gives the rows of some of the bodies; ``matches`` checks the recording
+    still is what the cache holds (one frame read back). The matrices are kept in float32,
+    as Blender hands them over.
     """
 
     def __init__(self, scene, cache):
@@ -136,7 +137,7 @@ class BakeRecording:
         self.column = {o.as_pointer(): i for i, o in enumerate(self.reader.objects)}
         self.first = cache.frame_start
         frames = cache.frame_end - cache.frame_start + 1
-        self.positions = np.full((frames, len(self.column), 3), np.nan)
+        self.matrices = np.full((frames, len(self.column), 4, 4), np.nan, dtype=np.float32)
         self.camera = scene.camera
         self.camera_models = [None] * frames
         self.first_seen = None  # (frame, cache.is_outdated) at the first frame stepped
@@ -145,8 +146,8 @@ class BakeRecording:
         if self.first_seen is None:
             self.first_seen = (scene.frame_current, self.cache.is_outdated)
         index = scene.frame_current - self.first
-        if 0 <= index < len(self.positions):
-            self.positions[index] = self.reader.positions()
+        if 0 <= index < len(self.matrices):
+            self.matrices[index] = self.reader.matrices()
             if self.camera is not None:
                 self.camera_models[index] = current_camera_model(self.camera, scene)
 
@@ -158,20 +159,20 @@ class BakeRecording:
         return self.first_seen is not None and self.first_seen == (self.cache.frame_start, True)
 
     def complete(self):
-        return not np.isnan(self.positions).any()
+        return not np.isnan(self.matrices).any()
 
-    def positions_of(self, objects, frames):
-        """(F,N,3) positions of ``objects`` at ``frames``, or None if not all recorded."""
+    def matrices_of(self, objects, frames):
+        """(F,N,4,4) world matrices of ``objects`` at ``frames``, or None if not recorded."""
         columns = [self.column.get(o.as_pointer()) for o in objects]
         rows = np.asarray(frames) - self.first
-        if None in columns or rows.min() < 0 or rows.max() >= len(self.positions):
+        if None in columns or rows.min() < 0 or rows.max() >= len(self.matrices):
             return None
-        found = self.positions[rows][:, columns]
+        found = self.matrices[rows][:, columns].astype(np.float64)
         return None if np.isnan(found).any() else found
 
     def camera_models_at(self, camera, frames):
         rows = np.asarray(frames) - self.first
-        if camera != self.camera or rows.min() < 0 or rows.max() >= len(self.positions):
+        if camera != self.camera or rows.min() < 0 or rows.max() >= len(self.matrices):
             return None
         models = [self.camera_models[r] for r in rows]
         return None if any(m is None for m in models) else models
@@ -182,7 +183,7 @@ class BakeRecording:
         One frame is read back (any change to the shot since shows in its end), and the
         camera there is compared too (a camera edited after the bake is re-read)."""
         cache = scene.rigidbody_world.point_cache if scene.rigidbody_world else None
-        last = self.first + len(self.positions) - 1
+        last = self.first + len(self.matrices) - 1
         if cache is None or not cache.is_baked or not self.complete():
             return False
         if (cache.frame_start, cache.frame_end) != (self.first, last):
@@ -190,11 +191,11 @@ class BakeRecording:
         try:
             with kept_frame(scene):
                 scene.frame_set(last)
-                now = self.reader.positions()
+                now = self.reader.matrices()
                 camera = current_camera_model(self.camera, scene) if self.camera else None
         except (CamDodgeError, ReferenceError):  # a body or the camera was deleted since
             return False
-        if not np.array_equal(now, self.positions[-1]):
+        if not np.array_equal(now.astype(np.float32), self.matrices[-1]):
             return False
         recorded = self.camera_models[-1]
         return camera is None or np.array_equal(camera.matrix_world, recorded.matrix_world)
@@ -285,6 +286,14 @@ def read_transforms(objects, frames, scene=None):
     advance by one from its start, so pass consecutive frames from there in that case; a
     baked cache can be read in any order. The scene's frame is restored afterwards.
     """
+    matrices = read_matrices(objects, frames, scene)
+    positions = matrices[:, :, :3, 3].copy()
+    quaternions = matrices_to_quaternions(matrices)
+    return positions, quaternions
+
+
+def read_matrices(objects, frames, scene=None):
+    """World matrices (F, N, 4, 4) of ``objects`` at ``frames`` (as ``read_transforms``)."""
     scene = scene or bpy.context.scene
     objects = list(objects)
     frames = [int(f) for f in np.asarray(frames).ravel()]
@@ -294,9 +303,7 @@ def read_transforms(objects, frames, scene=None):
         for k, frame in enumerate(frames):
             scene.frame_set(frame)
             matrices[k] = reader.matrices()
-    positions = matrices[:, :, :3, 3].copy()
-    quaternions = matrices_to_quaternions(matrices)
-    return positions, quaternions
+    return matrices
 
 
 class MatrixReader:

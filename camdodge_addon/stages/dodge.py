@@ -13,10 +13,10 @@ import dataclasses
 import bpy
 import numpy as np
 
-from .. import session
+from .. import session, tags
 from ..blender import motors, world
 from ..blender.journal import Journal
-from ..blender.shot import CameraTrack, Shot, shot_fragments
+from ..blender.shot import CameraTrack, Shot, chosen_objects, read_states, shot_fragments
 from ..core import control, metrics
 from ..settings import DodgeOptions
 from .controller import Controller
@@ -65,28 +65,14 @@ def shot_metrics(positions, radii, cam_positions, cam_matrices, geometry, protec
     return int(hits.sum()), int(clip.sum())
 
 
-def _baked_positions(shot, progress):
-    """Bake (a true simulation); returns (seconds, positions (F,N,3) at the shot's frames,
-    the camera over them as the bake showed it, or None)."""
+def _baked_states(shot, progress):
+    """Bake (a true simulation); returns (seconds, centres (F,N,3), linear parts (F,N,3,3)
+    at the shot's frames, the camera over them as the bake showed it or None)."""
     baked = world.bake(shot.scene, progress=progress)
-    positions = baked.recording.positions_of(shot.fragments, shot.frames)
+    centres, linear = read_states(shot, recording=baked.recording)
     models = baked.recording.camera_models_at(shot.camera, shot.frames)
     track = None if models is None else CameraTrack.from_models(models)
-    if positions is None:  # not every frame was seen stepping: read the cache back
-        positions = _positions(shot)
-    return baked.seconds, positions, track
-
-
-def _positions(shot):
-    return world.read_transforms(shot.fragments, shot.frames, scene=shot.scene)[0]
-
-
-def _recorded_or_read(shot):
-    """The cached shot's positions: from this session's recording of its bake when the cache
-    still holds it, else read back frame by frame."""
-    recording = world.last_bake(shot.scene)
-    positions = None if recording is None else recording.positions_of(shot.fragments, shot.frames)
-    return _positions(shot) if positions is None else positions
+    return baked.seconds, centres, linear, track
 
 
 # What dodge_steps yields before each stage (the modal operator's progress).
@@ -98,8 +84,13 @@ DODGE_STEPS = (
 )
 
 
-def dodge(scene=None, *, camera=None, progress=True, **settings):
-    """Steer the scene's fragments clear of the camera and bake the result.
+def dodge(scene=None, *, camera=None, objects=None, progress=True, **settings):
+    """Steer the scene's debris clear of the camera and bake the result.
+
+    The debris is every active rigid body of the scene's rigid body world, whoever made it
+    (CamDodge's Explode, Blender's Add Active, another add-on), or only ``objects``
+    (``selected_only=True``: the selected ones). Their objects and settings are left as
+    they were; Clear Dodge gives the plain shot back.
 
     Keyword settings (settings.DodgeOptions: k, camera_speed, safety_radius, mode, cap, ...,
     verify) override the panel's ``scene.camdodge.dodge``.
@@ -111,7 +102,7 @@ def dodge(scene=None, *, camera=None, progress=True, **settings):
     Returns a DodgeResult and stores a summary in ``scene.camdodge.results``. Dodging again
     replaces the earlier dodge.
     """
-    steps = dodge_steps(scene, camera=camera, progress=progress, **settings)
+    steps = dodge_steps(scene, camera=camera, objects=objects, progress=progress, **settings)
     try:
         while True:
             next(steps)
@@ -119,14 +110,15 @@ def dodge(scene=None, *, camera=None, progress=True, **settings):
         return done.value
 
 
-def dodge_steps(scene=None, *, camera=None, progress=True, **settings):
+def dodge_steps(scene=None, *, camera=None, objects=None, progress=True, **settings):
     """``dodge`` one stage at a time: a generator yielding each stage's label (DODGE_STEPS)
     before it runs and returning the DodgeResult. Checks its input before the first yield;
     closing it early (Esc in the modal operator) puts the plain shot back.
     """
     scene = scene or bpy.context.scene
     options = DodgeOptions.from_group(scene.camdodge.dodge, **settings)
-    shot = Shot.open(scene, camera, options.frame_start, options.frame_end)
+    objects = chosen_objects(scene, objects, options.selected_only)
+    shot = Shot.open(scene, camera, options.frame_start, options.frame_end, objects=objects)
     stop_live(scene)
     result = DodgeResult(fragments=len(shot.fragments), frames=len(shot.frames))
     had_dodge = bool(motors.actuator_objects(scene))
@@ -137,16 +129,16 @@ def dodge_steps(scene=None, *, camera=None, progress=True, **settings):
     journal.add(lambda: _restore_plain(scene, was_baked))
     try:
         motors.remove_actuators(scene)
-        # The danger set comes from the launch state when it is keyed (no plain bake first),
-        # else from a plain bake; a plain shot already in the cache gives the "before".
-        launch = launch_velocities(scene, shot.fragments)  # None for a launch not keyed
+        # The danger set comes from the launch state when CamDodge keyed it (no plain bake
+        # first), else from a plain bake; a plain shot already in the cache gives the before.
+        launch = launch_velocities(scene, shot.fragments)  # None: not launched by Explode
         if options.danger_from == "PLAIN":
             launch = None
-        plain = None
+        plain = plain_linear = None
         if was_baked and not had_dodge:
-            plain = _recorded_or_read(shot)
+            plain, plain_linear = read_states(shot)
         elif launch is None:
-            result.plain_bake_seconds, plain, track = _baked_positions(shot, progress)
+            result.plain_bake_seconds, plain, plain_linear, track = _baked_states(shot, progress)
             shot.track = track or shot.track
         yield DODGE_STEPS[1]
         track = shot.track
@@ -160,8 +152,9 @@ def dodge_steps(scene=None, *, camera=None, progress=True, **settings):
             radii=shot.radii,
             masses=shot.masses,
             dt=1.0 / shot.fps,
+            support=shot.support,
         )
-        danger = _danger(shot, options, step_settings, plain if launch is None else None, launch)
+        danger = _danger(shot, options, step_settings, plain, plain_linear, launch)
         if plain is not None:
             result.hits_before, result.clip_before = shot_metrics(
                 plain, shot.radii, track.positions, track.matrices, track.geometry,
@@ -170,7 +163,7 @@ def dodge_steps(scene=None, *, camera=None, progress=True, **settings):
             start = plain[0]
         else:  # no plain bake was needed: the "before" is not measured
             result.hits_before = result.clip_before = None
-            start = world.read_transforms(shot.fragments, shot.frames[:1], scene=scene)[0][0]
+            start = np.array([o[tags.REST_LOCATION] for o in shot.fragments])  # Explode's
         start_inside = np.linalg.norm(start - track.positions[0], axis=1) < (
             options.safety_radius + shot.radii
         )
@@ -186,7 +179,7 @@ def dodge_steps(scene=None, *, camera=None, progress=True, **settings):
                 controller = _arm(shot, danger, options, camera_speed, track)
             session.attach(scene, controller)
             try:
-                seconds, controlled, _ = _baked_positions(shot, progress)
+                seconds, controlled, _, _ = _baked_states(shot, progress)
             finally:
                 session.detach(scene)
             result.control_seconds += seconds
@@ -206,7 +199,7 @@ def dodge_steps(scene=None, *, camera=None, progress=True, **settings):
         if options.verify:
             yield DODGE_STEPS[3]
             # What the re-simulation showed, checked against what the steered pass showed.
-            result.verify_seconds, rebaked, _ = _baked_positions(shot, progress)
+            result.verify_seconds, rebaked, _, _ = _baked_states(shot, progress)
             result.rebake_max_deviation_m = float(np.abs(rebaked - controlled).max())
             controlled = rebaked
         result.hits_after, result.clip_after = shot_metrics(
@@ -223,7 +216,7 @@ def dodge_steps(scene=None, *, camera=None, progress=True, **settings):
     return result
 
 
-def _danger(shot, options, step_settings, plain, launch):
+def _danger(shot, options, step_settings, plain, plain_linear, launch):
     """(N,) bool: the fragments that get motors, from the plain bake or the launch state."""
     count = len(shot.fragments)
     if options.k == 0 or options.cap == 0:  # the push is off: no motor would ever act
@@ -231,10 +224,11 @@ def _danger(shot, options, step_settings, plain, launch):
     if options.actuate == "ALL":
         return np.ones(count, dtype=bool)
     factors = dict(radius_factor=DANGER_RADIUS_FACTOR, speed_factor=DANGER_SPEED_FACTOR)
-    if plain is not None:
+    if launch is None:
         return control.danger_set(
-            plain, shot.track.positions, step_settings, shot.fps, shot.substeps, **factors
-        )
+            plain, shot.track.positions, step_settings, shot.fps, shot.substeps, **factors,
+            linear=plain_linear,
+        )  # fmt: skip
     positions, velocities = launch  # at the blast frame + 1, from the hand-off keys
     index = int(np.clip(shot.blast_frame + 1 - shot.frames[0], 0, len(shot.frames) - 1))
     horizon = max((shot.frames[-1] - shot.frames[index]) / shot.fps, 1.0 / shot.fps)
