@@ -324,6 +324,12 @@ class DodgeOptions(_Options):
     path_margin_rate: float = setting(
         0.5, "Path Margin Rate", "PATH mode margin growth for later camera edits (m/s)", panel=False
     )
+    tau_floor_frames: float = setting(
+        1.0,
+        "Tau Floor",
+        "The push is k / max(tau_C, this many frames): its bound when impact is near or now",
+        panel=False,
+    )
 
     def check(self):
         if self.mode not in enum_ids(PREDICTION_MODES):
@@ -344,6 +350,10 @@ class DodgeOptions(_Options):
                 )
         if self.safety_radius <= 0:
             raise CamDodgeError("Safety radius must be greater than 0")
+        if not math.isfinite(self.tau_floor_frames) or self.tau_floor_frames <= 0:
+            raise CamDodgeError(
+                f"tau_floor_frames must be a finite number > 0, not {self.tau_floor_frames}"
+            )
         weights = tuple(self.edge_weights)
         if len(weights) != 4 or not all(math.isfinite(w) and w >= 0 for w in weights):
             raise CamDodgeError("Edge weights must be four numbers >= 0 (right, left, top, bottom)")

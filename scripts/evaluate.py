@@ -90,12 +90,18 @@ def write_report(folder, scene_name, results, arrays, views):
     folder.mkdir(parents=True, exist_ok=True)
     written = []
     fps = arrays["fps"]
-    wanted = [m for m in ("none", "paper", "camdodge") if m in results]
+    # The dodged methods' curves are their controllers' own record; none's is a replay.
+    labels = {
+        "none": "none (CamDodge's prediction replayed on the plain bake)",
+        "paper": "paper (its controller)",
+        "camdodge": "camdodge (its controller)",
+    }
+    wanted = [m for m in labels if m in results]
     if wanted:
         written.append(
             figures.candidates_plot(
                 folder / "candidates.png",
-                {m: results[m]["candidates_per_frame"] for m in wanted},
+                {labels[m]: results[m]["candidates_per_frame"] for m in wanted},
                 fps,
             )
         )
@@ -121,7 +127,7 @@ def write_report(folder, scene_name, results, arrays, views):
                 m: {
                     "hits": r["hits"],
                     "clip intrusions": r["clip_intrusions"],
-                    "effort (m/s)": r["effort_dv"],
+                    "effort in the air (m/s)": r["effort_dv"],
                 }
                 for m, r in results.items()
             },

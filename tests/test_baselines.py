@@ -162,8 +162,9 @@ def test_repel_strength_helpers_match_blender_conventions():
         baselines.repel_strength_for(30.0, 0.0, 24.0)
 
 
-def _single_fragment(scene, distance):
-    """One 8 kg fragment at rest ``distance`` m in front of a camera, no gravity."""
+def _single_fragment(scene, distance, speed=0.0):
+    """One 8 kg fragment ``distance`` m in front of a camera, no gravity, launched away from
+    it at ``speed``."""
     from camdodge_addon.stages import explode
     from tests.helpers_scene import make_grid_fragments
 
@@ -172,7 +173,15 @@ def _single_fragment(scene, distance):
     scene.gravity = (0.0, 0.0, 0.0)
     fragments = make_grid_fragments(n=1, size=0.2, center=(0.0, distance, 1.5))
     _camera(scene, (0.0, 0.0, 1.5))
-    explode.explode(fragments, speed=0.0, spin=0.0, randomness=0.0, up_bias=0.0, add_ground=False)
+    explode.explode(
+        fragments,
+        speed=speed,
+        center=(0.0, distance - 1.0, 1.5),
+        spin=0.0,
+        randomness=0.0,
+        up_bias=0.0,
+        add_ground=False,
+    )
     return fragments
 
 
@@ -201,20 +210,40 @@ def test_repel_field_pushes_away_with_the_tuned_acceleration(scene):
     assert check.sum() >= 3
     assert measured[check] == pytest.approx(expected[check], rel=0.02)
 
-    # The added velocity estimated from the baked track matches the measured gain.
-    camera_track = np.repeat([[0.0, 0.0, 1.5]], len(y), axis=0)
-    dynamic = np.zeros((len(y), 1), dtype=bool)
-    dynamic[2:] = True  # dynamic from frame 3 (blast frame 1 + 2)
+
+@pytest.mark.parametrize("speed", [0.0, 2.0])
+def test_repel_delta_v_adds_up_to_the_velocity_bullet_gives(scene, speed):
+    """Every push counted, the first free step's too: the field's added velocity summed over
+    the shot equals the lone body's measured gain (its speed once out of reach, less the
+    plain bake's), at rest and launched away at 2 m/s, with Blender's 10 substeps."""
+    from camdodge_addon.blender import world
+    from camdodge_addon.stages import baselines
+
+    fragments = _single_fragment(scene, 1.0, speed=speed)
+    world.bake(scene, progress=False)
+    plain, _ = world.read_transforms(fragments, range(1, 13), scene)
+    field = baselines.add_repel_field(scene)
+    world.bake(scene, progress=False)
+    positions, _ = world.read_transforms(fragments, range(1, 13), scene)
+    assert positions[-2, 0, 1] > 2.3  # the last step is out of the field's reach
     added = baselines.repel_delta_v(
-        positions, camera_track, [8.0], field.field.strength, FPS, dynamic=dynamic
+        positions,
+        np.repeat([[0.0, 0.0, 1.5]], 12, axis=0),
+        [8.0],
+        field.field.strength,
+        FPS,
+        first_dynamic=2,  # blast frame 1: kinematic through frame 2, free into frame 3
+        plain_positions=plain,
+        substeps=scene.rigidbody_world.substeps_per_frame,
     )
-    assert np.all(added[..., 0] == 0.0) and np.all(added[..., 2] == 0.0)
-    # Velocity gained around frame k (from the mean velocities of the steps either side),
-    # over the frames whose neighbours are all inside distance_max: crossing it mid-step
-    # splits a push that a per-frame estimate cannot split.
-    gained = np.diff(y, 2) * FPS  # index k-1 is the gain around frame k
-    frames = np.nonzero(check)[0] + 1
-    assert added[frames, 0, 1].sum() == pytest.approx(gained[frames - 1].sum(), rel=0.02)
+    gained = (np.diff(positions[-2:, 0], axis=0) - np.diff(plain[-2:, 0], axis=0))[0] * FPS
+    assert gained[1] > 5.0
+    assert added[:, 0].sum(axis=0) == pytest.approx(gained, rel=0.02, abs=1e-3)
+    # The first free step gains about 3x the formula at the hand-off position (the module
+    # docstring's quirk), and nothing before it.
+    assert np.all(added[:2] == 0.0)
+    formula = field.field.strength * baselines.sphere_falloff(1.0 + speed / FPS, 2.0) / 8 / FPS
+    assert 2.7 < added[2, 0, 1] / (formula / FPS) < 3.1
 
 
 def test_repel_field_leaves_fragments_beyond_its_reach_alone(scene):

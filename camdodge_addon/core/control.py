@@ -38,6 +38,25 @@ def landed(positions, radii, ground_z):
     return positions[:, 2] - radii <= ground_z + GROUND_TOLERANCE_M
 
 
+def landed_before_step(positions, radii, ground_z, first_control):
+    """(F,N) bool: had the fragment landed before the step into frame i was decided?
+
+    The controller's own rule (``ControlStep.candidates``): from the state it first steers
+    from (frame index ``first_control``, the last kinematic frame) on, a fragment that was
+    once ``landed`` stays landed for good. The step into frame i is decided from the state
+    of frame i - 1, so row i holds whether it had landed by frame i - 1 (row 0 and the rows
+    up to ``first_control``: False, no step was decided yet).
+    """
+    positions = np.asarray(positions, dtype=float)
+    frames, count = positions.shape[:2]
+    result = np.zeros((frames, count), dtype=bool)
+    grounded = np.zeros(count, dtype=bool)
+    for i in range(max(first_control, 0), frames - 1):
+        grounded |= landed(positions[i], radii, ground_z)
+        result[i + 1] = grounded
+    return result
+
+
 @dataclass
 class StepSettings:
     """What a control step needs of the dodge settings and of the shot (SI units)."""
@@ -58,13 +77,14 @@ class StepSettings:
     use_impact_point: bool = False
     edge_weights: tuple = (1.0, 1.0, 1.0, 1.0)
     path_margin_rate: float = 0.5
+    tau_floor_frames: float = 1.0  # the push is k / max(tau_c, this many frames)
 
     @classmethod
     def from_options(cls, options, **shot):
         """From settings.DodgeOptions and the shot's values (camera_speed, gravity, ...)."""
         names = (
             "k", "mode", "paper_bookkeeping", "cap", "cap_mode", "scale_by_mass",
-            "use_impact_point", "edge_weights", "path_margin_rate",
+            "use_impact_point", "edge_weights", "path_margin_rate", "tau_floor_frames",
         )  # fmt: skip
         values = {name: getattr(options, name) for name in names}
         return cls(safety_radius=options.safety_radius + options.margin, **values, **shot)
@@ -78,12 +98,15 @@ class ControlStep:
     count: int
     tracker: ProspectTracker = field(init=False)
     grounded: np.ndarray = field(init=False)
+    #: (N,) bool: the candidates whose last push was at the floor (tau_c below the floor)
+    floored: np.ndarray = field(init=False)
 
     def __post_init__(self):
         self.tracker = ProspectTracker(
             self.count, paper_bookkeeping=self.settings.paper_bookkeeping
         )
         self.grounded = np.zeros(self.count, dtype=bool)
+        self.floored = np.zeros(self.count, dtype=bool)
 
     def candidates(self, positions, velocities, camera_position, horizon, camera_path=None):
         """(candidate (N,) bool, tau_c (N,) s) for the state at one step."""
@@ -111,6 +134,8 @@ class ControlStep:
     def push(self, positions, velocities, candidate, tau_c, camera):
         """(N,3) accelerations (m/s^2) steering the candidates toward the nearest edge."""
         s = self.settings
+        floor = s.dt * s.tau_floor_frames
+        self.floored = candidate & (np.asarray(tau_c) < floor)
         if not candidate.any():
             return np.zeros_like(positions)
         steer = steering_forces(
@@ -127,7 +152,7 @@ class ControlStep:
             velocities=velocities,
             gravity=s.gravity,
             edge_weights=s.edge_weights,
-            min_tau=s.dt,
+            min_tau=floor,
         )
         return steer.forces / np.asarray(s.masses, dtype=float)[:, None]
 

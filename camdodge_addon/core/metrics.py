@@ -364,6 +364,61 @@ def effort(delta_v):
     }
 
 
+#: The effort rule of the comparison: pushes on fragments in the air count, pushes on debris
+#: that has landed (the controller's rule, ``core.control.landed_before_step``) do not.
+EFFORT_RULE = "airborne"
+
+
+def effort_by_rule(delta_v, landed):
+    """Effort and fragments touched by one rule for every method, and over every push.
+
+    ``delta_v`` (F, N, 3): the velocity a method added over the step into each frame (m/s);
+    ``landed`` (F, N) bools: the fragment had landed before that step (the controller's
+    rule, ``core.control.landed_before_step``). CamDodge never pushes landed debris; a field
+    pushes everything in reach, so its pushes on debris lying on the ground are split off.
+
+    Returns ``dict(effort_dv, touched)`` over airborne pushes only (the comparison's rule,
+    ``EFFORT_RULE``) and ``effort_all_dv, touched_all`` over every push.
+    """
+    delta_v = _positions(delta_v, "delta_v")
+    landed = np.asarray(landed)
+    if landed.shape != delta_v.shape[:2] or landed.dtype != bool:
+        raise CamDodgeError(
+            f"landed must be a boolean array of shape {delta_v.shape[:2]}, got {landed.shape}"
+        )
+    everything = effort(delta_v)
+    airborne = effort(np.where(landed[..., None], 0.0, delta_v))
+    return {
+        "effort_dv": airborne["total_dv"],
+        "touched": airborne["touched"],
+        "effort_all_dv": everything["total_dv"],
+        "touched_all": everything["touched"],
+    }
+
+
+def clearance(positions, radii, cam_positions):
+    """The largest protected radius (m) the run keeps clear: the smallest gap between any
+    fragment's bounding sphere and the camera, over every frame and, as ``camera_hits``
+    measures, along the straight segment between frames.
+
+    ``camera_hits`` with a protected radius below it finds no hit, at or above it at least
+    one; negative when a fragment's sphere reaches the camera's centre.
+    """
+    positions = _positions(positions)
+    frames, count = positions.shape[:2]
+    radii = _radii(radii, count)
+    relative = positions - _cam_positions(cam_positions, frames)[:, None, :]
+    distance = np.linalg.norm(relative, axis=-1).min(axis=0)
+    if frames > 1:
+        start = relative[:-1]
+        step = relative[1:] - start
+        step_sq = np.einsum("fni,fni->fn", step, step)
+        along = -np.einsum("fni,fni->fn", start, step) / np.maximum(step_sq, 1e-300)
+        closest = start + np.clip(along, 0.0, 1.0)[..., None] * step
+        distance = np.minimum(distance, np.linalg.norm(closest, axis=-1).min(axis=0))
+    return float((distance - radii).min())
+
+
 def _frustum_violations(local, half_width, half_height, clip_start, ortho):
     """(F, N, 5) signed plane values of the visible frustum, <= 0 inside.
 

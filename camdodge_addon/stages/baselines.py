@@ -17,8 +17,10 @@ Blender facts used here (measured on 4.2 and 5.0.1, see tests/test_baselines.py)
 - A FORCE field on a rigid body gives an acceleration of
   ``strength * falloff / (mass * fps)`` (BLENDER_NOTES), and the SPHERE falloff with power
   p is ``(1 + r) ** -p`` for distance r (1 at r = 0), 0 beyond ``distance_max``. Quirk: in
-  a body's first dynamic frame after the launch hand-off the push is about 2.5x that; from
-  the next frame on the formula holds to 1%.
+  a body's first dynamic frame after the launch hand-off it gains about 3x that (measured:
+  3.0x with 1 substep, 2.9x with 10, at rest or moving, as if that step got the push of the
+  two kinematic frames before it too). From the next frame on the formula holds to 1%.
+  ``repel_delta_v`` therefore measures that first push from the trajectories.
 - The rigid body world's ``effector_weights`` scale every field: when its collection is set,
   only fields in that collection act, so the field is linked there too (and goes with
   ``remove_baselines``). The world's own weights are never changed: a world whose
@@ -80,38 +82,64 @@ def repel_delta_v(
     strength,
     fps,
     *,
+    first_dynamic,
+    plain_positions,
+    substeps,
     distance_max=2.0,
     power=REPEL_FALLOFF_POWER,
-    dynamic=None,
 ):
-    """Velocity (F, N, 3) m/s the repelling field adds to each fragment in each frame, from
-    baked positions (F, N, 3), the camera track (F, 3) and masses (N,): for ``metrics.effort``.
+    """Velocity (F, N, 3) m/s the repelling field adds over the step into each frame, from
+    the field's bake (F, N, 3), the same shot baked without it (``plain_positions``), the
+    camera track (F, 3) and masses (N,): for ``metrics.effort_by_rule``.
 
-    Per frame, ``strength * falloff(r) / (mass * fps)`` m/s^2 for 1/fps s along the direction
-    away from the camera, r taken at the frame's position (Blender evaluates it per substep,
-    so this is close, not exact). ``dynamic`` (F, N) bools limits it to frames in which the
-    body moves under physics (the field does not act on kinematic bodies).
+    ``first_dynamic``: index of the first frame after a free step (the launch hand-off is
+    kinematic before it). Steps after it: ``strength * falloff(r) / (mass * fps)`` m/s^2
+    for 1/fps s away from the camera, averaged over the ``substeps`` along the straight path
+    between the frames (Blender evaluates the field per substep; on a lone body the sum
+    matches the measured gain within 2%, tests/test_baselines.py). The first free step is
+    measured, not modelled: the body gains about 3x the formula then (see the module
+    docstring). Its push is the gain in
+    velocity over the plain bake at the end of that step, from the mean velocities of the
+    next step less the formula's share of it (``(n+1)/(2n)`` for n substeps), along the
+    direction away from the camera, where the field reached the fragment.
     """
     positions = np.asarray(positions, dtype=np.float64)
+    plain = np.asarray(plain_positions, dtype=np.float64)
     cam_positions = np.asarray(cam_positions, dtype=np.float64)
     masses = np.asarray(masses, dtype=np.float64)
     if positions.ndim != 3 or positions.shape[2] != 3:
         raise CamDodgeError(f"positions must be (frames, fragments, 3), got {positions.shape}")
     frames, count = positions.shape[:2]
+    if plain.shape != positions.shape:
+        raise CamDodgeError(f"plain_positions must be {positions.shape}, got {plain.shape}")
     if cam_positions.shape != (frames, 3):
         raise CamDodgeError(f"cam_positions must be ({frames}, 3), got {cam_positions.shape}")
     if masses.shape != (count,) or np.any(masses <= 0.0):
         raise CamDodgeError(f"masses must be ({count},) values > 0, got shape {masses.shape}")
-    offset = positions - cam_positions[:, None, :]
-    distance = np.linalg.norm(offset, axis=-1)
-    away = offset / np.maximum(distance, 1e-9)[..., None]
-    acceleration = strength * sphere_falloff(distance, power, distance_max) / (masses * fps)
-    if dynamic is not None:
-        dynamic = np.asarray(dynamic, dtype=bool)
-        if dynamic.shape != (frames, count):
-            raise CamDodgeError(f"dynamic must be ({frames}, {count}), got {dynamic.shape}")
-        acceleration = np.where(dynamic, acceleration, 0.0)
-    return away * (acceleration / fps)[..., None]
+    if not 1 <= first_dynamic < frames:
+        raise CamDodgeError(f"first_dynamic must be in 1..{frames - 1}, got {first_dynamic}")
+    delta_v = np.zeros((frames, count, 3))
+    # Step into frame i (i >= 1): Blender evaluates the field once per substep, so it is
+    # averaged over the substeps' middles along the straight path between the frames.
+    relative = positions - cam_positions[:, None, :]
+    for part in (np.arange(substeps) + 0.5) / substeps:
+        offset = relative[:-1] + part * (relative[1:] - relative[:-1])
+        distance = np.linalg.norm(offset, axis=-1)
+        away = offset / np.maximum(distance, 1e-9)[..., None]
+        acceleration = strength * sphere_falloff(distance, power, distance_max) / (masses * fps)
+        delta_v[1:] += away * (acceleration / (fps * substeps))[..., None]
+    delta_v[:first_dynamic] = 0.0
+    first = first_dynamic
+    if first + 1 < frames:
+        gain = (positions[first + 1] - positions[first]) - (plain[first + 1] - plain[first])
+        gain = gain * fps - delta_v[first + 1] * (substeps + 1) / (2.0 * substeps)
+        start = positions[first - 1] - cam_positions[first - 1]
+        reach = np.linalg.norm(start, axis=-1)
+        direction = start / np.maximum(reach, 1e-9)[:, None]
+        along = np.maximum(np.einsum("ni,ni->n", gain, direction), 0.0)
+        along = np.where(sphere_falloff(reach, power, distance_max) > 0.0, along, 0.0)
+        delta_v[first] = direction * along[:, None]
+    return delta_v
 
 
 def _require_world(scene):

@@ -15,25 +15,38 @@ removed), the method is set up, the shot is baked and measured. Methods:
 - ``paper``: the paper's exact method: reach sphere, candidates tested at the blast and then
   only re-tested (frozen set), current position's nearest edge, F = k/tau_c newtons, no cap,
   no margin. The paper's k is a force; ours (3 m/s^2 per kg) is matched to these fragments
-  by k = 3 x their median mass, so both push a typical fragment alike.
+  by k = 3 x their median mass, so both push a typical fragment alike. Its push is
+  k / max(tau_c, one frame): inside the reach sphere tau_c is 0, so much of it is that
+  floor (``floor_share`` says how much).
+- ``paper_floor2``: the same with the floor at two frames, to show how much it matters.
 - ``camdodge``: ``dodge()`` with our defaults (reach cone) plus the shot's dodge settings.
 
+One rule for every method (``metrics.effort_by_rule``): effort and fragments touched count
+pushes on fragments in the air (``effort_dv``, ``touched``), not on debris that has landed
+(the controller's own rule); ``effort_all_dv`` and ``touched_all`` count every push. The
+dodged methods' pushes are read from the motors' keys, the field's from ``repel_delta_v``.
+``clearance_m``: the largest protected radius the run keeps clear (0 hits below it).
+Candidates per frame (Fig. 7) are the controller's own record for the dodged methods and,
+for the others, a replay of CamDodge's prediction on their bake.
+
 ``prepare`` builds the comparison once, ``run_method`` sets one method up on the plain
-shot, bakes (a true simulation) and measures it; ``markdown_table`` and ``reading`` say
-what the results show. ``scripts/evaluate.py`` adds the command line, figures and renders.
+shot, bakes (a true simulation) and measures it; ``stages/report.py`` says what the results
+show. ``scripts/evaluate.py`` adds the command line, figures and renders.
 """
 
 import numpy as np
 
 from ..blender import world
 from ..blender.shot import Shot, bounding_radii
-from ..core import metrics
+from ..core import control, metrics
 from ..core.camera import camera_space, frame_geometry
 from ..settings import DodgeOptions
 from . import baselines, dodge, pipeline
 from . import evaluate as evaluation
+from .report import markdown_table, reading, report_markdown  # noqa: F401 (the report text)
 
-METHODS = ("none", "wall", "repel", "paper", "camdodge")
+METHODS = ("none", "wall", "repel", "paper", "paper_floor2", "camdodge")
+DODGED = ("paper", "paper_floor2", "camdodge")
 # Our default steering strength, m/s^2 per unit of 1/tau (DodgeOptions.k).
 CAMDODGE_K = 3.0
 # The wall stands this far in front of the lens (m), well beyond the near clip.
@@ -45,16 +58,17 @@ REPEL_PLAUSIBLE_MAX_MPS2 = 30.0
 REPEL_DISTANCE_MAX_M = 2.0
 # "No cap" for the paper method (newtons): the push is already bounded by tau >= 1 frame.
 PAPER_CAP_N = 1e9
-TABLE_KEYS = (
-    "hits",
-    "clip_intrusions",
+# The sweep of the protected radius past the shot's own (m).
+SWEEP_STEP_M = 0.025
+SWEEP_STEPS = 8
+REPEL_KEYS = (
     "touched",
     "effort_dv",
+    "touched_all",
+    "effort_all_dv",
+    "repel_first_step_dv",
     "nearest_edge_share",
-    "pile_up_max",
-    "untouched_drift_max_m",
-    "bake_seconds",
-    "control_seconds",
+    "steered_exits",
 )
 
 
@@ -81,9 +95,38 @@ class Comparison:
         self.safety_radius = DodgeOptions.from_values(
             {k: v for k, v in self.dodge_options.items() if k in DodgeOptions.names()}
         ).safety_radius
+        self.radii = bounding_radii(self.fragments)
+        # Kinematic through blast+1 (the launch hand-off): the first free step ends here.
+        self.first_dynamic = int(self.shot.blast_frame + 2 - self.frames[0])
 
     def positions(self):
         return world.read_transforms(self.fragments, self.frames, scene=self.scene)[0]
+
+    def effort(self, positions, delta_v):
+        """Effort and touched by the one rule (airborne pushes) and over every push."""
+        landed = control.landed_before_step(
+            positions, self.radii, self.shot.ground_z, self.first_dynamic - 1
+        )
+        return metrics.effort_by_rule(delta_v, landed), landed
+
+    def clearance(self, positions):
+        """The largest protected radius this run keeps clear (m), its slack over the shot's
+        safety radius, and the sweep: hits at that radius and in steps of 2.5 cm beyond."""
+        value = metrics.clearance(positions, self.radii, self.cam_positions)
+        sweep = [
+            [
+                round(radius, 4),
+                int(
+                    metrics.camera_hits(positions, self.radii, self.cam_positions, radius)[0].sum()
+                ),
+            ]
+            for radius in self.safety_radius + SWEEP_STEP_M * np.arange(SWEEP_STEPS + 1)
+        ]
+        return {
+            "clearance_m": value,
+            "slack_m": value - self.safety_radius,
+            "hits_by_radius": sweep,
+        }
 
 
 def prepare(scene, obj, shot_settings, progress):
@@ -138,34 +181,33 @@ def evaluate_state(comparison, plain, mode="CONE", paper_bookkeeping=False):
 
 
 def repel_metrics(comparison, strength, plain):
-    """Metrics of a repel bake with the field's added velocity as effort."""
+    """Metrics of a repel bake with the field's added velocity as effort, by the one rule."""
 
     positions = comparison.positions()
-    blast = comparison.scene.camdodge.explosion.start_frame
-    # Kinematic through blast+1 (the launch hand-off): fields act from the next step on.
-    dynamic = np.repeat(
-        (np.array(comparison.frames) >= blast + 2)[:, None], len(comparison.fragments), 1
-    )
     delta_v = baselines.repel_delta_v(
         positions,
         comparison.cam_positions,
         np.array(comparison.masses),
         strength,
         comparison.fps,
+        first_dynamic=comparison.first_dynamic,
+        plain_positions=plain,
+        substeps=comparison.shot.substeps,
         distance_max=REPEL_DISTANCE_MAX_M,
-        dynamic=dynamic,
     )
+    spent, landed = comparison.effort(positions, delta_v)
     summary = metrics.summarize(
         positions,
-        bounding_radii(comparison.fragments),
+        comparison.radii,
         comparison.cam_matrices,
         frame_geometry(comparison.models),
         comparison.fps,
         comparison.safety_radius,
-        delta_v=delta_v,
+        delta_v=np.where(landed[..., None], 0.0, delta_v),
         plain_positions=plain,
     )
-    return summary
+    first = np.linalg.norm(delta_v[comparison.first_dynamic], axis=-1).sum()
+    return {**summary, **spent, "repel_first_step_dv": float(first)}
 
 
 def run_method(method, comparison, plain, options, log):
@@ -204,7 +246,7 @@ def run_method(method, comparison, plain, options, log):
                 {
                     k: v
                     for k, v in repel_metrics(comparison, strength, plain).items()
-                    if k in ("touched", "effort_dv", "nearest_edge_share", "steered_exits")
+                    if k in REPEL_KEYS
                 }
             )
             tuning.append({"acceleration_mps2": acceleration, "hits": result["hits"]})
@@ -219,7 +261,7 @@ def run_method(method, comparison, plain, options, log):
         )
     else:
         settings = dict(comparison.dodge_options)
-        if method == "paper":
+        if method in ("paper", "paper_floor2"):
             median_mass = float(sorted(comparison.masses)[len(comparison.masses) // 2])
             settings.update(
                 mode="SPHERE",
@@ -230,6 +272,7 @@ def run_method(method, comparison, plain, options, log):
                 cap=PAPER_CAP_N,
                 cap_mode="FORCE",
                 margin=0.0,
+                tau_floor_frames=2.0 if method == "paper_floor2" else 1.0,
             )
             extra["paper_k_newtons"] = settings["k"]
         outcome = dodge.dodge(scene, verify=True, progress=False, **settings)
@@ -238,8 +281,11 @@ def run_method(method, comparison, plain, options, log):
             control_seconds=outcome.control_seconds,
             rebake_max_deviation_m=outcome.rebake_max_deviation_m,
             actuated=outcome.actuated,
-            controller_candidates_per_frame=outcome.candidates_per_frame,
             warnings=list(outcome.warnings),
+            tau_floor_frames=settings.get("tau_floor_frames", 1.0),
+            floor_share=outcome.effort_at_floor_dv / outcome.effort_dv
+            if outcome.effort_dv > 0
+            else 0.0,
         )
         result = evaluate_state(
             comparison,
@@ -247,7 +293,18 @@ def run_method(method, comparison, plain, options, log):
             mode=settings.get("mode", "CONE"),
             paper_bookkeeping=settings.get("paper_bookkeeping", False),
         )
+        # Fig. 7 from the controller itself: its own count at every step of the pass.
+        extra["replayed_candidates_per_frame"] = result["candidates_per_frame"]
+        extra["candidates_per_frame"] = list(outcome.candidates_per_frame)
+        extra["controller_effort_dv"] = outcome.effort_dv
+    positions = comparison.positions()
+    if method in DODGED:
+        delta_v = evaluation.keyed_delta_v(scene, comparison.fragments, comparison.frames)
+        extra.update(comparison.effort(positions, delta_v)[0])
+    elif method in ("none", "wall"):
+        extra.update(effort_all_dv=0.0, touched_all=0)
     result.update(extra)
+    result.update(comparison.clearance(positions))
     result["method"] = method
     result["fracture_seconds"] = comparison.fracture_seconds
     return result
@@ -263,7 +320,7 @@ def view_frames(comparison, plain_metrics, plain):
     geometry = frame_geometry(comparison.models)
     local = camera_space(plain, comparison.cam_matrices)
     depth = local[..., 2]
-    radii = bounding_radii(comparison.fragments)
+    radii = comparison.radii
     half_w = np.broadcast_to(geometry.half_width, depth.shape[:1])[:, None]
     half_h = np.broadcast_to(geometry.half_height, depth.shape[:1])[:, None]
     clip = np.broadcast_to(geometry.clip_start, depth.shape[:1])[:, None]
@@ -288,73 +345,6 @@ def view_frames(comparison, plain_metrics, plain):
     while len(picks) < 4:  # very short shots
         picks.append(min(picks[-1] + 1, len(comparison.frames) - 1))
     return [first + i for i in picks]
-
-
-def _cell(value):
-    if value is None:
-        return "-"
-    if isinstance(value, float):
-        return f"{value:.3g}"
-    return str(value)
-
-
-def markdown_table(results):
-    header = "| method | " + " | ".join(TABLE_KEYS) + " |"
-    rule = "|---|" + "---|" * len(TABLE_KEYS)
-    rows = [
-        f"| {m} | " + " | ".join(_cell(r.get(k)) for k in TABLE_KEYS) + " |"
-        for m, r in results.items()
-    ]
-    return "\n".join([header, rule, *rows])
-
-
-def reading(results, scene_name):
-    """A few sentences that say what the table shows."""
-    lines = []
-    none, cam = results.get("none"), results.get("camdodge")
-    if none:
-        lines.append(
-            f"Unsteered, {none['hits']} fragment(s) enter the camera's protected sphere and "
-            f"{none['clip_intrusions']} cross the near-clip region (drawn cut open)."
-        )
-    if cam:
-        lines.append(
-            f"CamDodge: {cam['hits']} hit(s), {cam['clip_intrusions']} clip intrusion(s), "
-            f"touching {cam['touched']} of {cam['fragments']} fragments with "
-            f"{cam['effort_dv']:.3g} m/s of added velocity in all; "
-            f"{_share(cam['nearest_edge_share'])} of the steered fragments leave the frame "
-            "through the nearest edge."
-        )
-    wall = results.get("wall")
-    if wall:
-        lines.append(
-            f"The wall ({wall['wall_size_m'][0]:.2f} m x {wall['wall_size_m'][1]:.2f} m at "
-            f"{wall['wall_distance_m']} m) leaves {wall['hits']} hit(s) but up to "
-            f"{wall['pile_up_max']} fragment(s) pile up in mid-air in front of the lens "
-            "(its effort is collisions, not measured here)."
-        )
-    repel = results.get("repel")
-    if repel:
-        ratio = repel["effort_dv"] / cam["effort_dv"] if cam and cam["effort_dv"] > 0 else None
-        lines.append(
-            f"The repelling field, tuned to {repel['repel_acceleration_mps2']:g} m/s^2 at 1 m, "
-            f"leaves {repel['hits']} hit(s) and pushes {repel['touched']} fragments with "
-            f"{repel['effort_dv']:.3g} m/s"
-            + (f" ({ratio:.1f}x CamDodge's effort)." if ratio else ".")
-        )
-    paper = results.get("paper")
-    if paper:
-        lines.append(
-            f"The paper's settings (reach sphere, frozen candidates, k = "
-            f"{paper['paper_k_newtons']:.3g} N): {paper['hits']} hit(s), "
-            f"{paper['clip_intrusions']} clip intrusion(s), {paper['touched']} fragments touched"
-            + (f" against CamDodge's {cam['touched']}." if cam else ".")
-        )
-    return " ".join(lines)
-
-
-def _share(value):
-    return "-" if value is None else f"{100 * value:.0f}%"
 
 
 def pile_up_per_frame(comparison, positions):
@@ -405,22 +395,3 @@ def run_methods(comparison, methods, plain, options, log, after=None):
         if after is not None:
             after(method, results, plain)
     return results, arrays
-
-
-def report_markdown(scene_name, results, fps, safety_radius, images=""):
-    """report.md: the table, what it shows, what the columns mean, and the figures."""
-    first = next(iter(results.values()))
-    return (
-        f"# CamDodge evaluation: {scene_name}\n\n"
-        f"{first['fragments']} fragments, {first['frames']} frames at {fps:g} fps; "
-        f"protected sphere {safety_radius} m. The same fractured shot for every "
-        "method.\n\n"
-        f"{markdown_table(results)}\n\n"
-        f"{reading(results, scene_name)}\n\n"
-        "effort_dv: velocity added by the method (m/s, summed over fragments); "
-        "touched: fragments it pushed; nearest_edge_share: of those, the share leaving the "
-        "frame through the edge nearest to them when first pushed; pile_up_max: most "
-        "fragments lingering slowly in front of the lens in one frame; "
-        "untouched_drift_max_m: how far fragments never pushed moved from the plain bake.\n\n"
-        f"{images}\n"
-    )

@@ -56,6 +56,8 @@ class Controller:
         self.last_frame = None
         self.last_positions = None
         self.candidates_per_frame = {}
+        # velocity added by pushes at the floor of k / max(tau_c, floor): impact near or now
+        self.floor_dv = 0.0
         # frame f -> (N,3) acceleration keyed at f, acting on the step from f-1 into f
         self.pushes = {}
         self.unactuated = np.zeros(n, dtype=bool)
@@ -107,6 +109,7 @@ class Controller:
         actuated = self.bank_rows >= 0
         accel[~actuated] = 0.0
         self.unactuated |= candidate & ~actuated
+        self.floor_dv += float(np.linalg.norm(accel[self.step.floored], axis=1).sum()) * self.dt
         bank_forces = np.zeros((len(self.bank.fragments), 3))
         bank_forces[self.bank_rows[actuated]] = accel[actuated] * self.masses[actuated, None]
         self.bank.write(frame, bank_forces)

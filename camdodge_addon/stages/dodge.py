@@ -43,6 +43,8 @@ class DodgeResult:
     candidates_per_frame: list = dataclasses.field(default_factory=list)
     touched: int = 0
     effort_dv: float = 0.0
+    # the part of effort_dv pushed at the floor tau = tau_floor_frames (impact near or now)
+    effort_at_floor_dv: float = 0.0
     hits_before: int = 0
     hits_after: int = 0
     clip_before: int = 0
@@ -251,6 +253,7 @@ def dodge_steps(scene=None, *, camera=None, verify=True, progress=True, **settin
         history = [controller.candidates_per_frame.get(int(f), 0) for f in shot.frames]
         result.candidates_per_frame = history
         result.effort_dv, result.touched = controller.effort()
+        result.effort_at_floor_dv = controller.floor_dv
     except BaseException:
         journal.rollback()
         raise

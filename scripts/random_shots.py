@@ -1,0 +1,240 @@
+"""Random shots for the reliability test and its benchmark: draw, build, dodge, judge.
+
+A shot draws camera pose, fps, gravity, object size (5 cm to 50 m), fragment count and
+camera speed at random (``draw``), scaled as an artist would for the object's size, and the
+blast is aimed to throw debris at the dollying camera, gravity's drop included. It must
+threaten the camera: ``make`` builds and bakes draws of the seed until the plain bake sends
+at least ``MIN_THREATENED`` fragments the dodge could steer clear into the protected sphere
+(each try draws anew; the tries are recorded), so a shot always gives the dodge work.
+
+Steerable (docs/RELIABILITY.md): take a fragment's unsteered (plain-bake) flight and the
+first frame at which its bounding sphere enters the camera's protected sphere, at time tau
+after the first steered step (the blast frame + 2; before it the fragments are still in the
+kinematic hand-off). The most the dodge may do is push at its cap a_max for that whole time,
+which moves the fragment sideways by 0.5 * a_max * tau^2. It is steerable when that reaches
+the protected radius plus its own and it was not inside the sphere already when steering
+began. ``judge`` names every exempted fragment with its reason.
+
+Used by tests/test_random_shots.py (5 shots) and scripts/bench_random_shots.py (20 or more).
+"""
+
+import math
+import sys
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parent.parent
+for _path in (ROOT, ROOT / "scenes"):
+    if str(_path) not in sys.path:
+        sys.path.insert(0, str(_path))
+
+MIN_THREATENED = 3
+MAX_TRIES = 16
+# Below about 10 cm packed debris scatters at about 0.3 m/s (Bullet's 2 mm margins push
+# neighbours apart), more than the aim: no draw of a 5 cm rock threatened 3 fragments in 16.
+SMALLEST_M = 0.1
+FIRST_STEERED_INDEX = 2  # blast at frame 1: the first steered step ends at frame 3
+
+
+def draw(seed, attempt=0):
+    """One random shot (a dict), scaled as an artist would for an object of ``size`` m."""
+    rng = np.random.default_rng([1000 + seed, attempt])
+    size = float(np.exp(rng.uniform(np.log(SMALLEST_M), np.log(50.0))))
+    if seed == 0:
+        size = SMALLEST_M  # the ends of the range are always covered
+    elif seed == 1:
+        size = 50.0
+    gravity = [(0.0, 0.0, -9.81), (0.0, 0.0, 0.0), (4.0, 0.0, -2.0), (0.0, -3.0, 0.0)][seed % 4]
+    return {
+        "seed": seed,
+        "attempt": attempt,
+        "size": size,
+        "fps": int(rng.choice([24, 30, 60])),
+        "gravity": gravity,
+        "grid": int(rng.choice([3, 4])),
+        "frames": int(rng.integers(24, 37)),
+        # camera: 1.6-2.6 sizes away, a random direction in the upper half, looking at it
+        "distance": size * float(rng.uniform(1.6, 2.6)),
+        "azimuth": float(rng.uniform(0, 2 * math.pi)),
+        "elevation": float(rng.uniform(-0.2, 0.4)),
+        # dolly toward the object at up to 0.8 sizes per second
+        "camera_speed": size * float(rng.uniform(0.0, 0.8)),
+        # the debris reaches the camera this far into the shot (its share of the length)
+        "travel": float(rng.uniform(0.4, 0.75)),
+        # far behind the object: its debris leaves in a narrow fan, much of it at the lens
+        "blast_offset": size * float(rng.uniform(1.0, 2.0)),
+    }
+
+
+def aim(shot, direction):
+    """The blast's speed and the direction its debris leaves in, thrown as an artist aims
+    it: to meet the dollying camera ``travel`` into the shot, gravity's drop included."""
+    seconds = (shot["frames"] - 1) / shot["fps"]
+    flight = shot["travel"] * seconds
+    closing = shot["distance"] - shot["camera_speed"] * flight
+    velocity = direction * closing / flight - 0.5 * np.asarray(shot["gravity"]) * flight
+    speed = float(np.linalg.norm(velocity))
+    return speed, velocity / speed
+
+
+def build(shot):
+    """Build and bake ``shot`` in a new empty file; returns (scene, fragments)."""
+    import bpy
+    import paper_cube
+
+    from camdodge_addon import api
+
+    size = shot["size"]
+    bpy.ops.wm.read_homefile(use_empty=True)
+    scene = bpy.context.scene
+    scene.render.fps = shot["fps"]
+    scene.frame_start, scene.frame_end = 1, shot["frames"]
+    scene.gravity = shot["gravity"]
+    center = np.array([0.0, 0.0, 1.5 * size])
+    mesh = bpy.data.meshes.new("Rock")
+    h = size / 2
+    verts = [(x, y, z) for x in (-h, h) for y in (-h, h) for z in (-h, h)]
+    faces = [(0, 1, 3, 2), (4, 6, 7, 5), (0, 4, 5, 1), (2, 3, 7, 6), (0, 2, 6, 4), (1, 5, 7, 3)]
+    mesh.from_pydata(verts, [], faces)
+    rock = bpy.data.objects.new("Rock", mesh)
+    rock.location = center
+    scene.collection.objects.link(rock)
+
+    elevation, azimuth = shot["elevation"], shot["azimuth"]
+    direction = np.array(
+        [
+            math.cos(elevation) * math.sin(azimuth),
+            -math.cos(elevation) * math.cos(azimuth),
+            math.sin(elevation),
+        ]
+    )
+    cam_data = bpy.data.cameras.new("Camera")
+    cam_data.lens = 24.0
+    cam_data.clip_start = min(0.1, 0.1 * size)
+    cam_data.clip_end = 100 * size
+    camera = bpy.data.objects.new("Camera", cam_data)
+    scene.collection.objects.link(camera)
+    scene.camera = camera
+    track = camera.constraints.new("TRACK_TO")  # aim at the object throughout
+    track.target = rock
+    seconds = (shot["frames"] - 1) / shot["fps"]
+    with paper_cube.linear_keys(bpy.context):
+        for frame, travel in ((1, 0.0), (shot["frames"], shot["camera_speed"] * seconds)):
+            camera.location = center + direction * (shot["distance"] - travel)
+            camera.keyframe_insert("location", frame=frame)
+
+    fragments = api.fracture(rock, method="GRID", grid=shot["grid"], progress=False)
+    speed, heading = aim(shot, direction)
+    api.explode(
+        fragments,
+        scene=scene,
+        center=tuple(center - heading * shot["blast_offset"]),  # blast behind: debris at us
+        speed=speed,
+        falloff=0.5,  # every fragment at the aimed speed, along near-parallel rays
+        # aimed already: a lift, or noise on speeds that gravity dwarfs, would throw small
+        # shots' debris far past the lens
+        up_bias=0.0,
+        randomness=0.0,
+        spin=3.0,
+        start_frame=1,
+        frame_end=shot["frames"],
+    )
+    api.bake(scene, progress=False)
+    return scene, list(fragments)
+
+
+def dodge_settings(shot):
+    size = shot["size"]
+    return {
+        "mode": "CONE",
+        "camera_speed": max(shot["camera_speed"], 0.05 * size),
+        "safety_radius": 0.15 * size,
+        "margin": 0.05 * size,
+        "k": 3.0 * size,
+        "cap": 60.0 * size,
+        "cap_mode": "ACCELERATION",
+    }
+
+
+def _trajectories(scene):
+    from camdodge_addon import api
+    from camdodge_addon.blender.camera import camera_track
+    from camdodge_addon.blender.shot import bounding_radii, shot_fragments
+
+    frames = np.arange(scene.frame_start, scene.frame_end + 1)
+    fragments = shot_fragments(scene)
+    positions = api.read_transforms(fragments, frames, scene=scene)[0]
+    cameras = np.array([camera_track(scene, scene.camera, [f])[0][0] for f in frames])
+    return fragments, positions, cameras, bounding_radii(fragments)
+
+
+def threat(shot, plain, cameras, radii):
+    """Which fragments the plain bake sends into the sphere, and the exemptions' reasons."""
+    from camdodge_addon.core import metrics
+
+    settings = dodge_settings(shot)
+    r_safe, cap = settings["safety_radius"], settings["cap"]
+    hit, first = metrics.camera_hits(plain, radii, cameras, r_safe)
+    start = FIRST_STEERED_INDEX
+    tau = np.maximum(first - start, 0) / shot["fps"]
+    inside = np.linalg.norm(plain[start] - cameras[start], axis=1) < r_safe + radii
+    reach = 0.5 * cap * tau**2
+    exempt = {}
+    for i in np.flatnonzero(hit):
+        if inside[i]:
+            exempt[int(i)] = "inside the protected sphere when steering began"
+        elif reach[i] < r_safe + radii[i]:
+            exempt[int(i)] = (
+                f"out of reach: at the cap it moves {reach[i]:.3g} m in the {tau[i]:.3g} s "
+                f"before impact, it needs {r_safe + radii[i]:.3g} m"
+            )
+    steerable = np.ones(len(radii), dtype=bool)
+    steerable[list(exempt)] = False
+    return hit, steerable, exempt
+
+
+def make(seed):
+    """Build the seed's first draw that threatens the camera enough; returns (shot, scene,
+    tries). Raises RuntimeError when none of ``MAX_TRIES`` draws does."""
+    tries = []
+    for attempt in range(MAX_TRIES):
+        shot = draw(seed, attempt)
+        scene, _ = build(shot)
+        _, plain, cameras, radii = _trajectories(scene)
+        hit, steerable, _ = threat(shot, plain, cameras, radii)
+        threatened = int((hit & steerable).sum())
+        tries.append(threatened)
+        if threatened >= MIN_THREATENED:
+            return shot, scene, tries
+    raise RuntimeError(
+        f"seed {seed}: no draw threatens {MIN_THREATENED} steerable fragments ({tries})"
+    )
+
+
+def run(seed):
+    """Make the seed's shot, dodge it, judge it; returns a JSON-ready dict."""
+    from camdodge_addon import api
+    from camdodge_addon.core import metrics
+
+    shot, scene, tries = make(seed)
+    fragments, plain, cameras, radii = _trajectories(scene)
+    settings = dodge_settings(shot)
+    result = api.dodge(scene, progress=False, verify=False, **settings)
+    steered = api.read_transforms(fragments, np.arange(1, shot["frames"] + 1), scene=scene)[0]
+    hit_before, steerable, exempt = threat(shot, plain, cameras, radii)
+    hit, _ = metrics.camera_hits(steered, radii, cameras, settings["safety_radius"])
+    return {
+        "shot": shot,
+        "tries": tries,
+        "fragments": len(fragments),
+        "dodged_fragments": result.fragments,
+        "hits_before": int(hit_before.sum()),
+        "threatened_steerable": int((hit_before & steerable).sum()),
+        "hits_after": int(hit.sum()),
+        "unsteered_hits": [int(i) for i in np.flatnonzero(hit & steerable)],
+        "exempted": {fragments[i].name: reason for i, reason in exempt.items()},
+        "exempted_hits_after": int((hit & ~steerable).sum()),
+        "clearance_m": metrics.clearance(steered, radii, cameras),
+        "safety_radius": settings["safety_radius"],
+    }
