@@ -58,10 +58,9 @@ def test_shot_writes_blend_and_metrics(paper_shot):
     assert metrics["fragments"] == 27
     assert metrics["frames"] == 24
     assert len(metrics["candidates_per_frame"]) == 24
-    assert metrics["hits"] <= metrics["hits_before"]
-    assert metrics["clip_intrusions"] <= metrics["clip_intrusions_before"]
     # The paper's shot at this size: the plain bake hits the camera, the dodge clears it.
     assert metrics["hits_before"] > 0 and metrics["hits"] == 0
+    assert metrics["clip_intrusions"] == 0
     assert metrics["touched"] > 0 and metrics["effort_dv"] > 0
     assert metrics["rebake_max_deviation_m"] == 0.0
     assert len(metrics["end_positions"]) == 27
@@ -123,8 +122,11 @@ def test_batch_writes_each_shot_and_one_summary(tmp_path):
     for row in summary:
         metrics = json.loads((out / row["name"] / "metrics.json").read_text())
         assert (out / row["name"] / "shot.blend").is_file()
-        assert row["hits"] == metrics["hits"] <= metrics["hits_before"] == row["hits_before"]
-    assert summary[1]["touched"] == 0  # the no_dodge entry
+        assert row["hits"] == metrics["hits"] and metrics["hits_before"] == row["hits_before"]
+    # The dodged cube clears the camera its plain bake hits; the no_dodge entry is the plain.
+    assert summary[0]["hits"] == 0 < summary[0]["hits_before"]
+    assert summary[1]["hits"] == summary[1]["hits_before"]
+    assert summary[1]["touched"] == 0
     table = (out / "summary.md").read_text().splitlines()
     assert len(table) == 4 and table[2].startswith("| cube | 27 | 24 |")
 
@@ -343,4 +345,5 @@ def test_blend_path_uses_the_files_own_object(scene, tmp_path):
     assert done.returncode == 0, done.stderr
     metrics = json.loads((out / "metrics.json").read_text())
     assert metrics["shot"] == "mine" and metrics["fragments"] == 8 and metrics["frames"] == 24
-    assert metrics["hits"] <= metrics["hits_before"] and len(metrics["end_positions"]) == 8
+    # The file's own 8 fragments, dodged: none reaches the camera.
+    assert metrics["hits"] == 0 and len(metrics["end_positions"]) == 8

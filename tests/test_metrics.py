@@ -393,3 +393,59 @@ def test_bad_inputs_raise_clear_errors():
         metrics.camera_speeds(cam, -24)
     with pytest.raises(CamDodgeError, match=r"delta_v must have shape \(3, 2, 3\)"):
         metrics.summarize(positions, [0.1, 0.1], matrices, PERSP, FPS, 0.3, np.zeros((3, 1, 3)))
+
+
+# ---------------------------------------------------------------------------------------
+# One effort rule for every method, the clearance, the controller's landed rule
+
+
+def test_effort_by_rule_splits_off_pushes_on_landed_debris():
+    from camdodge_addon.core import metrics
+
+    delta_v = np.zeros((4, 3, 3))
+    delta_v[1, 0] = [0.0, 3.0, 4.0]  # 5 m/s to fragment 0 in the air
+    delta_v[2, 1] = [1.0, 0.0, 0.0]  # 1 m/s to fragment 1 in the air
+    delta_v[3, 1] = [2.0, 0.0, 0.0]  # 2 m/s to fragment 1 after it landed
+    delta_v[3, 2] = [0.0, 0.0, 7.0]  # 7 m/s to fragment 2, lying on the ground
+    landed = np.zeros((4, 3), dtype=bool)
+    landed[3, 1:] = True
+    spent = metrics.effort_by_rule(delta_v, landed)
+    assert spent == {"effort_dv": 6.0, "touched": 2, "effort_all_dv": 15.0, "touched_all": 3}
+    with pytest.raises(CamDodgeError, match="landed"):
+        metrics.effort_by_rule(delta_v, landed[:3])
+
+
+def test_landed_before_step_is_the_controllers_rule():
+    from camdodge_addon.core import control
+
+    radii = np.array([0.1, 0.1])
+    z = np.array([[1.0, 1.0], [0.5, 1.0], [0.11, 1.0], [0.5, 0.9], [0.5, 0.119]])
+    positions = np.zeros((5, 2, 3))
+    positions[..., 2] = z
+    landed = control.landed_before_step(positions, radii, 0.0, first_control=1)
+    # Fragment 0 lands at frame 2 (lowest point 1 cm up) and stays landed even as it
+    # bounces up; the step into frame i is decided from frame i - 1.
+    assert landed[:, 0].tolist() == [False, False, False, True, True]
+    # Fragment 1 comes within 2 cm of the ground only at the last frame: no step after it.
+    assert not landed[:, 1].any()
+    # Before the first control state nothing counts as landed, even on the ground.
+    resting = np.zeros((3, 1, 3))
+    assert not control.landed_before_step(resting, [0.1], 0.0, first_control=2).any()
+
+
+def test_clearance_is_the_largest_protected_radius_without_a_hit():
+    from camdodge_addon.core import metrics
+
+    cam = np.zeros((3, 3))
+    positions = np.array([[[2.0, 0.5, 0.0]], [[0.0, 0.5, 0.0]], [[-2.0, 0.5, 0.0]]])
+    radii = np.array([0.1])
+    # Its centre passes 0.5 m from the camera at frame 1; between frames 0 and 2 too.
+    assert metrics.clearance(positions, radii, cam) == pytest.approx(0.4)
+    # Jumping past the camera between frames counts: the segment comes within 0.3 m.
+    jump = np.array([[[1.0, 0.3, 0.0]], [[-1.0, 0.3, 0.0]], [[-3.0, 0.3, 0.0]]])
+    value = metrics.clearance(jump, radii, cam)
+    assert value == pytest.approx(0.2)
+    for positions_, gap in ((positions, 0.4), (jump, value)):
+        below, _ = metrics.camera_hits(positions_, radii, cam, gap - 1e-9)
+        at, _ = metrics.camera_hits(positions_, radii, cam, gap + 1e-9)
+        assert not below.any() and at.all()

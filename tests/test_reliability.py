@@ -390,9 +390,23 @@ def test_camera_inside_the_object_works_and_warns(paper):
     fragments = api.fracture(cube, method="GRID", count=27, progress=False)
     api.explode(fragments, scene=scene, frame_end=FRAMES, **paper_cube.SHOT["explosion"])
     api.bake(scene, progress=False)
+    frames = range(scene.frame_start, scene.frame_end + 1)
+    plain = api.read_transforms(fragments, frames, scene=scene)[0]
     result = api.dodge(scene, progress=False, **PAPER_DODGE)
     assert any("inside" in w for w in result.warnings), result.warnings
-    assert result.hits_after <= result.hits_before
+    # The rest kept clear: every fragment that hits after the dodge started inside.
+    from camdodge_addon.blender.camera import camera_track
+    from camdodge_addon.blender.shot import bounding_radii
+    from camdodge_addon.core import metrics
+
+    eye = np.array([camera_track(scene, camera, [f])[0][0] for f in frames])
+    radii = bounding_radii(fragments)
+    radius = PAPER_DODGE.get("safety_radius", 0.35)
+    started_inside = np.linalg.norm(plain[0] - eye[0], axis=1) < radius + radii
+    steered = api.read_transforms(fragments, frames, scene=scene)[0]
+    hit, _ = metrics.camera_hits(steered, radii, eye, radius)
+    assert started_inside.any() and result.hits_after == int(hit.sum())
+    assert not (hit & ~started_inside).any(), np.flatnonzero(hit & ~started_inside)
     bpy.context.view_layer.update()
 
 

@@ -203,3 +203,25 @@ def test_camera_model_validation():
         camera(lens_mm=0.0)
     with pytest.raises(ValueError, match="4x4"):
         camera(matrix_world=np.eye(3))
+
+
+def test_control_step_floor_of_tau_and_what_was_pushed_at_it():
+    """The push is k / max(tau_c, tau_floor_frames frames); the step marks the candidates
+    pushed at that floor (the paper's row reports the share of its effort there)."""
+    from camdodge_addon.core.control import ControlStep, StepSettings
+
+    positions, candidate, tau = _fragments()  # tau: 0.5, 2.0, -, 0.01 s
+    pushes = {}
+    for frames in (1.0, 2.0):
+        settings = StepSettings(
+            k=3.0, safety_radius=0.35, camera_speed=1.0, gravity=np.zeros(3), ground_z=-10.0,
+            radii=np.full(4, 0.05), masses=np.ones(4), dt=1.0 / 24.0, cap=None,
+            tau_floor_frames=frames,
+        )  # fmt: skip
+        step = ControlStep(settings, 4)
+        pushes[frames] = np.linalg.norm(
+            step.push(positions, None, candidate, tau, camera()), axis=1
+        )
+        assert step.floored.tolist() == [False, False, False, True]
+    np.testing.assert_allclose(pushes[1.0], [6.0, 1.5, 0.0, 72.0])
+    np.testing.assert_allclose(pushes[2.0], [6.0, 1.5, 0.0, 36.0])
