@@ -53,6 +53,27 @@ def landed(positions, velocities, depths, ground_z):
     return at_rest(positions, velocities, depths, ground_z)
 
 
+def landed_before_step(positions, depths, ground_z, first_control, fps):
+    """(F,N) bool: had the fragment landed before the step into frame i was decided?
+
+    The controller's own rule (``ControlStep.candidates``, ``landed``): come to rest on the
+    ground, its lowest point ``depths`` (N,) below its centre, nearly still; from the state
+    it first steers from (frame index ``first_control``, the last kinematic frame) on, a
+    fragment once landed stays landed for good. The step into frame i is decided from the
+    state of frame i - 1, so row i holds whether it had landed by frame i - 1 (row 0 and
+    the rows up to ``first_control``: False, no step was decided yet).
+    """
+    positions = np.asarray(positions, dtype=float)
+    frames, count = positions.shape[:2]
+    result = np.zeros((frames, count), dtype=bool)
+    grounded = np.zeros(count, dtype=bool)
+    for i in range(max(first_control, 1), frames - 1):
+        velocities = (positions[i] - positions[i - 1]) * fps
+        grounded |= landed(positions[i], velocities, depths, ground_z)
+        result[i + 1] = grounded
+    return result
+
+
 @dataclass
 class StepSettings:
     """What a control step needs of the dodge settings and of the shot (SI units)."""
@@ -74,13 +95,14 @@ class StepSettings:
     edge_weights: tuple = (1.0, 1.0, 1.0, 1.0)
     path_margin_rate: float = 0.5
     support: np.ndarray | None = None  # (N,K,3) support points about the centres, or None
+    tau_floor_frames: float = 1.0  # the push is k / max(tau_c, this many frames)
 
     @classmethod
     def from_options(cls, options, **shot):
         """From settings.DodgeOptions and the shot's values (camera_speed, gravity, ...)."""
         names = (
             "k", "mode", "paper_bookkeeping", "cap", "cap_mode", "scale_by_mass",
-            "use_impact_point", "edge_weights", "path_margin_rate",
+            "use_impact_point", "edge_weights", "path_margin_rate", "tau_floor_frames",
         )  # fmt: skip
         values = {name: getattr(options, name) for name in names}
         return cls(safety_radius=options.safety_radius + options.margin, **values, **shot)
@@ -94,12 +116,15 @@ class ControlStep:
     count: int
     tracker: ProspectTracker = field(init=False)
     grounded: np.ndarray = field(init=False)
+    #: (N,) bool: the candidates whose last push was at the floor (tau_c below the floor)
+    floored: np.ndarray = field(init=False)
 
     def __post_init__(self):
         self.tracker = ProspectTracker(
             self.count, paper_bookkeeping=self.settings.paper_bookkeeping
         )
         self.grounded = np.zeros(self.count, dtype=bool)
+        self.floored = np.zeros(self.count, dtype=bool)
 
     def candidates(
         self, positions, velocities, camera_position, horizon, camera_path=None, *,
@@ -141,6 +166,8 @@ class ControlStep:
     def push(self, positions, velocities, candidate, tau_c, camera):
         """(N,3) accelerations (m/s^2) steering the candidates toward the nearest edge."""
         s = self.settings
+        floor = s.dt * s.tau_floor_frames
+        self.floored = candidate & (np.asarray(tau_c) < floor)
         if not candidate.any():
             return np.zeros_like(positions)
         steer = steering_forces(
@@ -157,7 +184,7 @@ class ControlStep:
             velocities=velocities,
             gravity=s.gravity,
             edge_weights=s.edge_weights,
-            min_tau=s.dt,
+            min_tau=floor,
         )
         return steer.forces / np.asarray(s.masses, dtype=float)[:, None]
 
