@@ -260,6 +260,11 @@ PREDICTION_MODES = (
 CAP_MODES = (("ACCELERATION", "Acceleration", "Cap in m/s^2"), ("FORCE", "Force", "Cap in newtons"))
 ACTUATE = (("DANGER", "In Danger", "Fragments a plain bake shows near the camera"),
            ("ALL", "All", "Every fragment"))  # fmt: skip
+ACTUATORS = (
+    ("MOTORS", "Motors", "Saturated motor constraints on hidden helper bodies (fastest)"),
+    ("FIELDS", "Force Fields", "One keyed wind field per steered fragment, visible and "
+     "editable; its push spills onto neighbours within its reach"),
+)  # fmt: skip
 DANGER_SOURCES = (
     ("LAUNCH", "From Launch", "Predict which fragments need motors from the launch state: "
      "no plain bake first (a plain shot already baked is used)"),
@@ -322,6 +327,7 @@ class DodgeOptions(_Options):
         soft_max=4.0,
     )
     danger_from: str = setting("LAUNCH", "Danger Set", items=DANGER_SOURCES)
+    actuator: str = setting("MOTORS", "Actuator", items=ACTUATORS)
     verify: bool = setting(
         False,
         "Verify by Re-simulation",
@@ -351,6 +357,10 @@ class DodgeOptions(_Options):
         if self.cap_mode not in enum_ids(CAP_MODES):
             raise CamDodgeError(
                 f"Unknown cap mode '{self.cap_mode}'; use {' or '.join(enum_ids(CAP_MODES))}"
+            )
+        if self.actuator not in enum_ids(ACTUATORS):
+            raise CamDodgeError(
+                f"Unknown actuator '{self.actuator}'; use {' or '.join(enum_ids(ACTUATORS))}"
             )
         if self.actuate not in enum_ids(ACTUATE):
             raise CamDodgeError("actuate must be 'DANGER' or 'ALL'")

@@ -24,12 +24,16 @@ GROUND = "GROUND"
 BLAST_FIELD = "BLAST_FIELD"
 
 # Motors (blender/motors.py).
-ACTUATOR = "camdodge_actuator"  # "anchor" or "motor"
+ACTUATOR = "camdodge_actuator"  # "anchor", "motor" or "field"
 ANCHOR = "anchor"
 MOTOR = "motor"
 MOTOR_FRAGMENT = "camdodge_fragment"  # the fragment's name when the motor was made
 MOTOR_AXIS = "camdodge_axis"  # index of the motor's axis: the order survives renames
 MOTOR_DIRECTION = "camdodge_direction"  # world direction it pushes along
+# Force-field actuators (blender/fields.py): ACTUATOR = FIELD, MOTOR_FRAGMENT names the
+# fragment; their collection carries ACTUATOR = FIELDS_COLLECTION.
+FIELD = "field"
+FIELDS_COLLECTION = "fields"
 
 # Baselines of the comparison (stages/compare.py): "wall" or "repel".
 BASELINE = "camdodge_baseline"

@@ -48,7 +48,7 @@ _scenes_with_live_bullet_motors = set()
 
 
 def actuator_objects(scene):
-    """Every object CamDodge made to push fragments in ``scene`` (motors and the anchor)."""
+    """Every object CamDodge made to push fragments in ``scene`` (motors, anchor, fields)."""
     return [obj for obj in scene.objects if tags.is_actuator(obj)]
 
 
@@ -276,7 +276,8 @@ def _rest_location(fragment):
 
 
 def remove_actuators(scene):
-    """Delete every motor, the anchor and their keys; True when anything was removed."""
+    """Delete every motor, the anchor, every field (blender/fields.py) and their keys; True
+    when anything was removed."""
     objects = actuator_objects(scene)
     world = scene.rigidbody_world
     if scene.as_pointer() in _scenes_with_live_bullet_motors and _has_broken_constraints(objects):
@@ -301,6 +302,9 @@ def remove_actuators(scene):
     collection = bpy.data.collections.get(COLLECTION_NAME)
     if collection is not None and not collection.all_objects:
         bpy.data.collections.remove(collection)
+    from . import fields
+
+    fields.remove_empty_collections()
     if world is not None and world.constraints is not None and not world.constraints.objects:
         constraints = world.constraints
         world.constraints = None

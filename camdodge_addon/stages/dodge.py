@@ -14,7 +14,7 @@ import bpy
 import numpy as np
 
 from .. import session
-from ..blender import motors, world
+from ..blender import fields, motors, world
 from ..blender.journal import Journal
 from ..blender.shot import CameraTrack, Shot, shot_fragments
 from ..core import control, metrics
@@ -246,7 +246,7 @@ def _danger(shot, options, step_settings, plain, launch):
 
 def _arm(shot, danger, options, camera_speed, track):
     """Motors for the fragments in ``danger`` and the controller that drives them."""
-    bank = motors.MotorBank.create(
+    bank = fields.bank_class(options.actuator).create(
         shot.scene,
         [f for f, d in zip(shot.fragments, danger, strict=True) if d],
         control.push_axes(track.matrices),

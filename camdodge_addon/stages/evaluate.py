@@ -7,16 +7,36 @@ motors' keys), so a shot saved to .blend and reopened evaluates the same.
 import bpy
 import numpy as np
 
-from ..blender import compat, motors, world
+from ..blender import compat, fields, motors, world
 from ..blender.shot import CameraTrack, Shot, shot_fragments
 from ..core import control, metrics
 from ..errors import CamDodgeError
 from ..settings import DodgeOptions
 
 
-def keyed_delta_v(scene, fragments, frames):
-    """(F,N,3) velocity the motors' keys add over the step into each frame (m/s)."""
+def keyed_delta_v(scene, fragments, frames, positions=None):
+    """(F,N,3) velocity the actuators' keys add over the step into each frame (m/s).
+
+    Force fields push every body within their reach: with the shot's ``positions`` (F,N,3)
+    that spill onto neighbours is counted too (``fields.spill_delta_v``); without, each
+    field's push is put on its own fragment.
+    """
     delta_v = np.zeros((len(frames), len(fragments), 3))
+    field_bank = fields.FieldBank.find(scene)
+    if field_bank is not None and positions is not None:
+        masses = np.array([f.rigid_body.mass for f in fragments])
+        substeps = scene.rigidbody_world.substeps_per_frame
+        return fields.spill_delta_v(scene, field_bank, fragments, frames, positions, masses,
+                                    substeps)  # fmt: skip
+    if field_bank is not None:
+        column = {f.name: i for i, f in enumerate(fragments)}
+        dt = 1.0 / world.scene_fps(scene)
+        keyed = field_bank.keyed_fields(frames)
+        for fragment, (strength, _, _, axis) in zip(field_bank.fragments, keyed, strict=True):
+            if fragment.name in column:
+                push = (strength * dt / fragment.rigid_body.mass * dt)[:, None] * axis
+                delta_v[:, column[fragment.name]] += push
+        return delta_v
     bank = motors.MotorBank.find(scene)
     if bank is None:
         return delta_v
@@ -87,7 +107,7 @@ def evaluate(scene=None, *, camera=None, plain_positions=None, **settings):
     shot = Shot.open(scene, camera)
     positions = _baked_positions(shot)
     track = shot.track
-    delta_v = keyed_delta_v(scene, shot.fragments, shot.frames)
+    delta_v = keyed_delta_v(scene, shot.fragments, shot.frames, positions)
     summary = metrics.summarize(
         positions,
         shot.radii,

@@ -9,7 +9,7 @@ import bpy
 import numpy as np
 
 from .. import session
-from ..blender import compat, motors, world
+from ..blender import compat, fields, motors, world
 from ..blender.shot import Shot, shot_fragments
 from ..core import control
 from ..core.prospect import collision_prospect
@@ -32,7 +32,7 @@ def start_live(scene=None, *, camera=None, **settings):
     world.free_bake(scene)
     camera_speed = options.resolve_camera_speed(shot.measured_camera_speed(), live=True)
     danger = launch_danger(shot, options, camera_speed)
-    bank = motors.MotorBank.create(
+    bank = fields.bank_class(options.actuator).create(
         scene, [f for f, d in zip(shot.fragments, danger, strict=True) if d], control.WORLD_AXES
     )
     controller = Controller(shot, bank, options, camera_speed=camera_speed, live=True)
@@ -92,7 +92,7 @@ def launch_danger(shot, options, camera_speed):
 
 def resume_live(scene):
     """Resume live mode in a file saved with it on (its motors are already there)."""
-    bank = motors.MotorBank.find(scene)
+    bank = fields.find_bank(scene)
     if bank is None or scene.camera is None or not shot_fragments(scene):
         return None
     options = DodgeOptions.from_group(scene.camdodge.dodge)
