@@ -41,7 +41,10 @@ def test_keyed_fields_push_with_the_asked_force_within_5_percent(scene):
     masses[1] = 3.0
     bank = fields.FieldBank.create(scene, fragments[:2])
     forces = np.array([[2.0, -1.0, 0.5], [0.0, 0.0, -6.0]])
-    schedule = {f: forces for f in range(8, 16)}
+    # Written every frame, as the controller does: the bank follows its fragments from the
+    # positions it sees (the first write after the launch reads the hand-off keys).
+    schedule = {f: np.zeros((2, 3)) for f in range(4, 8)}
+    schedule.update({f: forces for f in range(8, 16)})
     schedule[16] = np.zeros((2, 3))
     stepper = _Stepper(bank, schedule)
     bpy.app.handlers.frame_change_pre.append(stepper)

@@ -9,8 +9,8 @@ body's offset), flow 0 (no drag), a SPHERE falloff of power 0 and a max distance
 with ``strength / fps`` newtons (BLENDER_NOTES.md) every body whose centre lies within
 ``distance_max`` of the field, nothing beyond. Blender takes a field's location and strength
 once per frame, so on each frame it pushes, the controller's state decides where the field
-sits: at the fragment's predicted mid-step position, with a reach of the fragment's radius
-plus half the step it travels (``reach``); its strength, direction (rotation) and reach are
+sits: at the fragment's predicted mid-step position, with a reach of half the step it
+travels plus a quarter of its radius (``reach``); its strength, direction (rotation) and reach are
 keyed on that frame and its strength is keyed back to 0 when the push ends. A zero-strength
 field costs about a tenth of an active one (BLENDER_NOTES.md). Neighbours that come inside
 the reach are pushed too: ``spill_delta_v`` measures that from the trajectories, and the
@@ -31,9 +31,11 @@ FIELD_MESH_NAME = "CamDodge Field Host"
 COLLECTION_PREFIX = "CamDodge Fields"
 STRENGTH_PATH = "field.strength"
 REACH_PATH = "field.distance_max"
-# The reach of a field: fragment radius times this, plus half the step it travels, times
-# REACH_SLACK (velocity-estimate error). Measured on the shipped shots (README).
-RADIUS_FACTOR = 1.0
+# The reach of a field: half the step its fragment's centre travels, times REACH_SLACK
+# (velocity-estimate error), plus the fragment's radius times RADIUS_FACTOR. Blender tests
+# the body's centre only, so the whole radius is not needed; a smaller reach spills less
+# onto neighbours (measured on the shipped shots, README).
+RADIUS_FACTOR = 0.25
 REACH_SLACK = 1.1
 
 
@@ -120,8 +122,8 @@ def _keyed_velocity(fragment, frame, fps):
 
 
 def reach(radius, speed, dt):
-    """The field's max distance: the fragment's radius plus half the step it travels."""
-    return REACH_SLACK * (RADIUS_FACTOR * radius + 0.5 * speed * dt)
+    """The field's max distance: a quarter of the fragment's radius plus half its step."""
+    return RADIUS_FACTOR * radius + REACH_SLACK * 0.5 * speed * dt
 
 
 class FieldBank:
@@ -321,3 +323,17 @@ def spill_delta_v(scene, bank, fragments, frames, positions, masses, substeps):
             accel = strength[f] / fps / masses  # (N,) m/s^2
             delta_v[f] += (share * accel / fps)[:, None] * axis[f][None]
     return delta_v
+
+
+def effort(shot, positions):
+    """(total added velocity m/s, fragments touched) the fields of ``shot`` gave, spill included."""
+    from ..core import metrics
+
+    bank = FieldBank.find(shot.scene)
+    if bank is None:
+        return 0.0, 0
+    delta_v = spill_delta_v(
+        shot.scene, bank, shot.fragments, shot.frames, positions, shot.masses, shot.substeps
+    )
+    summary = metrics.effort(delta_v)
+    return summary["total_dv"], summary["touched"]

@@ -216,6 +216,8 @@ def dodge_steps(scene=None, *, camera=None, progress=True, **settings):
         history = [controller.candidates_per_frame.get(int(f), 0) for f in shot.frames]
         result.candidates_per_frame = history
         result.effort_dv, result.touched = controller.effort()
+        if options.actuator == "FIELDS":  # their spill onto neighbours counts too
+            result.effort_dv, result.touched = fields.effort(shot, controlled)
     except BaseException:
         journal.rollback()
         raise
