@@ -104,10 +104,13 @@ def test_fields_dodge_the_paper_shot_and_clear_dodge_gives_the_plain_shot_back(s
     objects_before = sorted(o.name for o in bpy.data.objects)
     collections_before = sorted(c.name for c in bpy.data.collections)
     with BakeWatch(scene).watching() as watch:
-        result = api.dodge(scene, progress=False, verify=True, actuator="FIELDS", **PAPER_DODGE)
+        result = api.dodge(scene, progress=False, actuator="FIELDS", **PAPER_DODGE)
     watch.assert_resimulated(2)
     assert result.hits_before > 0 and result.hits_after == 0 and result.clip_after == 0
-    assert result.rebake_max_deviation_m < 1e-4
+    # The pass itself may differ from its re-simulation (docs/METHOD.md): the dodge keeps the
+    # re-simulation, so the cache is what the keys give.
+    assert np.isfinite(result.rebake_max_deviation_m) and result.verify_seconds > 0
+    cached = _positions(scene, fragments)
     made = fields.field_objects(scene)
     assert len(made) == result.actuated > 0
     assert motors.actuator_objects(scene) == made  # no motor, no anchor
@@ -119,6 +122,7 @@ def test_fields_dodge_the_paper_shot_and_clear_dodge_gives_the_plain_shot_back(s
     # The spill onto neighbours counts: at least the push the fields gave their own fragments.
     assert measured["effort_dv"] >= 0.99 * result.effort_dv > 0
     dodged = true_resimulation(scene, fragments)
+    assert np.abs(dodged - cached).max() < 1e-4
     assert np.abs(dodged - plain).max() > 0.05
     with BakeWatch(scene).watching() as watch:
         assert api.clear_dodge(scene, progress=False)

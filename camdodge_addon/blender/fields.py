@@ -37,6 +37,9 @@ REACH_PATH = "field.distance_max"
 # onto neighbours (measured on the shipped shots, README).
 RADIUS_FACTOR = 0.25
 REACH_SLACK = 1.1
+# Fields live on tiny passive bodies (as the motors do) so their keys act on time; plain
+# empties passed the 5% test in 3 of 3 processes but were not measured over many.
+PASSIVE_HOSTS = True
 
 
 def bank_class(actuator):
@@ -153,7 +156,7 @@ class FieldBank:
         bank.radii = np.asarray(bounding_radii(bank.fragments), dtype=float)
         for fragment, radius in zip(bank.fragments, bank.radii, strict=True):
             name = f"CamDodge Field {fragment.name}"
-            obj = bpy.data.objects.new(name, host_mesh)
+            obj = bpy.data.objects.new(name, host_mesh if PASSIVE_HOSTS else None)
             obj[tags.ACTUATOR] = tags.FIELD
             obj[tags.MOTOR_FRAGMENT] = fragment.name
             obj.hide_render = True
@@ -161,7 +164,8 @@ class FieldBank:
                 obj.camdodge.role = "HELPER"
             obj.location = motors._rest_location(fragment)
             collection.objects.link(obj)
-            motors.add_passive_body(obj, world)
+            if PASSIVE_HOSTS:
+                motors.add_passive_body(obj, world)
             _add_field_settings(obj)
             field = obj.field
             field.type = "WIND"

@@ -203,7 +203,9 @@ def dodge_steps(scene=None, *, camera=None, progress=True, **settings):
                 f"{int(controller.unactuated.sum())} fragment(s) became candidates without a "
                 "motor (knocked into danger by others); dodge with actuate='ALL' if they hit"
             )
-        if options.verify:
+        # A FIELDS pass is not bit-identical to a re-simulation of its keys (docs/METHOD.md):
+        # always re-simulate, so the cache holds what the keys give.
+        if options.verify or options.actuator == "FIELDS":
             yield DODGE_STEPS[3]
             # What the re-simulation showed, checked against what the steered pass showed.
             result.verify_seconds, rebaked, _ = _baked_positions(shot, progress)
