@@ -48,7 +48,7 @@ _scenes_with_live_bullet_motors = set()
 
 
 def actuator_objects(scene):
-    """Every object CamDodge made to push fragments in ``scene`` (motors and the anchor)."""
+    """Every object CamDodge made to push fragments in ``scene`` (motors, anchor, fields)."""
     return [obj for obj in scene.objects if tags.is_actuator(obj)]
 
 
@@ -145,7 +145,7 @@ class MotorBank:
         axes = np.asarray(axes, dtype=float)
         bank = cls(scene, fragments)
         bank.axes = axes
-        rest = _rest_locations(scene, bank.fragments)  # before anything is added
+        rest = rest_locations(scene, bank.fragments)  # before anything is added
         _scenes_with_live_bullet_motors.add(scene.as_pointer())
         world = scene.rigidbody_world
         collection = _ensure_collection(scene)
@@ -271,7 +271,7 @@ class MotorBank:
         return out @ self.axes
 
 
-def _rest_locations(scene, fragments):
+def rest_locations(scene, fragments):
     """Where each body's centre of mass is when the world is built: explode's rest pose
     for its fragments, else the body's origin at the cache start (Bullet puts a Blender
     body's centre of mass on its object origin, whatever the mesh: measured)."""
@@ -287,7 +287,8 @@ def _rest_locations(scene, fragments):
 
 
 def remove_actuators(scene):
-    """Delete every motor, the anchor and their keys; True when anything was removed."""
+    """Delete every motor, the anchor, every field (blender/fields.py) and their keys; True
+    when anything was removed."""
     objects = actuator_objects(scene)
     world = scene.rigidbody_world
     if scene.as_pointer() in _scenes_with_live_bullet_motors and _has_broken_constraints(objects):
@@ -312,6 +313,9 @@ def remove_actuators(scene):
     collection = bpy.data.collections.get(COLLECTION_NAME)
     if collection is not None and not collection.all_objects:
         bpy.data.collections.remove(collection)
+    from . import fields
+
+    fields.remove_empty_collections()
     if world is not None and world.constraints is not None and not world.constraints.objects:
         constraints = world.constraints
         world.constraints = None

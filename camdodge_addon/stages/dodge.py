@@ -14,7 +14,7 @@ import bpy
 import numpy as np
 
 from .. import session, tags
-from ..blender import motors, world
+from ..blender import fields, motors, world
 from ..blender.journal import Journal
 from ..blender.shot import CameraTrack, Shot, chosen_objects, read_states, shot_fragments
 from ..core import control, metrics
@@ -198,7 +198,9 @@ def dodge_steps(scene=None, *, camera=None, objects=None, progress=True, **setti
                 f"{int(controller.unactuated.sum())} fragment(s) became candidates without a "
                 "motor (knocked into danger by others); dodge with actuate='ALL' if they hit"
             )
-        if options.verify:
+        # A FIELDS pass is not bit-identical to a re-simulation of its keys (docs/METHOD.md):
+        # always re-simulate, so the cache holds what the keys give.
+        if options.verify or options.actuator == "FIELDS":
             yield DODGE_STEPS[3]
             # What the re-simulation showed, checked against what the steered pass showed.
             result.verify_seconds, rebaked, _, _ = _baked_states(shot, progress)
@@ -212,6 +214,8 @@ def dodge_steps(scene=None, *, camera=None, objects=None, progress=True, **setti
         result.candidates_per_frame = history
         result.effort_dv, result.touched = controller.effort()
         result.effort_at_floor_dv = controller.floor_dv
+        if options.actuator == "FIELDS":  # their spill onto neighbours counts too
+            result.effort_dv, result.touched = fields.effort(shot, controlled)
     except BaseException:
         journal.rollback()
         raise
@@ -243,7 +247,7 @@ def _danger(shot, options, step_settings, plain, plain_linear, launch):
 
 def _arm(shot, danger, options, camera_speed, track):
     """Motors for the fragments in ``danger`` and the controller that drives them."""
-    bank = motors.MotorBank.create(
+    bank = fields.bank_class(options.actuator).create(
         shot.scene,
         [f for f, d in zip(shot.fragments, danger, strict=True) if d],
         control.push_axes(track.matrices),

@@ -47,7 +47,9 @@ class CAMDODGE_OT_dodge(StepModalMixin, bpy.types.Operator):
     def _steps(self, context):
         from ...stages.dodge import DODGE_STEPS, dodge_steps
 
-        total = len(DODGE_STEPS) - (0 if context.scene.camdodge.dodge.verify else 1)
+        settings = context.scene.camdodge.dodge
+        resimulates = settings.verify or settings.actuator == "FIELDS"  # see dodge_steps
+        total = len(DODGE_STEPS) - (0 if resimulates else 1)
         return dodge_steps(context.scene), total
 
     def _report_done(self, result):
