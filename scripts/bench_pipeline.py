@@ -1,13 +1,15 @@
-"""Time and peak memory of every pipeline stage at 512, 1,000 and 4,096 fragments.
+"""Time and peak memory of every stage of a shot, against a true plain bake, at 512 to 4,096.
 
-    .venv/bin/python scripts/bench_pipeline.py [--sizes 8 10 16] [--frames 72]
+    .venv/bin/python scripts/bench_pipeline.py [--sizes 8 12 16] [--frames 72]
 
-The paper's shot (scenes/paper_cube.py) fractured as a GRID of n^3 boxes, exploded, baked,
-dodged (with the verifying re-simulation) and evaluated. Per stage: wall time, peak resident
-memory above the stage's start (Blender allocates in C, which tracemalloc cannot see: the
-kernel's high-water mark VmHWM is reset before each stage through /proc/self/clear_refs),
-and the cost per fragment-frame. Also the controlled pass, the verify and the whole dodge
-against a plain bake (every one a true simulation). Prints a table and writes
+The paper's shot (scenes/paper_cube.py) fractured as a GRID of n^3 boxes and exploded, then
+in one process: a plain bake (every bake CamDodge runs is a true simulation, so "plain" is
+the reference), evaluate, the dodge as the panel's button runs it after that bake (its
+defaults: danger set from the plain shot in the cache, no verify), Clear Dodge, the dodge
+with the verifying re-simulation on, the dodge from an unbaked shot with the danger set
+from the launch state, and live mode's controller. Per stage: wall time, peak resident
+memory above the stage's start (the kernel's VmHWM, reset before each stage through
+/proc/self/clear_refs: tracemalloc cannot see Blender's C allocations). Writes
 out/bench/pipeline.json. Not part of the test suite.
 """
 
@@ -25,6 +27,7 @@ import paper_cube
 
 import camdodge_addon
 from camdodge_addon import api
+from camdodge_addon.stages import controller as controller_module
 
 
 def _status_kib(field):
@@ -34,27 +37,43 @@ def _status_kib(field):
     return 0
 
 
-def _reset_peak():
+def _measure(name, stages, fn):
     try:
         Path("/proc/self/clear_refs").write_text("5")  # resets VmHWM to the current RSS
-        return True
     except OSError:
-        return False
-
-
-def _measure(name, stages, fn):
-    resettable = _reset_peak()
+        pass
     rss_before = _status_kib("VmRSS")
     began = time.perf_counter()
     value = fn()
-    seconds = time.perf_counter() - began
-    peak = _status_kib("VmHWM") if resettable else _status_kib("VmRSS")
     stages[name] = {
-        "seconds": seconds,
-        "peak_mib_above_start": max(peak - rss_before, 0) / 1024,
+        "seconds": time.perf_counter() - began,
+        "peak_mib_above_start": max(_status_kib("VmHWM") - rss_before, 0) / 1024,
         "rss_mib_after": _status_kib("VmRSS") / 1024,
     }
     return value
+
+
+def _live_controller_ms(scene, frames):
+    """Median Python time (ms) of live mode's controller per stepped frame."""
+    spent = []
+    original = controller_module.Controller.on_frame_change_pre
+
+    def timed(self, scene_):
+        began = time.perf_counter()
+        original(self, scene_)
+        spent.append(time.perf_counter() - began)
+
+    controller_module.Controller.on_frame_change_pre = timed
+    try:
+        api.start_live(scene, **paper_cube.SHOT["dodge"])
+        cache = scene.rigidbody_world.point_cache
+        for frame in range(cache.frame_start, min(cache.frame_end, cache.frame_start + frames) + 1):
+            scene.frame_set(frame)
+    finally:
+        controller_module.Controller.on_frame_change_pre = original
+        api.stop_live(scene)
+    spent.sort()
+    return 1000 * spent[len(spent) // 2] if spent else 0.0
 
 
 def run(grid, frames):
@@ -62,13 +81,11 @@ def run(grid, frames):
     cube = paper_cube.build(bpy.context)
     scene = bpy.context.scene
     scene.frame_end = frames
+    dodge = dict(paper_cube.SHOT["dodge"])
     stages = {}
     fragments = _measure(
-        "fracture",
-        stages,
-        lambda: api.fracture(cube, method="GRID", grid=grid, progress=False),
+        "fracture", stages, lambda: api.fracture(cube, method="GRID", grid=grid, progress=False)
     )
-    count = len(fragments)
     _measure(
         "explode",
         stages,
@@ -76,78 +93,77 @@ def run(grid, frames):
             fragments, scene=scene, frame_end=frames, **paper_cube.SHOT["explosion"]
         ),
     )
-    _measure("bake", stages, lambda: api.bake(scene, progress=False))
-    # Every bake CamDodge runs is a true simulation (world.bake frees the cache and marks
-    # it outdated): baking the unchanged scene again costs a full bake, no playback figure.
-    _measure("rebake", stages, lambda: api.bake(scene, progress=False))
-    # The whole dodge from an unbaked shot: its own plain bake, the steered pass, the verify.
-    api.free_bake(scene)
-    result = _measure(
-        "dodge",
-        stages,
-        lambda: api.dodge(scene, progress=False, verify=True, **paper_cube.SHOT["dodge"]),
+    _measure("first_bake", stages, lambda: api.bake(scene, progress=False))  # builds shapes
+    _measure("plain_bake", stages, lambda: api.bake(scene, progress=False))
+    _measure("evaluate", stages, lambda: api.evaluate(scene, **dodge))
+    button = _measure("dodge", stages, lambda: api.dodge(scene, progress=False, **dodge))
+    dodged = _measure("evaluate_dodged", stages, lambda: api.evaluate(scene, **dodge))
+    _measure("clear_dodge", stages, lambda: api.clear_dodge(scene, progress=False))
+    verified = _measure(
+        "dodge_verified", stages, lambda: api.dodge(scene, progress=False, verify=True, **dodge)
     )
-    metrics = _measure("evaluate", stages, lambda: api.evaluate(scene, **paper_cube.SHOT["dodge"]))
-    plain = stages["rebake"]["seconds"]
-    for name, stage in stages.items():
-        units = count if name in ("fracture", "explode") else count * frames
-        stage["microseconds_per_unit"] = stage["seconds"] / units * 1e6
-        stage["unit"] = "fragment" if name in ("fracture", "explode") else "fragment-frame"
+    api.clear_dodge(scene, progress=False)
+    api.free_bake(scene)
+    launch = _measure(
+        "dodge_from_launch",
+        stages,
+        lambda: api.dodge(scene, progress=False, danger_from="LAUNCH", **dodge),
+    )
+    api.clear_dodge(scene, bake=False, progress=False)
+    live_ms = _measure("live_24_frames", stages, lambda: _live_controller_ms(scene, 24))
+    plain = stages["plain_bake"]["seconds"]
     return {
-        "fragments": count,
+        "fragments": len(fragments),
         "frames": frames,
         "stages": stages,
-        "dodge_parts_seconds": {
-            "plain_bake_inside_dodge": result.plain_bake_seconds,
-            "controlled_pass": result.control_seconds,
-            "verify_rebake": result.verify_seconds,
-        },
         "plain_bake_seconds": plain,
-        "controlled_pass_vs_plain_bake": result.control_seconds / plain,
-        "verify_vs_plain_bake": result.verify_seconds / plain,
-        "whole_dodge_vs_plain_bake": stages["dodge"]["seconds"] / plain,
-        "actuated": result.actuated,
-        "touched": result.touched,
-        "hits_before": result.hits_before,
-        "hits_after": result.hits_after,
-        "clip_before": result.clip_before,
-        "clip_after": result.clip_after,
-        "rebake_max_deviation_m": result.rebake_max_deviation_m,
-        "evaluated_hits": metrics["hits"],
-        "peak_rss_mib_process": _status_kib("VmPeak") / 1024,
+        "explode_seconds": stages["explode"]["seconds"],
+        "dodge_vs_plain_bake": stages["dodge"]["seconds"] / plain,
+        "dodge_verified_vs_plain_bake": stages["dodge_verified"]["seconds"] / plain,
+        "dodge_from_launch_vs_plain_bake": stages["dodge_from_launch"]["seconds"] / plain,
+        "evaluate_vs_plain_bake": stages["evaluate"]["seconds"] / plain,
+        "live_controller_ms_per_frame": live_ms,
+        "dodge_peak_mib_above_plain_bake": stages["dodge"]["peak_mib_above_start"]
+        - stages["plain_bake"]["peak_mib_above_start"],
+        "actuated": button.actuated,
+        "touched": button.touched,
+        "reruns": {"dodge": button.reruns, "launch": launch.reruns},
+        "hits": [button.hits_before, dodged["hits"], launch.hits_after],
+        "clip": [button.clip_before, dodged["clip_intrusions"], launch.clip_after],
+        "rebake_max_deviation_m": verified.rebake_max_deviation_m,
+        "verify_seconds": verified.verify_seconds,
+        "peak_rss_mib_process": _status_kib("VmHWM") / 1024,
     }
 
 
 def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--sizes", type=int, nargs="+", default=[8, 10, 16], help="grid n")
+    parser.add_argument("--sizes", type=int, nargs="+", default=[8, 12, 16], help="grid n")
     parser.add_argument("--frames", type=int, default=72)
     parser.add_argument("--out", default=str(ROOT / "out" / "bench" / "pipeline.json"))
     args = parser.parse_args(argv)
     camdodge_addon.register()
     runs = []
+    out = Path(args.out)
+    out.parent.mkdir(parents=True, exist_ok=True)
     for grid in args.sizes:
         report = run(grid, args.frames)
         runs.append(report)
         print(f"\n{report['fragments']} fragments x {report['frames']} frames")
-        print(f"  {'stage':<16}{'seconds':>9}{'peak MiB':>10}{'us/unit':>10}  unit")
         for name, stage in report["stages"].items():
             print(
-                f"  {name:<16}{stage['seconds']:>9.2f}{stage['peak_mib_above_start']:>10.1f}"
-                f"{stage['microseconds_per_unit']:>10.2f}  {stage['unit']}"
+                f"  {name:<18}{stage['seconds']:>9.2f} s{stage['peak_mib_above_start']:>9.1f} MiB"
             )
-        print(
-            f"  controlled pass / plain bake = {report['controlled_pass_vs_plain_bake']:.2f}, "
-            f"whole dodge / plain bake = {report['whole_dodge_vs_plain_bake']:.2f}, "
-            f"actuated {report['actuated']}, hits {report['hits_before']} -> "
-            f"{report['hits_after']}, clip {report['clip_before']} -> {report['clip_after']}"
-        )
+        keys = [k for k in report if k.endswith(("_vs_plain_bake", "_ms_per_frame"))]
+        print("  " + ", ".join(f"{k} = {report[k]:.2f}" for k in keys))
+        print(f"  hits {report['hits']}, clip {report['clip']}, reruns {report['reruns']}")
         sys.stdout.flush()
-    out = Path(args.out)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    out.write_text(json.dumps({"blender": bpy.app.version_string, "runs": runs}, indent=2))
+        out.write_text(json.dumps({"blender": bpy.app.version_string, "runs": runs}, indent=2))
     print(f"\nwrote {out}")
 
 
 if __name__ == "__main__":
     main()
+    import os
+
+    os._exit(0)  # the 4.2 wheel can segfault in its exit handlers after a dodge

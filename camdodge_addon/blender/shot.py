@@ -11,7 +11,7 @@ import numpy as np
 from mathutils import Vector
 
 from .. import tags
-from ..core import extent
+from ..core import control, extent
 from ..core.camera import frame_geometry
 from ..errors import CamDodgeError
 from . import compat
@@ -347,6 +347,19 @@ class Shot:
     @track.setter
     def track(self, value):
         self._track = value
+
+    def step_settings(self, options, camera_speed):
+        """core.control.StepSettings: the dodge settings ``options`` on this shot."""
+        return control.StepSettings.from_options(
+            options,
+            camera_speed=camera_speed,
+            gravity=self.gravity,
+            ground_z=self.ground_z,
+            radii=self.radii,
+            masses=self.masses,
+            dt=1.0 / self.fps,
+            support=self.support,
+        )
 
     def measured_camera_speed(self):
         return measured_camera_speed(self.track.positions, self.fps)

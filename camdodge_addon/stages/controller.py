@@ -35,16 +35,7 @@ class Controller:
         self.dt = 1.0 / self.fps
         self.substeps = shot.substeps
         self.gravity = shot.gravity
-        self.step_settings = control.StepSettings.from_options(
-            options,
-            camera_speed=camera_speed,
-            gravity=shot.gravity,
-            ground_z=shot.ground_z,
-            radii=shot.radii,
-            masses=shot.masses,
-            dt=self.dt,
-            support=shot.support,
-        )
+        self.step_settings = shot.step_settings(options, camera_speed)
         # Each body is animated (kinematic) through its kinematic end (explode's hand-off
         # through blast+1, an artist's animated-to-dynamic switch wherever it is keyed); its
         # first free step, into the frame after, is the first one steered.

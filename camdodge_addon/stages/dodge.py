@@ -146,16 +146,7 @@ def dodge_steps(scene=None, *, camera=None, objects=None, progress=True, **setti
         track = shot.track
         camera_speed = options.resolve_camera_speed(shot.measured_camera_speed())
         result.camera_speed = camera_speed
-        step_settings = control.StepSettings.from_options(
-            options,
-            camera_speed=camera_speed,
-            gravity=shot.gravity,
-            ground_z=shot.ground_z,
-            radii=shot.radii,
-            masses=shot.masses,
-            dt=1.0 / shot.fps,
-            support=shot.support,
-        )
+        step_settings = shot.step_settings(options, camera_speed)
         danger = _danger(shot, options, step_settings, plain, plain_linear, launch)
         if plain is not None:
             result.hits_before, result.clip_before = shot_metrics(

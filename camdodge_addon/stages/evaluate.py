@@ -119,16 +119,7 @@ def evaluate(scene=None, *, camera=None, objects=None, plain_positions=None, **s
         plain_positions=plain_positions,
     )
     camera_speed = options.resolve_camera_speed(summary["camera_max_speed_mps"])
-    step_settings = control.StepSettings.from_options(
-        options,
-        camera_speed=camera_speed,
-        gravity=shot.gravity,
-        ground_z=shot.ground_z,
-        radii=shot.radii,
-        masses=shot.masses,
-        dt=1.0 / shot.fps,
-        support=shot.support,
-    )
+    step_settings = shot.step_settings(options, camera_speed)
     summary["candidates_per_frame"] = control.replay_candidates(
         positions,
         track.positions,
