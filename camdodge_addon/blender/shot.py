@@ -16,6 +16,7 @@ from ..core.camera import frame_geometry
 from ..errors import CamDodgeError
 from . import compat
 from .camera import camera_track, measured_camera_speed, resolve_camera
+from .frames import world_paused
 from .world import MatrixReader, last_bake, read_matrices, scene_fps
 
 # What a body of the world is to the dodge when it is not one to steer (CamDodge's own).
@@ -339,9 +340,11 @@ class Shot:
 
     @property
     def track(self):
-        """The camera over ``frames`` (read once; the scene's frame is kept)."""
+        """The camera over ``frames`` (read once; the scene's frame is kept, and an unbaked
+        world is not simulated on the way)."""
         if self._track is None:
-            self._track = CameraTrack(*camera_track(self.scene, self.camera, self.frames))
+            with world_paused(self.scene):
+                self._track = CameraTrack(*camera_track(self.scene, self.camera, self.frames))
         return self._track
 
     @track.setter

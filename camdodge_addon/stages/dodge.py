@@ -138,7 +138,13 @@ def dodge_steps(scene=None, *, camera=None, objects=None, progress=True, **setti
             launch = None
         plain = plain_linear = None
         if was_baked and not had_dodge:
-            plain, plain_linear = read_states(shot)
+            recording = world.last_bake(scene)
+            plain, plain_linear = read_states(shot, recording=recording)
+            models = (
+                None if recording is None else recording.camera_models_at(shot.camera, shot.frames)
+            )
+            if models is not None:
+                shot.track = CameraTrack.from_models(models)
         elif launch is None:
             result.plain_bake_seconds, plain, plain_linear, track = _baked_states(shot, progress)
             shot.track = track or shot.track
