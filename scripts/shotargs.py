@@ -52,6 +52,13 @@ def setting_flags():
     return flags
 
 
+def _fields():
+    """(stage, field name) -> the settings dataclass field, for every stage."""
+    return {
+        (stage, f.name): f for stage, options in settings.STAGES.items() for f in options.fields()
+    }
+
+
 def _upper_choice(choices):
     def convert(text):
         value = str(text).upper()
@@ -77,9 +84,7 @@ def _help(field):
 
 def add_setting_arguments(parser):
     """One argument group per stage, every setting a flag (default None: keep the shot's)."""
-    fields = {
-        (stage, f.name): f for stage, options in settings.STAGES.items() for f in options.fields()
-    }
+    fields = _fields()
     groups = {
         stage: parser.add_argument_group(f"{stage} settings (camdodge_addon/settings.py)")
         for stage in settings.STAGES
@@ -108,10 +113,7 @@ def apply_setting_flags(shot, options, error):
     Values outside a field's hard limits are refused with ``error`` (one line naming the flag).
     The stage checks (enums, combinations) run when the shot's settings are applied.
     """
-    fields = {
-        (stage, f.name): f for stage, options_type in settings.STAGES.items()
-        for f in options_type.fields()
-    }  # fmt: skip
+    fields = _fields()
     for item in setting_flags():
         value = options.get(item.dest)
         if value is None:
@@ -147,16 +149,6 @@ def entry_words(flag, value):
 class CliParser(argparse.ArgumentParser):
     def error(self, message):  # one line and exit code 2, as for every other bad input
         raise ShotError(message)
-
-
-def _upper_choice(choices):
-    def convert(text):
-        value = str(text).upper()
-        if value not in choices:
-            raise argparse.ArgumentTypeError(f"'{text}' is not one of {', '.join(choices)}")
-        return value
-
-    return convert
 
 
 def build_parser():
