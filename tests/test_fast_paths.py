@@ -103,3 +103,29 @@ def test_a_recording_is_not_used_once_the_shot_or_camera_changed(baked):
     assert world.last_bake(scene) is not None  # the same shot and camera again
     api.free_bake(scene)
     assert world.last_bake(scene) is None
+
+
+def test_the_bulk_reader_follows_its_pool_when_objects_come_and_go(scene):
+    """The matrix reader skips the per-read length check: a pool that changed size is
+    re-indexed (ours read right), and one of ours gone is a clear error."""
+    import bpy
+
+    from camdodge_addon.blender.world import MatrixReader
+    from camdodge_addon.errors import CamDodgeError
+
+    objects = []
+    for i in range(4):
+        bpy.ops.mesh.primitive_cube_add(size=0.2, location=(i, 2.0 * i, 0.5 * i))
+        objects.append(bpy.context.object)
+    ours = objects[1:3]
+    reader = MatrixReader(scene.collection.objects, ours)
+    expected = np.array([[1.0, 2.0, 0.5], [2.0, 4.0, 1.0]])
+    np.testing.assert_allclose(reader.positions(), expected)
+    bpy.ops.mesh.primitive_cube_add(size=0.2, location=(9.0, 9.0, 9.0))  # the pool grows
+    bpy.data.objects.remove(objects[0])  # and shrinks in front of ours
+    np.testing.assert_allclose(reader.positions(), expected)
+    bpy.data.objects.remove(objects[3])
+    np.testing.assert_allclose(reader.positions(), expected)
+    bpy.data.objects.remove(ours[0])
+    with pytest.raises(CamDodgeError, match="not in the shot any more"):
+        reader.positions()

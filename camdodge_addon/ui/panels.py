@@ -100,6 +100,14 @@ class CAMDODGE_PT_dodge(CamDodgePanel, bpy.types.Panel):
         live_icon = "PAUSE" if settings.live else "PLAY"
         live_text = "Stop Live Dodge" if settings.live else "Live Dodge"
         layout.operator("camdodge.live", text=live_text, icon=live_icon)
+        world = context.scene.rigidbody_world
+        if (
+            settings.live
+            and world is not None
+            and world.point_cache.frame_start < context.scene.frame_start
+        ):
+            # Bullet simulates an unbaked cache only from its own first frame on.
+            layout.label(text=f"Play from frame {world.point_cache.frame_start}", icon="INFO")
 
 
 class CAMDODGE_PT_results(CamDodgePanel, bpy.types.Panel):
