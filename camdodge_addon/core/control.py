@@ -7,7 +7,8 @@ and the replay of a baked shot's candidates all call these, so they see the same
   A finite difference is the mean velocity over the step; Bullet's n semi-implicit substeps
   end it faster by a*dt*(n-1)/(2n) for the acceleration a of that step (gravity plus push).
 - ``ControlStep``: per step, which fragments have come to rest (``core.extent``), which
-  are collision candidates (``core.prospect``) and the push each candidate gets
+  are collision candidates (``core.prospect``; the near-clip box of ``core.nearclip`` too,
+  where it reaches past the protected sphere) and the push each candidate gets
   (``core.steering``).
 
 A fragment's lowest point is its real extent below its centre in its current orientation
@@ -20,7 +21,8 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .extent import REST_TOLERANCE_M, at_rest, lowest_depths
-from .prospect import ProspectTracker, collision_prospect
+from .nearclip import NearClipBox, clip_box_prospect, escape_acceleration, near_clip_box
+from .prospect import ProspectTracker, collision_prospect, ground_time
 from .steering import steering_forces
 
 # Fragments whose lowest point is this close to the ground touch it (metres).
@@ -96,6 +98,8 @@ class StepSettings:
     path_margin_rate: float = 0.5
     support: np.ndarray | None = None  # (N,K,3) support points about the centres, or None
     tau_floor_frames: float = 1.0  # the push is k / max(tau_c, this many frames)
+    protected_radius: float = 0.35  # the protected sphere itself (the metrics' hits)
+    clip_margin: float = 0.1  # the prediction's margin around the near-clip box
 
     @classmethod
     def from_options(cls, options, **shot):
@@ -105,7 +109,45 @@ class StepSettings:
             "use_impact_point", "edge_weights", "path_margin_rate", "tau_floor_frames",
         )  # fmt: skip
         values = {name: getattr(options, name) for name in names}
-        return cls(safety_radius=options.safety_radius + options.margin, **values, **shot)
+        return cls(
+            safety_radius=options.safety_radius + options.margin,
+            protected_radius=options.safety_radius,
+            clip_margin=options.margin,
+            **values,
+            **shot,
+        )
+
+    def clip_box(self, camera):
+        """The camera's NearClipBox when it reaches past the protected sphere, else None.
+
+        A box inside the sphere needs no test of its own: grown by the same reach it stays
+        inside the sphere's region, so the candidates (and every shot whose near clip is
+        inside the sphere) stay as they were."""
+        if camera is None:
+            return None
+        box = near_clip_box(camera)
+        return box if box.reach > self.protected_radius else None
+
+
+def clip_candidates(settings, box, positions, velocities, depths, horizon, tested):
+    """(candidate, tau_c), each (N,), for the near-clip box ``box`` (None: none at all);
+    only the ``tested`` (N,) fragments are predicted, the others are not candidates."""
+    count = len(positions)
+    candidate = np.zeros(count, dtype=bool)
+    tau_c = np.full(count, np.inf)
+    idx = np.flatnonzero(np.broadcast_to(tested, (count,)))
+    if box is None or not idx.size:
+        return candidate, tau_c
+    depths = np.broadcast_to(depths, (count,))[idx]
+    tau_ground = ground_time(
+        positions[idx], velocities[idx], gravity=settings.gravity, ground_z=settings.ground_z,
+        fragment_radius=depths, horizon=horizon,
+    )  # fmt: skip
+    candidate[idx], tau_c[idx] = clip_box_prospect(
+        positions[idx], velocities[idx], box, gravity=settings.gravity, tau_ground=tau_ground,
+        radius=settings.radii[idx] + settings.clip_margin, speed=settings.camera_speed,
+    )  # fmt: skip
+    return candidate, tau_c
 
 
 @dataclass
@@ -118,6 +160,11 @@ class ControlStep:
     grounded: np.ndarray = field(init=False)
     #: (N,) bool: the candidates whose last push was at the floor (tau_c below the floor)
     floored: np.ndarray = field(init=False)
+    #: (N,) the least sideways acceleration that would have kept each fragment out of what
+    #: it was predicted to enter, at its best step (m/s^2; inf: never a candidate)
+    needed: np.ndarray = field(init=False)
+    #: (N,) bool: already inside the protected region the first time it was predicted
+    inside_at_start: np.ndarray = field(init=False)
 
     def __post_init__(self):
         self.tracker = ProspectTracker(
@@ -125,16 +172,20 @@ class ControlStep:
         )
         self.grounded = np.zeros(self.count, dtype=bool)
         self.floored = np.zeros(self.count, dtype=bool)
+        self.needed = np.full(self.count, np.inf)
+        self.inside_at_start = np.zeros(self.count, dtype=bool)
+        self._seen = np.zeros(self.count, dtype=bool)
 
     def candidates(
         self, positions, velocities, camera_position, horizon, camera_path=None, *,
-        linear=None, free=None,
+        linear=None, free=None, camera=None,
     ):  # fmt: skip
         """(candidate (N,) bool, tau_c (N,) s) for the state at one step.
 
         ``linear`` (N,3,3): the fragments' world matrices without translation, for their
         real lowest points; ``free`` (N,) bool: fragments already moving freely (others,
-        still animated, are neither tested nor dropped).
+        still animated, are neither tested nor dropped); ``camera``: the CameraModel now,
+        for its near-clip box (None: the protected sphere only).
         """
         s = self.settings
         depths = extents(s, linear)
@@ -142,6 +193,51 @@ class ControlStep:
         if free is not None:
             rest &= free
         self.grounded |= rest
+        tested = self.tracker.tested_mask() & ~self.grounded
+        if free is not None:
+            tested &= free
+        sphere, tau_sphere = self._sphere_candidates(
+            positions, velocities, camera_position, horizon, camera_path, depths, free
+        )
+        box = s.clip_box(camera)
+        in_box, tau_box = clip_candidates(s, box, positions, velocities, depths, horizon, tested)
+        if box is not None:
+            self.tracker.include(in_box, tau_box)
+        candidate = sphere | in_box
+        tau_c = np.minimum(tau_sphere, tau_box)
+        self._note_needed(positions, velocities, camera_position, camera, box, sphere,
+                          tau_sphere, in_box, tau_box)  # fmt: skip
+        first = tested & ~self._seen
+        self.inside_at_start |= first & candidate & (tau_c == 0.0)
+        self._seen |= tested
+        return candidate, tau_c
+
+    def _note_needed(self, positions, velocities, camera_position, camera, box, sphere,
+                     tau_sphere, in_box, tau_box):  # fmt: skip
+        """Keep each candidate's least escape acceleration so far (``needed``)."""
+        s = self.settings
+        if not (sphere | in_box).any():
+            return
+        floor = s.dt * s.tau_floor_frames
+        # The protected sphere as a box of no size at the lens, grown by its radius; sideways
+        # is in the image plane (world axes without a camera).
+        axes = np.eye(3) if camera is None else near_clip_box(camera).axes
+        lens = NearClipBox(np.asarray(camera_position, dtype=float), axes, 0.0, 0.0, 0.0)
+        now = np.where(sphere, escape_acceleration(
+            positions, velocities, lens, tau_sphere, gravity=s.gravity,
+            radius=s.protected_radius + s.radii, min_tau=floor,
+        ), 0.0)  # fmt: skip
+        if box is not None:
+            clip = escape_acceleration(
+                positions, velocities, box, tau_box, gravity=s.gravity,
+                radius=s.radii, min_tau=floor,
+            )  # fmt: skip
+            now = np.maximum(now, np.where(in_box, clip, 0.0))
+        self.needed = np.minimum(self.needed, np.where(sphere | in_box, now, np.inf))
+
+    def _sphere_candidates(self, positions, velocities, camera_position, horizon, camera_path,
+                           depths, free):  # fmt: skip
+        s = self.settings
         mode = s.mode
         if mode == "PATH" and camera_path is None:
             mode = "CONE"  # the future of a camera in a user's hands is unknown
@@ -191,7 +287,7 @@ class ControlStep:
 
 def danger_set(
     positions, cam_positions, settings, fps, substeps, *, radius_factor, speed_factor,
-    linear=None,
+    linear=None, cam_models=None,
 ):  # fmt: skip
     """Fragments a plain bake (F,N,3) shows could come near the camera, by the prediction.
 
@@ -199,7 +295,8 @@ def danger_set(
     from the plain one (pushed fragments knock into others), so the set errs on the large
     side. PATH is screened as CONE (the plain bake's camera is the one the pass will see).
     ``linear`` (F,N,3,3): the fragments' world matrices without translation (their real
-    lowest points); None: the centres.
+    lowest points); None: the centres. ``cam_models``: the CameraModel per frame, for the
+    near-clip box (its margin widened as the radius); None: the protected sphere only.
     """
     wide = _widened(settings, radius_factor, speed_factor)
     count = positions.shape[1]
@@ -212,6 +309,10 @@ def danger_set(
         )
         depths = extents(wide, None if linear is None else linear[i])
         grounded |= landed(positions[i], velocities, depths, wide.ground_z)
+        horizon = max((len(positions) - 1 - i) * dt, dt)
+        box = wide.clip_box(None if cam_models is None else cam_models[i])
+        danger |= clip_candidates(wide, box, positions[i], velocities, depths, horizon,
+                                  ~grounded)[0]  # fmt: skip
         candidate, _ = collision_prospect(
             positions[i],
             velocities,
@@ -223,7 +324,7 @@ def danger_set(
             fragment_radius=wide.radii,
             fragment_extent=depths,
             mode=wide.mode,
-            horizon=max((len(positions) - 1 - i) * dt, dt),
+            horizon=horizon,
         )
         danger |= candidate & ~grounded
     return danger
@@ -235,6 +336,7 @@ def _widened(settings, radius_factor, speed_factor):
             **settings.__dict__,
             "safety_radius": radius_factor * settings.safety_radius,
             "camera_speed": speed_factor * settings.camera_speed,
+            "clip_margin": radius_factor * settings.clip_margin,
             "mode": "CONE" if settings.mode == "PATH" else settings.mode,
         }
     )
@@ -250,6 +352,7 @@ def launch_danger_set(
     radius_factor,
     speed_factor,
     linear=None,
+    camera=None,
 ):
     """Fragments the launch state (N,3 positions and velocities) sends near the camera.
 
@@ -257,9 +360,13 @@ def launch_danger_set(
     a whole plain bake: no bake is needed first. Fragments knocked into danger later by
     collisions are missed; the dodge finds them as candidates without motors and runs the
     pass again with motors for them. ``linear`` (N,3,3): their world matrices without
-    translation (real lowest points); None: the centres.
+    translation (real lowest points); None: the centres. ``camera``: the CameraModel then,
+    for the near-clip box.
     """
     wide = _widened(settings, radius_factor, speed_factor)
+    depths = extents(wide, linear)
+    box = wide.clip_box(camera)
+    in_box, _ = clip_candidates(wide, box, positions, velocities, depths, horizon, True)
     candidate, _ = collision_prospect(
         positions,
         velocities,
@@ -269,16 +376,17 @@ def launch_danger_set(
         ground_z=wide.ground_z,
         safety_radius=wide.safety_radius,
         fragment_radius=wide.radii,
-        fragment_extent=extents(wide, linear),
+        fragment_extent=depths,
         mode=wide.mode,
         horizon=horizon,
     )
-    return candidate
+    return candidate | in_box
 
 
 def replay_candidates(
-    positions, cam_positions, delta_v, settings, fps, substeps, first_free, linear=None
-):
+    positions, cam_positions, delta_v, settings, fps, substeps, first_free, linear=None,
+    cam_models=None,
+):  # fmt: skip
     """Candidates per frame as the controller's prediction sees the trajectories (F,N,3).
 
     ``delta_v`` (F,N,3): the velocity the pushes added over the step into each frame.
@@ -286,6 +394,8 @@ def replay_candidates(
     it is kinematic), one for all or (N,) per fragment. The count at frame i is the
     controller's decision for the step into frame i + 1, made from the state of frame i.
     ``linear`` (F,N,3,3): world matrices without translation (real lowest points).
+    ``cam_models``: the CameraModel per frame (the near-clip box). Returns the counts per
+    frame and the ControlStep (its ``needed`` and ``inside_at_start``).
     """
     frames = len(positions)
     step = ControlStep(settings, positions.shape[1])
@@ -305,9 +415,10 @@ def replay_candidates(
         candidate, _ = step.candidates(
             positions[i], velocities, camera, max((frames - 1 - i) * dt, dt),
             linear=None if linear is None else linear[i], free=first_free <= i,
+            camera=None if cam_models is None else cam_models[i],
         )  # fmt: skip
         history[i] = int(candidate.sum())
-    return history
+    return history, step
 
 
 def push_axes(cam_matrices, tolerance_deg=0.5):

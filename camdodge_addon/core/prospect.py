@@ -528,6 +528,14 @@ class ProspectTracker:
             mask &= self.candidate
         return mask
 
+    def include(self, candidate, tau_c):
+        """Add the candidates (N,) bool, entry times (N,) s of another protected region
+        (the near-clip box) to the last update's, its count in ``history`` too."""
+        self.candidate = self.candidate | candidate
+        self.tau_c = np.minimum(self.tau_c, tau_c)
+        if self.history:
+            self.history[-1] = int(np.count_nonzero(self.candidate))
+
     def update(
         self, positions, velocities, camera_position, grounded=None, skip=None, **prospect_kwargs
     ):

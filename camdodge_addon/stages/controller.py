@@ -12,7 +12,7 @@ import numpy as np
 from ..blender.camera import current_camera_model
 from ..blender.shot import StateReader
 from ..blender.world import cache_range
-from ..core import control, metrics
+from ..core import control, metrics, shortfall
 
 
 class Controller:
@@ -104,7 +104,7 @@ class Controller:
             camera_path = ((frames[ahead] - (frame - 1)) * self.dt, points[ahead])
         candidate, tau_c = self.step.candidates(
             positions, velocities, camera.matrix_world[:3, 3], horizon, camera_path,
-            linear=self.last_linear, free=frame - 1 >= self.kinematic_ends,
+            linear=self.last_linear, free=frame - 1 >= self.kinematic_ends, camera=camera,
         )  # fmt: skip
         self.candidates_per_frame[frame - 1] = int(candidate.sum())
         accel = self.step.push(positions, velocities, candidate, tau_c, camera)
@@ -117,6 +117,18 @@ class Controller:
         self.bank.write(frame, bank_forces)
         self.pushes[frame] = accel
         return accel
+
+    def unavoided(self, failed):
+        """core.shortfall summary of the ``failed`` (N,) fragments (still hit or cut open)."""
+        s = self.step_settings
+        return shortfall.unavoided(
+            failed,
+            needed=self.step.needed,
+            cap_accel=shortfall.cap_acceleration(s.cap, s.cap_mode, self.masses),
+            unactuated=self.unactuated,
+            inside_at_start=self.step.inside_at_start,
+            push_off=s.k == 0 or s.cap == 0,
+        )
 
     def effort(self):
         """(total added velocity in m/s, fragments touched)."""

@@ -17,7 +17,7 @@ from .. import session, tags
 from ..blender import fields, motors, world
 from ..blender.journal import Journal
 from ..blender.shot import CameraTrack, Shot, chosen_objects, read_states, shot_fragments
-from ..core import control, metrics
+from ..core import control, metrics, shortfall
 from ..settings import DodgeOptions
 from .controller import Controller
 from .live import launch_velocities, stop_live
@@ -55,6 +55,11 @@ class DodgeResult:
     control_seconds: float = 0.0  # the steered pass (all of them, see reruns)
     verify_seconds: float = 0.0
     reruns: int = 0  # passes run again for fragments knocked into danger without motors
+    # still hitting or cut open after the dodge, and why (core.shortfall.REASONS -> count)
+    unavoided: int = 0
+    unavoided_reasons: dict = dataclasses.field(default_factory=dict)
+    unavoided_needed_max_mps2: float | None = None  # the largest need above the cap
+    unavoided_cap_mps2: float | None = None  # and that cap
     warnings: list = dataclasses.field(default_factory=list)
 
     def to_dict(self):
@@ -62,9 +67,10 @@ class DodgeResult:
 
 
 def shot_metrics(positions, radii, cam_positions, cam_matrices, geometry, protect_radius):
+    """(hits, clip intrusions, (N,) bool: the fragments doing either)."""
     hits, _ = metrics.camera_hits(positions, radii, cam_positions, protect_radius)
     clip, _ = metrics.clip_intrusions(positions, radii, cam_matrices, geometry)
-    return int(hits.sum()), int(clip.sum())
+    return int(hits.sum()), int(clip.sum()), hits | clip
 
 
 def _baked_states(shot, progress):
@@ -155,7 +161,7 @@ def dodge_steps(scene=None, *, camera=None, objects=None, progress=True, **setti
         step_settings = shot.step_settings(options, camera_speed)
         danger = _danger(shot, options, step_settings, plain, plain_linear, launch)
         if plain is not None:
-            result.hits_before, result.clip_before = shot_metrics(
+            result.hits_before, result.clip_before, _ = shot_metrics(
                 plain, shot.radii, track.positions, track.matrices, track.geometry,
                 options.safety_radius,
             )  # fmt: skip
@@ -203,10 +209,11 @@ def dodge_steps(scene=None, *, camera=None, objects=None, progress=True, **setti
             result.verify_seconds, rebaked, _, _ = _baked_states(shot, progress)
             result.rebake_max_deviation_m = float(np.abs(rebaked - controlled).max())
             controlled = rebaked
-        result.hits_after, result.clip_after = shot_metrics(
+        result.hits_after, result.clip_after, failed = shot_metrics(
             controlled, shot.radii, track.positions, track.matrices, track.geometry,
             options.safety_radius,
         )  # fmt: skip
+        _note_unavoided(result, controller.unavoided(failed))
         history = [controller.candidates_per_frame.get(int(f), 0) for f in shot.frames]
         result.candidates_per_frame = history
         result.effort_dv, result.touched = controller.effort()
@@ -220,6 +227,15 @@ def dodge_steps(scene=None, *, camera=None, objects=None, progress=True, **setti
     return result
 
 
+def _note_unavoided(result, summary):
+    result.unavoided = summary["count"]
+    result.unavoided_reasons = summary["reasons"]
+    result.unavoided_needed_max_mps2 = summary["needed_max_mps2"]
+    result.unavoided_cap_mps2 = summary["cap_mps2"]
+    if summary["count"]:
+        result.warnings.append(shortfall.describe(summary))
+
+
 def _danger(shot, options, step_settings, plain, plain_linear, launch):
     """(N,) bool: the fragments that get motors, from the plain bake or the launch state."""
     count = len(shot.fragments)
@@ -231,15 +247,16 @@ def _danger(shot, options, step_settings, plain, plain_linear, launch):
     if launch is None:
         return control.danger_set(
             plain, shot.track.positions, step_settings, shot.fps, shot.substeps, **factors,
-            linear=plain_linear,
+            linear=plain_linear, cam_models=shot.track.models,
         )  # fmt: skip
     positions, velocities = launch  # at the blast frame + 1, from the hand-off keys
     index = int(np.clip(shot.blast_frame + 1 - shot.frames[0], 0, len(shot.frames) - 1))
     horizon = max((shot.frames[-1] - shot.frames[index]) / shot.fps, 1.0 / shot.fps)
     camera = shot.track.positions[index]
     return control.launch_danger_set(
-        positions, velocities, camera, step_settings, horizon, **factors
-    )
+        positions, velocities, camera, step_settings, horizon, **factors,
+        camera=shot.track.models[index],
+    )  # fmt: skip
 
 
 def _arm(shot, danger, options, camera_speed, track):
@@ -277,6 +294,12 @@ def _store_results(scene, result):
     out.clip_before = unknown if result.clip_before is None else result.clip_before
     out.hits_after, out.clip_after = result.hits_after, result.clip_after
     out.touched = result.touched
+    out.unavoided = result.unavoided
+    out.unavoided_why = shortfall.describe({
+        "count": result.unavoided, "reasons": result.unavoided_reasons,
+        "needed_max_mps2": result.unavoided_needed_max_mps2,
+        "cap_mps2": result.unavoided_cap_mps2,
+    })  # fmt: skip
     out.effort_dv = result.effort_dv
     dev = result.rebake_max_deviation_m
     out.rebake_max_deviation_m = dev if np.isfinite(dev) else -1.0

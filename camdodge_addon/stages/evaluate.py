@@ -9,7 +9,7 @@ import numpy as np
 
 from ..blender import compat, fields, motors, world
 from ..blender.shot import CameraTrack, Shot, chosen_objects, read_states
-from ..core import control, metrics
+from ..core import control, metrics, shortfall
 from ..errors import CamDodgeError
 from ..settings import DodgeOptions
 
@@ -58,6 +58,36 @@ def keyed_delta_v(scene, fragments, frames, positions=None):
     return delta_v
 
 
+def _unavoided(scene, shot, positions, options, step_settings, replay):
+    """What a dodged shot still could not avoid, and why (``core.shortfall``), from the
+    prediction's replay: keys unavoided, unavoided_reasons, unavoided_needed_max_mps2,
+    unavoided_why. None each on a shot that is not dodged (nothing tried to avoid it)."""
+    bank = fields.find_bank(scene)
+    if bank is None:
+        return dict.fromkeys(("unavoided", "unavoided_reasons", "unavoided_needed_max_mps2",
+                              "unavoided_why"))  # fmt: skip
+    track = shot.track
+    hits, _ = metrics.camera_hits(positions, shot.radii, track.positions, options.safety_radius)
+    clip, _ = metrics.clip_intrusions(positions, shot.radii, track.matrices, track.geometry)
+    steered = {f.name for f in bank.fragments}
+    has_motor = np.array([f.name in steered for f in shot.fragments])
+    s = step_settings
+    summary = shortfall.unavoided(
+        hits | clip,
+        needed=replay.needed,
+        cap_accel=shortfall.cap_acceleration(s.cap, s.cap_mode, s.masses),
+        unactuated=np.isfinite(replay.needed) & ~has_motor,
+        inside_at_start=replay.inside_at_start,
+        push_off=s.k == 0 or s.cap == 0,
+    )
+    return {
+        "unavoided": summary["count"],
+        "unavoided_reasons": summary["reasons"],
+        "unavoided_needed_max_mps2": summary["needed_max_mps2"],
+        "unavoided_why": shortfall.describe(summary),
+    }
+
+
 def _step_curve(fcurve, frames):
     """Values of a CONSTANT-interpolated F-curve at ``frames``, from its keys in bulk."""
     if fcurve is None or not len(fcurve.keyframe_points):
@@ -81,7 +111,9 @@ def evaluate(scene=None, *, camera=None, objects=None, plain_positions=None, **s
     sphere (safety_radius, mode, camera_speed, ...). ``plain_positions`` (F,N,3), the same
     shot without control, adds the drift of never-steered fragments. Keys: fragments,
     frames, hits, clip_intrusions, candidates_per_frame, touched, effort_dv,
-    nearest_edge_share, pile_up_max, untouched_drift_max_m, steered_exits, camera_speed.
+    nearest_edge_share, pile_up_max, untouched_drift_max_m, steered_exits, camera_speed,
+    and on a dodged shot what could not be avoided and why (unavoided, unavoided_reasons,
+    unavoided_needed_max_mps2, unavoided_why; ``core.shortfall``).
     """
     scene = scene or bpy.context.scene
     options = DodgeOptions.from_group(scene.camdodge.dodge, **settings)
@@ -120,7 +152,7 @@ def evaluate(scene=None, *, camera=None, objects=None, plain_positions=None, **s
     )
     camera_speed = options.resolve_camera_speed(summary["camera_max_speed_mps"])
     step_settings = shot.step_settings(options, camera_speed)
-    summary["candidates_per_frame"] = control.replay_candidates(
+    summary["candidates_per_frame"], replay = control.replay_candidates(
         positions,
         track.positions,
         delta_v,
@@ -129,7 +161,9 @@ def evaluate(scene=None, *, camera=None, objects=None, plain_positions=None, **s
         shot.substeps,
         first_free=shot.first_free(),
         linear=linear,
+        cam_models=track.models,
     )
+    summary.update(_unavoided(scene, shot, positions, options, step_settings, replay))
     summary["camera_speed"] = camera_speed
     summary["frame_start"] = int(shot.frames[0])
     return summary

@@ -125,9 +125,16 @@ class CAMDODGE_PT_results(CamDodgePanel, bpy.types.Panel):
             rows += (
                 ("Re-simulation deviation", f"{results.rebake_max_deviation_m * 1000:.3f} mm"),
             )
+        rows += (("Could not avoid", f"{results.unavoided}"),)
         for label, value in rows:
             grid.label(text=label)
             grid.label(text=value)
+        if results.unavoided_why:
+            # The reasons, one per line (the sentence is too long for the sidebar).
+            box = layout.box()
+            head, _, reasons = results.unavoided_why.partition(": ")
+            for line in (head, *reasons.split("; ")):
+                box.label(text=line, icon="ERROR" if line is head else "DOT")
 
 
 def _before(count):

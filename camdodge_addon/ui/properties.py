@@ -14,6 +14,7 @@ from bpy.props import (
     FloatVectorProperty,
     IntProperty,
     PointerProperty,
+    StringProperty,
 )
 
 from .. import tags
@@ -70,6 +71,8 @@ class CAMDODGE_PG_results(bpy.types.PropertyGroup):
     clip_before: IntProperty(name="Clip Intrusions Before")
     clip_after: IntProperty(name="Clip Intrusions After")
     touched: IntProperty(name="Fragments Pushed")
+    unavoided: IntProperty(name="Could Not Avoid")
+    unavoided_why: StringProperty(name="Why", description="What could not be avoided, and why")
     effort_dv: FloatProperty(name="Added Velocity", unit="VELOCITY")
     rebake_max_deviation_m: FloatProperty(name="Re-simulation Deviation", unit="LENGTH")
 

@@ -1,0 +1,88 @@
+"""What a dodge could not avoid, and why: the fragments that still hit the camera or cross
+its near-clip box after the steered pass, each with one reason.
+
+Reasons, in the order they are given (a fragment gets the first that applies):
+
+- ``push_off``: k or the cap is 0, nothing is pushed;
+- ``inside_at_start``: already inside the protected region when first predicted (a camera
+  inside the blast);
+- ``no_motor``: it became a candidate without a motor (knocked into danger by others);
+- ``not_predicted``: never a candidate (knocked in by a collision the prediction did not
+  see coming, or the camera moved faster than its assumed speed);
+- ``above_cap``: even its best chance needed a sideways acceleration above the cap
+  (``ControlStep.needed``: 2 d / tau^2 to clear by the predicted entry);
+- ``other``: a push within the cap would have done at its best step, but the pushes
+  (k / tau_c) and the collisions on the way did not.
+
+Only numpy is imported.
+"""
+
+import numpy as np
+
+REASONS = ("push_off", "inside_at_start", "no_motor", "not_predicted", "above_cap", "other")
+
+_TEXT = {
+    "push_off": "the push is off (k or cap 0)",
+    "inside_at_start": "already inside when first predicted",
+    "no_motor": "a candidate without a motor",
+    "not_predicted": "never predicted (knocked in by collisions?)",
+    "other": "reachable within the cap, but pushed too late or knocked back",
+}
+
+
+def cap_acceleration(cap, cap_mode, masses):
+    """(N,) the largest acceleration (m/s^2) the cap allows each fragment."""
+    masses = np.asarray(masses, dtype=np.float64)
+    cap = np.inf if cap is None else float(cap)
+    return np.broadcast_to(cap if cap_mode == "ACCELERATION" else cap / masses, masses.shape)
+
+
+def unavoided(failed, *, needed, cap_accel, unactuated, inside_at_start, push_off=False):
+    """Summary of the ``failed`` (N,) fragments: ``dict(count, reasons={reason: count},
+    needed_max_mps2, cap_mps2)``; needed_max is the largest best-step acceleration needed
+    among those above the cap (None when none is), cap the smallest such fragment's cap."""
+    failed = np.asarray(failed, dtype=bool)
+    needed = np.asarray(needed, dtype=np.float64)
+    cap_accel = np.broadcast_to(np.asarray(cap_accel, dtype=np.float64), failed.shape)
+    rules = (
+        np.full(failed.shape, bool(push_off)),
+        np.asarray(inside_at_start, dtype=bool),
+        np.asarray(unactuated, dtype=bool),
+        ~np.isfinite(needed),
+        needed > cap_accel,
+        np.ones(failed.shape, dtype=bool),
+    )
+    left = failed.copy()
+    reasons = {}
+    above = np.zeros(failed.shape, dtype=bool)
+    for name, rule in zip(REASONS, rules, strict=True):
+        hit = left & rule
+        if hit.any():
+            reasons[name] = int(hit.sum())
+        if name == "above_cap":
+            above = hit
+        left &= ~hit
+    return {
+        "count": int(failed.sum()),
+        "reasons": reasons,
+        "needed_max_mps2": float(needed[above].max()) if above.any() else None,
+        "cap_mps2": float(cap_accel[above].min()) if above.any() else None,
+    }
+
+
+def describe(summary):
+    """One sentence: how many could not be avoided and why ('' when none)."""
+    if not summary["count"]:
+        return ""
+    parts = []
+    for name, count in summary["reasons"].items():
+        if name == "above_cap":
+            excess = summary["needed_max_mps2"] - summary["cap_mps2"]
+            text = (
+                f"needed up to {summary['needed_max_mps2']:.3g} m/s^2, {excess:.3g} m/s^2 "
+                f"above the cap of {summary['cap_mps2']:.3g} m/s^2"
+            )
+        else:
+            text = _TEXT[name]
+        parts.append(f"{count} {text}")
+    return f"{summary['count']} fragment(s) could not be avoided: " + "; ".join(parts)
