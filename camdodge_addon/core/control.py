@@ -28,6 +28,9 @@ from .steering import steering_forces
 # Fragments whose lowest point is this close to the ground touch it (metres).
 GROUND_TOLERANCE_M = REST_TOLERANCE_M
 WORLD_AXES = ((1.0, 0.0, 0.0), (0.0, 1.0, 0.0), (0.0, 0.0, 1.0))
+# A near-clip box candidate is pushed at least this many times the sideways acceleration
+# that would just clear the box (k / tau_c alone comes too late for a frame-wide slab).
+CLIP_ESCAPE_FACTOR = 2.0
 
 
 def end_velocities(previous, positions, fps, *, gravity, substeps, pushes=0.0):
@@ -173,6 +176,7 @@ class ControlStep:
         self.grounded = np.zeros(self.count, dtype=bool)
         self.floored = np.zeros(self.count, dtype=bool)
         self.needed = np.full(self.count, np.inf)
+        self.clip_escape = np.zeros(self.count)
         self.inside_at_start = np.zeros(self.count, dtype=bool)
         self._seen = np.zeros(self.count, dtype=bool)
 
@@ -216,24 +220,28 @@ class ControlStep:
                      tau_sphere, in_box, tau_box):  # fmt: skip
         """Keep each candidate's least escape acceleration so far (``needed``)."""
         s = self.settings
-        if not (sphere | in_box).any():
+        self.clip_escape = np.zeros(self.count)
+        idx = np.flatnonzero(sphere | in_box)
+        if not idx.size:
             return
         floor = s.dt * s.tau_floor_frames
+        state = positions[idx], velocities[idx]
         # The protected sphere as a box of no size at the lens, grown by its radius; sideways
         # is in the image plane (world axes without a camera).
         axes = np.eye(3) if camera is None else near_clip_box(camera).axes
         lens = NearClipBox(np.asarray(camera_position, dtype=float), axes, 0.0, 0.0, 0.0)
-        now = np.where(sphere, escape_acceleration(
-            positions, velocities, lens, tau_sphere, gravity=s.gravity,
-            radius=s.protected_radius + s.radii, min_tau=floor,
+        now = np.where(sphere[idx], escape_acceleration(
+            *state, lens, tau_sphere[idx], gravity=s.gravity,
+            radius=s.protected_radius + s.radii[idx], min_tau=floor,
         ), 0.0)  # fmt: skip
         if box is not None:
             clip = escape_acceleration(
-                positions, velocities, box, tau_box, gravity=s.gravity,
-                radius=s.radii, min_tau=floor,
-            )  # fmt: skip
-            now = np.maximum(now, np.where(in_box, clip, 0.0))
-        self.needed = np.minimum(self.needed, np.where(sphere | in_box, now, np.inf))
+                *state, box, tau_box[idx], gravity=s.gravity, radius=s.radii[idx], min_tau=floor
+            )
+            clip = np.where(in_box[idx], clip, 0.0)
+            now = np.maximum(now, clip)
+            self.clip_escape[idx] = clip
+        self.needed[idx] = np.minimum(self.needed[idx], now)
 
     def _sphere_candidates(self, positions, velocities, camera_position, horizon, camera_path,
                            depths, free):  # fmt: skip
@@ -281,6 +289,7 @@ class ControlStep:
             gravity=s.gravity,
             edge_weights=s.edge_weights,
             min_tau=floor,
+            at_least=CLIP_ESCAPE_FACTOR * self.clip_escape,
         )
         return steer.forces / np.asarray(s.masses, dtype=float)[:, None]
 

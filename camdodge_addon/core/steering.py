@@ -94,6 +94,7 @@ def steering_forces(
     gravity=None,
     edge_weights=(1.0, 1.0, 1.0, 1.0),
     min_tau=1.0 / 24.0,
+    at_least=0.0,
 ):
     """World-space steering forces for the collision candidates.
 
@@ -107,7 +108,8 @@ def steering_forces(
     use_impact_point: choose the edge from the predicted position P + V tau_c + g tau_c^2/2
     (needs velocities (N,3) m/s and gravity (3,) m/s^2) instead of the current position.
     edge_weights: (right, left, top, bottom) bias, see nearest_edge. Points behind the camera
-    use the side their camera-space offset points to.
+    use the side their camera-space offset points to. at_least: (N,) or scalar acceleration
+    (m/s^2) the push is raised to before the cap (the near-clip box's escape).
     Returns SteeringResult(forces (N,3) N, edge (N,) int8, accel (N,3) m/s^2).
     """
     positions = np.asarray(positions, dtype=np.float64)
@@ -175,6 +177,8 @@ def steering_forces(
     directions = np.stack((right, -right, up, -up))[chosen]  # (C,3) unit vectors
     magnitude = k / np.maximum(tau_candidate, min_tau)  # acceleration or force, see below
     mass_c = mass if np.ndim(mass) == 0 else mass[idx]
+    floor = np.broadcast_to(np.asarray(at_least, dtype=np.float64), (n,))[idx]
+    magnitude = np.maximum(magnitude, floor if scale_by_mass else floor * mass_c)
     if scale_by_mass:
         accel_mag = magnitude
         if cap is not None and cap_mode == "ACCELERATION":
