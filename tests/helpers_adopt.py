@@ -133,16 +133,17 @@ def setup_scene(frame_end=FRAME_END):
     return scene
 
 
-def build_user_shot(kind="field", **options):
-    """One of the artist's shots: ``field`` (64 cubes, a keyed force field), ``handoff``
-    (the cubes animated, then dynamic at a keyed frame)."""
+def build_user_shot(kind="field", camera=None, strength=2500.0, **options):
+    """One of the artist's shots: ``field`` (64 cubes, a keyed force field of ``strength``),
+    ``handoff`` (the cubes animated, then dynamic at a keyed frame). ``camera``: add_camera's
+    keyword arguments (an orthographic close-up: ``ortho_scale``, a far ``clip_start``)."""
     scene = setup_scene()
     add_floor()
     cubes = add_cubes(**options)
     make_active(cubes)
-    add_camera()
+    add_camera(**(camera or {}))
     if kind == "field":
-        add_keyed_field((0.0, 3.9, 0.9), 2500.0)
+        add_keyed_field((0.0, 3.9, 0.9), strength)
     elif kind == "handoff":
         hand_off(cubes, (0.0, -6.0, 1.6))
     setup_scene()
