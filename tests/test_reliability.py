@@ -337,9 +337,9 @@ def test_orthographic_camera_dodges(shot):
     assert result.hits_before > 0
     assert result.hits_after == 0
     # The near-clip slab of an orthographic camera is as wide as its frame (2 m here), far
-    # beyond the protected sphere: the dodge reduces those intrusions but cannot promise 0
-    # unless the safety radius covers the frame (docs/RELIABILITY.md).
+    # beyond the protected sphere: the prediction protects it as a box of its own.
     assert result.clip_after <= result.clip_before
+    assert result.clip_after == 0 and result.unavoided == 0
     assert api.evaluate(scene, **PAPER_DODGE)["hits"] == 0
 
 
