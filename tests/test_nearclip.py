@@ -198,8 +198,8 @@ def test_the_escape_floor_of_the_push_is_capped():
 
 def test_the_tracker_includes_another_regions_candidates():
     tracker = ProspectTracker(2)
-    tracker.update(np.array([[0, 9, 0], [0, 30, 0.0]]), np.zeros((2, 3)), np.zeros(3),
-                   camera_speed=0.0, gravity=NO_GRAVITY, ground_z=-10.0, safety_radius=0.5)  # fmt: skip
+    state = np.array([[0, 9, 0], [0, 30, 0.0]]), np.zeros((2, 3)), np.zeros(3)
+    tracker.update(*state, camera_speed=0.0, gravity=NO_GRAVITY, ground_z=-10.0, safety_radius=0.5)
     assert tracker.history == [0]
     tracker.include(np.array([False, True]), np.array([np.inf, 1.5]))
     assert tracker.candidate.tolist() == [False, True] and tracker.tau_c[1] == 1.5

@@ -110,9 +110,7 @@ def clip_box_prospect(positions, velocities, box, *, gravity, tau_ground, radius
     return np.isfinite(tau_c), tau_c
 
 
-def escape_acceleration(
-    positions, velocities, box, tau_c, *, gravity, radius, speed=0.0, min_tau
-):
+def escape_acceleration(positions, velocities, box, tau_c, *, gravity, radius, speed=0.0, min_tau):
     """(N,) the smallest constant sideways acceleration (m/s^2) that, from now, keeps each
     fragment out of the grown box when its arc would enter it: ``2 d / tau^2`` for the
     sideways distance d from its predicted entry point out past the nearest side (in the
