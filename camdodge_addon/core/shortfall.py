@@ -26,7 +26,8 @@ _TEXT = {
     "inside_at_start": "already inside when first predicted",
     "no_motor": "a candidate without a motor",
     "not_predicted": "never predicted (knocked in by collisions?)",
-    "other": "reachable within the cap, but pushed too late or knocked back",
+    "other": "within the cap at their best step, yet not kept out (still being launched "
+    "then, or knocked by others)",
 }
 
 
