@@ -82,6 +82,12 @@ def test_what_the_cap_makes_impossible_is_counted_with_its_reason(scene):
     assert measured["unavoided_why"].startswith(why)
     panel = scene.camdodge.results
     assert panel.unavoided == failed and panel.unavoided_why.startswith(why)
+    from test_operators import draw
+
+    shown = [text for kind, text in draw("CAMDODGE_PT_results") if kind == "label"]
+    assert shown[shown.index("Could not avoid") + 1] == str(failed)
+    assert f"{failed} fragment(s) could not be avoided" in shown  # then one line per reason
+    assert shown[-1].startswith(f"{failed} needed up to") and shown[-1].endswith("of 5 m/s^2")
     print(f"cap 5: hits {result.hits_before} -> {result.hits_after}, clip "
           f"{result.clip_before} -> {result.clip_after}; {result.warnings[-1]}")  # fmt: skip
     # The cap was the reason: with the default cap the same shot is kept clear.
