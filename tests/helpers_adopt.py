@@ -59,6 +59,32 @@ def add_floor(z=0.0, size=30.0):
     return floor
 
 
+def add_box(low, high, name="Block"):
+    """A passive box from corner ``low`` to ``high`` (m): primitive_cube_add, scaled and
+    applied, then Add Passive (its collision shape Blender's default)."""
+    import bpy
+
+    centre = tuple(0.5 * (a + b) for a, b in zip(low, high, strict=True))
+    bpy.ops.mesh.primitive_cube_add(size=1.0, location=centre)
+    box = bpy.context.object
+    box.name = name
+    box.scale = tuple(b - a for a, b in zip(low, high, strict=True))
+    _select_only([box])
+    bpy.ops.object.transform_apply(location=False, rotation=False, scale=True)
+    bpy.ops.rigidbody.objects_add(type="PASSIVE")
+    return box
+
+
+def add_stairs(steps, rise, run, start_y, width=3.0, name="Step"):
+    """A flight of ``steps`` solid steps on the floor climbing in +Y from ``start_y``: step i
+    is ``(i + 1) * rise`` high and ``run`` deep."""
+    return [
+        add_box((-width / 2, start_y + i * run, 0.0),
+                (width / 2, start_y + (i + 1) * run, (i + 1) * rise), name=f"{name}.{i}")
+        for i in range(steps)
+    ]  # fmt: skip
+
+
 def add_camera(location=(0.0, 0.0, 1.2), name="Camera", ortho_scale=None, clip_start=0.1):
     """A camera looking along +Y from ``location``."""
     import bpy
@@ -131,6 +157,50 @@ def setup_scene(frame_end=FRAME_END):
         world = scene.rigidbody_world
     world.point_cache.frame_start, world.point_cache.frame_end = 1, frame_end
     return scene
+
+
+def build_ground_shot(kind):
+    """An artist's shot whose ground is not one plane: ``stairs`` (the debris on a landing
+    thrown down a flight toward the camera at its foot), ``ledge`` (the debris on a
+    platform, thrown off its edge toward a camera below it), ``wall`` (a low wall before
+    the camera: the debris thrown low meets it, the rest flies over)."""
+    scene = setup_scene()
+    add_floor()
+    shot = GROUND_SHOTS[kind]
+    for low, high in shot["boxes"]:
+        add_box(low, high)
+    if "stairs" in shot:
+        add_stairs(**shot["stairs"])
+    cubes = add_cubes(n=3, center=shot["debris"])
+    make_active(cubes)
+    add_camera(shot["camera"])
+    hand_off(cubes, shot["velocity"])
+    setup_scene()
+    return scene, cubes
+
+
+#: Where the ground shots' pieces are (m) and how fast the debris leaves (m/s).
+GROUND_SHOTS = {
+    "stairs": dict(
+        boxes=[((-1.5, 2.4, 0.0), (1.5, 4.0, 1.6))],
+        stairs=dict(steps=3, rise=0.4, run=0.4, start_y=1.2),
+        debris=(0.0, 3.0, 1.845),
+        camera=(0.0, 0.0, 1.0),
+        velocity=(0.0, -5.0, 1.0),
+    ),
+    "ledge": dict(
+        boxes=[((-1.5, 2.2, 0.0), (1.5, 4.0, 2.0))],
+        debris=(0.0, 3.0, 2.245),
+        camera=(0.0, 0.0, 1.2),
+        velocity=(0.0, -5.0, 0.5),
+    ),
+    "wall": dict(
+        boxes=[((-1.5, 1.4, 0.0), (1.5, 1.6, 0.9))],
+        debris=(0.0, 3.0, 1.0),
+        camera=(0.0, 0.0, 1.2),
+        velocity=(0.0, -6.0, 1.5),
+    ),
+}
 
 
 def build_user_shot(kind="field", **options):

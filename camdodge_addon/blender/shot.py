@@ -14,7 +14,7 @@ from .. import tags
 from ..core import control, extent
 from ..core.camera import frame_geometry
 from ..errors import CamDodgeError
-from . import compat
+from . import colliders, compat
 from .camera import camera_track, measured_camera_speed, resolve_camera
 from .frames import world_paused
 from .world import MatrixReader, last_bake, read_matrices, scene_fps
@@ -244,8 +244,25 @@ NO_GROUND_Z = -1.0e6  # a shot with nothing under its debris: it never lands
 
 
 def shot_ground(scene, fragments):
-    """The ground height the prediction uses: the one Explode set for CamDodge's shots,
-    else the top of the highest passive collider below the debris (a floor), else none."""
+    """The prediction's ground: the passive colliders as a ``core.ground.HeightField``
+    (steps, a table, a wall, a ledge and the floor beyond it), or, when their tops all lie
+    at one height (a floor) or there are none, one height as before (``plane_ground``)."""
+    plane = plane_ground(scene, fragments)
+    if not fragments:
+        return plane
+    corners = np.concatenate([
+        np.array([obj.matrix_world @ Vector(c) for c in obj.bound_box]) for obj in fragments
+    ])  # fmt: skip
+    box = (corners[:, :2].min(axis=0), corners[:, :2].max(axis=0))
+    field = colliders.ground_field(scene, fragments, box)
+    if field is None or field.flat_height() is not None:
+        return plane
+    return field
+
+
+def plane_ground(scene, fragments):
+    """One ground height: the one Explode set for CamDodge's shots, else the top of the
+    highest passive collider below the debris (a floor), else none."""
     if any(o.camdodge.role == "FRAGMENT" for o in fragments):
         return float(scene.camdodge.explosion.ground_z)
     world = scene.rigidbody_world
@@ -274,7 +291,7 @@ class Shot:
     frames: np.ndarray  # the frames measured and steered (scene range or the caller's)
     fps: float
     gravity: np.ndarray
-    ground_z: float
+    ground_z: object  # a height (m) or core.ground.HeightField (shot_ground)
     radii: np.ndarray
     masses: np.ndarray
     substeps: int

@@ -82,7 +82,7 @@ class StepSettings:
     safety_radius: float  # the protected sphere plus the prediction's margin
     camera_speed: float
     gravity: np.ndarray
-    ground_z: float
+    ground_z: float  # the ground plane's height, or the shot's colliders (core.ground)
     radii: np.ndarray
     masses: np.ndarray
     dt: float

@@ -14,6 +14,8 @@ numpy only, vectorized over fragments.
 
 import numpy as np
 
+from .ground import HeightField
+
 # At most this many points per fragment (the extremes along a spread of directions).
 SUPPORT_POINTS = 64
 # A fragment whose lowest point is this close to the ground (m) is touching it ...
@@ -67,9 +69,14 @@ def at_rest(positions, velocities, depths, ground_z, *, tolerance=REST_TOLERANCE
             rest_speed=REST_SPEED_MPS):  # fmt: skip
     """(N,) bool: the lowest point is on the ground and the fragment has (nearly) stopped.
 
-    Low flight is not landing: a fragment skimming the floor toward a low camera stays in
-    play until it has really come to rest.
+    ``ground_z``: the ground plane's height (m), or a ``core.ground.HeightField``: the
+    ground under the fragment's centre (a step, a table top, the floor). Low flight is not
+    landing: a fragment skimming the floor toward a low camera stays in play until it has
+    really come to rest.
     """
     lowest = np.asarray(positions)[:, 2] - depths
-    touching = lowest <= ground_z + tolerance
+    if isinstance(ground_z, HeightField):
+        touching = ground_z.touching(positions, lowest, tolerance)
+    else:
+        touching = lowest <= ground_z + tolerance
     return touching & (np.linalg.norm(velocities, axis=1) < rest_speed)

@@ -17,6 +17,7 @@ Only numpy is imported. All inputs are plain arrays; nothing here knows about Bl
 import numpy as np
 
 from ..errors import CamDodgeError
+from .ground import HeightField
 
 MODES = ("SPHERE", "CONE", "PATH")
 
@@ -371,7 +372,8 @@ def collision_prospect(
         camera_position: (3,) camera location now (m).
         camera_speed: camera top speed V_cam (m/s, >= 0); unused in PATH mode.
         gravity: (3,) gravity vector (m/s^2), any direction.
-        ground_z: ground plane height (m). Ground time uses each fragment's lowest point.
+        ground_z: ground plane height (m), or the shot's colliders as a
+            ``core.ground.HeightField``. Ground time uses each fragment's lowest point.
         safety_radius: camera protection radius r_safe (m): camera body + near clip distance.
         fragment_radius: fragment bounding radius (m), scalar or (N,); added to safety_radius.
         fragment_extent: how far the fragment reaches below its centre in its current
@@ -400,7 +402,9 @@ def collision_prospect(
     velocities = _finite_array("velocities", velocities, (3,), n=n)
     camera_position = _check_vec3("camera_position", camera_position)
     gravity = _check_vec3("gravity", gravity)
-    ground_z = _finite_scalar("ground_z", ground_z)
+    field = ground_z if isinstance(ground_z, HeightField) else None
+    if field is None:
+        ground_z = _finite_scalar("ground_z", ground_z)
     safety_radius = _finite_scalar("safety_radius", safety_radius, minimum=0.0)
     fragment_radius = _per_fragment("fragment_radius", fragment_radius, n, minimum=0.0)
     fragment_extent = _per_fragment("fragment_extent", fragment_extent, n)
@@ -418,18 +422,38 @@ def collision_prospect(
     # Component rows (3, N): arithmetic on contiguous rows is much faster than on (N,3) columns.
     position_t = np.ascontiguousarray(positions.T)
     velocity_t = np.ascontiguousarray(velocities.T)
-    tau_ground = _ground_time(
-        position_t[2], velocity_t[2], gravity[2], ground_z, fragment_extent, horizon
-    )
     radius = safety_radius + fragment_radius
-    if mode == "PATH":
-        tau_c = _path_prospect(positions, velocities, gravity, radius, tau_ground, path_times,
-                               path_points, margin)  # fmt: skip
-    else:
-        tau_c = _reach_prospect(
-            position_t, velocity_t, camera_position, gravity, radius, tau_ground,
-            camera_speed, cone=(mode == "CONE"),
+
+    def entry(rows, tau_ground):
+        sub_radius = radius if np.isscalar(radius) or rows is None else radius[rows]
+        if rows is None:
+            rows = slice(None)
+        if mode == "PATH":
+            return _path_prospect(positions[rows], velocities[rows], gravity, sub_radius,
+                                  tau_ground, path_times, path_points, margin)  # fmt: skip
+        return _reach_prospect(
+            position_t[:, rows], velocity_t[:, rows], camera_position, gravity, sub_radius,
+            tau_ground, camera_speed, cone=(mode == "CONE"),
         )  # fmt: skip
+
+    if field is None:
+        tau_ground = _ground_time(
+            position_t[2], velocity_t[2], gravity[2], ground_z, fragment_extent, horizon
+        )
+        tau_c = entry(None, tau_ground)
+    else:
+        # A later landing only widens every region: screen with a bound, then land exactly
+        # the fragments that could meet the camera before it.
+        cap = DEFAULT_HORIZON_S if horizon is None else horizon
+        tau_ground = field.bound_time(positions, velocities, gravity, fragment_extent, cap)
+        tau_c = entry(None, tau_ground)
+        rows = np.flatnonzero(np.isfinite(tau_c))
+        if rows.size:
+            extent = fragment_extent if np.isscalar(fragment_extent) else fragment_extent[rows]
+            landing = field.landing_time(
+                positions[rows], velocities[rows], gravity, extent, tau_ground[rows]
+            )
+            tau_c[rows] = entry(rows, landing)
     return np.isfinite(tau_c), tau_c
 
 

@@ -1,0 +1,101 @@
+"""The shot's passive colliders as the prediction's ground (``core.ground.HeightField``).
+
+Read once per shot: every passive, static rigid body the debris can collide with (it shares
+a collision collection with one of the fragments), except the fragments themselves and
+CamDodge's actuators and baselines, as world-space triangles of the shape Bullet gives it:
+the bounding box for Box, the evaluated mesh otherwise (a convex hull's vertical spans are
+its mesh's for a convex mesh; a concave one is taken as its surfaces, the side that lets a
+fragment fly on a little longer).
+"""
+
+import bpy
+import numpy as np
+
+from .. import tags
+from ..core import ground
+from . import compat
+
+#: The field covers the colliders no further than this from the debris (m) in X and Y.
+REACH_M = 30.0
+
+_BOX_FACES = np.array([
+    (0, 1, 3), (0, 3, 2), (4, 6, 7), (4, 7, 5), (0, 4, 5), (0, 5, 1),
+    (2, 3, 7), (2, 7, 6), (0, 2, 6), (0, 6, 4), (1, 5, 7), (1, 7, 3),
+])  # fmt: skip
+
+
+def _animated(obj):
+    if obj.rigid_body.kinematic:
+        return True
+    fcurve = compat.find_fcurve(obj, "rigid_body.kinematic")
+    return fcurve is not None and len(fcurve.keyframe_points) > 0
+
+
+def _layers(obj):
+    return np.array(obj.rigid_body.collision_collections, dtype=bool)
+
+
+def passive_colliders(scene, fragments):
+    """The passive, static, enabled rigid bodies the fragments can collide with."""
+    world = scene.rigidbody_world
+    own = {o.as_pointer() for o in fragments}
+    debris_layers = np.zeros(20, dtype=bool)
+    for obj in fragments:
+        debris_layers |= _layers(obj)
+    colliders = []
+    for obj in world.collection.objects:
+        body = obj.rigid_body
+        if body is None or body.type != "PASSIVE" or not body.enabled or obj.type != "MESH":
+            continue
+        if obj.as_pointer() in own or tags.is_actuator(obj) or obj.get(tags.BASELINE) is not None:
+            continue
+        if _animated(obj) or not (_layers(obj) & debris_layers).any():
+            continue
+        colliders.append(obj)
+    return colliders
+
+
+def _world(points, matrix):
+    matrix = np.array(matrix, dtype=np.float64)
+    return points @ matrix[:3, :3].T + matrix[:3, 3]
+
+
+def collider_triangles(obj, depsgraph):
+    """(T,3,3) world-space triangles of the shape Bullet gives ``obj``."""
+    if obj.rigid_body.collision_shape == "BOX":
+        corners = np.array([tuple(c) for c in obj.bound_box], dtype=np.float64)
+        low, high = corners.min(axis=0), corners.max(axis=0)
+        box = np.array([[(low, high)[i][0], (low, high)[j][1], (low, high)[k][2]]
+                        for i in (0, 1) for j in (0, 1) for k in (0, 1)])  # fmt: skip
+        return _world(box, obj.matrix_world)[_BOX_FACES]
+    evaluated = obj.evaluated_get(depsgraph)
+    mesh = evaluated.to_mesh()
+    try:
+        mesh.calc_loop_triangles()
+        co = np.empty(len(mesh.vertices) * 3, dtype=np.float64)
+        mesh.vertices.foreach_get("co", co)
+        corners = np.empty(len(mesh.loop_triangles) * 3, dtype=np.int64)
+        mesh.loop_triangles.foreach_get("vertices", corners)
+    finally:
+        evaluated.to_mesh_clear()
+    return _world(co.reshape(-1, 3), obj.matrix_world)[corners.reshape(-1, 3)]
+
+
+def ground_field(scene, fragments, debris_box):
+    """The colliders' HeightField over the debris' reach, or None when there are none.
+
+    ``debris_box``: ((x0, y0), (x1, y1)) of the debris now; the field covers the colliders
+    within REACH_M of it."""
+    colliders = passive_colliders(scene, fragments)
+    if not colliders:
+        return None
+    depsgraph = bpy.context.evaluated_depsgraph_get()
+    solids = [collider_triangles(obj, depsgraph) for obj in colliders]
+    every = np.concatenate([s.reshape(-1, 3) for s in solids if len(s)] or [np.zeros((0, 3))])
+    if not len(every):
+        return None
+    low = np.maximum(every[:, :2].min(axis=0), np.asarray(debris_box[0]) - REACH_M)
+    high = np.minimum(every[:, :2].max(axis=0), np.asarray(debris_box[1]) + REACH_M)
+    if (high < low).any():
+        return None
+    return ground.from_solids(solids, bounds=(low, high))
