@@ -6,7 +6,9 @@ The scene is the paper's: a blast 2.6 m in front of a camera at 1.5 m height, fr
 flying out self-similarly (velocity proportional to the offset from the blast centre, plus
 noise), sampled at several moments of the flight so the candidate count varies. Prints the
 median and best time per step for 512, 10,000 and 100,000 fragments. Target: 10,000
-fragments in at most 2 ms per step on a 2-core machine.
+fragments in at most 2 ms per step on a 2-core machine. ``--ground FIELD``: the ground is
+the colliders (core.ground.HeightField: a 30 m floor, a flight of four 0.3 m steps between
+the blast and the camera, a 1 m table beside it) instead of the plane at 0.
 """
 
 import argparse
@@ -18,6 +20,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
 import numpy as np
 
+from camdodge_addon.core import ground
 from camdodge_addon.core.camera import CameraModel
 from camdodge_addon.core.prospect import collision_prospect
 from camdodge_addon.core.steering import steering_forces
@@ -46,6 +49,18 @@ def camera_model():
     return CameraModel(matrix_world=matrix, resolution_x=1920, resolution_y=1080)
 
 
+GROUND = {"ground_z": 0.0}
+
+
+def colliders():
+    """The FIELD ground: a 30 m floor, four steps toward the camera, a table."""
+    floor = ground.box_triangles((-15, -15, -1), (15, 15, 0))
+    steps = [ground.box_triangles((-2, 0.8 + 0.3 * i, 0), (2, 1.1 + 0.3 * i, 0.3 * (i + 1)))
+             for i in range(4)]  # fmt: skip
+    table = ground.box_triangles((1.5, 2, 0.95), (3, 3.5, 1.0))
+    return ground.from_solids([floor, *steps, table])
+
+
 def control_step(positions, velocities, camera, masses):
     candidate, tau_c = collision_prospect(
         positions,
@@ -53,7 +68,7 @@ def control_step(positions, velocities, camera, masses):
         CAMERA_POSITION,
         camera_speed=1.0,
         gravity=GRAVITY,
-        ground_z=0.0,
+        **GROUND,
         safety_radius=0.44,
         fragment_radius=0.06,
         mode="CONE",
@@ -79,10 +94,15 @@ def bench(n, repeats, rng):
 def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeats", type=int, default=30)
+    parser.add_argument("--ground", choices=("PLANE", "FIELD"), default="PLANE")
     args = parser.parse_args(argv)
+    if args.ground == "FIELD":
+        start = time.perf_counter()
+        GROUND["ground_z"] = colliders()
+        print(f"height field built in {1e3 * (time.perf_counter() - start):.1f} ms")
     rng = np.random.default_rng(0)
     control_step(*explosion_states(64, rng)[0], camera_model(), np.ones(64))  # warm-up
-    print("control step = collision_prospect(CONE) + steering_forces")
+    print(f"control step = collision_prospect(CONE) + steering_forces, ground {args.ground}")
     print(f"{'fragments':>10} {'median ms':>10} {'best ms':>8} {'candidates':>11}")
     result = {}
     for n in (512, 10_000, 100_000):

@@ -13,16 +13,7 @@ from camdodge_addon.errors import CamDodgeError
 
 G = 9.81
 GRAVITY = np.array([0.0, 0.0, -G])
-_BOX_FACES = np.array([
-    (0, 1, 3), (0, 3, 2), (4, 6, 7), (4, 7, 5), (0, 4, 5), (0, 5, 1),
-    (2, 3, 7), (2, 7, 6), (0, 2, 6), (0, 6, 4), (1, 5, 7), (1, 7, 3),
-])  # fmt: skip
-
-
-def box(low, high):
-    corners = np.array([[x, y, z] for x in (low[0], high[0]) for y in (low[1], high[1])
-                        for z in (low[2], high[2])])  # fmt: skip
-    return corners[_BOX_FACES]
+box = ground.box_triangles
 
 
 def plane(low, high, z):

@@ -18,11 +18,6 @@ from . import compat
 #: The field covers the colliders no further than this from the debris (m) in X and Y.
 REACH_M = 30.0
 
-_BOX_FACES = np.array([
-    (0, 1, 3), (0, 3, 2), (4, 6, 7), (4, 7, 5), (0, 4, 5), (0, 5, 1),
-    (2, 3, 7), (2, 7, 6), (0, 2, 6), (0, 6, 4), (1, 5, 7), (1, 7, 3),
-])  # fmt: skip
-
 
 def _animated(obj):
     if obj.rigid_body.kinematic:
@@ -60,16 +55,17 @@ def _world(points, matrix):
     return points @ matrix[:3, :3].T + matrix[:3, 3]
 
 
-def collider_triangles(obj, depsgraph):
-    """(T,3,3) world-space triangles of the shape Bullet gives ``obj``."""
+def collider_triangles(obj, depsgraph=None):
+    """(T,3,3) world-space triangles of the shape Bullet gives ``obj`` (``depsgraph``: for
+    a mesh with modifiers)."""
     if obj.rigid_body.collision_shape == "BOX":
         corners = np.array([tuple(c) for c in obj.bound_box], dtype=np.float64)
-        low, high = corners.min(axis=0), corners.max(axis=0)
-        box = np.array([[(low, high)[i][0], (low, high)[j][1], (low, high)[k][2]]
-                        for i in (0, 1) for j in (0, 1) for k in (0, 1)])  # fmt: skip
-        return _world(box, obj.matrix_world)[_BOX_FACES]
-    evaluated = obj.evaluated_get(depsgraph)
-    mesh = evaluated.to_mesh()
+        box = ground.box_triangles(corners.min(axis=0), corners.max(axis=0))
+        return _world(box, obj.matrix_world)
+    # The mesh itself when no modifier changes it: evaluating the depsgraph may step the
+    # rigid body world (and outdate its cache).
+    evaluated = obj.evaluated_get(depsgraph) if obj.modifiers else None
+    mesh = obj.data if evaluated is None else evaluated.to_mesh()
     try:
         mesh.calc_loop_triangles()
         co = np.empty(len(mesh.vertices) * 3, dtype=np.float64)
@@ -77,7 +73,8 @@ def collider_triangles(obj, depsgraph):
         corners = np.empty(len(mesh.loop_triangles) * 3, dtype=np.int64)
         mesh.loop_triangles.foreach_get("vertices", corners)
     finally:
-        evaluated.to_mesh_clear()
+        if evaluated is not None:
+            evaluated.to_mesh_clear()
     return _world(co.reshape(-1, 3), obj.matrix_world)[corners.reshape(-1, 3)]
 
 
@@ -89,7 +86,8 @@ def ground_field(scene, fragments, debris_box):
     colliders = passive_colliders(scene, fragments)
     if not colliders:
         return None
-    depsgraph = bpy.context.evaluated_depsgraph_get()
+    modified = any(obj.modifiers for obj in colliders)
+    depsgraph = bpy.context.evaluated_depsgraph_get() if modified else None
     solids = [collider_triangles(obj, depsgraph) for obj in colliders]
     every = np.concatenate([s.reshape(-1, 3) for s in solids if len(s)] or [np.zeros((0, 3))])
     if not len(every):

@@ -191,7 +191,7 @@ class ControlStep:
 
 def danger_set(
     positions, cam_positions, settings, fps, substeps, *, radius_factor, speed_factor,
-    linear=None,
+    linear=None, first_free=0,
 ):  # fmt: skip
     """Fragments a plain bake (F,N,3) shows could come near the camera, by the prediction.
 
@@ -199,10 +199,13 @@ def danger_set(
     from the plain one (pushed fragments knock into others), so the set errs on the large
     side. PATH is screened as CONE (the plain bake's camera is the one the pass will see).
     ``linear`` (F,N,3,3): the fragments' world matrices without translation (their real
-    lowest points); None: the centres.
+    lowest points); None: the centres. ``first_free``: index of each fragment's first frame
+    after a free step (one for all or (N,)); before it a body is still animated, so resting
+    on a ledge before its launch is not landing.
     """
     wide = _widened(settings, radius_factor, speed_factor)
     count = positions.shape[1]
+    first_free = np.broadcast_to(np.asarray(first_free), (count,))
     danger = np.zeros(count, dtype=bool)
     grounded = np.zeros(count, dtype=bool)
     dt = 1.0 / fps
@@ -211,7 +214,7 @@ def danger_set(
             positions[i - 1], positions[i], fps, gravity=wide.gravity, substeps=substeps
         )
         depths = extents(wide, None if linear is None else linear[i])
-        grounded |= landed(positions[i], velocities, depths, wide.ground_z)
+        grounded |= landed(positions[i], velocities, depths, wide.ground_z) & (first_free <= i)
         candidate, _ = collision_prospect(
             positions[i],
             velocities,

@@ -31,7 +31,7 @@ MERGE_GAP_M = 1e-6
 #: Samples along a flight: at least one per cell crossed, within these bounds.
 MIN_SAMPLES, MAX_SAMPLES = 16, 1024
 #: Bisection refines the landing time to this (s).
-TIME_TOLERANCE_S = 1e-7
+TIME_TOLERANCE_S = 1e-6
 #: Fragments times samples evaluated at once (memory bound of one chunk).
 _CHUNK = 1 << 18
 
@@ -81,12 +81,12 @@ class HeightField:
 
     def cells(self, x, y):
         """Flat cell index of points (any shape); outside the grid: the void column."""
-        i = np.floor((np.asarray(x) - self.origin[0]) / self.cell)
-        j = np.floor((np.asarray(y) - self.origin[1]) / self.cell)
         nx, ny = self.shape
+        i = (np.asarray(x) - self.origin[0]) * (1.0 / self.cell)
+        j = (np.asarray(y) - self.origin[1]) * (1.0 / self.cell)
         inside = (i >= 0) & (i < nx) & (j >= 0) & (j < ny)
-        index = np.where(inside, i * ny + j, nx * ny)
-        return index.astype(np.intp)
+        index = i.astype(np.intp) * ny + j.astype(np.intp)  # truncation = floor where inside
+        return np.where(inside, index, nx * ny)
 
     def support_height(self, positions, lowest):
         """(N,) the top of the highest layer at or below each lowest point (m; ``-inf``
@@ -222,6 +222,20 @@ class HeightField:
                 z_lo = np.where(hit, z_lo, zm)
             landed[rows] = hi
         return landed
+
+
+_BOX_FACES = np.array([
+    (0, 1, 3), (0, 3, 2), (4, 6, 7), (4, 7, 5), (0, 4, 5), (0, 5, 1),
+    (2, 3, 7), (2, 7, 6), (0, 2, 6), (0, 6, 4), (1, 5, 7), (1, 7, 3),
+])  # fmt: skip
+
+
+def box_triangles(low, high):
+    """(12,3,3) triangles of the axis-aligned box from corner ``low`` to ``high``."""
+    low, high = np.asarray(low, dtype=np.float64), np.asarray(high, dtype=np.float64)
+    corners = np.array([[(low, high)[i][0], (low, high)[j][1], (low, high)[k][2]]
+                        for i in (0, 1) for j in (0, 1) for k in (0, 1)])  # fmt: skip
+    return corners[_BOX_FACES]
 
 
 def from_solids(solids, *, bounds=None, cell=None):

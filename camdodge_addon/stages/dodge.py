@@ -231,7 +231,7 @@ def _danger(shot, options, step_settings, plain, plain_linear, launch):
     if launch is None:
         return control.danger_set(
             plain, shot.track.positions, step_settings, shot.fps, shot.substeps, **factors,
-            linear=plain_linear,
+            linear=plain_linear, first_free=shot.first_free(),
         )  # fmt: skip
     positions, velocities = launch  # at the blast frame + 1, from the hand-off keys
     index = int(np.clip(shot.blast_frame + 1 - shot.frames[0], 0, len(shot.frames) - 1))
