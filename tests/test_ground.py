@@ -160,3 +160,26 @@ def test_at_rest_on_a_step_and_not_over_it(room):
         np.stack([positions, positions, positions]), depths, room, 0, 24.0
     )
     assert grounded[2].tolist() == [True, False, True, True]
+
+
+def test_resting_on_a_ledge_before_the_launch_is_not_landed(room):
+    """danger_set: a body still animated (resting on the platform) is not dropped."""
+    fps, frames = 24.0, 12
+    t = np.arange(frames) / fps
+    launch = 3  # first frame after a free step
+    flight = np.clip(t - t[launch - 1], 0.0, None)
+    # On the platform (the centre stands for the lowest point: 1 cm over the 3 m top) until
+    # the launch, then thrown off its edge (5 cm away) at a camera below, at -4 m/s in Y.
+    positions = np.zeros((frames, 1, 3))
+    positions[:, 0, 1] = 4.05 - 4.0 * flight
+    positions[:, 0, 2] = 3.01 - 0.5 * G * flight**2
+    settings = control.StepSettings(
+        k=3.0, safety_radius=0.3, camera_speed=0.0, gravity=GRAVITY, ground_z=room,
+        radii=np.array([0.1]), masses=np.ones(1), dt=1 / fps, mode="CONE",
+    )  # fmt: skip
+    cameras = np.tile([0.0, 2.33, 2.1], (frames, 1))  # where it is 0.43 s after the launch
+    factors = dict(radius_factor=1.0, speed_factor=1.0)
+    dropped = control.danger_set(positions, cameras, settings, fps, 10, **factors)
+    kept = control.danger_set(positions, cameras, settings, fps, 10, **factors,
+                              first_free=launch)  # fmt: skip
+    assert not dropped[0] and kept[0]
