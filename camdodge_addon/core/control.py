@@ -87,7 +87,7 @@ class StepSettings:
     safety_radius: float  # the protected sphere plus the prediction's margin
     camera_speed: float
     gravity: np.ndarray
-    ground_z: float
+    ground_z: float  # the ground plane's height, or the shot's colliders (core.ground)
     radii: np.ndarray
     masses: np.ndarray
     dt: float
@@ -296,7 +296,7 @@ class ControlStep:
 
 def danger_set(
     positions, cam_positions, settings, fps, substeps, *, radius_factor, speed_factor,
-    linear=None, cam_models=None,
+    linear=None, cam_models=None, first_free=0,
 ):  # fmt: skip
     """Fragments a plain bake (F,N,3) shows could come near the camera, by the prediction.
 
@@ -306,9 +306,13 @@ def danger_set(
     ``linear`` (F,N,3,3): the fragments' world matrices without translation (their real
     lowest points); None: the centres. ``cam_models``: the CameraModel per frame, for the
     near-clip box (its margin widened as the radius); None: the protected sphere only.
+    ``first_free``: index of each fragment's first frame after a free step (one for all
+    or (N,)); before it a body is still animated, so resting on a ledge before its
+    launch is not landing.
     """
     wide = _widened(settings, radius_factor, speed_factor)
     count = positions.shape[1]
+    first_free = np.broadcast_to(np.asarray(first_free), (count,))
     danger = np.zeros(count, dtype=bool)
     grounded = np.zeros(count, dtype=bool)
     dt = 1.0 / fps
@@ -317,7 +321,7 @@ def danger_set(
             positions[i - 1], positions[i], fps, gravity=wide.gravity, substeps=substeps
         )
         depths = extents(wide, None if linear is None else linear[i])
-        grounded |= landed(positions[i], velocities, depths, wide.ground_z)
+        grounded |= landed(positions[i], velocities, depths, wide.ground_z) & (first_free <= i)
         horizon = max((len(positions) - 1 - i) * dt, dt)
         box = wide.clip_box(None if cam_models is None else cam_models[i])
         danger |= clip_candidates(wide, box, positions[i], velocities, depths, horizon,
