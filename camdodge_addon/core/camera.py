@@ -224,6 +224,6 @@ def frame_geometry(models):
     return FrameGeometry(
         half_width=np.array(half_width),
         half_height=np.array(half_height),
-        clip_start=first.clip_start,
+        clip_start=np.array([model.clip_start for model in models]),
         ortho=first.type == "ORTHO",
     )

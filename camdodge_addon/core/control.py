@@ -19,6 +19,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from . import cuts
 from .extent import REST_TOLERANCE_M, at_rest, lowest_depths
 from .prospect import ProspectTracker, collision_prospect
 from .steering import steering_forces
@@ -128,13 +129,15 @@ class ControlStep:
 
     def candidates(
         self, positions, velocities, camera_position, horizon, camera_path=None, *,
-        linear=None, free=None,
+        linear=None, free=None, windows=None,
     ):  # fmt: skip
         """(candidate (N,) bool, tau_c (N,) s) for the state at one step.
 
         ``linear`` (N,3,3): the fragments' world matrices without translation, for their
         real lowest points; ``free`` (N,) bool: fragments already moving freely (others,
-        still animated, are neither tested nor dropped).
+        still animated, are neither tested nor dropped). ``windows``: camera cuts, the
+        prospect per camera window (``core.cuts.prospect_views``); ``self.tracker.window``
+        then says whose window each candidate enters first.
         """
         s = self.settings
         depths = extents(s, linear)
@@ -143,7 +146,7 @@ class ControlStep:
             rest &= free
         self.grounded |= rest
         mode = s.mode
-        if mode == "PATH" and camera_path is None:
+        if mode == "PATH" and camera_path is None and windows is None:
             mode = "CONE"  # the future of a camera in a user's hands is unknown
         return self.tracker.update(
             positions,
@@ -161,32 +164,41 @@ class ControlStep:
             horizon=horizon,
             camera_path=camera_path,
             path_margin_rate=s.path_margin_rate,
+            windows=windows,
         )
 
-    def push(self, positions, velocities, candidate, tau_c, camera):
-        """(N,3) accelerations (m/s^2) steering the candidates toward the nearest edge."""
+    def push(self, positions, velocities, candidate, tau_c, camera, which=None):
+        """(N,3) accelerations (m/s^2) steering the candidates toward the nearest edge.
+
+        ``camera``: a CameraModel, or (camera cuts) a list of them with ``which`` (N,) the
+        one each candidate would hit: it is pushed toward that camera's nearest edge."""
         s = self.settings
         floor = s.dt * s.tau_floor_frames
         self.floored = candidate & (np.asarray(tau_c) < floor)
-        if not candidate.any():
-            return np.zeros_like(positions)
-        steer = steering_forces(
-            positions,
-            candidate,
-            tau_c,
-            camera,
-            k=s.k,
-            masses=s.masses,
-            scale_by_mass=s.scale_by_mass,
-            cap=s.cap,
-            cap_mode=s.cap_mode,
-            use_impact_point=s.use_impact_point,
-            velocities=velocities,
-            gravity=s.gravity,
-            edge_weights=s.edge_weights,
-            min_tau=floor,
-        )
-        return steer.forces / np.asarray(s.masses, dtype=float)[:, None]
+        forces = np.zeros_like(positions, dtype=float)
+        cameras = [camera] if which is None else camera
+        which = np.zeros(len(candidate), dtype=int) if which is None else np.asarray(which)
+        for number, model in enumerate(cameras):
+            chosen = candidate & (which == number)
+            if not chosen.any():
+                continue
+            forces += steering_forces(
+                positions,
+                chosen,
+                tau_c,
+                model,
+                k=s.k,
+                masses=s.masses,
+                scale_by_mass=s.scale_by_mass,
+                cap=s.cap,
+                cap_mode=s.cap_mode,
+                use_impact_point=s.use_impact_point,
+                velocities=velocities,
+                gravity=s.gravity,
+                edge_weights=s.edge_weights,
+                min_tau=floor,
+            ).forces
+        return forces / np.asarray(s.masses, dtype=float)[:, None]
 
 
 def danger_set(
@@ -199,9 +211,12 @@ def danger_set(
     from the plain one (pushed fragments knock into others), so the set errs on the large
     side. PATH is screened as CONE (the plain bake's camera is the one the pass will see).
     ``linear`` (F,N,3,3): the fragments' world matrices without translation (their real
-    lowest points); None: the centres.
+    lowest points); None: the centres. ``cam_positions``: (F,3), or (K,F,3) for the cameras
+    of a shot with cuts: each is screened at every frame, active then or not.
     """
     wide = _widened(settings, radius_factor, speed_factor)
+    cam_positions = np.asarray(cam_positions, dtype=float)
+    stack = cam_positions if cam_positions.ndim == 3 else cam_positions[None]
     count = positions.shape[1]
     danger = np.zeros(count, dtype=bool)
     grounded = np.zeros(count, dtype=bool)
@@ -212,20 +227,21 @@ def danger_set(
         )
         depths = extents(wide, None if linear is None else linear[i])
         grounded |= landed(positions[i], velocities, depths, wide.ground_z)
-        candidate, _ = collision_prospect(
-            positions[i],
-            velocities,
-            cam_positions[i],
-            camera_speed=wide.camera_speed,
-            gravity=wide.gravity,
-            ground_z=wide.ground_z,
-            safety_radius=wide.safety_radius,
-            fragment_radius=wide.radii,
-            fragment_extent=depths,
-            mode=wide.mode,
-            horizon=max((len(positions) - 1 - i) * dt, dt),
-        )
-        danger |= candidate & ~grounded
+        for track in stack:
+            candidate, _ = collision_prospect(
+                positions[i],
+                velocities,
+                track[i],
+                camera_speed=wide.camera_speed,
+                gravity=wide.gravity,
+                ground_z=wide.ground_z,
+                safety_radius=wide.safety_radius,
+                fragment_radius=wide.radii,
+                fragment_extent=depths,
+                mode=wide.mode,
+                horizon=max((len(positions) - 1 - i) * dt, dt),
+            )
+            danger |= candidate & ~grounded
     return danger
 
 
@@ -257,28 +273,33 @@ def launch_danger_set(
     a whole plain bake: no bake is needed first. Fragments knocked into danger later by
     collisions are missed; the dodge finds them as candidates without motors and runs the
     pass again with motors for them. ``linear`` (N,3,3): their world matrices without
-    translation (real lowest points); None: the centres.
+    translation (real lowest points); None: the centres. ``camera_position``: (3,), or
+    (K,3) for every camera of a shot with cuts (any may be met).
     """
     wide = _widened(settings, radius_factor, speed_factor)
-    candidate, _ = collision_prospect(
-        positions,
-        velocities,
-        camera_position,
-        camera_speed=wide.camera_speed,
-        gravity=wide.gravity,
-        ground_z=wide.ground_z,
-        safety_radius=wide.safety_radius,
-        fragment_radius=wide.radii,
-        fragment_extent=extents(wide, linear),
-        mode=wide.mode,
-        horizon=horizon,
-    )
-    return candidate
+    danger = np.zeros(len(positions), dtype=bool)
+    for camera in np.atleast_2d(np.asarray(camera_position, dtype=float)):
+        candidate, _ = collision_prospect(
+            positions,
+            velocities,
+            camera,
+            camera_speed=wide.camera_speed,
+            gravity=wide.gravity,
+            ground_z=wide.ground_z,
+            safety_radius=wide.safety_radius,
+            fragment_radius=wide.radii,
+            fragment_extent=extents(wide, linear),
+            mode=wide.mode,
+            horizon=horizon,
+        )
+        danger |= candidate
+    return danger
 
 
 def replay_candidates(
-    positions, cam_positions, delta_v, settings, fps, substeps, first_free, linear=None
-):
+    positions, cam_positions, delta_v, settings, fps, substeps, first_free, linear=None,
+    active=None,
+):  # fmt: skip
     """Candidates per frame as the controller's prediction sees the trajectories (F,N,3).
 
     ``delta_v`` (F,N,3): the velocity the pushes added over the step into each frame.
@@ -286,6 +307,8 @@ def replay_candidates(
     it is kinematic), one for all or (N,) per fragment. The count at frame i is the
     controller's decision for the step into frame i + 1, made from the state of frame i.
     ``linear`` (F,N,3,3): world matrices without translation (real lowest points).
+    Camera cuts: ``cam_positions`` (K,F,3) every camera's track and ``active`` (F,) the
+    active one, predicted per camera window as the controller does (``core.cuts``).
     """
     frames = len(positions)
     step = ControlStep(settings, positions.shape[1])
@@ -301,10 +324,17 @@ def replay_candidates(
             substeps=substeps,
             pushes=delta_v[i] / dt,
         )
-        camera = cam_positions[i]
+        windows = None
+        if active is not None:
+            camera = cam_positions[active[i], i]
+            path = settings.mode == "PATH"
+            windows = cuts.prospect_views(active, i, dt, cam_positions, path=path)[1]
+        else:
+            camera = cam_positions[i]
         candidate, _ = step.candidates(
             positions[i], velocities, camera, max((frames - 1 - i) * dt, dt),
             linear=None if linear is None else linear[i], free=first_free <= i,
+            windows=windows,
         )  # fmt: skip
         history[i] = int(candidate.sum())
     return history

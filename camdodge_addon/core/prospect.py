@@ -363,6 +363,7 @@ def collision_prospect(
     horizon=None,
     camera_path=None,
     path_margin_rate=None,
+    window=None,
 ):
     """Which fragments can meet the camera before they land, and when.
 
@@ -388,6 +389,9 @@ def collision_prospect(
             before the first and after the last sample. A path starting after now gets the
             current camera_position prepended at tau = 0.
         path_margin_rate: PATH margin growth (m/s); None = DEFAULT_PATH_MARGIN_RATE_MPS.
+        window: (start_s, end_s) or None: the camera counts only from start to end seconds
+            from now (a camera cut, ``core.cuts``); ``camera_position`` is then where it is
+            at ``start``, and the CONE and SPHERE reach grows from there, V_cam*(tau-start).
 
     Returns (candidate, tau_c): (N,) bool and (N,) float64 seconds from now, the earliest
     entry time (0 for a fragment already inside, +inf for non-candidates).
@@ -412,6 +416,12 @@ def collision_prospect(
         path_times, path_points = _camera_path(camera_path, camera_position)
         margin = DEFAULT_PATH_MARGIN_RATE_MPS if path_margin_rate is None else path_margin_rate
         margin = _finite_scalar("path_margin_rate", margin, minimum=0.0)
+    start, end = 0.0, np.inf
+    if window is not None:
+        start, end = (_finite_scalar("window start", window[0], minimum=0.0),
+                      float(window[1]))  # fmt: skip
+        if not end >= start:
+            raise CamDodgeError(f"window must be (start, end) with end >= start, got {window}")
     if np.linalg.norm(gravity) < ZERO_GRAVITY_MPS2:
         gravity = np.zeros(3)
 
@@ -422,19 +432,23 @@ def collision_prospect(
         position_t[2], velocity_t[2], gravity[2], ground_z, fragment_extent, horizon
     )
     radius = safety_radius + fragment_radius
+    tau_end = np.minimum(tau_ground, end)
     if mode == "PATH":
-        tau_c = _path_prospect(positions, velocities, gravity, radius, tau_ground, path_times,
-                               path_points, margin)  # fmt: skip
+        tau_c = _path_prospect(positions, velocities, gravity, radius, tau_end, path_times,
+                               path_points, margin, start)  # fmt: skip
     else:
         tau_c = _reach_prospect(
-            position_t, velocity_t, camera_position, gravity, radius, tau_ground,
-            camera_speed, cone=(mode == "CONE"),
+            position_t, velocity_t, camera_position, gravity, radius, tau_end,
+            camera_speed, cone=(mode == "CONE"), start=start,
         )  # fmt: skip
     return np.isfinite(tau_c), tau_c
 
 
-def _reach_prospect(position_t, velocity_t, camera, gravity, radius, tau_ground, speed, cone):
-    """tau_c for the SPHERE or CONE reach region of a camera at ``camera`` (rows (3, N) in)."""
+def _reach_prospect(
+    position_t, velocity_t, camera, gravity, radius, tau_ground, speed, cone, start=0.0
+):
+    """tau_c for the SPHERE or CONE reach region of a camera at ``camera`` (rows (3, N) in),
+    searched over [start, tau_ground]; the reach grows from ``start``."""
     offset_t = position_t - camera[:, None]
     # einsum over contiguous component rows: the fastest dot products numpy offers here.
     a0 = np.einsum("ij,ij->j", offset_t, offset_t)  # |D|^2, becomes a0 below
@@ -444,16 +458,21 @@ def _reach_prospect(position_t, velocity_t, camera, gravity, radius, tau_ground,
     a2 += np.einsum("i,ij->j", gravity, offset_t)
     a4 = 0.25 * float(gravity @ gravity)
     if cone:
+        # (V (tau - start) + r)^2 = (V tau + r')^2 with r' = r - V start; V tau + r' stays
+        # positive over the window, so the squared test is exact.
+        radius = radius - speed * start
         a2 -= speed * speed
         a1 -= speed * radius
         a0 -= radius * radius
     else:
-        a0 -= (speed * tau_ground + radius) ** 2
+        a0 -= (speed * (tau_ground - start) + radius) ** 2
     a1 *= 2.0
-    return earliest_entry(a4, a3, a2, a1, a0, 0.0, tau_ground)
+    return earliest_entry(a4, a3, a2, a1, a0, start, tau_ground)
 
 
-def _path_prospect(positions, velocities, gravity, radius, tau_ground, times, points, margin):
+def _path_prospect(
+    positions, velocities, gravity, radius, tau_ground, times, points, margin, start=0.0
+):
     """tau_c against a piecewise-linear camera path: one quartic per fragment and segment."""
     n = positions.shape[0]
     # Segment j covers [times[j], times[j+1]] (the last one holds its point for ever).
@@ -467,7 +486,7 @@ def _path_prospect(positions, velocities, gravity, radius, tau_ground, times, po
     offset = positions[:, None, :] - seg_anchor[None, :, :]  # (N, S, 3)
     rel_velocity = velocities[:, None, :] - seg_velocity[None, :, :]
     radius = np.broadcast_to(radius, (n,))[:, None]
-    lo = np.broadcast_to(np.maximum(seg_start, 0.0)[None, :], offset.shape[:2])
+    lo = np.broadcast_to(np.maximum(seg_start, start)[None, :], offset.shape[:2])
     hi = np.minimum(seg_end[None, :], tau_ground[:, None])
     dd = np.einsum("nsk,nsk->ns", offset, offset)
     uu = np.einsum("nsk,nsk->ns", rel_velocity, rel_velocity)
@@ -519,6 +538,7 @@ class ProspectTracker:
         self.grounded = np.zeros(self.n, dtype=bool)
         self.candidate = np.zeros(self.n, dtype=bool)
         self.tau_c = np.full(self.n, np.inf)
+        self.window = np.full(self.n, -1)
         self.history = []
 
     def tested_mask(self):
@@ -529,12 +549,16 @@ class ProspectTracker:
         return mask
 
     def update(
-        self, positions, velocities, camera_position, grounded=None, skip=None, **prospect_kwargs
-    ):
+        self, positions, velocities, camera_position, grounded=None, skip=None, windows=None,
+        **prospect_kwargs,
+    ):  # fmt: skip
         """Test the fragments still in play; returns (candidate (N,) bool, tau_c (N,) s).
 
         ``grounded`` drops fragments for good; ``skip`` (N,) leaves some out of this step
-        only (still animated, not yet free)."""
+        only (still animated, not yet free). ``windows``: camera cuts, a list of
+        collision_prospect arguments per camera window (camera_position, window,
+        camera_path), replacing ``camera_position``; the earliest entry over them counts and
+        ``self.window`` (N,) says which window it is in (-1: none)."""
         positions = _finite_array("positions", positions, (3,), n=self.n)
         velocities = _finite_array("velocities", velocities, (3,), n=self.n)
         if grounded is not None:
@@ -555,10 +579,18 @@ class ProspectTracker:
                                self.n)  # fmt: skip
         if not np.isscalar(extent):
             extent = extent[idx]
-        sub_candidate, sub_tau = collision_prospect(
-            positions[idx], velocities[idx], camera_position, fragment_radius=radius,
-            fragment_extent=extent, **prospect_kwargs,
-        )  # fmt: skip
+        # One camera, or (camera cuts) one prospect per camera window, the earliest entry.
+        views = windows if windows is not None else [{"camera_position": camera_position}]
+        sub_tau = np.full(idx.size, np.inf)
+        sub_window = np.full(idx.size, -1)
+        for number, view in enumerate(views):
+            _, tau = collision_prospect(
+                positions[idx], velocities[idx], fragment_radius=radius,
+                fragment_extent=extent, **{**prospect_kwargs, **view},
+            )  # fmt: skip
+            sub_window = np.where(tau < sub_tau, number, sub_window)
+            sub_tau = np.minimum(sub_tau, tau)
+        sub_candidate = np.isfinite(sub_tau)
         # Commit state only after the prospect succeeded (bad kwargs leave the tracker as it was).
         if grounded is not None:
             self.grounded |= grounded
@@ -566,5 +598,7 @@ class ProspectTracker:
         self.tau_c = np.full(self.n, np.inf)
         self.candidate[idx] = sub_candidate
         self.tau_c[idx] = sub_tau
+        self.window = np.full(self.n, -1)
+        self.window[idx] = sub_window
         self.history.append(int(np.count_nonzero(self.candidate)))
         return self.candidate.copy(), self.tau_c.copy()
