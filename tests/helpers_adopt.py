@@ -59,14 +59,19 @@ def add_floor(z=0.0, size=30.0):
     return floor
 
 
-def add_camera(location=(0.0, 0.0, 1.2), name="Camera", ortho_scale=None, clip_start=0.1):
-    """A camera looking along +Y from ``location``."""
+def add_camera(
+    location=(0.0, 0.0, 1.2), name="Camera", ortho_scale=None, clip_start=0.1, lens=28.0,
+    heading_deg=0.0,
+):  # fmt: skip
+    """A camera looking along +Y from ``location`` (turned ``heading_deg`` about Z), made the
+    scene's camera."""
     import bpy
 
-    bpy.ops.object.camera_add(location=location, rotation=(math.pi / 2, 0.0, 0.0))
+    rotation = (math.pi / 2, 0.0, math.radians(heading_deg))
+    bpy.ops.object.camera_add(location=location, rotation=rotation)
     camera = bpy.context.object
     camera.name = name
-    camera.data.lens = 28.0
+    camera.data.lens = lens
     camera.data.clip_start = clip_start
     if ortho_scale is not None:
         camera.data.type = "ORTHO"
@@ -131,6 +136,38 @@ def setup_scene(frame_end=FRAME_END):
         world = scene.rigidbody_world
     world.point_cache.frame_start, world.point_cache.frame_end = 1, frame_end
     return scene
+
+
+def add_camera_cut(scene, frame, camera):
+    """A timeline marker bound to ``camera`` (Marker > Bind Camera to Markers): Blender
+    switches the scene's camera to it from ``frame`` on."""
+    marker = scene.timeline_markers.new(f"Cut {camera.name}", frame=frame)
+    marker.camera = camera
+    return marker
+
+
+CUT_FRAME = 20
+
+
+def build_cut_shot():
+    """Two cameras and a cut: camera A (28 mm, clip 0.1) from frame 1, camera B (50 mm,
+    clip 0.3, turned 20 degrees) from CUT_FRAME. A first group of cubes is handed off at
+    frame 3 toward A (it arrives while A is active), a second one at frame 16 toward B (it
+    arrives after the cut). Returns (scene, debris, (camera A, camera B))."""
+    scene = setup_scene()
+    add_floor()
+    first = add_cubes(n=3, center=(0.0, 3.0, 1.2), name="DebrisA")
+    second = add_cubes(n=3, center=(2.0, 3.6, 1.2), name="DebrisB")
+    make_active(first + second)
+    camera_b = add_camera((2.6, 0.4, 1.2), name="CameraB", lens=50.0, clip_start=0.3,
+                          heading_deg=20.0)  # fmt: skip
+    camera_a = add_camera(name="CameraA")
+    hand_off(first, (0.0, -6.0, 1.6), frame=3)
+    hand_off(second, (1.2, -6.4, 1.6), frame=16)
+    add_camera_cut(scene, 1, camera_a)
+    add_camera_cut(scene, CUT_FRAME, camera_b)
+    setup_scene()
+    return scene, first + second, (camera_a, camera_b)
 
 
 def build_user_shot(kind="field", **options):

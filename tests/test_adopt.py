@@ -51,6 +51,21 @@ def _user_data(scene):
         "world": sorted(o.name for o in world.collection.objects),
         "constraints": world.constraints,
         "camera": scene.camera.name,
+        "markers": [(m.name, m.frame, m.camera and m.camera.name) for m in scene.timeline_markers],
+        "cameras": sorted(
+            (
+                o.name,
+                tuple(o.location),
+                tuple(o.rotation_euler),
+                o.data.lens,
+                o.data.clip_start,
+                o.data.type,
+                o.hide_render,
+                o.animation_data is not None,
+            )
+            for o in bpy.data.objects
+            if o.type == "CAMERA"
+        ),  # fmt: skip
     }
 
 
@@ -61,8 +76,10 @@ def _positions(scene, objects):
     return world.read_transforms(objects, frames, scene=scene)[0]
 
 
-def _dodge_and_check(scene, debris, **dodge_kwargs):
-    """The whole round trip on an adopted shot; returns (plain metrics, dodge result)."""
+def _dodge_and_check(scene, debris, after_dodge=None, **dodge_kwargs):
+    """The whole round trip on an adopted shot; returns (plain metrics, dodge result).
+
+    ``after_dodge(scene, result)``: more checks on the dodged shot, before Clear Dodge."""
     from camdodge_addon import api
 
     api.bake(scene, progress=False)
@@ -86,6 +103,8 @@ def _dodge_and_check(scene, debris, **dodge_kwargs):
     measured = api.evaluate(scene, **dodge_kwargs)
     assert (measured["hits"], measured["clip_intrusions"]) == (0, 0)
     assert measured["touched"] == result.touched > 0
+    if after_dodge is not None:
+        after_dodge(scene, result)
     with SimulationWatch(scene).watching() as watch:
         assert api.clear_dodge(scene, progress=False)
     watch.assert_resimulated(1)

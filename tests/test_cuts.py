@@ -7,8 +7,9 @@ import pytest
 
 from camdodge_addon.core import control, cuts
 from camdodge_addon.core.camera import CameraModel, frame_geometry
-from camdodge_addon.core.prospect import ProspectTracker, collision_prospect
+from camdodge_addon.core.prospect import collision_prospect
 from camdodge_addon.core.steering import steering_forces
+from camdodge_addon.core.tracker import ProspectTracker
 from camdodge_addon.errors import CamDodgeError
 
 NO_GRAVITY = np.zeros(3)

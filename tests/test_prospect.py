@@ -5,11 +5,11 @@ import pytest
 
 from camdodge_addon.core.prospect import (
     DEFAULT_HORIZON_S,
-    ProspectTracker,
     collision_prospect,
     earliest_entry,
     ground_time,
 )
+from camdodge_addon.core.tracker import ProspectTracker
 
 G = np.array([0.0, 0.0, -9.81])
 CAMERA = np.array([0.0, 0.0, 1.5])

@@ -7,6 +7,7 @@ settings into that plain data object, one frame or a whole track at a time.
 
 import numpy as np
 
+from ..core import cuts
 from ..core.camera import CameraModel
 from ..core.metrics import camera_speeds
 from ..errors import CamDodgeError
@@ -105,6 +106,60 @@ def camera_track(scene, camera, frames):
     return matrices[:, :3, 3].copy(), matrices, models
 
 
+def camera_tracks(scene, cameras, frames):
+    """[CameraModels at ``frames``] of each camera in ``cameras``, one frame loop for all."""
+    frames = [int(f) for f in frames]
+    models = [[] for _ in cameras]
+    with kept_frame(scene):
+        for frame in frames:
+            scene.frame_set(frame)
+            for row, camera in zip(models, cameras, strict=True):
+                row.append(camera_model(camera, scene))
+    return models
+
+
+def marker_cameras(scene):
+    """[(frame, camera)] of the timeline markers bound to a camera that Blender switches to
+    (a camera hidden from the render is skipped, as Blender does), in the markers' order."""
+    return [
+        (m.frame, m.camera)
+        for m in scene.timeline_markers
+        if m.camera is not None and not m.camera.hide_render
+    ]
+
+
+def shot_cameras(scene, frames, camera=None):
+    """(cameras, active (F,) index into them at each of ``frames``): the cameras the shot
+    follows. ``camera`` given: that one alone, all along (markers are not followed). Else
+    the cameras of the timeline markers, switched as Blender switches them (``core.cuts``),
+    or the scene's camera when no marker is bound to one."""
+    markers = marker_cameras(scene) if camera is None else []
+    if not markers:
+        return [resolve_camera(scene, camera)], np.zeros(len(frames), dtype=int)
+    cameras = []
+    for _, cam in markers:
+        if cam not in cameras:
+            cameras.append(resolve_camera(scene, cam))
+            if cam.data.type not in ("PERSP", "ORTHO"):  # refused before anything is baked
+                raise CamDodgeError(
+                    f"camera {cam.name!r} of a timeline marker is {cam.data.type}: only "
+                    "perspective and orthographic cameras are supported (unbind it, or pass "
+                    "camera=)"
+                )
+    active = cuts.active_cameras(
+        [f for f, _ in markers], [cameras.index(c) for _, c in markers], frames
+    )
+    used = sorted(set(active.tolist()))  # only the cameras active some time in the shot
+    return [cameras[i] for i in used], np.searchsorted(used, active)
+
+
+def active_camera_at(scene, frame):
+    """The camera Blender shows at ``frame``: the markers' (``shot_cameras``), else the
+    scene's camera. For frame-change handlers (no frame is set)."""
+    cameras, active = shot_cameras(scene, [frame])
+    return cameras[int(active[0])]
+
+
 def current_camera_model(camera, scene):
     """The camera as the scene shows it now, without asking for a depsgraph evaluation.
 
@@ -115,8 +170,12 @@ def current_camera_model(camera, scene):
     return camera_model(camera, scene, evaluate=False)
 
 
-def measured_camera_speed(cam_positions, fps):
-    """The camera's top speed over the track in m/s (0 for a still camera)."""
+def measured_camera_speed(cam_positions, fps, active=None):
+    """The camera's top speed over the track in m/s (0 for a still camera). Camera cuts:
+    ``cam_positions`` (K,F,3) and ``active`` (F,), the speed of each while active (a cut's
+    jump is no speed, ``core.cuts.segment_speed``)."""
+    if active is not None:
+        return cuts.segment_speed(cam_positions, active, fps)
     if len(cam_positions) < 2:
         return 0.0
     return camera_speeds(cam_positions, fps)[1]

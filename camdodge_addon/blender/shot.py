@@ -11,11 +11,11 @@ import numpy as np
 from mathutils import Vector
 
 from .. import tags
-from ..core import control, extent
+from ..core import control, cuts, extent, metrics
 from ..core.camera import frame_geometry
 from ..errors import CamDodgeError
 from . import compat
-from .camera import camera_track, measured_camera_speed, resolve_camera
+from .camera import camera_tracks, measured_camera_speed, shot_cameras
 from .frames import world_paused
 from .world import MatrixReader, last_bake, read_matrices, scene_fps
 
@@ -215,10 +215,15 @@ def read_states(shot, frames=None, recording=None):
 
 @dataclass
 class CameraTrack:
+    """The active camera over the shot's frames; with camera cuts also every camera's own
+    track (``views``, active or not) and which is active at each frame (``active``)."""
+
     positions: np.ndarray  # (F,3)
     matrices: np.ndarray  # (F,4,4)
     models: list  # CameraModel per frame
     geometry: object = None  # core.camera.FrameGeometry
+    views: list | None = None  # [CameraTrack] per camera followed (cuts), else None
+    active: np.ndarray | None = None  # (F,) index into views (cuts), else None
 
     def __post_init__(self):
         if self.geometry is None:
@@ -228,6 +233,52 @@ class CameraTrack:
     def from_models(cls, models):
         matrices = np.array([m.matrix_world for m in models], dtype=float)
         return cls(matrices[:, :3, 3].copy(), matrices, models)
+
+    @classmethod
+    def following(cls, models_per_camera, active):
+        """The active camera at each frame from each camera's models (K lists of F)."""
+        if len(models_per_camera) == 1:
+            return cls.from_models(models_per_camera[0])
+        views = [cls.from_models(models) for models in models_per_camera]
+        active = np.asarray(active, dtype=int)
+        chosen = [views[a].models[i] for i, a in enumerate(active)]
+        track = cls.from_models(chosen)
+        track.views, track.active = views, active
+        return track
+
+    @property
+    def cut_count(self):
+        return 0 if self.active is None else cuts.cut_count(self.active)
+
+    @property
+    def camera_count(self):
+        return 1 if self.views is None else len(self.views)
+
+    def stacked_positions(self):
+        """(K,F,3) every followed camera's positions (K = 1 without cuts)."""
+        return np.stack([v.positions for v in self.views or [self]])
+
+    def hits(self, positions, radii, protect_radius):
+        """(hit (N,), first frame (N,)) against the camera active at each frame."""
+        if self.active is None:
+            return metrics.camera_hits(positions, radii, self.positions, protect_radius)
+        return cuts.cut_camera_hits(positions, radii, self.stacked_positions(), self.active,
+                                    protect_radius)  # fmt: skip
+
+    def clip_intrusions(self, positions, radii):
+        """(intrudes (N,), first frame (N,)) into the active camera's near-clip region, each
+        camera with its own lens and clip start."""
+        if self.active is None:
+            return metrics.clip_intrusions(positions, radii, self.matrices, self.geometry)
+        matrices = np.stack([v.matrices for v in self.views])
+        geometries = [v.geometry for v in self.views]
+        return cuts.cut_clip_intrusions(positions, radii, matrices, geometries, self.active)
+
+    def top_speed(self, fps):
+        """The camera's top speed (m/s), each camera's while active (a cut is no speed)."""
+        if self.active is None:
+            return measured_camera_speed(self.positions, fps)
+        return measured_camera_speed(self.stacked_positions(), fps, self.active)
 
 
 def _world_boxes_z(objects):
@@ -282,6 +333,10 @@ class Shot:
     offsets: np.ndarray = None  # (N,3) centres in object space (zeros: the origins)
     support: np.ndarray = None  # (N,K,3) support points about the centres, object space
     kinematic_ends: np.ndarray = None  # (N,) last animated frame of each body
+    # The cameras followed (the markers' cameras with cuts, else ``camera`` alone) and the
+    # active one at each frame (index into ``cameras``); ``camera`` is the first active.
+    cameras: list = None
+    active: np.ndarray = None
     _track: CameraTrack | None = field(default=None, repr=False)
 
     @classmethod
@@ -289,7 +344,9 @@ class Shot:
         """The scene's shot, checked (CamDodgeError with advice on what is missing).
 
         The debris is every active rigid body of the world (``shot_fragments``), or only
-        ``objects``."""
+        ``objects``. The camera: ``camera`` alone all along when given; else the cameras
+        the timeline markers switch to (camera cuts, ``camera.shot_cameras``), or the
+        scene's camera."""
         world = scene.rigidbody_world
         if world is None:
             raise CamDodgeError(
@@ -305,10 +362,10 @@ class Shot:
                 "Explode, or make your debris rigid bodies (Object > Rigid Body > Add Active)"
             )
         check_bodies(fragments)
-        camera = resolve_camera(scene, camera)
         cache = world.point_cache
         start = scene.frame_start if frame_start is None else frame_start
         end = scene.frame_end if frame_end is None else frame_end
+        cameras, active = shot_cameras(scene, np.arange(start, end + 1), camera)
         if end <= start + 2:
             raise CamDodgeError(f"Frame range {start}-{end} is too short (needs at least 3 frames)")
         if start < cache.frame_start or end > cache.frame_end:
@@ -319,7 +376,9 @@ class Shot:
         offsets = centre_offsets(fragments)
         return cls(
             scene=scene,
-            camera=camera,
+            camera=cameras[int(active[0])],
+            cameras=cameras,
+            active=active,
             fragments=fragments,
             frames=np.arange(start, end + 1),
             fps=scene_fps(scene),
@@ -344,7 +403,8 @@ class Shot:
         world is not simulated on the way)."""
         if self._track is None:
             with world_paused(self.scene):
-                self._track = CameraTrack(*camera_track(self.scene, self.camera, self.frames))
+                models = camera_tracks(self.scene, self.cameras, self.frames)
+            self._track = CameraTrack.following(models, self.active)
         return self._track
 
     @track.setter
@@ -364,5 +424,13 @@ class Shot:
             support=self.support,
         )
 
+    def track_from(self, recording):
+        """Take the camera track from a bake's recording when it holds every camera."""
+        if recording is None:
+            return
+        models = [recording.camera_models_at(c, self.frames) for c in self.cameras]
+        if all(m is not None for m in models):
+            self.track = CameraTrack.following(models, self.active)
+
     def measured_camera_speed(self):
-        return measured_camera_speed(self.track.positions, self.fps)
+        return self.track.top_speed(self.fps)

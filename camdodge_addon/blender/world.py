@@ -22,7 +22,7 @@ import numpy as np
 
 from ..core.rotations import matrices_to_quaternions
 from ..errors import CamDodgeError
-from .camera import current_camera_model
+from .camera import current_camera_model, marker_cameras
 from .frames import kept_frame
 from .progress import Progress
 
@@ -120,7 +120,8 @@ def prepare_bake(scene, frame_start=None, frame_end=None):
 
 
 class BakeRecording:
-    """What a bake showed, frame by frame: every body's world matrix and the scene's camera.
+    """What a bake showed, frame by frame: every body's world matrix and every camera the
+    shot may follow (the scene's and the timeline markers').
 
     Recorded in ``frame_change_post`` while the bake steps (the bodies show the frame just
     simulated), so nothing has to be read back from the cache afterwards, frame by frame.
@@ -139,7 +140,13 @@ class BakeRecording:
         frames = cache.frame_end - cache.frame_start + 1
         self.matrices = np.full((frames, len(self.column), 4, 4), np.nan, dtype=np.float32)
         self.camera = scene.camera
-        self.camera_models = [None] * frames
+        # Every camera the shot may follow (the scene's and the markers'), each frame.
+        self.cameras = [c for c in [scene.camera, *[c for _, c in marker_cameras(scene)]] if c]
+        self.cameras = [
+            c for c in dict.fromkeys(self.cameras)
+            if c.type == "CAMERA" and c.data.type in ("PERSP", "ORTHO")
+        ]  # fmt: skip
+        self.camera_models = {c.as_pointer(): [None] * frames for c in self.cameras}
         self.first_seen = None  # (frame, cache.is_outdated) at the first frame stepped
 
     def __call__(self, scene, *_args):
@@ -148,8 +155,8 @@ class BakeRecording:
         index = scene.frame_current - self.first
         if 0 <= index < len(self.matrices):
             self.matrices[index] = self.reader.matrices()
-            if self.camera is not None:
-                self.camera_models[index] = current_camera_model(self.camera, scene)
+            for camera in self.cameras:
+                self.camera_models[camera.as_pointer()][index] = current_camera_model(camera, scene)
 
     @property
     def resimulated(self):
@@ -172,9 +179,10 @@ class BakeRecording:
 
     def camera_models_at(self, camera, frames):
         rows = np.asarray(frames) - self.first
-        if camera != self.camera or rows.min() < 0 or rows.max() >= len(self.matrices):
+        recorded = self.camera_models.get(camera.as_pointer())
+        if recorded is None or rows.min() < 0 or rows.max() >= len(self.matrices):
             return None
-        models = [self.camera_models[r] for r in rows]
+        models = [recorded[r] for r in rows]
         return None if any(m is None for m in models) else models
 
     def matches(self, scene):
@@ -192,13 +200,16 @@ class BakeRecording:
             with kept_frame(scene):
                 scene.frame_set(last)
                 now = self.reader.matrices()
-                camera = current_camera_model(self.camera, scene) if self.camera else None
+                cameras = [current_camera_model(c, scene) for c in self.cameras]
         except (CamDodgeError, ReferenceError):  # a body or the camera was deleted since
             return False
         if not np.array_equal(now.astype(np.float32), self.matrices[-1]):
             return False
-        recorded = self.camera_models[-1]
-        return camera is None or np.array_equal(camera.matrix_world, recorded.matrix_world)
+        recorded = [self.camera_models[c.as_pointer()][-1] for c in self.cameras]
+        return all(
+            np.array_equal(a.matrix_world, b.matrix_world)
+            for a, b in zip(cameras, recorded, strict=True)
+        )
 
 
 def bake(scene=None, *, frame_start=None, frame_end=None, progress=True):

@@ -21,8 +21,9 @@ import numpy as np
 
 from . import cuts
 from .extent import REST_TOLERANCE_M, at_rest, lowest_depths
-from .prospect import ProspectTracker, collision_prospect
+from .prospect import collision_prospect
 from .steering import steering_forces
+from .tracker import ProspectTracker
 
 # Fragments whose lowest point is this close to the ground touch it (metres).
 GROUND_TOLERANCE_M = REST_TOLERANCE_M

@@ -9,10 +9,10 @@ danger for the step into frame f. The keys stay, so a plain bake reproduces the 
 
 import numpy as np
 
-from ..blender.camera import current_camera_model
+from ..blender.camera import active_camera_at, current_camera_model
 from ..blender.shot import StateReader
 from ..blender.world import cache_range
-from ..core import control, metrics
+from ..core import control, cuts, metrics
 
 
 class Controller:
@@ -29,6 +29,10 @@ class Controller:
         self.frame_start, self.frame_end = cache_range(scene)
         self.camera_speed = camera_speed
         self.camera_path = camera_path  # (frames (F,), positions (F,3)) or None
+        # Camera cuts (timeline markers): the baked pass predicts per camera window from
+        # the known track; live mode takes the camera active now (``_camera_now``).
+        self.shot = shot
+        self.follows_cuts = shot.active is not None and len(shot.cameras) > 1
         self.reader = StateReader(shot)
         self.masses = shot.masses
         self.fps = shot.fps
@@ -95,19 +99,36 @@ class Controller:
         A motor value keyed at ``frame`` acts on the step from frame-1 into ``frame``
         (blender/motors.py), so the push starts at once. Returns the (N,3) accelerations.
         """
-        camera = current_camera_model(self.camera, self.scene)
         horizon = max((self.frame_end - (frame - 1)) * self.dt, self.dt)
-        camera_path = None
-        if self.options.mode == "PATH" and self.camera_path is not None:
-            frames, points = self.camera_path
-            ahead = frames >= frame - 1
-            camera_path = ((frames[ahead] - (frame - 1)) * self.dt, points[ahead])
-        candidate, tau_c = self.step.candidates(
-            positions, velocities, camera.matrix_world[:3, 3], horizon, camera_path,
-            linear=self.last_linear, free=frame - 1 >= self.kinematic_ends,
-        )  # fmt: skip
-        self.candidates_per_frame[frame - 1] = int(candidate.sum())
-        accel = self.step.push(positions, velocities, candidate, tau_c, camera)
+        index = frame - 1 - int(self.shot.frames[0])
+        if self.follows_cuts and not self.live and 0 <= index < len(self.shot.frames):
+            # The markers are known: each camera active within the horizon, in its window.
+            track = self.shot.track
+            windows, views = cuts.prospect_views(
+                track.active, index, self.dt, track.stacked_positions(),
+                path=self.options.mode == "PATH",
+            )  # fmt: skip
+            candidate, tau_c = self.step.candidates(
+                positions, velocities, track.positions[index], horizon,
+                linear=self.last_linear, free=frame - 1 >= self.kinematic_ends, windows=views,
+            )  # fmt: skip
+            models = [track.views[w.camera].models[w.first] for w in windows]
+            which = self.step.tracker.window
+            self.candidates_per_frame[frame - 1] = int(candidate.sum())
+            accel = self.step.push(positions, velocities, candidate, tau_c, models, which)
+        else:
+            camera = current_camera_model(self._camera_now(frame - 1), self.scene)
+            camera_path = None
+            if self.options.mode == "PATH" and self.camera_path is not None:
+                frames, points = self.camera_path
+                ahead = frames >= frame - 1
+                camera_path = ((frames[ahead] - (frame - 1)) * self.dt, points[ahead])
+            candidate, tau_c = self.step.candidates(
+                positions, velocities, camera.matrix_world[:3, 3], horizon, camera_path,
+                linear=self.last_linear, free=frame - 1 >= self.kinematic_ends,
+            )  # fmt: skip
+            self.candidates_per_frame[frame - 1] = int(candidate.sum())
+            accel = self.step.push(positions, velocities, candidate, tau_c, camera)
         actuated = self.bank_rows >= 0
         accel[~actuated] = 0.0
         self.unactuated |= candidate & ~actuated
@@ -117,6 +138,14 @@ class Controller:
         self.bank.write(frame, bank_forces)
         self.pushes[frame] = accel
         return accel
+
+    def _camera_now(self, frame):
+        """The camera shown at ``frame`` (the state's): the shot's one, or in live mode with
+        cuts the one the markers make active then (in ``frame_change_pre`` Blender has not
+        switched ``scene.camera`` for the new frame yet, and a playback may differ)."""
+        if not self.follows_cuts:
+            return self.camera
+        return active_camera_at(self.scene, frame)
 
     def effort(self):
         """(total added velocity in m/s, fragments touched)."""

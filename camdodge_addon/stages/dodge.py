@@ -16,8 +16,8 @@ import numpy as np
 from .. import session, tags
 from ..blender import fields, motors, world
 from ..blender.journal import Journal
-from ..blender.shot import CameraTrack, Shot, chosen_objects, read_states, shot_fragments
-from ..core import control, metrics
+from ..blender.shot import Shot, chosen_objects, read_states, shot_fragments
+from ..core import control
 from ..settings import DodgeOptions
 from .controller import Controller
 from .live import launch_velocities, stop_live
@@ -55,26 +55,28 @@ class DodgeResult:
     control_seconds: float = 0.0  # the steered pass (all of them, see reruns)
     verify_seconds: float = 0.0
     reruns: int = 0  # passes run again for fragments knocked into danger without motors
+    cameras: int = 1  # cameras followed (timeline markers' camera cuts)
+    cuts: int = 0  # camera cuts in the frame range
     warnings: list = dataclasses.field(default_factory=list)
 
     def to_dict(self):
         return dataclasses.asdict(self)
 
 
-def shot_metrics(positions, radii, cam_positions, cam_matrices, geometry, protect_radius):
-    hits, _ = metrics.camera_hits(positions, radii, cam_positions, protect_radius)
-    clip, _ = metrics.clip_intrusions(positions, radii, cam_matrices, geometry)
+def shot_metrics(positions, radii, track, protect_radius):
+    """(hits, near-clip intrusions) against the camera active at each frame."""
+    hits, _ = track.hits(positions, radii, protect_radius)
+    clip, _ = track.clip_intrusions(positions, radii)
     return int(hits.sum()), int(clip.sum())
 
 
 def _baked_states(shot, progress):
     """Bake (a true simulation); returns (seconds, centres (F,N,3), linear parts (F,N,3,3)
-    at the shot's frames, the camera over them as the bake showed it or None)."""
+    at the shot's frames); the shot's camera track is taken from the bake's recording."""
     baked = world.bake(shot.scene, progress=progress)
     centres, linear = read_states(shot, recording=baked.recording)
-    models = baked.recording.camera_models_at(shot.camera, shot.frames)
-    track = None if models is None else CameraTrack.from_models(models)
-    return baked.seconds, centres, linear, track
+    shot.track_from(baked.recording)
+    return baked.seconds, centres, linear
 
 
 # What dodge_steps yields before each stage (the modal operator's progress).
@@ -140,25 +142,20 @@ def dodge_steps(scene=None, *, camera=None, objects=None, progress=True, **setti
         if was_baked and not had_dodge:
             recording = world.last_bake(scene)
             plain, plain_linear = read_states(shot, recording=recording)
-            models = (
-                None if recording is None else recording.camera_models_at(shot.camera, shot.frames)
-            )
-            if models is not None:
-                shot.track = CameraTrack.from_models(models)
+            shot.track_from(recording)
         elif launch is None:
-            result.plain_bake_seconds, plain, plain_linear, track = _baked_states(shot, progress)
-            shot.track = track or shot.track
+            result.plain_bake_seconds, plain, plain_linear = _baked_states(shot, progress)
         yield DODGE_STEPS[1]
         track = shot.track
         camera_speed = options.resolve_camera_speed(shot.measured_camera_speed())
         result.camera_speed = camera_speed
+        result.cameras, result.cuts = track.camera_count, track.cut_count
         step_settings = shot.step_settings(options, camera_speed)
         danger = _danger(shot, options, step_settings, plain, plain_linear, launch)
         if plain is not None:
             result.hits_before, result.clip_before = shot_metrics(
-                plain, shot.radii, track.positions, track.matrices, track.geometry,
-                options.safety_radius,
-            )  # fmt: skip
+                plain, shot.radii, track, options.safety_radius
+            )
             start = plain[0]
         else:  # no plain bake was needed: the "before" is not measured
             result.hits_before = result.clip_before = None
@@ -178,7 +175,7 @@ def dodge_steps(scene=None, *, camera=None, objects=None, progress=True, **setti
                 controller = _arm(shot, danger, options, camera_speed, track)
             session.attach(scene, controller)
             try:
-                seconds, controlled, _, _ = _baked_states(shot, progress)
+                seconds, controlled, _ = _baked_states(shot, progress)
             finally:
                 session.detach(scene)
             result.control_seconds += seconds
@@ -200,13 +197,12 @@ def dodge_steps(scene=None, *, camera=None, objects=None, progress=True, **setti
         if options.verify or options.actuator == "FIELDS":
             yield DODGE_STEPS[3]
             # What the re-simulation showed, checked against what the steered pass showed.
-            result.verify_seconds, rebaked, _, _ = _baked_states(shot, progress)
+            result.verify_seconds, rebaked, _ = _baked_states(shot, progress)
             result.rebake_max_deviation_m = float(np.abs(rebaked - controlled).max())
             controlled = rebaked
         result.hits_after, result.clip_after = shot_metrics(
-            controlled, shot.radii, track.positions, track.matrices, track.geometry,
-            options.safety_radius,
-        )  # fmt: skip
+            controlled, shot.radii, track, options.safety_radius
+        )
         history = [controller.candidates_per_frame.get(int(f), 0) for f in shot.frames]
         result.candidates_per_frame = history
         result.effort_dv, result.touched = controller.effort()
@@ -229,14 +225,15 @@ def _danger(shot, options, step_settings, plain, plain_linear, launch):
         return np.ones(count, dtype=bool)
     factors = dict(radius_factor=DANGER_RADIUS_FACTOR, speed_factor=DANGER_SPEED_FACTOR)
     if launch is None:
+        cameras = shot.track.stacked_positions()  # every camera followed, active or not
         return control.danger_set(
-            plain, shot.track.positions, step_settings, shot.fps, shot.substeps, **factors,
+            plain, cameras, step_settings, shot.fps, shot.substeps, **factors,
             linear=plain_linear,
         )  # fmt: skip
     positions, velocities = launch  # at the blast frame + 1, from the hand-off keys
     index = int(np.clip(shot.blast_frame + 1 - shot.frames[0], 0, len(shot.frames) - 1))
     horizon = max((shot.frames[-1] - shot.frames[index]) / shot.fps, 1.0 / shot.fps)
-    camera = shot.track.positions[index]
+    camera = shot.track.stacked_positions()[:, index]
     return control.launch_danger_set(
         positions, velocities, camera, step_settings, horizon, **factors
     )
@@ -247,7 +244,8 @@ def _arm(shot, danger, options, camera_speed, track):
     bank = fields.bank_class(options.actuator).create(
         shot.scene,
         [f for f, d in zip(shot.fragments, danger, strict=True) if d],
-        control.push_axes(track.matrices),
+        # Pushes follow every camera followed: the one active now or one cut to later.
+        control.push_axes(np.concatenate([v.matrices for v in track.views or [track]])),
     )
     return Controller(
         shot, bank, options, camera_speed=camera_speed, camera_path=(shot.frames, track.positions)

@@ -8,7 +8,7 @@ import bpy
 import numpy as np
 
 from ..blender import compat, fields, motors, world
-from ..blender.shot import CameraTrack, Shot, chosen_objects, read_states
+from ..blender.shot import Shot, chosen_objects, read_states
 from ..core import control, metrics
 from ..errors import CamDodgeError
 from ..settings import DodgeOptions
@@ -81,7 +81,10 @@ def evaluate(scene=None, *, camera=None, objects=None, plain_positions=None, **s
     sphere (safety_radius, mode, camera_speed, ...). ``plain_positions`` (F,N,3), the same
     shot without control, adds the drift of never-steered fragments. Keys: fragments,
     frames, hits, clip_intrusions, candidates_per_frame, touched, effort_dv,
-    nearest_edge_share, pile_up_max, untouched_drift_max_m, steered_exits, camera_speed.
+    nearest_edge_share, pile_up_max, untouched_drift_max_m, steered_exits, camera_speed,
+    cameras and cuts (camera cuts followed from the timeline markers: hits and near-clip
+    intrusions count against the camera active at each frame; ``camera=`` measures against
+    that camera alone).
     """
     scene = scene or bpy.context.scene
     options = DodgeOptions.from_group(scene.camdodge.dodge, **settings)
@@ -102,9 +105,7 @@ def evaluate(scene=None, *, camera=None, objects=None, plain_positions=None, **s
     # This session's recording of the cached bake, when the cache still holds it: the bodies
     # and the camera without reading the cache back frame by frame.
     recording = world.last_bake(scene)
-    models = None if recording is None else recording.camera_models_at(shot.camera, shot.frames)
-    if models is not None:
-        shot.track = CameraTrack.from_models(models)
+    shot.track_from(recording)
     positions, linear = read_states(shot, recording=recording)
     track = shot.track
     delta_v = keyed_delta_v(scene, shot.fragments, shot.frames, positions)
@@ -118,17 +119,25 @@ def evaluate(scene=None, *, camera=None, objects=None, plain_positions=None, **s
         delta_v=delta_v,
         plain_positions=plain_positions,
     )
+    if track.active is not None:  # camera cuts: against the camera active at each frame
+        hit, first_hit = track.hits(positions, shot.radii, options.safety_radius)
+        summary["hits"] = int(hit.sum())
+        summary["first_hit_frame"] = int(first_hit[hit].min()) if hit.any() else None
+        summary["clip_intrusions"] = int(track.clip_intrusions(positions, shot.radii)[0].sum())
+        summary["camera_max_speed_mps"] = track.top_speed(shot.fps)
+    summary["cameras"], summary["cuts"] = track.camera_count, track.cut_count
     camera_speed = options.resolve_camera_speed(summary["camera_max_speed_mps"])
     step_settings = shot.step_settings(options, camera_speed)
     summary["candidates_per_frame"] = control.replay_candidates(
         positions,
-        track.positions,
+        track.positions if track.active is None else track.stacked_positions(),
         delta_v,
         step_settings,
         shot.fps,
         shot.substeps,
         first_free=shot.first_free(),
         linear=linear,
+        active=track.active,
     )
     summary["camera_speed"] = camera_speed
     summary["frame_start"] = int(shot.frames[0])

@@ -1,7 +1,8 @@
 """Live mode: steer while the timeline plays on an unbaked cache, the camera maybe moved by hand.
 
 The same controller as the dodge's pass; it reads the camera where it is now and never
-looks at its future keys. Motors are made up front (constraints cannot be added while the
+looks at its future keys. With camera cuts (timeline markers) it protects the camera the
+markers make active at each frame. Motors are made up front (constraints cannot be added while the
 world simulates) for every fragment the blast can send into the camera's reach sphere.
 """
 
@@ -79,19 +80,22 @@ def launch_danger(shot, options, camera_speed):
         return np.ones(len(shot.fragments), dtype=bool)
     positions, velocities = launch
     start, end = world.cache_range(shot.scene)
-    candidate, _ = collision_prospect(
-        positions,
-        velocities,
-        shot.track.positions[0],
-        camera_speed=camera_speed * 1.5,
-        gravity=shot.gravity,
-        ground_z=shot.ground_z,
-        safety_radius=2 * (options.safety_radius + options.margin),
-        fragment_radius=shot.radii,
-        mode="SPHERE",
-        horizon=max((end - start) / shot.fps, 1e-3),
-    )
-    return candidate
+    danger = np.zeros(len(shot.fragments), dtype=bool)
+    for camera in shot.track.stacked_positions()[:, 0]:  # each camera a marker cuts to
+        candidate, _ = collision_prospect(
+            positions,
+            velocities,
+            camera,
+            camera_speed=camera_speed * 1.5,
+            gravity=shot.gravity,
+            ground_z=shot.ground_z,
+            safety_radius=2 * (options.safety_radius + options.margin),
+            fragment_radius=shot.radii,
+            mode="SPHERE",
+            horizon=max((end - start) / shot.fps, 1e-3),
+        )
+        danger |= candidate
+    return danger
 
 
 def resume_live(scene):
@@ -100,7 +104,7 @@ def resume_live(scene):
     if bank is None or scene.camera is None or not shot_fragments(scene):
         return None
     options = DodgeOptions.from_group(scene.camdodge.dodge)
-    shot = Shot.open(scene, scene.camera, *world.cache_range(scene))
+    shot = Shot.open(scene, None, *world.cache_range(scene))  # the markers' cuts too
     # The camera's future is the user's: a measured speed would read it from its keys.
     camera_speed = options.resolve_camera_speed(0.0, live=True)
     controller = Controller(shot, bank, options, camera_speed=camera_speed, live=True)
