@@ -149,11 +149,24 @@ def add_camera_cut(scene, frame, camera):
 CUT_FRAME = 20
 
 
+def dolly(camera, velocity, frame_end=FRAME_END):
+    """Key ``camera`` moving at ``velocity`` (m/s) from frame 1 to ``frame_end``, linearly."""
+    start = tuple(camera.location)
+    camera.keyframe_insert("location", frame=1)
+    seconds = (frame_end - 1) / FPS
+    camera.location = tuple(s + v * seconds for s, v in zip(start, velocity, strict=True))
+    camera.keyframe_insert("location", frame=frame_end)
+    for fcurve in _fcurves(camera):
+        for key in fcurve.keyframe_points:
+            key.interpolation = "LINEAR"
+    camera.location = start
+
+
 def build_cut_shot():
-    """Two cameras and a cut: camera A (28 mm, clip 0.1) from frame 1, camera B (50 mm,
-    clip 0.3, turned 20 degrees) from CUT_FRAME. A first group of cubes is handed off at
-    frame 3 toward A (it arrives while A is active), a second one at frame 16 toward B (it
-    arrives after the cut). Returns (scene, debris, (camera A, camera B))."""
+    """Two cameras and a cut: camera A (28 mm, clip 0.1, dollying at 0.5 m/s) from frame 1,
+    camera B (50 mm, clip 0.3, turned 20 degrees, still) from CUT_FRAME. A first group of
+    cubes is handed off at frame 3 toward A (it arrives while A is active), a second one at
+    frame 16 toward B (it arrives after the cut). Returns (scene, debris, (A, B))."""
     scene = setup_scene()
     add_floor()
     first = add_cubes(n=3, center=(0.0, 3.0, 1.2), name="DebrisA")
@@ -162,6 +175,7 @@ def build_cut_shot():
     camera_b = add_camera((2.6, 0.4, 1.2), name="CameraB", lens=50.0, clip_start=0.3,
                           heading_deg=20.0)  # fmt: skip
     camera_a = add_camera(name="CameraA")
+    dolly(camera_a, (0.0, 0.5, 0.0))
     hand_off(first, (0.0, -6.0, 1.6), frame=3)
     hand_off(second, (1.2, -6.4, 1.6), frame=16)
     add_camera_cut(scene, 1, camera_a)

@@ -7,6 +7,7 @@ with other lenses and clips, a cut between them, a group of cubes thrown at each
 """
 
 import numpy as np
+import pytest
 from helpers_adopt import CUT_FRAME, add_camera, add_camera_cut, build_cut_shot
 from test_adopt import _dodge_and_check, _positions
 
@@ -79,16 +80,23 @@ def test_a_shot_with_camera_cuts_is_dodged_and_cleared_exactly(scene):
     assert plain_a > 0 and plain_b > 0  # each group hits the camera active when it arrives
     first_pushes = []
     plain, result = _dodge_and_check(
-        scene, debris, after_dodge=lambda s, _: first_pushes.append(_first_pushes(s, debris))
+        scene,
+        debris,
+        after_dodge=lambda s, _: first_pushes.append(
+            (_first_pushes(s, debris), s.camdodge.results.cameras, s.camdodge.results.cuts)
+        ),
     )
     assert (plain["cameras"], plain["cuts"]) == (2, 1)
     assert (result.cameras, result.cuts) == (2, 1)
-    # Two still cameras 2.6 m apart: the jump at the cut is no camera speed.
-    assert plain["camera_max_speed_mps"] == 0.0 and result.camera_speed == 0.0
+    # Camera A dollies at 0.5 m/s, B stands 2.6 m away: the jump at the cut is no speed.
+    assert plain["camera_max_speed_mps"] == pytest.approx(0.5, abs=1e-4)
+    assert result.camera_speed == pytest.approx(0.5, abs=1e-4)
     assert plain["hits"] == plain_a + plain_b
     # The markers are known: the second group is steered from its launch (frame 16), while
     # camera A is still active, toward camera B's edges, before the cut to B.
-    assert first_pushes[0][27:].min() < CUT_FRAME, first_pushes
+    first, panel_cameras, panel_cuts = first_pushes[0]
+    assert first[27:].min() < CUT_FRAME, first
+    assert (panel_cameras, panel_cuts) == (2, 1)  # the Results panel shows them
     assert scene.camera == camera_a  # the frame the artist was on, its camera
     print(f"cuts: hits {result.hits_before} -> {result.hits_after} (A {plain_a}, B "
           f"{plain_b}), clip {result.clip_before} -> {result.clip_after}, pushed "
@@ -137,7 +145,6 @@ def test_live_mode_protects_the_camera_active_now(scene):
 
 def test_a_panoramic_camera_on_a_marker_is_refused_before_anything_runs(scene):
     import bpy
-    import pytest
     from test_adopt import _user_data
 
     from camdodge_addon import api

@@ -275,6 +275,7 @@ def _store_results(scene, result):
     out.clip_before = unknown if result.clip_before is None else result.clip_before
     out.hits_after, out.clip_after = result.hits_after, result.clip_after
     out.touched = result.touched
+    out.cameras, out.cuts = result.cameras, result.cuts
     out.effort_dv = result.effort_dv
     dev = result.rebake_max_deviation_m
     out.rebake_max_deviation_m = dev if np.isfinite(dev) else -1.0

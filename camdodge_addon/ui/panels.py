@@ -121,6 +121,8 @@ class CAMDODGE_PT_results(CamDodgePanel, bpy.types.Panel):
             ("Fragments pushed", f"{results.touched}"),
             ("Added velocity", f"{results.effort_dv:.2f} m/s"),
         )
+        if results.cuts:  # timeline markers' camera cuts, each camera protected while active
+            rows += (("Cameras followed", f"{results.cameras} ({results.cuts} cuts)"),)
         if results.rebake_max_deviation_m >= 0:
             rows += (
                 ("Re-simulation deviation", f"{results.rebake_max_deviation_m * 1000:.3f} mm"),

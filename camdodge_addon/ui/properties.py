@@ -72,6 +72,8 @@ class CAMDODGE_PG_results(bpy.types.PropertyGroup):
     touched: IntProperty(name="Fragments Pushed")
     effort_dv: FloatProperty(name="Added Velocity", unit="VELOCITY")
     rebake_max_deviation_m: FloatProperty(name="Re-simulation Deviation", unit="LENGTH")
+    cameras: IntProperty(name="Cameras Followed", default=1)
+    cuts: IntProperty(name="Camera Cuts Followed")
 
 
 class CAMDODGE_PG_scene(bpy.types.PropertyGroup):
