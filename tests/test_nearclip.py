@@ -8,8 +8,9 @@ import pytest
 from camdodge_addon.core import control, shortfall
 from camdodge_addon.core.camera import CameraModel
 from camdodge_addon.core.nearclip import clip_box_prospect, escape_acceleration, near_clip_box
-from camdodge_addon.core.prospect import ProspectTracker, collision_prospect
+from camdodge_addon.core.prospect import collision_prospect
 from camdodge_addon.core.steering import steering_forces
+from camdodge_addon.core.tracker import ProspectTracker
 
 # Camera at the origin looking along world +Y, up = world +Z, right = world +X.
 LOOK_ALONG_Y = np.array(

@@ -20,10 +20,12 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from . import cuts
 from .extent import REST_TOLERANCE_M, at_rest, lowest_depths
 from .nearclip import NearClipBox, clip_box_prospect, escape_acceleration, near_clip_box
-from .prospect import ProspectTracker, collision_prospect, ground_time
+from .prospect import collision_prospect, ground_time
 from .steering import steering_forces
+from .tracker import ProspectTracker
 
 # Fragments whose lowest point is this close to the ground touch it (metres).
 GROUND_TOLERANCE_M = REST_TOLERANCE_M
@@ -182,14 +184,17 @@ class ControlStep:
 
     def candidates(
         self, positions, velocities, camera_position, horizon, camera_path=None, *,
-        linear=None, free=None, camera=None,
+        linear=None, free=None, camera=None, windows=None,
     ):  # fmt: skip
         """(candidate (N,) bool, tau_c (N,) s) for the state at one step.
 
         ``linear`` (N,3,3): the fragments' world matrices without translation, for their
         real lowest points; ``free`` (N,) bool: fragments already moving freely (others,
         still animated, are neither tested nor dropped); ``camera``: the CameraModel now,
-        for its near-clip box (None: the protected sphere only).
+        for its near-clip box (None: the protected sphere only). ``windows``: camera
+        cuts, the prospect per camera window (``core.cuts.prospect_views``);
+        ``self.tracker.window`` then says whose window each candidate enters first (the
+        near-clip box is the camera's active now, window 0).
         """
         s = self.settings
         depths = extents(s, linear)
@@ -201,7 +206,7 @@ class ControlStep:
         if free is not None:
             tested &= free
         sphere, tau_sphere = self._sphere_candidates(
-            positions, velocities, camera_position, horizon, camera_path, depths, free
+            positions, velocities, camera_position, horizon, camera_path, depths, free, windows
         )
         box = s.clip_box(camera)
         in_box, tau_box = clip_candidates(s, box, positions, velocities, depths, horizon, tested)
@@ -244,10 +249,10 @@ class ControlStep:
         self.needed[idx] = np.minimum(self.needed[idx], now)
 
     def _sphere_candidates(self, positions, velocities, camera_position, horizon, camera_path,
-                           depths, free):  # fmt: skip
+                           depths, free, windows):  # fmt: skip
         s = self.settings
         mode = s.mode
-        if mode == "PATH" and camera_path is None:
+        if mode == "PATH" and camera_path is None and windows is None:
             mode = "CONE"  # the future of a camera in a user's hands is unknown
         return self.tracker.update(
             positions,
@@ -265,33 +270,42 @@ class ControlStep:
             horizon=horizon,
             camera_path=camera_path,
             path_margin_rate=s.path_margin_rate,
+            windows=windows,
         )
 
-    def push(self, positions, velocities, candidate, tau_c, camera):
-        """(N,3) accelerations (m/s^2) steering the candidates toward the nearest edge."""
+    def push(self, positions, velocities, candidate, tau_c, camera, which=None):
+        """(N,3) accelerations (m/s^2) steering the candidates toward the nearest edge.
+
+        ``camera``: a CameraModel, or (camera cuts) a list of them with ``which`` (N,) the
+        one each candidate would hit: it is pushed toward that camera's nearest edge."""
         s = self.settings
         floor = s.dt * s.tau_floor_frames
         self.floored = candidate & (np.asarray(tau_c) < floor)
-        if not candidate.any():
-            return np.zeros_like(positions)
-        steer = steering_forces(
-            positions,
-            candidate,
-            tau_c,
-            camera,
-            k=s.k,
-            masses=s.masses,
-            scale_by_mass=s.scale_by_mass,
-            cap=s.cap,
-            cap_mode=s.cap_mode,
-            use_impact_point=s.use_impact_point,
-            velocities=velocities,
-            gravity=s.gravity,
-            edge_weights=s.edge_weights,
-            min_tau=floor,
-            at_least=CLIP_ESCAPE_FACTOR * self.clip_escape,
-        )
-        return steer.forces / np.asarray(s.masses, dtype=float)[:, None]
+        forces = np.zeros_like(positions, dtype=float)
+        cameras = [camera] if which is None else camera
+        which = np.zeros(len(candidate), dtype=int) if which is None else np.asarray(which)
+        for number, model in enumerate(cameras):
+            chosen = candidate & (which == number)
+            if not chosen.any():
+                continue
+            forces += steering_forces(
+                positions,
+                chosen,
+                tau_c,
+                model,
+                k=s.k,
+                masses=s.masses,
+                scale_by_mass=s.scale_by_mass,
+                cap=s.cap,
+                cap_mode=s.cap_mode,
+                use_impact_point=s.use_impact_point,
+                velocities=velocities,
+                gravity=s.gravity,
+                edge_weights=s.edge_weights,
+                min_tau=floor,
+                at_least=CLIP_ESCAPE_FACTOR * self.clip_escape,
+            ).forces
+        return forces / np.asarray(s.masses, dtype=float)[:, None]
 
 
 def danger_set(
@@ -308,9 +322,12 @@ def danger_set(
     near-clip box (its margin widened as the radius); None: the protected sphere only.
     ``first_free``: index of each fragment's first frame after a free step (one for all
     or (N,)); before it a body is still animated, so resting on a ledge before its
-    launch is not landing.
+    launch is not landing. ``cam_positions``: (F,3), or (K,F,3) for the cameras of a shot
+    with cuts: each is screened at every frame, active then or not.
     """
     wide = _widened(settings, radius_factor, speed_factor)
+    cam_positions = np.asarray(cam_positions, dtype=float)
+    stack = cam_positions if cam_positions.ndim == 3 else cam_positions[None]
     count = positions.shape[1]
     first_free = np.broadcast_to(np.asarray(first_free), (count,))
     danger = np.zeros(count, dtype=bool)
@@ -326,20 +343,21 @@ def danger_set(
         box = wide.clip_box(None if cam_models is None else cam_models[i])
         danger |= clip_candidates(wide, box, positions[i], velocities, depths, horizon,
                                   ~grounded)[0]  # fmt: skip
-        candidate, _ = collision_prospect(
-            positions[i],
-            velocities,
-            cam_positions[i],
-            camera_speed=wide.camera_speed,
-            gravity=wide.gravity,
-            ground_z=wide.ground_z,
-            safety_radius=wide.safety_radius,
-            fragment_radius=wide.radii,
-            fragment_extent=depths,
-            mode=wide.mode,
-            horizon=horizon,
-        )
-        danger |= candidate & ~grounded
+        for track in stack:
+            candidate, _ = collision_prospect(
+                positions[i],
+                velocities,
+                track[i],
+                camera_speed=wide.camera_speed,
+                gravity=wide.gravity,
+                ground_z=wide.ground_z,
+                safety_radius=wide.safety_radius,
+                fragment_radius=wide.radii,
+                fragment_extent=depths,
+                mode=wide.mode,
+                horizon=horizon,
+            )
+            danger |= candidate & ~grounded
     return danger
 
 
@@ -374,31 +392,34 @@ def launch_danger_set(
     collisions are missed; the dodge finds them as candidates without motors and runs the
     pass again with motors for them. ``linear`` (N,3,3): their world matrices without
     translation (real lowest points); None: the centres. ``camera``: the CameraModel then,
-    for the near-clip box.
+    for the near-clip box. ``camera_position``: (3,), or (K,3) for every camera of a shot
+    with cuts (any may be met).
     """
     wide = _widened(settings, radius_factor, speed_factor)
     depths = extents(wide, linear)
     box = wide.clip_box(camera)
-    in_box, _ = clip_candidates(wide, box, positions, velocities, depths, horizon, True)
-    candidate, _ = collision_prospect(
-        positions,
-        velocities,
-        camera_position,
-        camera_speed=wide.camera_speed,
-        gravity=wide.gravity,
-        ground_z=wide.ground_z,
-        safety_radius=wide.safety_radius,
-        fragment_radius=wide.radii,
-        fragment_extent=depths,
-        mode=wide.mode,
-        horizon=horizon,
-    )
-    return candidate | in_box
+    danger, _ = clip_candidates(wide, box, positions, velocities, depths, horizon, True)
+    for position in np.atleast_2d(np.asarray(camera_position, dtype=float)):
+        candidate, _ = collision_prospect(
+            positions,
+            velocities,
+            position,
+            camera_speed=wide.camera_speed,
+            gravity=wide.gravity,
+            ground_z=wide.ground_z,
+            safety_radius=wide.safety_radius,
+            fragment_radius=wide.radii,
+            fragment_extent=depths,
+            mode=wide.mode,
+            horizon=horizon,
+        )
+        danger |= candidate
+    return danger
 
 
 def replay_candidates(
     positions, cam_positions, delta_v, settings, fps, substeps, first_free, linear=None,
-    cam_models=None,
+    cam_models=None, active=None,
 ):  # fmt: skip
     """Candidates per frame as the controller's prediction sees the trajectories (F,N,3).
 
@@ -409,6 +430,8 @@ def replay_candidates(
     ``linear`` (F,N,3,3): world matrices without translation (real lowest points).
     ``cam_models``: the CameraModel per frame (the near-clip box). Returns the counts per
     frame and the ControlStep (its ``needed`` and ``inside_at_start``).
+    Camera cuts: ``cam_positions`` (K,F,3) every camera's track and ``active`` (F,) the
+    active one, predicted per camera window as the controller does (``core.cuts``).
     """
     frames = len(positions)
     step = ControlStep(settings, positions.shape[1])
@@ -424,11 +447,18 @@ def replay_candidates(
             substeps=substeps,
             pushes=delta_v[i] / dt,
         )
-        camera = cam_positions[i]
+        windows = None
+        if active is not None:
+            camera = cam_positions[active[i], i]
+            path = settings.mode == "PATH"
+            windows = cuts.prospect_views(active, i, dt, cam_positions, path=path)[1]
+        else:
+            camera = cam_positions[i]
         candidate, _ = step.candidates(
             positions[i], velocities, camera, max((frames - 1 - i) * dt, dt),
             linear=None if linear is None else linear[i], free=first_free <= i,
             camera=None if cam_models is None else cam_models[i],
+            windows=windows,
         )  # fmt: skip
         history[i] = int(candidate.sum())
     return history, step

@@ -369,6 +369,7 @@ def collision_prospect(
     horizon=None,
     camera_path=None,
     path_margin_rate=None,
+    window=None,
 ):
     """Which fragments can meet the camera before they land, and when.
 
@@ -395,6 +396,9 @@ def collision_prospect(
             before the first and after the last sample. A path starting after now gets the
             current camera_position prepended at tau = 0.
         path_margin_rate: PATH margin growth (m/s); None = DEFAULT_PATH_MARGIN_RATE_MPS.
+        window: (start_s, end_s) or None: the camera counts only from start to end seconds
+            from now (a camera cut, ``core.cuts``); ``camera_position`` is then where it is
+            at ``start``, and the CONE and SPHERE reach grows from there, V_cam*(tau-start).
 
     Returns (candidate, tau_c): (N,) bool and (N,) float64 seconds from now, the earliest
     entry time (0 for a fragment already inside, +inf for non-candidates).
@@ -421,6 +425,12 @@ def collision_prospect(
         path_times, path_points = _camera_path(camera_path, camera_position)
         margin = DEFAULT_PATH_MARGIN_RATE_MPS if path_margin_rate is None else path_margin_rate
         margin = _finite_scalar("path_margin_rate", margin, minimum=0.0)
+    start, end = 0.0, np.inf
+    if window is not None:
+        start, end = (_finite_scalar("window start", window[0], minimum=0.0),
+                      float(window[1]))  # fmt: skip
+        if not end >= start:
+            raise CamDodgeError(f"window must be (start, end) with end >= start, got {window}")
     if np.linalg.norm(gravity) < ZERO_GRAVITY_MPS2:
         gravity = np.zeros(3)
 
@@ -433,12 +443,13 @@ def collision_prospect(
         sub_radius = radius if np.isscalar(radius) or rows is None else radius[rows]
         if rows is None:
             rows = slice(None)
+        tau_end = np.minimum(tau_ground, end)
         if mode == "PATH":
             return _path_prospect(positions[rows], velocities[rows], gravity, sub_radius,
-                                  tau_ground, path_times, path_points, margin)  # fmt: skip
+                                  tau_end, path_times, path_points, margin, start)  # fmt: skip
         return _reach_prospect(
             position_t[:, rows], velocity_t[:, rows], camera_position, gravity, sub_radius,
-            tau_ground, camera_speed, cone=(mode == "CONE"),
+            tau_end, camera_speed, cone=(mode == "CONE"), start=start,
         )  # fmt: skip
 
     if field is None:
@@ -462,8 +473,11 @@ def collision_prospect(
     return np.isfinite(tau_c), tau_c
 
 
-def _reach_prospect(position_t, velocity_t, camera, gravity, radius, tau_ground, speed, cone):
-    """tau_c for the SPHERE or CONE reach region of a camera at ``camera`` (rows (3, N) in)."""
+def _reach_prospect(
+    position_t, velocity_t, camera, gravity, radius, tau_ground, speed, cone, start=0.0
+):
+    """tau_c for the SPHERE or CONE reach region of a camera at ``camera`` (rows (3, N) in),
+    searched over [start, tau_ground]; the reach grows from ``start``."""
     offset_t = position_t - camera[:, None]
     # einsum over contiguous component rows: the fastest dot products numpy offers here.
     a0 = np.einsum("ij,ij->j", offset_t, offset_t)  # |D|^2, becomes a0 below
@@ -473,16 +487,21 @@ def _reach_prospect(position_t, velocity_t, camera, gravity, radius, tau_ground,
     a2 += np.einsum("i,ij->j", gravity, offset_t)
     a4 = 0.25 * float(gravity @ gravity)
     if cone:
+        # (V (tau - start) + r)^2 = (V tau + r')^2 with r' = r - V start; V tau + r' stays
+        # positive over the window, so the squared test is exact.
+        radius = radius - speed * start
         a2 -= speed * speed
         a1 -= speed * radius
         a0 -= radius * radius
     else:
-        a0 -= (speed * tau_ground + radius) ** 2
+        a0 -= (speed * (tau_ground - start) + radius) ** 2
     a1 *= 2.0
-    return earliest_entry(a4, a3, a2, a1, a0, 0.0, tau_ground)
+    return earliest_entry(a4, a3, a2, a1, a0, start, tau_ground)
 
 
-def _path_prospect(positions, velocities, gravity, radius, tau_ground, times, points, margin):
+def _path_prospect(
+    positions, velocities, gravity, radius, tau_ground, times, points, margin, start=0.0
+):
     """tau_c against a piecewise-linear camera path: one quartic per fragment and segment."""
     n = positions.shape[0]
     # Segment j covers [times[j], times[j+1]] (the last one holds its point for ever).
@@ -496,7 +515,7 @@ def _path_prospect(positions, velocities, gravity, radius, tau_ground, times, po
     offset = positions[:, None, :] - seg_anchor[None, :, :]  # (N, S, 3)
     rel_velocity = velocities[:, None, :] - seg_velocity[None, :, :]
     radius = np.broadcast_to(radius, (n,))[:, None]
-    lo = np.broadcast_to(np.maximum(seg_start, 0.0)[None, :], offset.shape[:2])
+    lo = np.broadcast_to(np.maximum(seg_start, start)[None, :], offset.shape[:2])
     hi = np.minimum(seg_end[None, :], tau_ground[:, None])
     dd = np.einsum("nsk,nsk->ns", offset, offset)
     uu = np.einsum("nsk,nsk->ns", rel_velocity, rel_velocity)
@@ -512,96 +531,3 @@ def _path_prospect(positions, velocities, gravity, radius, tau_ground, times, po
     ]
     tau = earliest_entry(a4, *flat).reshape(shape)
     return tau.min(axis=1) if shape[1] else np.full(n, np.inf)
-
-
-def touching_ground(positions, *, ground_z, fragment_radius=0.0, tolerance=1e-3):
-    """(N,) bool: the fragment's lowest point (centre z - radius, m) is within ``tolerance`` m
-    of the ground plane or below it. A helper for ProspectTracker's ``grounded`` mask."""
-    positions = _finite_array("positions", positions, (3,))
-    return positions[:, 2] - fragment_radius - ground_z <= tolerance
-
-
-class ProspectTracker:
-    """The paper's bookkeeping of collision candidates over the control steps of one shot.
-
-    ``tracker = ProspectTracker(n)``, then per control step
-    ``candidate, tau_c = tracker.update(positions, velocities, camera_position, grounded=mask,
-    camera_speed=..., gravity=..., ...)`` with the keyword arguments of collision_prospect.
-
-    The first update tests every fragment. Afterwards, with ``paper_bookkeeping=True`` only
-    the previous step's candidates are re-tested (the paper: the count can only fall); by
-    default every airborne fragment is re-tested, because collisions between fragments change
-    their paths. A fragment whose ``grounded`` entry was True once is dropped for good.
-    ``history`` lists the candidate count of each update (the paper's Fig. 7).
-    """
-
-    def __init__(self, n, *, paper_bookkeeping=False):
-        n = int(n)
-        if n < 0:
-            raise CamDodgeError(f"fragment count must be >= 0, got {n}")
-        self.n = n
-        self.paper_bookkeeping = bool(paper_bookkeeping)
-        self.reset()
-
-    def reset(self):
-        """Forget everything: the next update tests all fragments again."""
-        self.grounded = np.zeros(self.n, dtype=bool)
-        self.candidate = np.zeros(self.n, dtype=bool)
-        self.tau_c = np.full(self.n, np.inf)
-        self.history = []
-
-    def tested_mask(self):
-        """(N,) bool: the fragments the next update will test (before its grounded mask)."""
-        mask = ~self.grounded
-        if self.paper_bookkeeping and self.history:
-            mask &= self.candidate
-        return mask
-
-    def include(self, candidate, tau_c):
-        """Add the candidates (N,) bool, entry times (N,) s of another protected region
-        (the near-clip box) to the last update's, its count in ``history`` too."""
-        self.candidate = self.candidate | candidate
-        self.tau_c = np.minimum(self.tau_c, tau_c)
-        if self.history:
-            self.history[-1] = int(np.count_nonzero(self.candidate))
-
-    def update(
-        self, positions, velocities, camera_position, grounded=None, skip=None, **prospect_kwargs
-    ):
-        """Test the fragments still in play; returns (candidate (N,) bool, tau_c (N,) s).
-
-        ``grounded`` drops fragments for good; ``skip`` (N,) leaves some out of this step
-        only (still animated, not yet free)."""
-        positions = _finite_array("positions", positions, (3,), n=self.n)
-        velocities = _finite_array("velocities", velocities, (3,), n=self.n)
-        if grounded is not None:
-            grounded = np.asarray(grounded, dtype=bool)
-            if grounded.shape != (self.n,):
-                raise CamDodgeError(f"grounded must have shape ({self.n},), got {grounded.shape}")
-        tested = self.tested_mask()
-        if grounded is not None:
-            tested &= ~grounded
-        if skip is not None:
-            tested &= ~np.asarray(skip, dtype=bool)
-        idx = np.flatnonzero(tested)
-        radius = prospect_kwargs.pop("fragment_radius", 0.0)
-        radius = _per_fragment("fragment_radius", radius, self.n, minimum=0.0)
-        if not np.isscalar(radius):
-            radius = radius[idx]
-        extent = _per_fragment("fragment_extent", prospect_kwargs.pop("fragment_extent", 0.0),
-                               self.n)  # fmt: skip
-        if not np.isscalar(extent):
-            extent = extent[idx]
-        sub_candidate, sub_tau = collision_prospect(
-            positions[idx], velocities[idx], camera_position, fragment_radius=radius,
-            fragment_extent=extent, **prospect_kwargs,
-        )  # fmt: skip
-        # Commit state only after the prospect succeeded (bad kwargs leave the tracker as it was).
-        if grounded is not None:
-            self.grounded |= grounded
-        self.candidate = np.zeros(self.n, dtype=bool)
-        self.tau_c = np.full(self.n, np.inf)
-        self.candidate[idx] = sub_candidate
-        self.tau_c[idx] = sub_tau
-        self.history.append(int(np.count_nonzero(self.candidate)))
-        return self.candidate.copy(), self.tau_c.copy()

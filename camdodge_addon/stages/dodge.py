@@ -16,8 +16,8 @@ import numpy as np
 from .. import session, tags
 from ..blender import fields, motors, world
 from ..blender.journal import Journal
-from ..blender.shot import CameraTrack, Shot, chosen_objects, read_states, shot_fragments
-from ..core import control, metrics, shortfall
+from ..blender.shot import Shot, chosen_objects, read_states, shot_fragments
+from ..core import control, shortfall
 from ..settings import DodgeOptions
 from .controller import Controller
 from .live import launch_velocities, stop_live
@@ -60,27 +60,29 @@ class DodgeResult:
     unavoided_reasons: dict = dataclasses.field(default_factory=dict)
     unavoided_needed_max_mps2: float | None = None  # the largest need above the cap
     unavoided_cap_mps2: float | None = None  # and that cap
+    cameras: int = 1  # cameras followed (timeline markers' camera cuts)
+    cuts: int = 0  # camera cuts in the frame range
     warnings: list = dataclasses.field(default_factory=list)
 
     def to_dict(self):
         return dataclasses.asdict(self)
 
 
-def shot_metrics(positions, radii, cam_positions, cam_matrices, geometry, protect_radius):
-    """(hits, clip intrusions, (N,) bool: the fragments doing either)."""
-    hits, _ = metrics.camera_hits(positions, radii, cam_positions, protect_radius)
-    clip, _ = metrics.clip_intrusions(positions, radii, cam_matrices, geometry)
+def shot_metrics(positions, radii, track, protect_radius):
+    """(hits, near-clip intrusions, (N,) bool: the fragments doing either) against the
+    camera active at each frame."""
+    hits, _ = track.hits(positions, radii, protect_radius)
+    clip, _ = track.clip_intrusions(positions, radii)
     return int(hits.sum()), int(clip.sum()), hits | clip
 
 
 def _baked_states(shot, progress):
     """Bake (a true simulation); returns (seconds, centres (F,N,3), linear parts (F,N,3,3)
-    at the shot's frames, the camera over them as the bake showed it or None)."""
+    at the shot's frames); the shot's camera track is taken from the bake's recording."""
     baked = world.bake(shot.scene, progress=progress)
     centres, linear = read_states(shot, recording=baked.recording)
-    models = baked.recording.camera_models_at(shot.camera, shot.frames)
-    track = None if models is None else CameraTrack.from_models(models)
-    return baked.seconds, centres, linear, track
+    shot.track_from(baked.recording)
+    return baked.seconds, centres, linear
 
 
 # What dodge_steps yields before each stage (the modal operator's progress).
@@ -146,25 +148,20 @@ def dodge_steps(scene=None, *, camera=None, objects=None, progress=True, **setti
         if was_baked and not had_dodge:
             recording = world.last_bake(scene)
             plain, plain_linear = read_states(shot, recording=recording)
-            models = (
-                None if recording is None else recording.camera_models_at(shot.camera, shot.frames)
-            )
-            if models is not None:
-                shot.track = CameraTrack.from_models(models)
+            shot.track_from(recording)
         elif launch is None:
-            result.plain_bake_seconds, plain, plain_linear, track = _baked_states(shot, progress)
-            shot.track = track or shot.track
+            result.plain_bake_seconds, plain, plain_linear = _baked_states(shot, progress)
         yield DODGE_STEPS[1]
         track = shot.track
         camera_speed = options.resolve_camera_speed(shot.measured_camera_speed())
         result.camera_speed = camera_speed
+        result.cameras, result.cuts = track.camera_count, track.cut_count
         step_settings = shot.step_settings(options, camera_speed)
         danger = _danger(shot, options, step_settings, plain, plain_linear, launch)
         if plain is not None:
             result.hits_before, result.clip_before, _ = shot_metrics(
-                plain, shot.radii, track.positions, track.matrices, track.geometry,
-                options.safety_radius,
-            )  # fmt: skip
+                plain, shot.radii, track, options.safety_radius
+            )
             start = plain[0]
         else:  # no plain bake was needed: the "before" is not measured
             result.hits_before = result.clip_before = None
@@ -184,7 +181,7 @@ def dodge_steps(scene=None, *, camera=None, objects=None, progress=True, **setti
                 controller = _arm(shot, danger, options, camera_speed, track)
             session.attach(scene, controller)
             try:
-                seconds, controlled, _, _ = _baked_states(shot, progress)
+                seconds, controlled, _ = _baked_states(shot, progress)
             finally:
                 session.detach(scene)
             result.control_seconds += seconds
@@ -206,13 +203,12 @@ def dodge_steps(scene=None, *, camera=None, objects=None, progress=True, **setti
         if options.verify or options.actuator == "FIELDS":
             yield DODGE_STEPS[3]
             # What the re-simulation showed, checked against what the steered pass showed.
-            result.verify_seconds, rebaked, _, _ = _baked_states(shot, progress)
+            result.verify_seconds, rebaked, _ = _baked_states(shot, progress)
             result.rebake_max_deviation_m = float(np.abs(rebaked - controlled).max())
             controlled = rebaked
         result.hits_after, result.clip_after, failed = shot_metrics(
-            controlled, shot.radii, track.positions, track.matrices, track.geometry,
-            options.safety_radius,
-        )  # fmt: skip
+            controlled, shot.radii, track, options.safety_radius
+        )
         _note_unavoided(result, controller.unavoided(failed))
         history = [controller.candidates_per_frame.get(int(f), 0) for f in shot.frames]
         result.candidates_per_frame = history
@@ -245,14 +241,15 @@ def _danger(shot, options, step_settings, plain, plain_linear, launch):
         return np.ones(count, dtype=bool)
     factors = dict(radius_factor=DANGER_RADIUS_FACTOR, speed_factor=DANGER_SPEED_FACTOR)
     if launch is None:
+        cameras = shot.track.stacked_positions()  # every camera followed, active or not
         return control.danger_set(
-            plain, shot.track.positions, step_settings, shot.fps, shot.substeps, **factors,
+            plain, cameras, step_settings, shot.fps, shot.substeps, **factors,
             linear=plain_linear, cam_models=shot.track.models, first_free=shot.first_free(),
         )  # fmt: skip
     positions, velocities = launch  # at the blast frame + 1, from the hand-off keys
     index = int(np.clip(shot.blast_frame + 1 - shot.frames[0], 0, len(shot.frames) - 1))
     horizon = max((shot.frames[-1] - shot.frames[index]) / shot.fps, 1.0 / shot.fps)
-    camera = shot.track.positions[index]
+    camera = shot.track.stacked_positions()[:, index]
     return control.launch_danger_set(
         positions, velocities, camera, step_settings, horizon, **factors,
         camera=shot.track.models[index],
@@ -264,7 +261,8 @@ def _arm(shot, danger, options, camera_speed, track):
     bank = fields.bank_class(options.actuator).create(
         shot.scene,
         [f for f, d in zip(shot.fragments, danger, strict=True) if d],
-        control.push_axes(track.matrices),
+        # Pushes follow every camera followed: the one active now or one cut to later.
+        control.push_axes(np.concatenate([v.matrices for v in track.views or [track]])),
     )
     return Controller(
         shot, bank, options, camera_speed=camera_speed, camera_path=(shot.frames, track.positions)
@@ -300,6 +298,7 @@ def _store_results(scene, result):
         "needed_max_mps2": result.unavoided_needed_max_mps2,
         "cap_mps2": result.unavoided_cap_mps2,
     })  # fmt: skip
+    out.cameras, out.cuts = result.cameras, result.cuts
     out.effort_dv = result.effort_dv
     dev = result.rebake_max_deviation_m
     out.rebake_max_deviation_m = dev if np.isfinite(dev) else -1.0

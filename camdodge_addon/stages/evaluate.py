@@ -8,7 +8,7 @@ import bpy
 import numpy as np
 
 from ..blender import compat, fields, motors, world
-from ..blender.shot import CameraTrack, Shot, chosen_objects, read_states
+from ..blender.shot import Shot, chosen_objects, read_states
 from ..core import control, metrics, shortfall
 from ..errors import CamDodgeError
 from ..settings import DodgeOptions
@@ -67,8 +67,8 @@ def _unavoided(scene, shot, positions, options, step_settings, replay):
         return dict.fromkeys(("unavoided", "unavoided_reasons", "unavoided_needed_max_mps2",
                               "unavoided_why"))  # fmt: skip
     track = shot.track
-    hits, _ = metrics.camera_hits(positions, shot.radii, track.positions, options.safety_radius)
-    clip, _ = metrics.clip_intrusions(positions, shot.radii, track.matrices, track.geometry)
+    hits, _ = track.hits(positions, shot.radii, options.safety_radius)
+    clip, _ = track.clip_intrusions(positions, shot.radii)
     steered = {f.name for f in bank.fragments}
     has_motor = np.array([f.name in steered for f in shot.fragments])
     s = step_settings
@@ -113,7 +113,10 @@ def evaluate(scene=None, *, camera=None, objects=None, plain_positions=None, **s
     frames, hits, clip_intrusions, candidates_per_frame, touched, effort_dv,
     nearest_edge_share, pile_up_max, untouched_drift_max_m, steered_exits, camera_speed,
     and on a dodged shot what could not be avoided and why (unavoided, unavoided_reasons,
-    unavoided_needed_max_mps2, unavoided_why; ``core.shortfall``).
+    unavoided_needed_max_mps2, unavoided_why; ``core.shortfall``), cameras and cuts
+    (camera cuts followed from the timeline markers: hits and near-clip intrusions
+    count against the camera active at each frame; ``camera=`` measures against that
+    camera alone).
     """
     scene = scene or bpy.context.scene
     options = DodgeOptions.from_group(scene.camdodge.dodge, **settings)
@@ -134,9 +137,7 @@ def evaluate(scene=None, *, camera=None, objects=None, plain_positions=None, **s
     # This session's recording of the cached bake, when the cache still holds it: the bodies
     # and the camera without reading the cache back frame by frame.
     recording = world.last_bake(scene)
-    models = None if recording is None else recording.camera_models_at(shot.camera, shot.frames)
-    if models is not None:
-        shot.track = CameraTrack.from_models(models)
+    shot.track_from(recording)
     positions, linear = read_states(shot, recording=recording)
     track = shot.track
     delta_v = keyed_delta_v(scene, shot.fragments, shot.frames, positions)
@@ -150,11 +151,18 @@ def evaluate(scene=None, *, camera=None, objects=None, plain_positions=None, **s
         delta_v=delta_v,
         plain_positions=plain_positions,
     )
+    if track.active is not None:  # camera cuts: against the camera active at each frame
+        hit, first_hit = track.hits(positions, shot.radii, options.safety_radius)
+        summary["hits"] = int(hit.sum())
+        summary["first_hit_frame"] = int(first_hit[hit].min()) if hit.any() else None
+        summary["clip_intrusions"] = int(track.clip_intrusions(positions, shot.radii)[0].sum())
+        summary["camera_max_speed_mps"] = track.top_speed(shot.fps)
+    summary["cameras"], summary["cuts"] = track.camera_count, track.cut_count
     camera_speed = options.resolve_camera_speed(summary["camera_max_speed_mps"])
     step_settings = shot.step_settings(options, camera_speed)
     summary["candidates_per_frame"], replay = control.replay_candidates(
         positions,
-        track.positions,
+        track.positions if track.active is None else track.stacked_positions(),
         delta_v,
         step_settings,
         shot.fps,
@@ -162,6 +170,7 @@ def evaluate(scene=None, *, camera=None, objects=None, plain_positions=None, **s
         first_free=shot.first_free(),
         linear=linear,
         cam_models=track.models,
+        active=track.active,
     )
     summary.update(_unavoided(scene, shot, positions, options, step_settings, replay))
     summary["camera_speed"] = camera_speed
