@@ -254,6 +254,19 @@ def build_cut_shot():
     return scene, first + second, (camera_a, camera_b)
 
 
+def build_low_camera_shot(velocity=(0.0, -6.0, 0.8)):
+    """A camera 30 cm over the floor and 27 cubes sitting on it 3 m ahead, thrown low at it
+    (an animated-to-dynamic hand-off): the debris skims and slides into the lens."""
+    scene = setup_scene()
+    add_floor()
+    cubes = add_cubes(n=3, center=(0.0, 3.0, 0.25))
+    make_active(cubes)
+    add_camera(location=(0.0, 0.0, 0.3))
+    hand_off(cubes, velocity)
+    setup_scene()
+    return scene, cubes
+
+
 def build_user_shot(kind="field", camera=None, strength=2500.0, **options):
     """One of the artist's shots: ``field`` (64 cubes, a keyed force field of ``strength``),
     ``handoff`` (the cubes animated, then dynamic at a keyed frame). ``camera``: add_camera's

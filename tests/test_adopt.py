@@ -8,7 +8,7 @@ back exactly the plain bake.
 
 import numpy as np
 import pytest
-from helpers_adopt import build_user_shot
+from helpers_adopt import build_low_camera_shot, build_user_shot
 from test_round_trips import BakeWatch, true_resimulation
 
 TOLERANCE_M = 1e-4
@@ -118,6 +118,17 @@ def test_an_artists_shot_is_dodged_and_cleared_exactly(scene, kind):
     scene, debris = build_user_shot(kind)
     plain, result = _dodge_and_check(scene, debris)
     print(f"{kind}: hits {result.hits_before} -> {result.hits_after}, clip "
+          f"{result.clip_before} -> {result.clip_after}, pushed {result.touched}")  # fmt: skip
+
+
+@pytest.mark.parametrize("velocity", [(0.0, -6.0, 0.8), (0.0, -5.0, 0.5)])
+def test_a_low_camera_is_dodged_with_the_debris_skimming_the_floor(scene, velocity):
+    """30 cm over the floor: debris sliding on after it lands is predicted (core.slide), and
+    no push drives it down into the floor under the lens (steering.ground_blocked)."""
+    scene, debris = build_low_camera_shot(velocity)
+    plain, result = _dodge_and_check(scene, debris)
+    assert result.unavoided == 0
+    print(f"low camera {velocity}: hits {result.hits_before} -> {result.hits_after}, clip "
           f"{result.clip_before} -> {result.clip_after}, pushed {result.touched}")  # fmt: skip
 
 

@@ -381,3 +381,26 @@ def test_bad_input_raises_value_error(change, message):
 def test_empty_input():
     candidate, tau = collision_prospect(np.zeros((0, 3)), np.zeros((0, 3)), CAMERA, **KW)
     assert candidate.shape == (0,) and tau.shape == (0,)
+
+
+def test_debris_sliding_on_after_landing_is_predicted_until_friction_stops_it():
+    """Skimming at 6 m/s toward a camera 30 cm over the floor, 3 m away: its flight lands
+    at once, the slide reaches the lens unless friction stops it first (v^2 / 2a)."""
+    skim = dict(
+        camera_speed=0.0, gravity=[0.0, 0.0, -9.81], ground_z=0.0, safety_radius=0.35,
+        fragment_radius=0.1, fragment_extent=0.1, mode="CONE", horizon=2.0,
+    )  # fmt: skip
+    state = ([[0.0, 3.0, 0.1]], [[0.0, -6.0, 0.0]], [0.0, 0.0, 0.3])
+    assert not collision_prospect(*state, **skim)[0][0]  # landed: harmless without a slide
+    # It enters 0.403 m short of the lens (0.45 m from it, 0.2 m below): 2.597 m of slide
+    # at 6 m/s, reached if a <= 36 / (2 * 2.597) = 6.93 m/s^2, at 0.4798 s with a = 2.45.
+    hit, tau = collision_prospect(*state, slide_deceleration=2.45, **skim)
+    assert hit[0]
+    # the sample before the entry: early by at most one sample (0.11 m, 0.02 s here)
+    assert 0.4798 - 0.025 < tau[0] <= 0.4798
+    stopped, _ = collision_prospect(*state, slide_deceleration=7.5, **skim)
+    assert not stopped[0]
+    # a slide heading away is never a candidate
+    away, _ = collision_prospect([[0.0, 3.0, 0.1]], [[0.0, 6.0, 0.0]], [0.0, 0.0, 0.3],
+                                 slide_deceleration=0.0, **skim)  # fmt: skip
+    assert not away[0]

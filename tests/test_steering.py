@@ -225,3 +225,23 @@ def test_control_step_floor_of_tau_and_what_was_pushed_at_it():
         assert step.floored.tolist() == [False, False, False, True]
     np.testing.assert_allclose(pushes[1.0], [6.0, 1.5, 0.0, 72.0])
     np.testing.assert_allclose(pushes[2.0], [6.0, 1.5, 0.0, 36.0])
+
+
+def test_a_low_camera_blocks_the_edge_into_the_floor():
+    """With no room under the protected sphere, a fragment just below the view axis leaves
+    through a side or the top, never down into the ground; with room it goes down."""
+    from camdodge_addon.core.steering import ground_blocked
+
+    low = LOOK_ALONG_Y.copy()
+    low[2, 3] = 0.3
+    camera = globals()["camera"](matrix_world=low)
+    below_axis = np.array([[0.0, 3.0, 0.25]])  # nearest edge: the bottom one
+    free = steering_forces(below_axis, [True], [0.5], camera, k=1.0)
+    assert free.edge[0] == 3 and free.forces[0, 2] < 0
+    blocked = ground_blocked(camera, [0.13], room_below=0.3 - 0.35)
+    assert blocked.tolist() == [[False, False, False, True]]
+    steered = steering_forces(below_axis, [True], [0.5], camera, k=1.0, blocked=blocked)
+    assert steered.edge[0] != 3 and steered.forces[0, 2] >= 0.0
+    np.testing.assert_allclose(np.linalg.norm(steered.forces), np.linalg.norm(free.forces))
+    roomy = ground_blocked(camera, [0.13], room_below=2.0)
+    assert not roomy.any()

@@ -291,6 +291,9 @@ def _world_boxes_z(objects):
     return np.array(lows), np.array(highs)
 
 
+#: The share of Coulomb friction's deceleration a sliding fragment is predicted with.
+SLIDE_FRICTION_SHARE = 0.5
+
 NO_GROUND_Z = -1.0e6  # a shot with nothing under its debris: it never lands
 
 
@@ -355,6 +358,7 @@ class Shot:
     cameras: list = None
     active: np.ndarray = None
     _track: CameraTrack | None = field(default=None, repr=False)
+    _slide_deceleration: np.ndarray | None = field(default=None, repr=False)
 
     @classmethod
     def open(cls, scene, camera=None, frame_start=None, frame_end=None, objects=None):
@@ -439,7 +443,20 @@ class Shot:
             masses=self.masses,
             dt=1.0 / self.fps,
             support=self.support,
+            slide_deceleration=self.slide_deceleration(),
         )
+
+    def slide_deceleration(self):
+        """(N,) m/s^2 friction slows each fragment by while it slides on the ground: Bullet's
+        combined friction (the product of the two bodies') against the slipperiest passive
+        collider, times gravity, halved for rolling and bouncing debris (the safe side)."""
+        if self._slide_deceleration is None:
+            own = np.array([o.rigid_body.friction for o in self.fragments], dtype=float)
+            passive = colliders.passive_colliders(self.scene, self.fragments)
+            ground = min((o.rigid_body.friction for o in passive), default=1.0)
+            g = float(np.linalg.norm(self.gravity))
+            self._slide_deceleration = SLIDE_FRICTION_SHARE * own * ground * g
+        return self._slide_deceleration
 
     def track_from(self, recording):
         """Take the camera track from a bake's recording when it holds every camera."""

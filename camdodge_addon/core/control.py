@@ -22,9 +22,10 @@ import numpy as np
 
 from . import cuts
 from .extent import REST_TOLERANCE_M, at_rest, lowest_depths
+from .ground import HeightField
 from .nearclip import NearClipBox, clip_box_prospect, escape_acceleration, near_clip_box
 from .prospect import collision_prospect, ground_time
-from .steering import steering_forces
+from .steering import ground_blocked, steering_forces
 from .tracker import ProspectTracker
 
 # Fragments whose lowest point is this close to the ground touch it (metres).
@@ -103,6 +104,9 @@ class StepSettings:
     path_margin_rate: float = 0.5
     support: np.ndarray | None = None  # (N,K,3) support points about the centres, or None
     tau_floor_frames: float = 1.0  # the push is k / max(tau_c, this many frames)
+    #: (N,) m/s^2 friction's slowing of a fragment sliding on after landing (core.slide);
+    #: None: a landed fragment is harmless
+    slide_deceleration: np.ndarray | None = None
     protected_radius: float = 0.35  # the protected sphere itself (the metrics' hits)
     clip_margin: float = 0.1  # the prediction's margin around the near-clip box
 
@@ -271,6 +275,7 @@ class ControlStep:
             camera_path=camera_path,
             path_margin_rate=s.path_margin_rate,
             windows=windows,
+            slide_deceleration=s.slide_deceleration,
         )
 
     def push(self, positions, velocities, candidate, tau_c, camera, which=None):
@@ -304,8 +309,19 @@ class ControlStep:
                 edge_weights=s.edge_weights,
                 min_tau=floor,
                 at_least=CLIP_ESCAPE_FACTOR * self.clip_escape,
+                blocked=ground_blocked(model, s.radii, room_below(s, model)),
             ).forces
         return forces / np.asarray(s.masses, dtype=float)[:, None]
+
+
+def room_below(settings, camera):
+    """Metres from the bottom of the camera's protected sphere down to the ground under it
+    (the ground plane, or the colliders' top below the lens; inf over nothing)."""
+    lens = np.asarray(camera.matrix_world, dtype=float)[:3, 3]
+    ground = settings.ground_z
+    if isinstance(ground, HeightField):
+        ground = float(ground.support_height(lens[None], np.array([lens[2]]))[0])
+    return lens[2] - settings.safety_radius - ground
 
 
 def danger_set(
@@ -356,6 +372,7 @@ def danger_set(
                 fragment_extent=depths,
                 mode=wide.mode,
                 horizon=horizon,
+                slide_deceleration=wide.slide_deceleration,
             )
             danger |= candidate & ~grounded
     return danger
@@ -412,6 +429,7 @@ def launch_danger_set(
             fragment_extent=depths,
             mode=wide.mode,
             horizon=horizon,
+            slide_deceleration=wide.slide_deceleration,
         )
         danger |= candidate
     return danger

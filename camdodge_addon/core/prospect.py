@@ -18,6 +18,7 @@ import numpy as np
 
 from ..errors import CamDodgeError
 from .ground import HeightField
+from .slide import slide_entry
 
 MODES = ("SPHERE", "CONE", "PATH")
 
@@ -370,6 +371,7 @@ def collision_prospect(
     camera_path=None,
     path_margin_rate=None,
     window=None,
+    slide_deceleration=None,
 ):
     """Which fragments can meet the camera before they land, and when.
 
@@ -399,6 +401,10 @@ def collision_prospect(
         window: (start_s, end_s) or None: the camera counts only from start to end seconds
             from now (a camera cut, ``core.cuts``); ``camera_position`` is then where it is
             at ``start``, and the CONE and SPHERE reach grows from there, V_cam*(tau-start).
+        slide_deceleration: (N,) or scalar m/s^2, or None: after landing a fragment slides on
+            in a straight line, slowed by this friction, and may still meet the camera
+            (``core.slide``; the reach grows as the CONE's over the slide, PATH follows the
+            path). None: a landed fragment is harmless.
 
     Returns (candidate, tau_c): (N,) bool and (N,) float64 seconds from now, the earliest
     entry time (0 for a fragment already inside, +inf for non-candidates).
@@ -439,6 +445,9 @@ def collision_prospect(
     velocity_t = np.ascontiguousarray(velocities.T)
     radius = safety_radius + fragment_radius
 
+    def radius_rows(rows):
+        return radius if np.isscalar(radius) else radius[rows]
+
     def entry(rows, tau_ground):
         sub_radius = radius if np.isscalar(radius) or rows is None else radius[rows]
         if rows is None:
@@ -470,6 +479,31 @@ def collision_prospect(
                 positions[rows], velocities[rows], gravity, extent, tau_ground[rows]
             )
             tau_c[rows] = entry(rows, landing)
+            tau_ground[rows] = landing
+    if slide_deceleration is not None:
+        rows = np.flatnonzero(~np.isfinite(tau_c))
+        if rows.size:
+            if mode == "PATH":
+
+                def camera_at(t):  # noqa: E306
+                    return np.stack([np.interp(t, path_times, path_points[:, k]) for k in range(3)],
+                                    axis=-1)  # fmt: skip
+
+                growth = margin
+            else:
+
+                def camera_at(t):  # noqa: E306
+                    return camera_position
+
+                growth = camera_speed
+            tau_c[rows] = slide_entry(
+                positions[rows], velocities[rows], gravity, tau_ground[rows],
+                DEFAULT_HORIZON_S if horizon is None else horizon, camera_at,
+                lambda t: growth * np.maximum(t - start, 0.0), radius_rows(rows),
+                _per_fragment("slide_deceleration", slide_deceleration, n, minimum=0.0)[rows]
+                if not np.isscalar(slide_deceleration) else slide_deceleration,
+                window=(start, end),
+            )  # fmt: skip
     return np.isfinite(tau_c), tau_c
 
 

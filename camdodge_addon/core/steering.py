@@ -40,7 +40,7 @@ def _edge_weights(edge_weights):
     return weights
 
 
-def nearest_edge(x, y, aspect, edge_weights=(1.0, 1.0, 1.0, 1.0)):
+def nearest_edge(x, y, aspect, edge_weights=(1.0, 1.0, 1.0, 1.0), blocked=None):
     """Index of the frame edge each point should leave through.
 
     x, y: (N,) normalized frame coordinates (-1..1 inside the frame, as project_to_frame).
@@ -50,6 +50,8 @@ def nearest_edge(x, y, aspect, edge_weights=(1.0, 1.0, 1.0, 1.0)):
     (right, left, top, bottom) bias the choice: a point inside picks the smallest
     distance / weight; a point already past an edge (negative distance) picks the most
     negative distance * weight, i.e. keeps going out; weight 0 disables an edge.
+    ``blocked`` (N,4) bool or None: edges a point may not leave through (the ground in the
+    way); a point with every weighted edge blocked keeps its unblocked choice.
     Returns (N,) int8: 0 right, 1 left, 2 top, 3 bottom.
     """
     weights = _edge_weights(edge_weights)
@@ -59,23 +61,45 @@ def nearest_edge(x, y, aspect, edge_weights=(1.0, 1.0, 1.0, 1.0)):
     if not (np.all(np.isfinite(aspect)) and np.all(aspect > 0)):
         raise CamDodgeError(f"aspect must be a positive number, got {aspect}")
     distances = (aspect * (1.0 - x), aspect * (1.0 + x), 1.0 - y, 1.0 + y)
-    best_score = np.full(x.shape, np.inf)
-    best = np.zeros(x.shape, dtype=np.int8)
+    scores = np.full((4,) + x.shape, np.inf)
     for index, (distance, weight) in enumerate(zip(distances, weights, strict=True)):
-        if weight == 0.0:
-            continue
-        score = np.where(distance >= 0.0, distance / weight, distance * weight)
-        better = score < best_score
-        best = np.where(better, np.int8(index), best)
-        best_score = np.where(better, score, best_score)
-    return best
+        if weight != 0.0:
+            scores[index] = np.where(distance >= 0.0, distance / weight, distance * weight)
+    return _best_open(scores, blocked)
 
 
-def _edge_behind(local, weights):
+def _best_open(scores, blocked):
+    """argmin over the edges (axis 0) of ``scores`` (4,N), skipping ``blocked`` (N,4) edges
+    of a point unless all its usable ones are."""
+    best = np.argmin(scores, axis=0).astype(np.int8)
+    if blocked is None:
+        return best
+    open_scores = np.where(np.asarray(blocked, dtype=bool).T, np.inf, scores)
+    usable = np.isfinite(open_scores).any(axis=0)
+    return np.where(usable, np.argmin(open_scores, axis=0), best).astype(np.int8)
+
+
+def _edge_behind(local, weights, blocked=None):
     """Edge for points behind the eye: the side their camera-space offset points to."""
     scores = np.stack((local[:, 0], -local[:, 0], local[:, 1], -local[:, 1])) * weights[:, None]
     scores[weights == 0.0] = -np.inf
-    return np.argmax(scores, axis=0).astype(np.int8)
+    return _best_open(-scores, blocked)
+
+
+def ground_blocked(camera, radii, room_below):
+    """(N,4) bool: the frame edges (right, left, top, bottom) whose push points into the
+    ground while there is no room under the protected sphere for the fragment to pass.
+
+    A camera low over the floor (``room_below``: metres from the bottom of its protected
+    sphere down to the ground under it) cannot be dodged underneath: debris pushed out
+    through the bottom edge is driven into the floor and slides on into the lens. An edge
+    counts as downward when its push is within 60 degrees of straight down; ``radii`` (N,)
+    the fragments' bounding radii (they need a diameter of room).
+    """
+    right, up, _ = camera_axes(camera)
+    downward = -np.stack((right, -right, up, -up))[:, 2] > 0.5  # world Z is up
+    no_room = np.asarray(room_below, dtype=np.float64) < 2.0 * np.asarray(radii, dtype=float)
+    return np.atleast_1d(no_room)[:, None] & downward[None, :]
 
 
 def steering_forces(
@@ -95,6 +119,7 @@ def steering_forces(
     edge_weights=(1.0, 1.0, 1.0, 1.0),
     min_tau=1.0 / 24.0,
     at_least=0.0,
+    blocked=None,
 ):
     """World-space steering forces for the collision candidates.
 
@@ -109,7 +134,8 @@ def steering_forces(
     (needs velocities (N,3) m/s and gravity (3,) m/s^2) instead of the current position.
     edge_weights: (right, left, top, bottom) bias, see nearest_edge. Points behind the camera
     use the side their camera-space offset points to. at_least: (N,) or scalar acceleration
-    (m/s^2) the push is raised to before the cap (the near-clip box's escape).
+    (m/s^2) the push is raised to before the cap (the near-clip box's escape). blocked:
+    (N,4) bool edges a fragment may not leave through (``ground_blocked``), or None.
     Returns SteeringResult(forces (N,3) N, edge (N,) int8, accel (N,3) m/s^2).
     """
     positions = np.asarray(positions, dtype=np.float64)
@@ -166,12 +192,13 @@ def steering_forces(
         if not np.isfinite(points).all():
             raise CamDodgeError("velocities or gravity contain NaN or infinite values")
 
+    blocked = None if blocked is None else np.asarray(blocked, dtype=bool)[idx]
     x, y, depth = project_to_frame(points, camera)
-    chosen = nearest_edge(x, y, frame_aspect(camera), weights)
+    chosen = nearest_edge(x, y, frame_aspect(camera), weights, blocked)
     behind = depth <= 0.0 if camera.type == "PERSP" else np.zeros(depth.shape, dtype=bool)
     if behind.any():
         local = world_to_camera_local(points[behind], camera)
-        chosen[behind] = _edge_behind(local, weights)
+        chosen[behind] = _edge_behind(local, weights, None if blocked is None else blocked[behind])
 
     right, up, _ = camera_axes(camera)
     directions = np.stack((right, -right, up, -up))[chosen]  # (C,3) unit vectors

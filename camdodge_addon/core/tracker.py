@@ -93,6 +93,9 @@ class ProspectTracker:
                                self.n)  # fmt: skip
         if not np.isscalar(extent):
             extent = extent[idx]
+        slide = prospect_kwargs.pop("slide_deceleration", None)
+        if slide is not None and not np.isscalar(slide):
+            slide = _per_fragment("slide_deceleration", slide, self.n, minimum=0.0)[idx]
         # One camera, or (camera cuts) one prospect per camera window, the earliest entry.
         views = windows if windows is not None else [{"camera_position": camera_position}]
         sub_tau = np.full(idx.size, np.inf)
@@ -100,7 +103,7 @@ class ProspectTracker:
         for number, view in enumerate(views):
             _, tau = collision_prospect(
                 positions[idx], velocities[idx], fragment_radius=radius,
-                fragment_extent=extent, **{**prospect_kwargs, **view},
+                fragment_extent=extent, slide_deceleration=slide, **{**prospect_kwargs, **view},
             )  # fmt: skip
             sub_window = np.where(tau < sub_tau, number, sub_window)
             sub_tau = np.minimum(sub_tau, tau)

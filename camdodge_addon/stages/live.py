@@ -93,6 +93,7 @@ def launch_danger(shot, options, camera_speed):
             fragment_radius=shot.radii,
             mode="SPHERE",
             horizon=max((end - start) / shot.fps, 1e-3),
+            slide_deceleration=shot.slide_deceleration(),
         )
         danger |= candidate
     return danger

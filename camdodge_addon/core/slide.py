@@ -1,0 +1,72 @@
+"""After landing: debris that slides on toward the camera (METHOD.md section 1).
+
+A fragment whose flight ends on the ground before it meets the camera is not harmless when
+it lands moving fast: low debris skims over the floor, and a camera a few decimetres above
+the floor is hit by what slides. From its landing, a fragment is taken to slide in a
+straight line, slowed by Coulomb friction ``deceleration`` (m/s^2) until it stops:
+
+    P(t) = P_L + u (s t - a t^2 / 2),  0 <= t <= s / a,  at rest after,
+
+with P_L and s u the landing position and horizontal velocity. Walls, bounces and rolling
+are not modelled. The path is tested at samples no farther apart than a quarter of the
+protected radius, and the entry time is the sample before the first one inside (early: the
+safe side). numpy only, vectorized over fragments and samples.
+"""
+
+import numpy as np
+
+#: Slower than this at landing (m/s): it stops where it lands.
+MIN_SLIDE_SPEED_MPS = 0.05
+#: Samples along a slide, at most.
+MAX_SAMPLES = 64
+
+
+def slide_entry(
+    positions, velocities, gravity, tau_ground, horizon, camera_at, reach, radius, deceleration,
+    window=(0.0, np.inf),
+):  # fmt: skip
+    """(N,) seconds from now to entering the camera's region while sliding, inf for none.
+
+    ``positions``/``velocities`` (N,3) now; ``tau_ground`` (N,) s to landing; ``horizon``
+    (s): no later than this; ``camera_at(t)`` -> (T,3) or (3,) where the camera is at times
+    ``t`` (T,) s; ``reach(t)`` -> (T,) m the region's growth at t (its camera-speed term);
+    ``radius`` (N,) m the protected radius plus the fragment's; ``deceleration`` (N,)
+    m/s^2 the friction's (0: slides on to the horizon); ``window`` (start, end) s: the
+    camera counts only then (a camera cut).
+    """
+    n = len(positions)
+    entry = np.full(n, np.inf)
+    land = np.asarray(tau_ground, dtype=np.float64)
+    lead = land[:, None]
+    landing = positions + velocities * lead + 0.5 * np.asarray(gravity) * lead**2
+    glide = velocities[:, :2] + np.asarray(gravity)[:2] * lead
+    speed = np.linalg.norm(glide, axis=1)
+    rows = np.flatnonzero((speed > MIN_SLIDE_SPEED_MPS) & (land < horizon))
+    if not rows.size:
+        return entry
+    speed, decel = speed[rows], np.broadcast_to(deceleration, (n,))[rows]
+    direction = glide[rows] / speed[:, None]
+    with np.errstate(divide="ignore"):
+        stop = np.where(decel > 0.0, speed / decel, np.inf)
+    length = np.minimum(stop, horizon - land[rows])  # seconds of slide to test
+    distance = speed * length - 0.5 * decel * np.minimum(length, stop) ** 2
+    spacing = 0.25 * np.broadcast_to(radius, (n,))[rows]
+    samples = int(np.clip(np.ceil((distance / spacing).max()) + 1, 2, MAX_SAMPLES))
+    t = length[:, None] * np.linspace(0.0, 1.0, samples)[None, :]  # (R,T) since landing
+    travelled = speed[:, None] * t - 0.5 * decel[:, None] * t**2
+    points = np.repeat(landing[rows, None, :], samples, axis=1)
+    points[..., :2] += direction[:, None, :] * travelled[..., None]
+    when = land[rows, None] + t  # seconds from now
+    cameras = np.asarray(camera_at(when.ravel()), dtype=np.float64).reshape(-1, 3)
+    cameras = np.broadcast_to(cameras.reshape(-1, samples, 3) if len(cameras) > 1 else cameras,
+                              points.shape)  # fmt: skip
+    gap = np.linalg.norm(points - cameras, axis=2)
+    limit = np.broadcast_to(radius, (n,))[rows, None] + np.asarray(reach(when.ravel())).reshape(
+        when.shape
+    )
+    inside = (gap <= limit) & (when >= window[0]) & (when <= window[1])
+    hit = inside.any(axis=1)
+    first = np.argmax(inside, axis=1)
+    before = np.maximum(first - 1, 0)
+    entry[rows[hit]] = when[hit, before[hit]]
+    return entry
