@@ -275,7 +275,7 @@ class ControlStep:
             camera_path=camera_path,
             path_margin_rate=s.path_margin_rate,
             windows=windows,
-            slide_deceleration=s.slide_deceleration,
+            slide_deceleration=sliding(s, camera_position),
         )
 
     def push(self, positions, velocities, candidate, tau_c, camera, which=None):
@@ -316,8 +316,10 @@ class ControlStep:
 
 def room_below(settings, camera):
     """Metres from the bottom of the camera's protected sphere down to the ground under it
-    (the ground plane, or the colliders' top below the lens; inf over nothing)."""
-    lens = np.asarray(camera.matrix_world, dtype=float)[:3, 3]
+    (the ground plane, or the colliders' top below the lens; inf over nothing).
+    ``camera``: a CameraModel or the lens position (3,)."""
+    matrix = getattr(camera, "matrix_world", None)
+    lens = np.asarray(camera if matrix is None else np.asarray(matrix)[:3, 3], dtype=float)
     ground = settings.ground_z
     if isinstance(ground, HeightField):
         ground = float(ground.support_height(lens[None], np.array([lens[2]]))[0])
@@ -372,7 +374,7 @@ def danger_set(
                 fragment_extent=depths,
                 mode=wide.mode,
                 horizon=horizon,
-                slide_deceleration=wide.slide_deceleration,
+                slide_deceleration=sliding(wide, track[i]),
             )
             danger |= candidate & ~grounded
     return danger
@@ -429,7 +431,7 @@ def launch_danger_set(
             fragment_extent=depths,
             mode=wide.mode,
             horizon=horizon,
-            slide_deceleration=wide.slide_deceleration,
+            slide_deceleration=sliding(wide, position),
         )
         danger |= candidate
     return danger
@@ -495,3 +497,19 @@ def push_axes(cam_matrices, tolerance_deg=0.5):
     right = rotations[0, :, 0] / np.linalg.norm(rotations[0, :, 0])
     up = np.cross(forward[0], right)  # exactly orthogonal even for a sheared camera matrix
     return np.array([right, -up if up @ rotations[0, :, 1] < 0 else up])
+
+
+def rooms_below(settings, cam_positions):
+    """(F,) ``room_below`` of the lens at each of ``cam_positions`` (F,3)."""
+    return np.array([room_below(settings, position) for position in cam_positions])
+
+
+def sliding(settings, camera_position):
+    """The friction each fragment slides with after landing (``core.slide``) when the
+    camera is so low that its protected sphere reaches into the ground (debris sliding on
+    the floor can enter it); None for a camera above that (landed debris is harmless)."""
+    if settings.slide_deceleration is None:
+        return None
+    if room_below(settings, camera_position) >= 0.0:
+        return None
+    return settings.slide_deceleration

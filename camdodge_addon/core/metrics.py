@@ -193,19 +193,21 @@ def _normalized(local, half_width, half_height, ortho):
     return x, y, depth
 
 
-def nearest_edge(x, y, half_width, half_height):
+def nearest_edge(x, y, half_width, half_height, blocked=None):
     """The frame edge nearest to normalized coordinates (x, y), as an EDGE_* code (int8).
 
     The steering's own measure (``core.steering.nearest_edge``): distances in the same units
     on both axes, so a wide frame's side edges are not favoured. NaN coordinates (behind a
-    perspective camera) give -1.
+    perspective camera) give -1. ``blocked`` (N,4): edges a point may not leave through
+    (into the ground under a low camera, ``core.steering.ground_blocked``).
     """
     x = np.asarray(x, dtype=np.float64)
     y = np.asarray(y, dtype=np.float64)
     aspect = np.asarray(half_width, dtype=np.float64) / np.asarray(half_height, dtype=np.float64)
     x, y, aspect = np.broadcast_arrays(x, y, aspect)
     unknown = np.isnan(x) | np.isnan(y)
-    edge = _steering_edge(np.where(unknown, 0.0, x), np.where(unknown, 0.0, y), aspect)
+    edge = _steering_edge(np.where(unknown, 0.0, x), np.where(unknown, 0.0, y), aspect,
+                          blocked=blocked)  # fmt: skip
     return np.where(unknown, np.int8(-1), edge).astype(np.int8)
 
 
@@ -434,6 +436,18 @@ def _frustum_violations(local, half_width, half_height, clip_start, ortho):
     )
 
 
+def _ground_blocked(matrices, radii, room_below, frame):
+    """(N,4) the edges into the ground at each fragment's ``frame`` (None: no room given)."""
+    if room_below is None:
+        return None
+    rotation = np.asarray(matrices, dtype=np.float64)[:, :3, :3]
+    rotation = rotation / np.linalg.norm(rotation, axis=1, keepdims=True)
+    right_z, up_z = rotation[:, 2, 0], rotation[:, 2, 1]
+    downward = -np.stack((right_z, -right_z, up_z, -up_z), axis=1) > 0.5
+    room = np.asarray(room_below, dtype=np.float64)[frame]
+    return downward & (room < 0.0)[:, None]
+
+
 def exit_edges(
     positions, cam_matrices, frame_geometry, steered_mask, steer_start_frame, nearest_edge_at_start
 ):
@@ -578,6 +592,7 @@ def summarize(
     delta_v=None,
     plain_positions=None,
     nearest_edge_at_start=None,
+    room_below=None,
     pile_up_radius_m=0.5,
     pile_up_max_depth_m=2.0,
     pile_up_speed_threshold_mps=0.5,
@@ -587,8 +602,10 @@ def summarize(
     ``delta_v`` (F, N, 3) is what the controller added (None: an uncontrolled run, nothing
     touched). A fragment is steered from the first frame it got a nonzero push. Its nearest
     edge is ``nearest_edge_at_start`` (N,) if given, else the edge nearest to its projected
-    position at that frame. ``plain_positions`` is the same shot baked without control, for
-    the drift of never-steered fragments (None: drift not measured, reported as None).
+    position at that frame, leaving out edges into the ground when ``room_below`` (F,) m,
+    the room under the protected sphere per frame, is negative (the steering's rule).
+    ``plain_positions`` is the same shot baked without control, for the drift of
+    never-steered fragments (None: drift not measured, reported as None).
 
     Keys: fragments, frames, hits, clip_intrusions, touched, effort_dv, nearest_edge_share,
     pile_up_max, untouched_drift_max_m, plus first_hit_frame, pile_up_fragment_frames,
@@ -636,6 +653,7 @@ def summarize(
             y[steer_start, everyone],
             half_width[steer_start],
             half_height[steer_start],
+            blocked=_ground_blocked(matrices[steer_start], radii, room_below, steer_start),
         )
     else:
         nearest = np.asarray(nearest_edge_at_start)

@@ -90,6 +90,14 @@ def _per_fragment(name, value, n, *, minimum=None):
     return array
 
 
+def _slide_decelerations(value, n):
+    """(N,) friction decelerations, >= 0; inf allowed (a fragment that stops on landing)."""
+    array = np.broadcast_to(np.asarray(value, dtype=np.float64), (n,))
+    if np.isnan(array).any() or (array < 0.0).any():
+        raise CamDodgeError("slide_deceleration must be >= 0 (inf: no slide), without NaN")
+    return array
+
+
 def _camera_path(camera_path, camera_position):
     """Validated (times (K,), positions (K,3)), with the current camera prepended at tau=0
     when the path starts in the future."""
@@ -500,8 +508,7 @@ def collision_prospect(
                 positions[rows], velocities[rows], gravity, tau_ground[rows],
                 DEFAULT_HORIZON_S if horizon is None else horizon, camera_at,
                 lambda t: growth * np.maximum(t - start, 0.0), radius_rows(rows),
-                _per_fragment("slide_deceleration", slide_deceleration, n, minimum=0.0)[rows]
-                if not np.isscalar(slide_deceleration) else slide_deceleration,
+                _slide_decelerations(slide_deceleration, n)[rows],
                 window=(start, end),
             )  # fmt: skip
     return np.isfinite(tau_c), tau_c

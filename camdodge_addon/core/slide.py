@@ -31,8 +31,8 @@ def slide_entry(
     (s): no later than this; ``camera_at(t)`` -> (T,3) or (3,) where the camera is at times
     ``t`` (T,) s; ``reach(t)`` -> (T,) m the region's growth at t (its camera-speed term);
     ``radius`` (N,) m the protected radius plus the fragment's; ``deceleration`` (N,)
-    m/s^2 the friction's (0: slides on to the horizon); ``window`` (start, end) s: the
-    camera counts only then (a camera cut).
+    m/s^2 the friction's (0: slides on to the horizon, inf: stops where it lands);
+    ``window`` (start, end) s: the camera counts only then (a camera cut).
     """
     n = len(positions)
     entry = np.full(n, np.inf)
@@ -41,15 +41,32 @@ def slide_entry(
     landing = positions + velocities * lead + 0.5 * np.asarray(gravity) * lead**2
     glide = velocities[:, :2] + np.asarray(gravity)[:2] * lead
     speed = np.linalg.norm(glide, axis=1)
-    rows = np.flatnonzero((speed > MIN_SLIDE_SPEED_MPS) & (land < horizon))
+    decel_all = np.broadcast_to(np.asarray(deceleration, dtype=np.float64), (n,))
+    rows = np.flatnonzero((speed > MIN_SLIDE_SPEED_MPS) & (land < horizon) & np.isfinite(decel_all))
     if not rows.size:
         return entry
-    speed, decel = speed[rows], np.broadcast_to(deceleration, (n,))[rows]
+    speed, decel = speed[rows], decel_all[rows]
     direction = glide[rows] / speed[:, None]
     with np.errstate(divide="ignore"):
         stop = np.where(decel > 0.0, speed / decel, np.inf)
     length = np.minimum(stop, horizon - land[rows])  # seconds of slide to test
     distance = speed * length - 0.5 * decel * np.minimum(length, stop) ** 2
+    # Screen: only a slide whose straight track passes within the largest reach of any
+    # place the camera is at over it is sampled (most debris slides nowhere near).
+    ends = np.linspace(0.0, horizon, 17)
+    spots = np.asarray(camera_at(ends), dtype=np.float64).reshape(-1, 3)
+    widest = np.broadcast_to(radius, (n,))[rows] + float(np.max(reach(ends)))
+    widest += np.max(np.linalg.norm(spots - spots[0], axis=1))  # a path's sweep, roughly
+    start = landing[rows]
+    offset = spots[0] - start
+    along = np.clip(np.einsum("ij,ij->i", offset[:, :2], direction), 0.0, distance)
+    nearest = start.copy()
+    nearest[:, :2] += direction * along[:, None]
+    near = np.linalg.norm(spots[0] - nearest, axis=1) <= widest
+    if not near.any():
+        return entry
+    rows, speed, decel, direction = rows[near], speed[near], decel[near], direction[near]
+    stop, length, distance = stop[near], length[near], distance[near]
     spacing = 0.25 * np.broadcast_to(radius, (n,))[rows]
     samples = int(np.clip(np.ceil((distance / spacing).max()) + 1, 2, MAX_SAMPLES))
     t = length[:, None] * np.linspace(0.0, 1.0, samples)[None, :]  # (R,T) since landing

@@ -88,18 +88,20 @@ def _edge_behind(local, weights, blocked=None):
 
 def ground_blocked(camera, radii, room_below):
     """(N,4) bool: the frame edges (right, left, top, bottom) whose push points into the
-    ground while there is no room under the protected sphere for the fragment to pass.
+    ground when the camera's protected sphere reaches into it (no room under the lens).
 
     A camera low over the floor (``room_below``: metres from the bottom of its protected
     sphere down to the ground under it) cannot be dodged underneath: debris pushed out
     through the bottom edge is driven into the floor and slides on into the lens. An edge
     counts as downward when its push is within 60 degrees of straight down; ``radii`` (N,)
-    the fragments' bounding radii (they need a diameter of room).
+    gives the fragment count. A camera higher up (pillar_crane's crane starts 25 cm above its
+    sphere's reach) keeps every edge: it may rise, and up would then be the wrong way.
     """
     right, up, _ = camera_axes(camera)
     downward = -np.stack((right, -right, up, -up))[:, 2] > 0.5  # world Z is up
-    no_room = np.asarray(room_below, dtype=np.float64) < 2.0 * np.asarray(radii, dtype=float)
-    return np.atleast_1d(no_room)[:, None] & downward[None, :]
+    no_room = np.asarray(room_below, dtype=np.float64) < 0.0
+    count = len(np.atleast_1d(radii))
+    return np.broadcast_to(no_room, (count,))[:, None] & downward[None, :]
 
 
 def steering_forces(

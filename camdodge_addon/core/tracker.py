@@ -4,7 +4,7 @@ over ``core.prospect``'s prediction. Only numpy is imported."""
 import numpy as np
 
 from ..errors import CamDodgeError
-from .prospect import _finite_array, _per_fragment, collision_prospect
+from .prospect import _finite_array, _per_fragment, _slide_decelerations, collision_prospect
 
 
 def touching_ground(positions, *, ground_z, fragment_radius=0.0, tolerance=1e-3):
@@ -95,7 +95,7 @@ class ProspectTracker:
             extent = extent[idx]
         slide = prospect_kwargs.pop("slide_deceleration", None)
         if slide is not None and not np.isscalar(slide):
-            slide = _per_fragment("slide_deceleration", slide, self.n, minimum=0.0)[idx]
+            slide = _slide_decelerations(slide, self.n)[idx]
         # One camera, or (camera cuts) one prospect per camera window, the earliest entry.
         views = windows if windows is not None else [{"camera_position": camera_position}]
         sub_tau = np.full(idx.size, np.inf)

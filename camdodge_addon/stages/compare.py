@@ -206,6 +206,12 @@ def repel_metrics(comparison, strength, plain):
         comparison.safety_radius,
         delta_v=np.where(landed[..., None], 0.0, delta_v),
         plain_positions=plain,
+        room_below=control.rooms_below(
+            comparison.shot.step_settings(
+                DodgeOptions.from_values(**comparison.dodge_options), 0.0
+            ),
+            comparison.cam_positions,
+        ),  # fmt: skip
     )
     first = np.linalg.norm(delta_v[comparison.first_dynamic], axis=-1).sum()
     return {**summary, **spent, "repel_first_step_dv": float(first)}

@@ -81,6 +81,7 @@ def launch_danger(shot, options, camera_speed):
     positions, velocities = launch
     start, end = world.cache_range(shot.scene)
     danger = np.zeros(len(shot.fragments), dtype=bool)
+    step_settings = shot.step_settings(options, camera_speed)
     for camera in shot.track.stacked_positions()[:, 0]:  # each camera a marker cuts to
         candidate, _ = collision_prospect(
             positions,
@@ -93,7 +94,7 @@ def launch_danger(shot, options, camera_speed):
             fragment_radius=shot.radii,
             mode="SPHERE",
             horizon=max((end - start) / shot.fps, 1e-3),
-            slide_deceleration=shot.slide_deceleration(),
+            slide_deceleration=control.sliding(step_settings, camera),
         )
         danger |= candidate
     return danger
