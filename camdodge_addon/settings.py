@@ -266,6 +266,8 @@ ACTUATORS = (
      "editable; its push spills onto neighbours within its reach"),
 )  # fmt: skip
 DANGER_SOURCES = (
+    ("AUTO", "Automatic", "The plain shot in the cache when there is one (and the before "
+     "figures from it), else Explode's launch state: no plain bake first"),
     ("PLAIN", "From Plain Bake", "The danger set and the before figures come from the plain "
      "shot: the one in the cache, else it is baked first"),
     ("LAUNCH", "From Launch", "Predict which fragments need motors from Explode's launch "
@@ -326,7 +328,7 @@ class DodgeOptions(_Options):
         min=0.0,
         soft_max=4.0,
     )
-    danger_from: str = setting("PLAIN", "Danger Set", items=DANGER_SOURCES)
+    danger_from: str = setting("AUTO", "Danger Set", items=DANGER_SOURCES)
     actuator: str = setting("MOTORS", "Actuator", items=ACTUATORS)
     verify: bool = setting(
         False,

@@ -35,6 +35,10 @@ MOTOR_DIRECTION = "camdodge_direction"  # world direction it pushes along
 FIELD = "field"
 FIELDS_COLLECTION = "fields"
 
+# On the scene while it is dodged: where the dodge took its danger set ("PLAIN" or
+# "LAUNCH"), so that dodging again (AUTO) takes it from the same place.
+DANGER_SOURCE = "camdodge_danger_source"
+
 # Baselines of the comparison (stages/compare.py): "wall" or "repel".
 BASELINE = "camdodge_baseline"
 

@@ -6,8 +6,9 @@ The paper's shot (scenes/paper_cube.py) fractured as a GRID of n^3 boxes and exp
 in one process: a plain bake (every bake CamDodge runs is a true simulation, so "plain" is
 the reference), evaluate, the dodge as the panel's button runs it after that bake (its
 defaults: danger set from the plain shot in the cache, no verify), Clear Dodge, the dodge
-with the verifying re-simulation on, the dodge from an unbaked shot with the danger set
-from the launch state, and live mode's controller. Per stage: wall time, peak resident
+with the verifying re-simulation on, the button's dodge from an unbaked shot (its default
+takes the danger set from the launch state: no plain bake first), and live mode's
+controller. Per stage: wall time, peak resident
 memory above the stage's start (the kernel's VmHWM, reset before each stage through
 /proc/self/clear_refs: tracemalloc cannot see Blender's C allocations). Writes
 out/bench/pipeline.json. Not part of the test suite.
@@ -104,11 +105,7 @@ def run(grid, frames):
     )
     api.clear_dodge(scene, progress=False)
     api.free_bake(scene)
-    launch = _measure(
-        "dodge_from_launch",
-        stages,
-        lambda: api.dodge(scene, progress=False, danger_from="LAUNCH", **dodge),
-    )
+    launch = _measure("dodge_unbaked", stages, lambda: api.dodge(scene, progress=False, **dodge))
     api.clear_dodge(scene, bake=False, progress=False)
     live_ms = _measure("live_24_frames", stages, lambda: _live_controller_ms(scene, 24))
     plain = stages["plain_bake"]["seconds"]
@@ -120,14 +117,14 @@ def run(grid, frames):
         "explode_seconds": stages["explode"]["seconds"],
         "dodge_vs_plain_bake": stages["dodge"]["seconds"] / plain,
         "dodge_verified_vs_plain_bake": stages["dodge_verified"]["seconds"] / plain,
-        "dodge_from_launch_vs_plain_bake": stages["dodge_from_launch"]["seconds"] / plain,
+        "dodge_unbaked_vs_plain_bake": stages["dodge_unbaked"]["seconds"] / plain,
         "evaluate_vs_plain_bake": stages["evaluate"]["seconds"] / plain,
         "live_controller_ms_per_frame": live_ms,
         "dodge_peak_mib_above_plain_bake": stages["dodge"]["peak_mib_above_start"]
         - stages["plain_bake"]["peak_mib_above_start"],
         "actuated": button.actuated,
         "touched": button.touched,
-        "reruns": {"dodge": button.reruns, "launch": launch.reruns},
+        "reruns": {"dodge": button.reruns, "unbaked": launch.reruns},
         "hits": [button.hits_before, dodged["hits"], launch.hits_after],
         "clip": [button.clip_before, dodged["clip_intrusions"], launch.clip_after],
         "rebake_max_deviation_m": verified.rebake_max_deviation_m,

@@ -58,12 +58,60 @@ def test_a_fragment_knocked_into_danger_gets_motors_and_a_second_pass(scene, mon
     assert not any("without a motor" in w for w in result.warnings)
 
 
-def test_by_default_the_plain_shot_is_baked_first_when_none_is_cached(scene):
+def test_by_default_an_unbaked_explode_shot_is_not_baked_plain_first(scene):
+    """AUTO, the default: one steered pass from the launch state, no plain bake."""
+    from camdodge_addon import api
+
+    scene, fragments = build_paper_shot(count=125, frame_end=FRAMES, bake=False)
+    with BakeWatch(scene).watching() as watch:
+        result = api.dodge(scene, progress=False, **PAPER_DODGE)
+    watch.assert_resimulated(1 + result.reruns)
+    assert len(watch.starts) == 1 + result.reruns
+    assert result.plain_bake_seconds == 0.0 and result.hits_before is None
+    assert result.hits_after == 0 and result.clip_after == 0
+    launched = _positions(scene, fragments)
+    api.clear_dodge(scene, progress=False)
+    forced = api.dodge(scene, progress=False, **FROM_LAUNCH)
+    np.testing.assert_array_equal(_positions(scene, fragments), launched)  # LAUNCH's shot
+    assert forced.actuated == result.actuated
+
+
+def test_by_default_a_plain_shot_in_the_cache_gives_the_danger_set_and_the_before(scene):
+    from camdodge_addon import api
+
+    scene, fragments = build_paper_shot(count=125, frame_end=FRAMES, bake=True)
+    with BakeWatch(scene).watching() as watch:
+        result = api.dodge(scene, progress=False, **PAPER_DODGE)
+    watch.assert_resimulated(1 + result.reruns)  # the steered pass only: the plain one reused
+    assert result.plain_bake_seconds == 0.0 and result.hits_before > 0
+    assert result.hits_after == 0
+    dodged = _positions(scene, fragments)
+    api.clear_dodge(scene, progress=False)
+    forced = api.dodge(scene, progress=False, danger_from="PLAIN", **PAPER_DODGE)
+    np.testing.assert_array_equal(_positions(scene, fragments), dodged)  # PLAIN's shot
+    assert (forced.hits_before, forced.actuated) == (result.hits_before, result.actuated)
+
+
+def test_plain_bakes_the_plain_shot_first_when_none_is_cached(scene):
     from camdodge_addon import api
 
     scene, _ = build_paper_shot(count=125, frame_end=FRAMES, bake=False)
     with BakeWatch(scene).watching() as watch:
-        result = api.dodge(scene, progress=False, **PAPER_DODGE)  # PLAIN, the default
+        result = api.dodge(scene, progress=False, danger_from="PLAIN", **PAPER_DODGE)
+    watch.assert_resimulated(2)
+    assert result.plain_bake_seconds > 0 and result.hits_before > 0 and result.hits_after == 0
+
+
+def test_by_default_a_shot_launched_otherwise_is_baked_plain_first(scene):
+    """No launch keys to predict from (an artist's hand-off): the plain bake comes first."""
+    from helpers_adopt import build_user_shot
+    from test_adopt import SimulationWatch
+
+    from camdodge_addon import api
+
+    scene, _ = build_user_shot("handoff")
+    with SimulationWatch(scene).watching() as watch:
+        result = api.dodge(scene, progress=False)
     watch.assert_resimulated(2)
     assert result.plain_bake_seconds > 0 and result.hits_before > 0 and result.hits_after == 0
 

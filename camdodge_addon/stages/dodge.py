@@ -139,13 +139,19 @@ def dodge_steps(scene=None, *, camera=None, objects=None, progress=True, **setti
     journal.add(lambda: _restore_plain(scene, was_baked))
     try:
         motors.remove_actuators(scene)
-        # The danger set comes from the launch state when CamDodge keyed it (no plain bake
-        # first), else from a plain bake; a plain shot already in the cache gives the before.
+        # The danger set: AUTO takes the plain shot in the cache when there is one (it also
+        # gives the before), else the launch state when CamDodge keyed it (no plain bake
+        # first); a shot launched otherwise is baked plain first. PLAIN and LAUNCH force one.
+        plain_cached = was_baked and not had_dodge
+        # Dodging a dodged shot again takes the danger set from where the last dodge did.
+        last_source = scene.get(tags.DANGER_SOURCE) if had_dodge else None
         launch = launch_velocities(scene, shot.fragments)  # None: not launched by Explode
-        if options.danger_from == "PLAIN":
+        if options.danger_from == "PLAIN" or (
+            options.danger_from == "AUTO" and (plain_cached or last_source == "PLAIN")
+        ):
             launch = None
         plain = plain_linear = None
-        if was_baked and not had_dodge:
+        if plain_cached:
             recording = world.last_bake(scene)
             plain, plain_linear = read_states(shot, recording=recording)
             shot.track_from(recording)
@@ -219,6 +225,7 @@ def dodge_steps(scene=None, *, camera=None, objects=None, progress=True, **setti
     except BaseException:
         journal.rollback()
         raise
+    scene[tags.DANGER_SOURCE] = "PLAIN" if launch is None else "LAUNCH"
     _store_results(scene, result)
     return result
 
@@ -310,6 +317,7 @@ def clear_dodge(scene=None, *, bake=True, progress=True):
     stop_live(scene)
     removed = motors.remove_actuators(scene)
     scene.camdodge.results.valid = False
+    scene.pop(tags.DANGER_SOURCE, None)
     rigid_world = scene.rigidbody_world
     if rigid_world is not None and removed:
         world.free_bake(scene)
