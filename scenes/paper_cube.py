@@ -23,7 +23,7 @@ SHOT = {
         "spin": 3.0,
         "start_frame": 1,
     },
-    "dodge": {"mode": "CONE", "k": 3.0, "camera_speed": 1.0, "safety_radius": 0.35},
+    "dodge": {"camera_speed": 1.0, "safety_radius": 0.35},
 }
 
 

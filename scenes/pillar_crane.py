@@ -22,7 +22,7 @@ SHOT = {
         "spin": 4.0,
         "start_frame": 1,
     },
-    "dodge": {"mode": "CONE", "k": 3.0, "camera_speed": 1.0, "safety_radius": 0.35, "margin": 0.0},
+    "dodge": {"camera_speed": 1.0, "safety_radius": 0.35},
 }
 
 
