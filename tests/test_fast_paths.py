@@ -177,3 +177,19 @@ def test_the_bulk_reader_follows_its_pool_when_objects_come_and_go(scene):
     bpy.data.objects.remove(ours[0])
     with pytest.raises(CamDodgeError, match="not in the shot any more"):
         reader.positions()
+
+
+def test_the_state_reader_walks_the_fragments_own_collection(baked):
+    """Not the rigid body world's, which also holds every motor's helper body."""
+    from camdodge_addon import api
+    from camdodge_addon.blender.shot import Shot, StateReader
+
+    scene, fragments = baked
+    api.dodge(scene, progress=False, **PAPER_DODGE)
+    world_objects = scene.rigidbody_world.collection.objects
+    shot = Shot.open(scene)
+    reader = StateReader(shot)
+    assert len(reader.reader.pool) == len(fragments) < len(world_objects)
+    positions, _ = reader.state()
+    expected = np.array([f.matrix_world.translation for f in shot.fragments])
+    np.testing.assert_allclose(positions, expected + 0.0, atol=1e-6)

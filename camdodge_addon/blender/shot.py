@@ -183,11 +183,29 @@ def centres(matrices, offsets):
     return np.einsum("...nij,nj->...ni", matrices[..., :3, :3], offsets) + matrices[..., :3, 3]
 
 
+def smallest_pool(shot):
+    """The smallest collection's objects holding every fragment: their own collection when
+    they share one (Explode's, an artist's "Debris"), else the rigid body world's. A bulk
+    read walks the whole pool, and the world's also holds every motor's helper body (8,424
+    objects beside 4,096 fragments in live mode: 7.7 ms a read against 0.9)."""
+    world_objects = shot.scene.rigidbody_world.collection.objects
+    shared = None
+    for obj in shot.fragments:
+        mine = {c.as_pointer(): c for c in obj.users_collection}
+        shared = mine if shared is None else {k: v for k, v in shared.items() if k in mine}
+        if not shared:
+            return world_objects
+    if not shared:
+        return world_objects
+    smallest = min(shared.values(), key=lambda c: len(c.objects))
+    return smallest.objects if len(smallest.objects) < len(world_objects) else world_objects
+
+
 class StateReader:
     """The fragments' centres and linear parts (rotation and scale) read in bulk."""
 
     def __init__(self, shot, pool=None):
-        pool = pool if pool is not None else shot.scene.rigidbody_world.collection.objects
+        pool = pool if pool is not None else smallest_pool(shot)
         self.reader = MatrixReader(pool, shot.fragments)
         self.offsets = shot.offsets
 
