@@ -208,10 +208,13 @@ class StateReader:
         pool = pool if pool is not None else smallest_pool(shot)
         self.reader = MatrixReader(pool, shot.fragments)
         self.offsets = shot.offsets
+        self._at_origins = self.offsets is None or not np.any(self.offsets)
 
     def state(self):
         """(centres (N,3), linear (N,3,3))."""
         matrices = self.reader.matrices()
+        if self._at_origins:  # Explode's fragments: the centre of mass is the origin
+            return matrices[:, :3, 3].copy(), matrices[:, :3, :3].copy()
         return centres(matrices, self.offsets), matrices[:, :3, :3].copy()
 
     def positions(self):

@@ -347,6 +347,8 @@ class MatrixReader:
                 f"(first: '{missing[0]}'); run Explode again"
             )
         self._index = np.array([position[p] for p in pointers], dtype=np.int64)
+        # The pool holds exactly ours, in order (their own collection): no gather needed.
+        self._whole = np.array_equal(self._index, np.arange(len(position)))
         self._count = len(position)
         self._buffer = np.empty(self._count * 16, dtype=np.float32)
         self._uids = np.empty(self._count, dtype=np.int32)
@@ -373,8 +375,9 @@ class MatrixReader:
             self._reindex()
             self.pool.foreach_get("matrix_world", self._buffer)
         # foreach_get gives column-major 4x4 blocks: pick ours, then transpose to row-major.
-        ours = self._buffer.reshape(self._count, 4, 4)[self._index]
-        return ours.transpose(0, 2, 1).astype(np.float64)
+        blocks = self._buffer.reshape(self._count, 4, 4)
+        ours = blocks if self._whole else blocks[self._index]
+        return np.ascontiguousarray(ours.transpose(0, 2, 1), dtype=np.float64)
 
     def positions(self):
         return self.matrices()[:, :3, 3]

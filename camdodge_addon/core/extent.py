@@ -61,7 +61,12 @@ def lowest_depths(linear, points, down=(0.0, 0.0, -1.0)):
     ``linear`` (N,3,3): the objects' world matrices without translation (rotation and
     scale); ``points`` (N,K,3): support points about the centre in object space.
     """
-    axis = np.asarray(linear, dtype=np.float64).transpose(0, 2, 1) @ np.asarray(down, float)
+    linear = np.asarray(linear, dtype=np.float64)
+    down = np.asarray(down, dtype=np.float64)
+    if down[0] == 0.0 and down[1] == 0.0:  # gravity along Z: L^T down is the Z row, scaled
+        axis = linear[:, 2, :] * down[2]
+    else:
+        axis = np.einsum("nij,i->nj", linear, down)  # L^T down
     return np.einsum("nkj,nj->nk", points, axis).max(axis=1)
 
 
