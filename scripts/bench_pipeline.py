@@ -10,8 +10,9 @@ with the verifying re-simulation on, the button's dodge from an unbaked shot (it
 takes the danger set from the launch state: no plain bake first), and live mode's
 controller. Per stage: wall time, peak resident
 memory above the stage's start (the kernel's VmHWM, reset before each stage through
-/proc/self/clear_refs: tracemalloc cannot see Blender's C allocations). Writes
-out/bench/pipeline.json. Not part of the test suite.
+/proc/self/clear_refs: tracemalloc cannot see Blender's C allocations). ``--repeat N``
+runs the plain bake and each dodge N times and keeps the fastest (a shared machine's
+noise moves single runs by 20-30%). Writes out/bench/pipeline.json. Not part of the test suite.
 """
 
 import argparse
@@ -77,7 +78,22 @@ def _live_controller_ms(scene, frames):
     return 1000 * spent[len(spent) // 2] if spent else 0.0
 
 
-def run(grid, frames):
+def _best(name, stages, fn, repeat, before=None):
+    """``_measure`` ``repeat`` times (``before()`` first each time after the first): the
+    fastest run's figures, the spread beside them (a shared machine's noise)."""
+    value = None
+    runs = []
+    for attempt in range(repeat):
+        if attempt and before is not None:
+            before()
+        value = _measure(name, stages, fn)
+        runs.append(stages[name])
+    stages[name] = dict(min(runs, key=lambda r: r["seconds"]))
+    stages[name]["all_seconds"] = [r["seconds"] for r in runs]
+    return value
+
+
+def run(grid, frames, repeat=1):
     bpy.ops.wm.read_homefile(use_empty=True)
     cube = paper_cube.build(bpy.context)
     scene = bpy.context.scene
@@ -95,17 +111,28 @@ def run(grid, frames):
         ),
     )
     _measure("first_bake", stages, lambda: api.bake(scene, progress=False))  # builds shapes
-    _measure("plain_bake", stages, lambda: api.bake(scene, progress=False))
+    _best("plain_bake", stages, lambda: api.bake(scene, progress=False), repeat)
     _measure("evaluate", stages, lambda: api.evaluate(scene, **dodge))
-    button = _measure("dodge", stages, lambda: api.dodge(scene, progress=False, **dodge))
+
+    def clear():
+        api.clear_dodge(scene, progress=False)
+
+    button = _best("dodge", stages, lambda: api.dodge(scene, progress=False, **dodge), repeat,
+                   clear)  # fmt: skip
     dodged = _measure("evaluate_dodged", stages, lambda: api.evaluate(scene, **dodge))
-    _measure("clear_dodge", stages, lambda: api.clear_dodge(scene, progress=False))
-    verified = _measure(
-        "dodge_verified", stages, lambda: api.dodge(scene, progress=False, verify=True, **dodge)
-    )
-    api.clear_dodge(scene, progress=False)
-    api.free_bake(scene)
-    launch = _measure("dodge_unbaked", stages, lambda: api.dodge(scene, progress=False, **dodge))
+    _measure("clear_dodge", stages, clear)
+    verified = _best(
+        "dodge_verified", stages, lambda: api.dodge(scene, progress=False, verify=True, **dodge),
+        repeat, clear,
+    )  # fmt: skip
+
+    def unbaked():
+        api.clear_dodge(scene, progress=False)
+        api.free_bake(scene)
+
+    unbaked()
+    launch = _best("dodge_unbaked", stages, lambda: api.dodge(scene, progress=False, **dodge),
+                   repeat, unbaked)  # fmt: skip
     api.clear_dodge(scene, bake=False, progress=False)
     live_ms = _measure("live_24_frames", stages, lambda: _live_controller_ms(scene, 24))
     plain = stages["plain_bake"]["seconds"]
@@ -137,6 +164,10 @@ def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--sizes", type=int, nargs="+", default=[8, 12, 16], help="grid n")
     parser.add_argument("--frames", type=int, default=72)
+    parser.add_argument(
+        "--repeat", type=int, default=1,
+        help="run the plain bake and each dodge this many times; the fastest counts",
+    )  # fmt: skip
     parser.add_argument("--out", default=str(ROOT / "out" / "bench" / "pipeline.json"))
     args = parser.parse_args(argv)
     camdodge_addon.register()
@@ -144,7 +175,7 @@ def main(argv=None):
     out = Path(args.out)
     out.parent.mkdir(parents=True, exist_ok=True)
     for grid in args.sizes:
-        report = run(grid, args.frames)
+        report = run(grid, args.frames, args.repeat)
         runs.append(report)
         print(f"\n{report['fragments']} fragments x {report['frames']} frames")
         for name, stage in report["stages"].items():
