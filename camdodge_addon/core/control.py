@@ -362,20 +362,7 @@ def danger_set(
         danger |= clip_candidates(wide, box, positions[i], velocities, depths, horizon,
                                   ~grounded)[0]  # fmt: skip
         for track in stack:
-            candidate, _ = collision_prospect(
-                positions[i],
-                velocities,
-                track[i],
-                camera_speed=wide.camera_speed,
-                gravity=wide.gravity,
-                ground_z=wide.ground_z,
-                safety_radius=wide.safety_radius,
-                fragment_radius=wide.radii,
-                fragment_extent=depths,
-                mode=wide.mode,
-                horizon=horizon,
-                slide_deceleration=sliding(wide, track[i]),
-            )
+            candidate = _screened(wide, positions[i], velocities, track[i], depths, horizon)
             danger |= candidate & ~grounded
     return danger
 
@@ -419,22 +406,27 @@ def launch_danger_set(
     box = wide.clip_box(camera)
     danger, _ = clip_candidates(wide, box, positions, velocities, depths, horizon, True)
     for position in np.atleast_2d(np.asarray(camera_position, dtype=float)):
-        candidate, _ = collision_prospect(
-            positions,
-            velocities,
-            position,
-            camera_speed=wide.camera_speed,
-            gravity=wide.gravity,
-            ground_z=wide.ground_z,
-            safety_radius=wide.safety_radius,
-            fragment_radius=wide.radii,
-            fragment_extent=depths,
-            mode=wide.mode,
-            horizon=horizon,
-            slide_deceleration=sliding(wide, position),
-        )
-        danger |= candidate
+        danger |= _screened(wide, positions, velocities, position, depths, horizon)
     return danger
+
+
+def _screened(wide, positions, velocities, camera_position, depths, horizon):
+    """(N,) bool: the widened prediction's candidates for one camera position."""
+    candidate, _ = collision_prospect(
+        positions,
+        velocities,
+        camera_position,
+        camera_speed=wide.camera_speed,
+        gravity=wide.gravity,
+        ground_z=wide.ground_z,
+        safety_radius=wide.safety_radius,
+        fragment_radius=wide.radii,
+        fragment_extent=depths,
+        mode=wide.mode,
+        horizon=horizon,
+        slide_deceleration=sliding(wide, camera_position),
+    )
+    return candidate
 
 
 def replay_candidates(
