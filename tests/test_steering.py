@@ -238,10 +238,10 @@ def test_a_low_camera_blocks_the_edge_into_the_floor():
     below_axis = np.array([[0.0, 3.0, 0.25]])  # nearest edge: the bottom one
     free = steering_forces(below_axis, [True], [0.5], camera, k=1.0)
     assert free.edge[0] == 3 and free.forces[0, 2] < 0
-    blocked = ground_blocked(camera, [0.13], room_below=0.3 - 0.45)
-    assert blocked.tolist() == [[False, False, False, True]]
+    blocked = ground_blocked(camera, room_below=0.3 - 0.45)
+    assert blocked.tolist() == [False, False, False, True]
     steered = steering_forces(below_axis, [True], [0.5], camera, k=1.0, blocked=blocked)
     assert steered.edge[0] != 3 and steered.forces[0, 2] >= 0.0
     np.testing.assert_allclose(np.linalg.norm(steered.forces), np.linalg.norm(free.forces))
-    roomy = ground_blocked(camera, [0.13], room_below=2.0)
+    roomy = ground_blocked(camera, room_below=2.0)
     assert not roomy.any()

@@ -309,7 +309,7 @@ class ControlStep:
                 edge_weights=s.edge_weights,
                 min_tau=floor,
                 at_least=CLIP_ESCAPE_FACTOR * self.clip_escape,
-                blocked=ground_blocked(model, s.radii, room_below(s, model)),
+                blocked=ground_blocked(model, room_below(s, model)),
             ).forces
         return forces / np.asarray(s.masses, dtype=float)[:, None]
 

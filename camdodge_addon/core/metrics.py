@@ -436,7 +436,7 @@ def _frustum_violations(local, half_width, half_height, clip_start, ortho):
     )
 
 
-def _ground_blocked(matrices, radii, room_below, frame):
+def _ground_blocked(matrices, room_below, frame):
     """(N,4) the edges into the ground at each fragment's ``frame`` (None: no room given)."""
     if room_below is None:
         return None
@@ -653,7 +653,7 @@ def summarize(
             y[steer_start, everyone],
             half_width[steer_start],
             half_height[steer_start],
-            blocked=_ground_blocked(matrices[steer_start], radii, room_below, steer_start),
+            blocked=_ground_blocked(matrices[steer_start], room_below, steer_start),
         )
     else:
         nearest = np.asarray(nearest_edge_at_start)

@@ -86,22 +86,20 @@ def _edge_behind(local, weights, blocked=None):
     return _best_open(-scores, blocked)
 
 
-def ground_blocked(camera, radii, room_below):
-    """(N,4) bool: the frame edges (right, left, top, bottom) whose push points into the
-    ground when the camera's protected sphere reaches into it (no room under the lens).
+def ground_blocked(camera, room_below):
+    """(4,) bool: the frame edges (right, left, top, bottom) whose push points into the
+    ground when the camera's protected sphere reaches into it (``room_below`` < 0: metres
+    from the sphere's bottom down to the ground under the lens).
 
-    A camera low over the floor (``room_below``: metres from the bottom of its protected
-    sphere down to the ground under it) cannot be dodged underneath: debris pushed out
-    through the bottom edge is driven into the floor and slides on into the lens. An edge
-    counts as downward when its push is within 60 degrees of straight down; ``radii`` (N,)
-    gives the fragment count. A camera higher up (pillar_crane's crane starts 25 cm above its
-    sphere's reach) keeps every edge: it may rise, and up would then be the wrong way.
+    A camera low over the floor cannot be dodged underneath: debris pushed out through the
+    bottom edge is driven into the floor and slides on into the lens. An edge counts as
+    downward when its push is within 60 degrees of straight down. A camera higher up
+    (pillar_crane's crane starts 25 cm above its sphere's reach) keeps every edge: it may
+    rise, and up would then be the wrong way.
     """
     right, up, _ = camera_axes(camera)
     downward = -np.stack((right, -right, up, -up))[:, 2] > 0.5  # world Z is up
-    no_room = np.asarray(room_below, dtype=np.float64) < 0.0
-    count = len(np.atleast_1d(radii))
-    return np.broadcast_to(no_room, (count,))[:, None] & downward[None, :]
+    return downward & (float(room_below) < 0.0)
 
 
 def steering_forces(
@@ -137,7 +135,7 @@ def steering_forces(
     edge_weights: (right, left, top, bottom) bias, see nearest_edge. Points behind the camera
     use the side their camera-space offset points to. at_least: (N,) or scalar acceleration
     (m/s^2) the push is raised to before the cap (the near-clip box's escape). blocked:
-    (N,4) bool edges a fragment may not leave through (``ground_blocked``), or None.
+    (4,) or (N,4) bool edges a fragment may not leave through (``ground_blocked``), or None.
     Returns SteeringResult(forces (N,3) N, edge (N,) int8, accel (N,3) m/s^2).
     """
     positions = np.asarray(positions, dtype=np.float64)
@@ -194,7 +192,8 @@ def steering_forces(
         if not np.isfinite(points).all():
             raise CamDodgeError("velocities or gravity contain NaN or infinite values")
 
-    blocked = None if blocked is None else np.asarray(blocked, dtype=bool)[idx]
+    if blocked is not None:  # (4,) for all, or (N,4) per fragment
+        blocked = np.broadcast_to(np.asarray(blocked, dtype=bool), (n, 4))[idx]
     x, y, depth = project_to_frame(points, camera)
     chosen = nearest_edge(x, y, frame_aspect(camera), weights, blocked)
     behind = depth <= 0.0 if camera.type == "PERSP" else np.zeros(depth.shape, dtype=bool)
