@@ -125,3 +125,15 @@ def context_window():
 
     window = bpy.context.window_manager.windows[0]
     return {"window": window, "screen": window.screen, "area": window.screen.areas[0]}
+
+
+def floating_fragments(scene, frames=24):
+    """Eight 0.4 m boxes high in the air, exploded with no speed, spin or ground: whatever
+    moves them is the actuator under test."""
+    from camdodge_addon.stages import explode
+
+    scene.frame_start, scene.frame_end = 1, frames
+    fragments = make_grid_fragments(n=2, size=0.4, center=(0, 0, 30), gap=1.0)
+    explode.explode(fragments, speed=0.0, spin=0.0, randomness=0.0, up_bias=0.0, add_ground=False,
+                      ground_z=-100.0, start_frame=2, frame_end=frames, scene=scene)  # fmt: skip
+    return fragments

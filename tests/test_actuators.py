@@ -1,23 +1,13 @@
 """The motor actuator delivers exactly the force asked, to its fragment only."""
 
 import numpy as np
-from helpers_scene import make_grid_fragments
-
-
-def _setup(scene, frames=24):
-    from camdodge_addon.stages import explode
-
-    scene.frame_start, scene.frame_end = 1, frames
-    fragments = make_grid_fragments(n=2, size=0.4, center=(0, 0, 30), gap=1.0)
-    explode.explode(fragments, speed=0.0, spin=0.0, randomness=0.0, up_bias=0.0, add_ground=False,
-                      ground_z=-100.0, start_frame=2, frame_end=frames, scene=scene)  # fmt: skip
-    return fragments
+from helpers_scene import floating_fragments
 
 
 def test_keyed_motors_push_with_the_asked_force_and_nothing_else(scene):
     from camdodge_addon.blender import motors, world
 
-    fragments = _setup(scene)
+    fragments = floating_fragments(scene)
     rigid_world = scene.rigidbody_world
     weights_before = (rigid_world.effector_weights.gravity, rigid_world.effector_weights.all)
     masses = np.array([f.rigid_body.mass for f in fragments])
@@ -58,7 +48,7 @@ def test_keyed_motors_push_with_the_asked_force_and_nothing_else(scene):
 def test_keyed_forces_read_back_and_remove_restores_the_scene(scene):
     from camdodge_addon.blender import motors
 
-    fragments = _setup(scene)
+    fragments = floating_fragments(scene)
     names_before = sorted(o.name for o in scene.objects)
     collections_before = sorted(c.name for c in bpy_collections())
     bank = motors.MotorBank.create(scene, fragments[:3])

@@ -1,21 +1,11 @@
 """The force-field actuator (actuator="FIELDS"): the asked push, to its fragment, removable."""
 
 import numpy as np
-from helpers_scene import build_paper_shot, make_grid_fragments
+from helpers_scene import build_paper_shot, floating_fragments
 from test_round_trips import BakeWatch, true_resimulation
 
 FRAMES = 48
 PAPER_DODGE = {"mode": "CONE", "k": 3.0, "camera_speed": 1.0, "safety_radius": 0.35}
-
-
-def _setup(scene, frames=24):
-    from camdodge_addon.stages import explode
-
-    scene.frame_start, scene.frame_end = 1, frames
-    fragments = make_grid_fragments(n=2, size=0.4, center=(0, 0, 30), gap=1.0)
-    explode.explode(fragments, speed=0.0, spin=0.0, randomness=0.0, up_bias=0.0, add_ground=False,
-                      ground_z=-100.0, start_frame=2, frame_end=frames, scene=scene)  # fmt: skip
-    return fragments
 
 
 class _Stepper:
@@ -35,7 +25,7 @@ def test_keyed_fields_push_with_the_asked_force_within_5_percent(scene):
 
     from camdodge_addon.blender import fields, world
 
-    fragments = _setup(scene)
+    fragments = floating_fragments(scene)
     masses = np.array([f.rigid_body.mass for f in fragments])
     fragments[1].rigid_body.mass = 3.0
     masses[1] = 3.0

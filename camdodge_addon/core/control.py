@@ -326,6 +326,22 @@ def room_below(settings, camera):
     return lens[2] - settings.safety_radius - ground
 
 
+def rooms_below(settings, cam_positions):
+    """(F,) ``room_below`` of the lens at each of ``cam_positions`` (F,3)."""
+    return np.array([room_below(settings, position) for position in cam_positions])
+
+
+def sliding(settings, camera_position):
+    """The friction each fragment slides with after landing (``core.slide``) when the
+    camera is so low that its protected sphere reaches into the ground (debris sliding on
+    the floor can enter it); None for a camera above that (landed debris is harmless)."""
+    if settings.slide_deceleration is None:
+        return None
+    if room_below(settings, camera_position) >= 0.0:
+        return None
+    return settings.slide_deceleration
+
+
 def danger_set(
     positions, cam_positions, settings, fps, substeps, *, radius_factor, speed_factor,
     linear=None, cam_models=None, first_free=0,
@@ -489,19 +505,3 @@ def push_axes(cam_matrices, tolerance_deg=0.5):
     right = rotations[0, :, 0] / np.linalg.norm(rotations[0, :, 0])
     up = np.cross(forward[0], right)  # exactly orthogonal even for a sheared camera matrix
     return np.array([right, -up if up @ rotations[0, :, 1] < 0 else up])
-
-
-def rooms_below(settings, cam_positions):
-    """(F,) ``room_below`` of the lens at each of ``cam_positions`` (F,3)."""
-    return np.array([room_below(settings, position) for position in cam_positions])
-
-
-def sliding(settings, camera_position):
-    """The friction each fragment slides with after landing (``core.slide``) when the
-    camera is so low that its protected sphere reaches into the ground (debris sliding on
-    the floor can enter it); None for a camera above that (landed debris is harmless)."""
-    if settings.slide_deceleration is None:
-        return None
-    if room_below(settings, camera_position) >= 0.0:
-        return None
-    return settings.slide_deceleration

@@ -21,6 +21,7 @@ import numpy as np
 from ..errors import CamDodgeError
 from .camera import FrameGeometry
 from .camera import camera_space as _camera_space
+from .steering import edges_into_ground
 from .steering import nearest_edge as _steering_edge
 
 EDGE_RIGHT = 0
@@ -442,10 +443,8 @@ def _ground_blocked(matrices, room_below, frame):
         return None
     rotation = np.asarray(matrices, dtype=np.float64)[:, :3, :3]
     rotation = rotation / np.linalg.norm(rotation, axis=1, keepdims=True)
-    right_z, up_z = rotation[:, 2, 0], rotation[:, 2, 1]
-    downward = -np.stack((right_z, -right_z, up_z, -up_z), axis=1) > 0.5
     room = np.asarray(room_below, dtype=np.float64)[frame]
-    return downward & (room < 0.0)[:, None]
+    return edges_into_ground(rotation[:, 2, 0], rotation[:, 2, 1], room)
 
 
 def exit_edges(

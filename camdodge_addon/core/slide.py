@@ -42,6 +42,7 @@ def slide_entry(
     glide = velocities[:, :2] + np.asarray(gravity)[:2] * lead
     speed = np.linalg.norm(glide, axis=1)
     decel_all = np.broadcast_to(np.asarray(deceleration, dtype=np.float64), (n,))
+    radius = np.broadcast_to(np.asarray(radius, dtype=np.float64), (n,))
     rows = np.flatnonzero((speed > MIN_SLIDE_SPEED_MPS) & (land < horizon) & np.isfinite(decel_all))
     if not rows.size:
         return entry
@@ -50,12 +51,12 @@ def slide_entry(
     with np.errstate(divide="ignore"):
         stop = np.where(decel > 0.0, speed / decel, np.inf)
     length = np.minimum(stop, horizon - land[rows])  # seconds of slide to test
-    distance = speed * length - 0.5 * decel * np.minimum(length, stop) ** 2
+    distance = speed * length - 0.5 * decel * length**2
     # Screen: only a slide whose straight track passes within the largest reach of any
     # place the camera is at over it is sampled (most debris slides nowhere near).
     ends = np.linspace(0.0, horizon, 17)
     spots = np.asarray(camera_at(ends), dtype=np.float64).reshape(-1, 3)
-    widest = np.broadcast_to(radius, (n,))[rows] + float(np.max(reach(ends)))
+    widest = radius[rows] + float(np.max(reach(ends)))
     widest += np.max(np.linalg.norm(spots - spots[0], axis=1))  # a path's sweep, roughly
     start = landing[rows]
     offset = spots[0] - start
@@ -66,8 +67,8 @@ def slide_entry(
     if not near.any():
         return entry
     rows, speed, decel, direction = rows[near], speed[near], decel[near], direction[near]
-    stop, length, distance = stop[near], length[near], distance[near]
-    spacing = 0.25 * np.broadcast_to(radius, (n,))[rows]
+    length, distance = length[near], distance[near]
+    spacing = 0.25 * radius[rows]
     samples = int(np.clip(np.ceil((distance / spacing).max()) + 1, 2, MAX_SAMPLES))
     t = length[:, None] * np.linspace(0.0, 1.0, samples)[None, :]  # (R,T) since landing
     travelled = speed[:, None] * t - 0.5 * decel[:, None] * t**2
@@ -78,9 +79,7 @@ def slide_entry(
     cameras = np.broadcast_to(cameras.reshape(-1, samples, 3) if len(cameras) > 1 else cameras,
                               points.shape)  # fmt: skip
     gap = np.linalg.norm(points - cameras, axis=2)
-    limit = np.broadcast_to(radius, (n,))[rows, None] + np.asarray(reach(when.ravel())).reshape(
-        when.shape
-    )
+    limit = radius[rows, None] + np.asarray(reach(when.ravel())).reshape(when.shape)
     inside = (gap <= limit) & (when >= window[0]) & (when <= window[1])
     hit = inside.any(axis=1)
     first = np.argmax(inside, axis=1)

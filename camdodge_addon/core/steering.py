@@ -98,8 +98,15 @@ def ground_blocked(camera, room_below):
     rise, and up would then be the wrong way.
     """
     right, up, _ = camera_axes(camera)
-    downward = -np.stack((right, -right, up, -up))[:, 2] > 0.5  # world Z is up
-    return downward & (float(room_below) < 0.0)
+    return edges_into_ground(right[2], up[2], room_below)
+
+
+def edges_into_ground(right_z, up_z, room_below):
+    """(..., 4) bool, ``ground_blocked``'s rule from the world Z of the camera's unit right
+    and up axes and the room under its protected sphere (scalars or arrays alike)."""
+    right_z, up_z = np.asarray(right_z, dtype=np.float64), np.asarray(up_z, dtype=np.float64)
+    downward = -np.stack((right_z, -right_z, up_z, -up_z), axis=-1) > 0.5  # world Z is up
+    return downward & (np.asarray(room_below, dtype=np.float64) < 0.0)[..., None]
 
 
 def steering_forces(
