@@ -155,10 +155,12 @@ def test_re_explode_replaces_keys_and_settings(scene):
     # Keys start from the true rest positions, not from where the last launch left them.
     np.testing.assert_allclose(second.center, rest.mean(axis=0), atol=1e-6)
     assert fcurve.keyframe_points[0].co[1] == pytest.approx(rest[0, 0], abs=1e-6)
-    # Switching to the force field removes the hand-off keys and keeps one field helper.
+    # Switching to the force field replaces the hand-off keys by one held rest key and
+    # keeps one field helper.
     api.explode(fragments, speed=3.0, method="FIELD", start_frame=5)
     api.explode(fragments, speed=3.0, method="FIELD", start_frame=5)
-    assert compat.find_fcurve(fragments[0], "location", 0) is None
+    fcurve = compat.find_fcurve(fragments[0], "location", 0)
+    assert [tuple(p.co) for p in fcurve.keyframe_points] == [(5.0, pytest.approx(rest[0, 0]))]
     assert [o.name for o in bpy.data.objects].count("CamDodge Blast Field") == 1
     np.testing.assert_allclose([tuple(o.location) for o in fragments], rest, atol=1e-6)
 

@@ -7,9 +7,10 @@ animated body. Mass plays no part, so the velocities are exact. Timeline, for bl
 ``S``: location keyed at ``S`` (rest) and ``S + 1`` (rest + v/fps), rotation likewise for
 the spin, ``rigid_body.kinematic`` keyed True at ``S + 1`` and False from ``S + 2``. So a
 fragment is at rest up to frame ``S`` and at ``rest + k * v / fps`` (plus gravity from
-``S + 1`` on) at frame ``S + k``. The ``FIELD`` method instead fires a FORCE field for one
-frame: velocities are then ``strength / (mass * fps**2)`` along the rays from the centre, so
-they depend on mass and ignore randomness, upward bias and spin.
+``S + 1`` on) at frame ``S + k``. The ``FIELD`` method instead holds each fragment
+kinematic at its rest (one held location key) and fires a FORCE field for one frame:
+velocities are then ``strength / (mass * fps**2)`` along the rays from the centre, so they
+depend on mass and ignore randomness, upward bias and spin.
 """
 
 import bpy
@@ -88,8 +89,14 @@ def write_field_launch(scene, world, fragments, rest_loc, rest_quat, center, spe
     the strength chosen so a fragment of the mean mass gets ``speed``.
     """
     set_rests(fragments, rest_loc, rest_quat)
-    for obj in fragments:
+    for obj, location in zip(fragments, rest_loc, strict=True):
         clear_launch_keys(obj)
+        # A held location key: without a transform key the depsgraph does not order the
+        # fragment's animation before the world's step, and in some processes the kinematic
+        # flag then switched one frame late (measured: 4 of 12 runs on 4.2, one fragment).
+        for axis in range(3):
+            fcurve = compat.ensure_fcurve(obj, "location", axis)
+            compat.set_keys(fcurve, [start], [location[axis]], interpolation="CONSTANT")
         fcurve = compat.ensure_fcurve(obj, "rigid_body.kinematic", 0)
         compat.set_keys(fcurve, (start, start + 1), (1.0, 0.0), interpolation="CONSTANT")
     masses = np.array([o.rigid_body.mass for o in fragments])
