@@ -151,6 +151,85 @@ def test_camera_models_for_frames_follow_animation_and_restore_frame(scene):
     np.testing.assert_allclose([m.lens_mm for m in models], [20.0, 45.0, 70.0], atol=1e-4)
 
 
+def _keyed_camera(scene, rotation_mode):
+    """A camera keyed on every channel the key reader handles, with Bezier keys."""
+    import bpy
+
+    cam = bpy.data.objects.new(f"Cam {rotation_mode}", bpy.data.cameras.new("Cam"))
+    scene.collection.objects.link(cam)
+    cam.rotation_mode = rotation_mode
+    rotation_path = {
+        "QUATERNION": "rotation_quaternion", "AXIS_ANGLE": "rotation_axis_angle",
+    }.get(rotation_mode, "rotation_euler")  # fmt: skip
+    poses = [
+        ((0.0, 0.0, 1.0), (0.3, -0.2, 0.5, 0.1), (1.0, 1.0, 1.0), 20.0, 0.0),
+        ((2.0, 6.0, 3.0), (0.9, 0.4, -0.3, 0.7), (1.5, 0.5, 2.0), 70.0, 0.2),
+        ((-1.0, 9.0, 0.5), (0.5, 1.2, 0.6, -0.4), (0.8, 1.2, 1.0), 35.0, -0.1),
+    ]
+    for frame, (location, rotation, scale, lens, shift) in zip((1, 7, 15), poses, strict=True):
+        cam.location = location
+        getattr(cam, rotation_path)[:] = rotation[: len(getattr(cam, rotation_path))]
+        cam.scale = scale
+        cam.data.lens, cam.data.shift_x, cam.data.clip_start = lens, shift, 0.05 + shift**2
+        for path in ("location", rotation_path, "scale"):
+            cam.keyframe_insert(path, frame=frame)
+        for path in ("lens", "shift_x", "clip_start"):
+            cam.data.keyframe_insert(path, frame=frame)
+    cam.delta_location = (0.5, -0.5, 0.25)
+    cam.delta_rotation_euler = (0.1, 0.2, -0.3)
+    cam.delta_rotation_quaternion = (0.9, 0.1, 0.2, 0.3)
+    cam.delta_scale = (1.0, 2.0, 0.5)
+    cam.data.sensor_fit = "VERTICAL"
+    return cam
+
+
+@pytest.mark.parametrize("rotation_mode", ["XYZ", "ZXY", "QUATERNION", "AXIS_ANGLE"])
+def test_a_keyed_camera_is_read_from_its_keys_as_a_frame_change_shows_it(scene, rotation_mode):
+    from camdodge_addon.blender.camera import camera_models_for_frames, keyed_camera_track
+
+    cam = _keyed_camera(scene, rotation_mode)
+    frames = [0, 1, 4, 7, 11, 15, 19]
+    keyed = keyed_camera_track(cam, scene, frames)
+    stepped = camera_models_for_frames(cam, scene, frames)
+    assert keyed is not None
+    for a, b in zip(keyed, stepped, strict=True):
+        np.testing.assert_allclose(a.matrix_world, b.matrix_world, atol=2e-6)
+        for name in ("lens_mm", "shift_x", "clip_start", "sensor_fit", "resolution_x"):
+            assert getattr(a, name) == pytest.approx(getattr(b, name), abs=1e-5), name
+
+
+def test_a_camera_moved_by_more_than_its_keys_is_read_by_frame_changes(scene):
+    import bpy
+
+    from camdodge_addon.blender.camera import camera_tracks, keyed_camera_track
+
+    cam = _keyed_camera(scene, "XYZ")
+    frames = [1, 5, 9]
+    assert keyed_camera_track(cam, scene, frames) is not None
+    rig = bpy.data.objects.new("Rig", None)
+    scene.collection.objects.link(rig)
+    rig.location = (0.0, 0.0, 0.0)
+    rig.keyframe_insert("location", frame=1)
+    rig.location = (4.0, 0.0, 0.0)
+    rig.keyframe_insert("location", frame=9)
+    for how in ("parent", "constraint", "driver"):
+        other = _keyed_camera(scene, "XYZ")
+        if how == "parent":
+            other.parent = rig
+        elif how == "constraint":
+            other.constraints.new("COPY_LOCATION").target = rig
+        else:
+            other.data.driver_add("lens").driver.expression = "frame"
+        assert keyed_camera_track(other, scene, frames) is None, how
+        stepped = camera_tracks(scene, [other], frames)[0]
+        scene.frame_set(5)
+        expected = np.array(other.evaluated_get(bpy.context.evaluated_depsgraph_get()).matrix_world)
+        np.testing.assert_allclose(stepped[1].matrix_world, expected, atol=1e-6)
+    # With the keyed camera beside them, each is read its own way, in one call.
+    both = camera_tracks(scene, [rig.children[0], cam], frames)
+    assert [len(row) for row in both] == [3, 3]
+
+
 def _fcurves(id_data):
     from camdodge_addon.blender import compat
 

@@ -10,7 +10,15 @@ pushed for nothing.
 
 import numpy as np
 import pytest
-from helpers_adopt import build_ground_shot, build_user_shot
+from helpers_adopt import (
+    add_box,
+    add_cubes,
+    add_floor,
+    build_ground_shot,
+    build_user_shot,
+    make_active,
+    setup_scene,
+)
 from test_adopt import _dodge_and_check
 
 
@@ -99,3 +107,31 @@ def test_a_floor_alone_keeps_one_height(scene):
 
     scene, debris = build_user_shot("handoff")
     assert Shot.open(scene).ground_z == 0.0
+
+
+def test_a_level_floor_is_known_without_building_its_field(scene):
+    """A floor of level pieces (a plane, an upright box turned about Z) is found flat from
+    the pieces alone, as its field finds it; a tilted piece builds the field."""
+    import bpy
+
+    from camdodge_addon.blender import colliders
+    from camdodge_addon.blender.shot import shot_ground
+    from camdodge_addon.core.ground import HeightField
+
+    scene = setup_scene()
+    add_floor()
+    slab = add_box((-2.0, -2.0, -1.0), (2.0, 2.0, 0.0), name="Slab")
+    slab.rigid_body.collision_shape = "BOX"
+    slab.rotation_euler = (0.0, 0.0, 0.5)
+    cubes = add_cubes(n=3, center=(0.0, 0.0, 2.0))
+    make_active(cubes)
+    bpy.context.view_layer.update()
+    solids = colliders.passive_colliders(scene, cubes)
+    assert len(solids) == 2 and colliders.level_height(solids) == pytest.approx(0.0, abs=1e-6)
+    field = colliders.ground_field(scene, cubes, ((-1.0, -1.0), (1.0, 1.0)), solids)
+    assert field.flat_height() == pytest.approx(0.0, abs=1e-6)
+    assert shot_ground(scene, cubes) == 0.0
+    slab.rotation_euler = (0.3, 0.0, 0.5)
+    bpy.context.view_layer.update()
+    assert colliders.level_height(solids) is None
+    assert isinstance(shot_ground(scene, cubes), HeightField)

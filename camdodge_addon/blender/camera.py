@@ -107,14 +107,132 @@ def camera_track(scene, camera, frames):
 
 
 def camera_tracks(scene, cameras, frames):
-    """[CameraModels at ``frames``] of each camera in ``cameras``, one frame loop for all."""
+    """[CameraModels at ``frames``] of each camera in ``cameras``.
+
+    A camera moved by its own keys alone is read from its F-curves (``keyed_camera_track``);
+    the others in one frame loop for all (a frame change evaluates the whole scene: 4-6 ms
+    a frame beside 512 fragments, a third of a second over a shot)."""
     frames = [int(f) for f in frames]
-    models = [[] for _ in cameras]
-    with kept_frame(scene):
-        for frame in frames:
-            scene.frame_set(frame)
-            for row, camera in zip(models, cameras, strict=True):
-                row.append(camera_model(camera, scene))
+    models = [keyed_camera_track(camera, scene, frames) for camera in cameras]
+    stepped = [i for i, row in enumerate(models) if row is None]
+    if stepped:
+        for i in stepped:
+            models[i] = []
+        with kept_frame(scene):
+            for frame in frames:
+                scene.frame_set(frame)
+                for i in stepped:
+                    models[i].append(camera_model(cameras[i], scene))
+    return models
+
+
+# What a camera's own keys may animate for keyed_camera_track to read them: the transform
+# (Blender's BKE_object_to_mat4) and the lens. A key on anything in _STEPPED_PATHS (or a
+# parent, constraint, driver or NLA strip) leaves the reading to a frame change.
+_TRANSFORM_PATHS = {
+    "location", "rotation_euler", "rotation_quaternion", "rotation_axis_angle", "scale",
+    "delta_location", "delta_rotation_euler", "delta_rotation_quaternion", "delta_scale",
+}  # fmt: skip
+_LENS_PATHS = {
+    "lens", "ortho_scale", "sensor_width", "sensor_height", "shift_x", "shift_y",
+    "clip_start", "clip_end",
+}  # fmt: skip
+_STEPPED_PATHS = {"angle", "angle_x", "angle_y", "sensor_fit", "type", "lens_unit"}
+
+
+def _own_keys(id_data):
+    """{(path, index): F-curve} of ``id_data``'s action, or None when something else may
+    animate it too (drivers, NLA strips, a blended or partial action)."""
+    from . import compat
+
+    anim = id_data.animation_data
+    if anim is None:
+        return {}
+    if len(anim.drivers) or any(not t.mute for t in anim.nla_tracks):
+        return None
+    if anim.action is None:
+        return {}
+    if anim.action_influence != 1.0 or anim.action_blend_type != "REPLACE":
+        return None
+    fcurves = compat.fcurve_collection(id_data) or []
+    return {(f.data_path, f.array_index): f for f in fcurves if not f.mute}
+
+
+def _keyed_values(keys, path, current, frame):
+    """``current`` (a property's value) with the keyed channels at ``frame``."""
+    values = list(current) if hasattr(current, "__len__") else [current]
+    for index in range(len(values)):
+        fcurve = keys.get((path, index))
+        if fcurve is not None:
+            values[index] = fcurve.evaluate(frame)
+    return values if hasattr(current, "__len__") else values[0]
+
+
+def keyed_camera_track(camera, scene, frames):
+    """[CameraModel] at ``frames`` from the camera's own F-curves, without a frame change,
+    or None when anything but them moves the camera (a parent, constraints, drivers, NLA,
+    keys on a property read only by a frame change). The render resolution and pixel
+    aspect cannot be keyed: they are read as they are."""
+    from mathutils import Euler, Matrix, Quaternion
+
+    if camera.parent is not None or len(camera.constraints) or camera.type != "CAMERA":
+        return None
+    object_keys, lens_keys = _own_keys(camera), _own_keys(camera.data)
+    if object_keys is None or lens_keys is None:
+        return None
+    if any(path not in _TRANSFORM_PATHS for path, _ in object_keys) or any(
+        path in _STEPPED_PATHS for path, _ in lens_keys
+    ):
+        return None
+    data = camera.data
+    if data.type not in ("PERSP", "ORTHO"):
+        return None  # camera_model's refusal, with its message, on the stepped path
+    mode = camera.rotation_mode
+    render = scene.render
+    models = []
+    for frame in frames:
+        value = {
+            path: _keyed_values(object_keys, path, getattr(camera, path), frame)
+            for path in _TRANSFORM_PATHS
+        }
+        if mode == "QUATERNION":
+            rotation = Quaternion(value["rotation_quaternion"]).normalized().to_matrix()
+        elif mode == "AXIS_ANGLE":
+            angle, *axis = value["rotation_axis_angle"]
+            rotation = Quaternion(axis, angle).to_matrix()
+        else:
+            rotation = Euler(value["rotation_euler"], mode).to_matrix()
+        if mode == "QUATERNION":
+            delta = Quaternion(value["delta_rotation_quaternion"]).normalized().to_matrix()
+        elif mode == "AXIS_ANGLE":
+            delta = Matrix.Identity(3)  # Blender's delta axis-angle is not exposed: identity
+        else:
+            delta = Euler(value["delta_rotation_euler"], mode).to_matrix()
+        scale = np.multiply(value["scale"], value["delta_scale"])
+        matrix = np.eye(4)
+        matrix[:3, :3] = np.array(delta @ rotation) * scale[None, :]
+        matrix[:3, 3] = np.add(value["location"], value["delta_location"])
+        lens = {path: _keyed_values(lens_keys, path, getattr(data, path), frame)
+                for path in _LENS_PATHS}  # fmt: skip
+        models.append(
+            CameraModel(
+                matrix_world=matrix,
+                type=data.type,
+                lens_mm=lens["lens"],
+                ortho_scale=lens["ortho_scale"],
+                sensor_width=lens["sensor_width"],
+                sensor_height=lens["sensor_height"],
+                sensor_fit=data.sensor_fit,
+                shift_x=lens["shift_x"],
+                shift_y=lens["shift_y"],
+                resolution_x=render.resolution_x,
+                resolution_y=render.resolution_y,
+                pixel_aspect_x=render.pixel_aspect_x,
+                pixel_aspect_y=render.pixel_aspect_y,
+                clip_start=lens["clip_start"],
+                clip_end=lens["clip_end"],
+            )
+        )
     return models
 
 

@@ -78,12 +78,41 @@ def collider_triangles(obj, depsgraph=None):
     return _world(co.reshape(-1, 3), obj.matrix_world)[corners.reshape(-1, 3)]
 
 
-def ground_field(scene, fragments, debris_box):
+def _level_top(obj):
+    """The height of ``obj``'s top when it is level (a box Bullet keeps upright, or a mesh
+    whose every vertex lies at one height), else None; read without building its field."""
+    matrix = np.array(obj.matrix_world, dtype=np.float64)
+    if obj.rigid_body.collision_shape == "BOX":
+        upright = np.allclose(matrix[2, :2], 0.0) and np.allclose(matrix[:2, 2], 0.0)
+        if not upright:
+            return None
+        corners = np.array([tuple(c) for c in obj.bound_box], dtype=np.float64)
+        return float((corners @ matrix[2, :3] + matrix[2, 3]).max())
+    if obj.modifiers:
+        return None
+    co = np.empty(len(obj.data.vertices) * 3, dtype=np.float64)
+    obj.data.vertices.foreach_get("co", co)
+    heights = co.reshape(-1, 3) @ matrix[2, :3] + matrix[2, 3]
+    return float(heights[0]) if len(heights) and np.ptp(heights) <= ground.MERGE_GAP_M else None
+
+
+def level_height(colliders):
+    """The one height of the colliders' tops when every one is level (``_level_top``) and
+    they all lie at it: a floor, whose field ``ground.from_solids`` would find flat at that
+    height (each cell one layer). None otherwise."""
+    tops = [_level_top(obj) for obj in colliders]
+    if not tops or None in tops or np.ptp(tops) > ground.MERGE_GAP_M:
+        return None
+    return tops[0]
+
+
+def ground_field(scene, fragments, debris_box, colliders=None):
     """The colliders' HeightField over the debris' reach, or None when there are none.
 
     ``debris_box``: ((x0, y0), (x1, y1)) of the debris now; the field covers the colliders
-    within REACH_M of it."""
-    colliders = passive_colliders(scene, fragments)
+    within REACH_M of it. ``colliders``: ``passive_colliders`` when already read."""
+    if colliders is None:
+        colliders = passive_colliders(scene, fragments)
     if not colliders:
         return None
     modified = any(obj.modifiers for obj in colliders)

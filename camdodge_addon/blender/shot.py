@@ -325,11 +325,14 @@ def shot_ground(scene, fragments):
     plane = plane_ground(scene, fragments)
     if not fragments:
         return plane
+    solids = colliders.passive_colliders(scene, fragments)
+    if not solids or colliders.level_height(solids) is not None:
+        return plane  # a floor: no field to build (a tenth of a second at the default grid)
     corners = np.concatenate([
         np.array([obj.matrix_world @ Vector(c) for c in obj.bound_box]) for obj in fragments
     ])  # fmt: skip
     box = (corners[:, :2].min(axis=0), corners[:, :2].max(axis=0))
-    field = colliders.ground_field(scene, fragments, box)
+    field = colliders.ground_field(scene, fragments, box, solids)
     if field is None or field.flat_height() is not None:
         return plane
     return field
