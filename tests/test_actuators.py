@@ -67,6 +67,29 @@ def test_keyed_forces_read_back_and_remove_restores_the_scene(scene):
     assert not motors.remove_actuators(scene)
 
 
+def test_a_push_keys_its_direction_only_when_it_flips(scene):
+    from camdodge_addon.blender import compat, motors
+
+    fragments = floating_fragments(scene)
+    bank = motors.MotorBank.create(scene, fragments[:1])
+    schedule = {5: 2.0, 6: 3.0, 7: 0.0, 8: -1.0, 9: -4.0, 10: 0.0, 11: 5.0}
+    for frame, size in schedule.items():
+        bank.write(frame, np.array([[size, 0.0, 0.0]]))
+    for frame, size in schedule.items():
+        np.testing.assert_allclose(bank.keyed_forces(float(frame)), [[size, 0.0, 0.0]])
+    x_motor = bank.motors[0][0]
+    keyed = compat.find_fcurve(x_motor, motors.VELOCITY_PATH).keyframe_points
+    # The idle key at the scene's start, then one at each flip: 8 (to -X) and 11 (back).
+    assert [int(k.co[0]) for k in keyed] == [scene.frame_start, 8, 11]
+    impulses = compat.find_fcurve(x_motor, motors.IMPULSE_PATH).keyframe_points
+    assert [int(k.co[0]) for k in impulses] == [scene.frame_start, *schedule]
+    # A bank found in a file knows no direction yet: its first push keys one.
+    found = motors.MotorBank.find(scene)
+    found.write(12, np.array([[5.0, 0.0, 0.0]]))
+    assert [int(k.co[0]) for k in keyed][-1] == 12
+    np.testing.assert_allclose(found.keyed_forces(12.0), [[5.0, 0.0, 0.0]])
+
+
 def bpy_collections():
     import bpy
 

@@ -234,6 +234,8 @@ class MotorBank:
             self._velocity_curves.append(velocity_row)
         shape = (len(self.fragments), len(self.axes))
         self._last = np.zeros(shape) if reset else np.full(shape, np.nan)
+        # The sign the velocity keys hold (+1: pushes along +axis), 0 when not known.
+        self._sign = np.ones(shape) if reset else np.zeros(shape)
 
     def reset_keys(self):
         """Back to idle: one zero key per motor, as right after ``create``."""
@@ -243,22 +245,27 @@ class MotorBank:
         """Key world-space ``forces`` (M,3) in newtons at ``frame``: the push over the step into it.
 
         Each force is split along the motors' axes (exact for a force in their span). Only
-        changed values get a key: idle motors cost nothing to write.
+        changed values get a key, and the direction (the velocity's sign) only when it
+        flips: idle motors cost nothing to write, a steady push one key a frame (a key
+        costs about 5 us, hundreds change a frame at 4,096 fragments in live mode).
         """
         forces = np.asarray(forces, dtype=np.float64) @ self.axes.T  # (M, K) per motor
-        changed = np.argwhere(~np.isclose(forces, self._last, rtol=1e-6, atol=1e-9))
-        for row, axis in changed:
-            value = float(forces[row, axis])
-            impulse = self._impulse_curves[row][axis].keyframe_points.insert(
-                frame, abs(value), options={"FAST"}
+        changed = ~np.isclose(forces, self._last, rtol=1e-6, atol=1e-9)
+        signs = np.where(forces >= 0.0, 1.0, -1.0)
+        flipped = changed & (forces != 0.0) & (signs != self._sign)  # no push: no direction
+        for row, axis in np.argwhere(changed):
+            key = self._impulse_curves[row][axis].keyframe_points.insert(
+                frame, abs(float(forces[row, axis])), options={"FAST"}
             )
-            impulse.interpolation = "CONSTANT"
-            velocity = self._velocity_curves[row][axis].keyframe_points.insert(
-                frame, -SATURATED_VELOCITY if value >= 0 else SATURATED_VELOCITY, options={"FAST"}
+            key.interpolation = "CONSTANT"
+        for row, axis in np.argwhere(flipped):
+            key = self._velocity_curves[row][axis].keyframe_points.insert(
+                frame, -SATURATED_VELOCITY * signs[row, axis], options={"FAST"}
             )
-            velocity.interpolation = "CONSTANT"
-        self._last[changed[:, 0], changed[:, 1]] = forces[changed[:, 0], changed[:, 1]]
-        return len(changed)
+            key.interpolation = "CONSTANT"
+        self._last[changed] = forces[changed]
+        self._sign[flipped] = signs[flipped]
+        return int(changed.sum())
 
     def keyed_forces(self, frame):
         """(M,3) world forces the keys give at ``frame``: what a plain re-bake will apply."""
