@@ -88,6 +88,18 @@ def test_a_push_keys_its_direction_only_when_it_flips(scene):
     found.write(12, np.array([[5.0, 0.0, 0.0]]))
     assert [int(k.co[0]) for k in keyed][-1] == 12
     np.testing.assert_allclose(found.keyed_forces(12.0), [[5.0, 0.0, 0.0]])
+    # Back to idle: one zero key per motor, the pushes gone on every frame.
+    for _ in range(2):
+        found.reset_keys()
+        for row in found.motors:
+            for host in row:
+                for path in (motors.IMPULSE_PATH, motors.VELOCITY_PATH):
+                    points = compat.find_fcurve(host, path).keyframe_points
+                    assert [int(k.co[0]) for k in points] == [scene.frame_start]
+        for frame in range(scene.frame_start, 14):
+            np.testing.assert_allclose(found.keyed_forces(float(frame)), 0.0)
+        found.write(6, np.array([[0.0, -2.0, 0.0]]))  # keys again after a reset
+        np.testing.assert_allclose(found.keyed_forces(7.0), [[0.0, -2.0, 0.0]])
 
 
 def bpy_collections():

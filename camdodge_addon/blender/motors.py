@@ -38,6 +38,7 @@ COLLECTION_NAME = "CamDodge Actuators"
 IMPULSE_PATH = "rigid_body_constraint.motor_lin_max_impulse"
 VELOCITY_PATH = "rigid_body_constraint.motor_lin_target_velocity"
 SATURATED_VELOCITY = 1e4
+_FAST = {"FAST"}  # keyframe_points.insert: no handle recalculation per key
 WORLD_AXES = control.WORLD_AXES
 # The anchor lives alone on the last collision layer, far below the shot.
 ANCHOR_LAYER = 19
@@ -232,14 +233,32 @@ class MotorBank:
                 velocity_row.append(velocity)
             self._impulse_curves.append(impulse_row)
             self._velocity_curves.append(velocity_row)
+        # Each motor's key insertion, bound once, row-major (fragment, axis): a frame
+        # handler keys hundreds of them at 4,096 fragments.
+        self._impulse_inserts = [c.keyframe_points.insert for r in self._impulse_curves for c in r]
+        self._velocity_inserts = [
+            c.keyframe_points.insert for r in self._velocity_curves for c in r
+        ]
         shape = (len(self.fragments), len(self.axes))
         self._last = np.zeros(shape) if reset else np.full(shape, np.nan)
         # The sign the velocity keys hold (+1: pushes along +axis), 0 when not known.
         self._sign = np.ones(shape) if reset else np.zeros(shape)
+        # Motors with keys besides the idle one (unknown for a bank found in a file: all).
+        self._keyed = np.zeros(shape, dtype=bool) if reset else np.ones(shape, dtype=bool)
 
     def reset_keys(self):
-        """Back to idle: one zero key per motor, as right after ``create``."""
-        self._bind_curves(reset=True)
+        """Back to idle: one zero key per motor, as right after ``create``. Only the motors
+        keyed since are rewritten (all of them for a bank found in a file): a rewind in
+        live mode must not stall on thousands of idle ones."""
+        start = self.scene.frame_start
+        for motor in np.flatnonzero(self._keyed).tolist():
+            row, axis = divmod(motor, len(self.axes))
+            compat.set_keys(self._impulse_curves[row][axis], [start], [0.0], "CONSTANT")
+            velocity = self._velocity_curves[row][axis]
+            compat.set_keys(velocity, [start], [-SATURATED_VELOCITY], "CONSTANT")
+        self._last[:] = 0.0
+        self._sign[:] = 1.0
+        self._keyed[:] = False
 
     def write(self, frame, forces):
         """Key world-space ``forces`` (M,3) in newtons at ``frame``: the push over the step into it.
@@ -253,18 +272,17 @@ class MotorBank:
         changed = ~np.isclose(forces, self._last, rtol=1e-6, atol=1e-9)
         signs = np.where(forces >= 0.0, 1.0, -1.0)
         flipped = changed & (forces != 0.0) & (signs != self._sign)  # no push: no direction
-        for row, axis in np.argwhere(changed):
-            key = self._impulse_curves[row][axis].keyframe_points.insert(
-                frame, abs(float(forces[row, axis])), options={"FAST"}
-            )
-            key.interpolation = "CONSTANT"
-        for row, axis in np.argwhere(flipped):
-            key = self._velocity_curves[row][axis].keyframe_points.insert(
-                frame, -SATURATED_VELOCITY * signs[row, axis], options={"FAST"}
-            )
-            key.interpolation = "CONSTANT"
+        changed_at = np.flatnonzero(changed)
+        sizes = np.abs(forces.ravel()[changed_at]).tolist()
+        for motor, size in zip(changed_at.tolist(), sizes, strict=True):
+            self._impulse_inserts[motor](frame, size, options=_FAST).interpolation = "CONSTANT"
+        flipped_at = np.flatnonzero(flipped)
+        velocities = (-SATURATED_VELOCITY * signs.ravel()[flipped_at]).tolist()
+        for motor, velocity in zip(flipped_at.tolist(), velocities, strict=True):
+            self._velocity_inserts[motor](frame, velocity, options=_FAST).interpolation = "CONSTANT"
         self._last[changed] = forces[changed]
         self._sign[flipped] = signs[flipped]
+        self._keyed |= changed
         return int(changed.sum())
 
     def keyed_forces(self, frame):

@@ -211,11 +211,14 @@ class StateReader:
         self._at_origins = self.offsets is None or not np.any(self.offsets)
 
     def state(self):
-        """(centres (N,3), linear (N,3,3))."""
-        matrices = self.reader.matrices()
+        """(centres (N,3), linear (N,3,3)), picked straight from the read buffer (no full
+        4x4 copy: a frame handler reads them cold, 1-2 ms at 4,096)."""
+        columns = self.reader.columns()
+        translation = columns[:, 3, :3].astype(np.float64)
+        linear = columns[:, :3, :3].transpose(0, 2, 1).astype(np.float64, order="C")
         if self._at_origins:  # Explode's fragments: the centre of mass is the origin
-            return matrices[:, :3, 3].copy(), matrices[:, :3, :3].copy()
-        return centres(matrices, self.offsets), matrices[:, :3, :3].copy()
+            return translation, linear
+        return np.einsum("nij,nj->ni", linear, self.offsets) + translation, linear
 
     def positions(self):
         return self.state()[0]

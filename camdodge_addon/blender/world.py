@@ -369,15 +369,19 @@ class MatrixReader:
             return False
         return np.array_equal(self._uids, self._seen_uids)
 
-    def matrices(self):
-        """(N,4,4) world matrices (row-major, translation in [:, :3, 3])."""
+    def columns(self):
+        """(N,4,4) float32 world matrices as Blender hands them over, column by column:
+        ``[:, 3, :3]`` the translations, ``[:, :3, :3]`` the transposed linear parts. A view
+        of the read buffer, valid until the next read."""
         if not self._pool_unchanged():
             self._reindex()
             self.pool.foreach_get("matrix_world", self._buffer)
-        # foreach_get gives column-major 4x4 blocks: pick ours, then transpose to row-major.
         blocks = self._buffer.reshape(self._count, 4, 4)
-        ours = blocks if self._whole else blocks[self._index]
-        return np.ascontiguousarray(ours.transpose(0, 2, 1), dtype=np.float64)
+        return blocks if self._whole else blocks[self._index]
+
+    def matrices(self):
+        """(N,4,4) world matrices (row-major, translation in [:, :3, 3])."""
+        return np.ascontiguousarray(self.columns().transpose(0, 2, 1), dtype=np.float64)
 
     def positions(self):
         return self.matrices()[:, :3, 3]

@@ -47,6 +47,9 @@ class Controller:
         self.kinematic_end = int(self.kinematic_ends.min())
         row_of = {f.name: i for i, f in enumerate(bank.fragments)}
         self.bank_rows = np.array([row_of.get(o.name, -1) for o in shot.fragments])
+        # Live mode predicts for the fragments it can push only: its motors are made up
+        # front, it has no rerun to offer the others (a baked pass tests all, to rerun).
+        self.predicted = self.bank_rows >= 0 if live else np.ones(len(self.fragments), bool)
         self.reset()
 
     def reset(self):
@@ -110,7 +113,7 @@ class Controller:
             )  # fmt: skip
             candidate, tau_c = self.step.candidates(
                 positions, velocities, track.positions[index], horizon,
-                linear=self.last_linear, free=frame - 1 >= self.kinematic_ends, windows=views,
+                linear=self.last_linear, free=self._free(frame), windows=views,
                 camera=track.models[index],
             )  # fmt: skip
             models = [track.views[w.camera].models[w.first] for w in windows]
@@ -126,7 +129,7 @@ class Controller:
                 camera_path = ((frames[ahead] - (frame - 1)) * self.dt, points[ahead])
             candidate, tau_c = self.step.candidates(
                 positions, velocities, camera.matrix_world[:3, 3], horizon, camera_path,
-                linear=self.last_linear, free=frame - 1 >= self.kinematic_ends, camera=camera,
+                linear=self.last_linear, free=self._free(frame), camera=camera,
             )  # fmt: skip
             self.candidates_per_frame[frame - 1] = int(candidate.sum())
             accel = self.step.push(positions, velocities, candidate, tau_c, camera)
@@ -139,6 +142,11 @@ class Controller:
         self.bank.write(frame, bank_forces)
         self.pushes[frame] = accel
         return accel
+
+    def _free(self, frame):
+        """(N,) the fragments predicted for the step into ``frame``: moving freely (their
+        last step was a free one) and, in live mode, pushable."""
+        return (frame - 1 >= self.kinematic_ends) & self.predicted
 
     def unavoided(self, failed):
         """core.shortfall summary of the ``failed`` (N,) fragments (still hit or cut open)."""
