@@ -55,8 +55,9 @@ def _measure(name, stages, fn):
     return value
 
 
-def _live_controller_ms(scene, frames):
-    """Median Python time (ms) of live mode's controller per stepped frame."""
+def _live_mode(scene, frames):
+    """Live mode over ``frames`` frames: {median Python ms of its controller per stepped
+    frame, seconds to start it (its motors made), to stop it (removed), per frame stepped}."""
     spent = []
     original = controller_module.Controller.on_frame_change_pre
 
@@ -66,16 +67,25 @@ def _live_controller_ms(scene, frames):
         spent.append(time.perf_counter() - began)
 
     controller_module.Controller.on_frame_change_pre = timed
+    began = time.perf_counter()
     try:
         api.start_live(scene, **paper_cube.SHOT["dodge"])
+        started = time.perf_counter()
         cache = scene.rigidbody_world.point_cache
-        for frame in range(cache.frame_start, min(cache.frame_end, cache.frame_start + frames) + 1):
+        last = min(cache.frame_end, cache.frame_start + frames)
+        for frame in range(cache.frame_start, last + 1):
             scene.frame_set(frame)
+        stepped = time.perf_counter()
     finally:
         controller_module.Controller.on_frame_change_pre = original
         api.stop_live(scene)
     spent.sort()
-    return 1000 * spent[len(spent) // 2] if spent else 0.0
+    return {
+        "controller_ms": 1000 * spent[len(spent) // 2] if spent else 0.0,
+        "start_seconds": started - began,
+        "stop_seconds": time.perf_counter() - stepped,
+        "seconds_per_frame": (stepped - started) / (last - cache.frame_start + 1),
+    }
 
 
 def _best(name, stages, fn, repeat, before=None):
@@ -134,7 +144,7 @@ def run(grid, frames, repeat=1):
     launch = _best("dodge_unbaked", stages, lambda: api.dodge(scene, progress=False, **dodge),
                    repeat, unbaked)  # fmt: skip
     api.clear_dodge(scene, bake=False, progress=False)
-    live_ms = _measure("live_24_frames", stages, lambda: _live_controller_ms(scene, 24))
+    live = _measure("live_24_frames", stages, lambda: _live_mode(scene, 24))
     plain = stages["plain_bake"]["seconds"]
     return {
         "fragments": len(fragments),
@@ -146,7 +156,8 @@ def run(grid, frames, repeat=1):
         "dodge_verified_vs_plain_bake": stages["dodge_verified"]["seconds"] / plain,
         "dodge_unbaked_vs_plain_bake": stages["dodge_unbaked"]["seconds"] / plain,
         "evaluate_vs_plain_bake": stages["evaluate"]["seconds"] / plain,
-        "live_controller_ms_per_frame": live_ms,
+        "live_controller_ms_per_frame": live["controller_ms"],
+        "live": live,
         "dodge_peak_mib_above_plain_bake": stages["dodge"]["peak_mib_above_start"]
         - stages["plain_bake"]["peak_mib_above_start"],
         "actuated": button.actuated,
@@ -185,6 +196,7 @@ def main(argv=None):
         keys = [k for k in report if k.endswith(("_vs_plain_bake", "_ms_per_frame"))]
         print("  " + ", ".join(f"{k} = {report[k]:.2f}" for k in keys))
         print(f"  hits {report['hits']}, clip {report['clip']}, reruns {report['reruns']}")
+        print("  live mode: " + ", ".join(f"{k} {v:.3g}" for k, v in report["live"].items()))
         sys.stdout.flush()
         out.write_text(json.dumps({"blender": bpy.app.version_string, "runs": runs}, indent=2))
     print(f"\nwrote {out}")

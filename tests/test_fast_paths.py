@@ -193,3 +193,16 @@ def test_the_state_reader_walks_the_fragments_own_collection(baked):
     positions, _ = reader.state()
     expected = np.array([f.matrix_world.translation for f in shot.fragments])
     np.testing.assert_allclose(positions, expected + 0.0, atol=1e-6)
+    # One fragment moved to a collection of its own: no collection holds them all but the
+    # world's.
+    import bpy
+
+    moved = shot.fragments[0]
+    elsewhere = bpy.data.collections.new("Elsewhere")
+    scene.collection.children.link(elsewhere)
+    for collection in moved.users_collection:
+        if collection != scene.rigidbody_world.collection:
+            collection.objects.unlink(moved)
+    elsewhere.objects.link(moved)
+    assert StateReader(shot).reader.pool == world_objects
+    np.testing.assert_allclose(StateReader(shot).state()[0], expected + 0.0, atol=1e-6)

@@ -329,12 +329,8 @@ def remove_actuators(scene):
     meshes = {o.data for o in objects} - {None}
     _delete_objects(scene, objects)
     world = scene.rigidbody_world
-    for action in actions:
-        if action.users == 0:
-            bpy.data.actions.remove(action)
-    for mesh in meshes:
-        if mesh.users == 0:
-            bpy.data.meshes.remove(mesh)
+    # One batch: each single remove scans every datablock's users (O(n^2) over thousands).
+    bpy.data.batch_remove([d for d in (*actions, *meshes) if d.users == 0])
     collection = bpy.data.collections.get(COLLECTION_NAME)
     if collection is not None and not collection.all_objects:
         bpy.data.collections.remove(collection)
@@ -371,6 +367,10 @@ def _delete_objects(scene, objects):
     properly. It is called through ``_bpy.ops.call``, the C entry behind ``bpy.ops``:
     the Python wrapper updates the view layer before and after every call, which made it
     O(objects) per motor (130 ms each at 700 objects); this way the graph is updated once.
+    The objects themselves go in one ``bpy.data.batch_remove``: removing them one by one
+    scans every datablock's users each time, 20 s for live mode's 3,600 helpers at 1,728
+    fragments; membership is tested against sets for the same reason (``name in
+    collection`` walks it).
     """
     import _bpy
 
@@ -379,16 +379,19 @@ def _delete_objects(scene, objects):
     active = view_layer.objects.active
     if active is not None and active.as_pointer() in gone:
         active = None
+    in_view_layer = {o.as_pointer() for o in view_layer.objects}
     try:
         for obj in objects:
-            if obj.rigid_body_constraint is not None and obj.name in view_layer.objects:
+            if obj.rigid_body_constraint is not None and obj.as_pointer() in in_view_layer:
                 view_layer.objects.active = obj
                 _bpy.ops.call("RIGIDBODY_OT_constraint_remove", {}, "EXEC_DEFAULT")
     finally:
         view_layer.objects.active = active
     world = scene.rigidbody_world
-    for obj in objects:
-        if world is not None and obj.name in world.collection.objects:
-            world.collection.objects.unlink(obj)
-        bpy.data.objects.remove(obj, do_unlink=True)
+    if world is not None and world.collection is not None:
+        bodies = {o.as_pointer() for o in world.collection.objects}
+        for obj in objects:
+            if obj.as_pointer() in bodies:
+                world.collection.objects.unlink(obj)
+    bpy.data.batch_remove(objects)
     view_layer.update()

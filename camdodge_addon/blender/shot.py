@@ -188,17 +188,19 @@ def smallest_pool(shot):
     they share one (Explode's, an artist's "Debris"), else the rigid body world's. A bulk
     read walks the whole pool, and the world's also holds every motor's helper body (8,424
     objects beside 4,096 fragments in live mode: 7.7 ms a read against 0.9)."""
+    import bpy
+
     world_objects = shot.scene.rigidbody_world.collection.objects
-    shared = None
-    for obj in shot.fragments:
-        mine = {c.as_pointer(): c for c in obj.users_collection}
-        shared = mine if shared is None else {k: v for k, v in shared.items() if k in mine}
-        if not shared:
-            return world_objects
-    if not shared:
-        return world_objects
-    smallest = min(shared.values(), key=lambda c: len(c.objects))
-    return smallest.objects if len(smallest.objects) < len(world_objects) else world_objects
+    wanted = {obj.as_pointer() for obj in shot.fragments}
+    best, best_size = world_objects, len(world_objects)
+    # Each collection once (Object.users_collection walks every collection per object:
+    # 6 s for 4,096 fragments).
+    for collection in (*bpy.data.collections, shot.scene.collection):
+        objects = collection.objects
+        size = len(objects)
+        if len(wanted) <= size < best_size and wanted <= {o.as_pointer() for o in objects}:
+            best, best_size = objects, size
+    return best
 
 
 class StateReader:
