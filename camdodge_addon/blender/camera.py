@@ -11,6 +11,7 @@ from ..core import cuts
 from ..core.camera import CameraModel
 from ..core.metrics import camera_speeds
 from ..errors import CamDodgeError
+from . import compat
 from .frames import kept_frame
 
 
@@ -143,8 +144,6 @@ _STEPPED_PATHS = {"angle", "angle_x", "angle_y", "sensor_fit", "type", "lens_uni
 def _own_keys(id_data):
     """{(path, index): F-curve} of ``id_data``'s action, or None when something else may
     animate it too (drivers, NLA strips, a blended or partial action)."""
-    from . import compat
-
     anim = id_data.animation_data
     if anim is None:
         return {}
@@ -189,31 +188,27 @@ def keyed_camera_track(camera, scene, frames):
         return None  # camera_model's refusal, with its message, on the stepped path
     mode = camera.rotation_mode
     render = scene.render
+    # The values as they are, once; the keyed channels replace them frame by frame.
+    transform_now = {path: getattr(camera, path) for path in _TRANSFORM_PATHS}
+    lens_now = {path: getattr(data, path) for path in _LENS_PATHS}
     models = []
     for frame in frames:
-        value = {
-            path: _keyed_values(object_keys, path, getattr(camera, path), frame)
-            for path in _TRANSFORM_PATHS
-        }
+        value = {p: _keyed_values(object_keys, p, v, frame) for p, v in transform_now.items()}
         if mode == "QUATERNION":
             rotation = Quaternion(value["rotation_quaternion"]).normalized().to_matrix()
+            delta = Quaternion(value["delta_rotation_quaternion"]).normalized().to_matrix()
         elif mode == "AXIS_ANGLE":
             angle, *axis = value["rotation_axis_angle"]
             rotation = Quaternion(axis, angle).to_matrix()
-        else:
-            rotation = Euler(value["rotation_euler"], mode).to_matrix()
-        if mode == "QUATERNION":
-            delta = Quaternion(value["delta_rotation_quaternion"]).normalized().to_matrix()
-        elif mode == "AXIS_ANGLE":
             delta = Matrix.Identity(3)  # Blender's delta axis-angle is not exposed: identity
         else:
+            rotation = Euler(value["rotation_euler"], mode).to_matrix()
             delta = Euler(value["delta_rotation_euler"], mode).to_matrix()
         scale = np.multiply(value["scale"], value["delta_scale"])
         matrix = np.eye(4)
         matrix[:3, :3] = np.array(delta @ rotation) * scale[None, :]
         matrix[:3, 3] = np.add(value["location"], value["delta_location"])
-        lens = {path: _keyed_values(lens_keys, path, getattr(data, path), frame)
-                for path in _LENS_PATHS}  # fmt: skip
+        lens = {p: _keyed_values(lens_keys, p, v, frame) for p, v in lens_now.items()}
         models.append(
             CameraModel(
                 matrix_world=matrix,

@@ -122,6 +122,12 @@ def _make_anchor(scene, collection, rigidbody_world):
     return anchor
 
 
+def _idle_keys(impulse, velocity, start):
+    """A motor's F-curves back to its one idle key at ``start``: no push (+axis)."""
+    compat.set_keys(impulse, [start], [0.0], "CONSTANT")
+    compat.set_keys(velocity, [start], [-SATURATED_VELOCITY], "CONSTANT")
+
+
 class MotorBank:
     """Motors for ``fragments`` (M objects): ``write(frame, forces)`` keys (M,3) newtons."""
 
@@ -226,9 +232,7 @@ class MotorBank:
                 impulse = compat.ensure_fcurve(empty, IMPULSE_PATH)
                 velocity = compat.ensure_fcurve(empty, VELOCITY_PATH)
                 if reset:
-                    start = self.scene.frame_start
-                    compat.set_keys(impulse, [start], [0.0], "CONSTANT")
-                    compat.set_keys(velocity, [start], [-SATURATED_VELOCITY], "CONSTANT")
+                    _idle_keys(impulse, velocity, self.scene.frame_start)
                 impulse_row.append(impulse)
                 velocity_row.append(velocity)
             self._impulse_curves.append(impulse_row)
@@ -250,12 +254,12 @@ class MotorBank:
         """Back to idle: one zero key per motor, as right after ``create``. Only the motors
         keyed since are rewritten (all of them for a bank found in a file): a rewind in
         live mode must not stall on thousands of idle ones."""
-        start = self.scene.frame_start
         for motor in np.flatnonzero(self._keyed).tolist():
             row, axis = divmod(motor, len(self.axes))
-            compat.set_keys(self._impulse_curves[row][axis], [start], [0.0], "CONSTANT")
-            velocity = self._velocity_curves[row][axis]
-            compat.set_keys(velocity, [start], [-SATURATED_VELOCITY], "CONSTANT")
+            _idle_keys(
+                self._impulse_curves[row][axis], self._velocity_curves[row][axis],
+                self.scene.frame_start,
+            )  # fmt: skip
         self._last[:] = 0.0
         self._sign[:] = 1.0
         self._keyed[:] = False
