@@ -49,12 +49,7 @@ def ensure_world(scene, journal=None):
     """The scene's rigid body world with a collection, made if missing (noted in ``journal``)."""
     world = scene.rigidbody_world
     if world is None:
-        import _bpy
-
-        # The C entry behind bpy.ops: the Python wrapper updates the view layer before and
-        # after, which costs more than the world itself with thousands of objects.
-        with bpy.context.temp_override(scene=scene):
-            _bpy.ops.call("RIGIDBODY_OT_world_add", {}, "EXEC_DEFAULT")
+        _run_operator("RIGIDBODY_OT_world_add", {}, scene=scene)
         world = scene.rigidbody_world
         if journal is not None:
             journal.add(lambda: remove_world(scene))
@@ -64,6 +59,17 @@ def ensure_world(scene, journal=None):
         if journal is not None:
             journal.created(collection)
     return world
+
+
+def _run_operator(idname, properties, **context):
+    """Run an operator through the C entry behind ``bpy.ops``: the Python wrapper updates
+    the view layer before and after, which with thousands of objects costs more than the
+    operator itself (60 ms a call at 1,728 fragments and their motors; a bake evaluates
+    every frame it steps anyway, and ``bake`` sets the frame afterwards)."""
+    import _bpy
+
+    with bpy.context.temp_override(**context):
+        return _bpy.ops.call(idname, properties, "EXEC_DEFAULT")
 
 
 def remove_world(scene):
@@ -235,8 +241,7 @@ def bake(scene=None, *, frame_start=None, frame_end=None, progress=True):
 
         bpy.app.handlers.frame_change_post.append(on_frame)
         try:
-            with bpy.context.temp_override(scene=scene, point_cache=cache):
-                bpy.ops.ptcache.bake(bake=True)
+            _run_operator("PTCACHE_OT_bake", {"bake": True}, scene=scene, point_cache=cache)
         finally:
             bpy.app.handlers.frame_change_post.remove(on_frame)
     seconds = time.perf_counter() - began
@@ -282,8 +287,7 @@ def free_bake(scene=None):
         return
     cache = world.point_cache
     if cache.is_baked:
-        with bpy.context.temp_override(scene=scene, point_cache=cache):
-            bpy.ops.ptcache.free_bake()
+        _run_operator("PTCACHE_OT_free_bake", {}, scene=scene, point_cache=cache)
     world.substeps_per_frame = world.substeps_per_frame  # marks the cache outdated
     if not cache.is_outdated:
         raise CamDodgeError("Could not mark the rigid body cache outdated; bake refused")
