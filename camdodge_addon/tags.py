@@ -35,6 +35,9 @@ MOTOR_DIRECTION = "camdodge_direction"  # world direction it pushes along
 FIELD = "field"
 FIELDS_COLLECTION = "fields"
 
+# On live mode's reading collection (stages/live.py): the session_uid of its scene.
+READING_POOL = "camdodge_reading_pool"
+
 # On the scene while it is dodged: where the dodge took its danger set ("PLAIN" or
 # "LAUNCH"), so that dodging again (AUTO) takes it from the same place.
 DANGER_SOURCE = "camdodge_danger_source"

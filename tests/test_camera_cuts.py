@@ -134,10 +134,11 @@ def test_live_mode_protects_the_camera_active_now(scene):
             scene.frame_set(frame)
     watch.assert_resimulated(1)  # playing the timeline simulated
     pushed = {f: np.linalg.norm(a, axis=1) > 0 for f, a in controller.pushes.items()}
-    first_b = min(f for f, rows in pushed.items() if rows[27:].any())
+    group_b = np.isin([f.name for f in controller.fragments], [f.name for f in debris[27:]])
+    first_b = min(f for f, rows in pushed.items() if rows[group_b].any())
     # A push keyed at f acts on the step into f, decided from the state of f - 1.
     assert first_b - 1 >= CUT_FRAME
-    assert min(f for f, rows in pushed.items() if rows[:27].any()) < CUT_FRAME
+    assert min(f for f, rows in pushed.items() if rows[~group_b].any()) < CUT_FRAME
     api.bake(scene, progress=False)  # a true simulation from the live keys
     assert _hits_by_camera(scene, debris) == (0, 0)
     api.stop_live(scene)

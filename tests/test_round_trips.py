@@ -271,6 +271,52 @@ def test_live_mode_then_bake_keeps_what_played(shot):
     api.stop_live(scene)
 
 
+def test_live_mode_steers_its_motors_fragments_alone_and_resumes_after_reopening(shot, tmp_path):
+    """Live mode reads, predicts and pushes only the fragments it made motors for, through a
+    collection of them alone that is never saved; a file saved with live mode on resumes
+    steering the same fragments, and its keys bake to a shot without hits."""
+    import bpy
+
+    from camdodge_addon import api, session, tags
+    from camdodge_addon.blender import motors
+
+    def reading_pools():
+        return [c for c in bpy.data.collections if c.get(tags.READING_POOL) is not None]
+
+    scene, fragments, _ = shot
+    assert api.evaluate(scene, **PAPER_DODGE)["hits"] > 0  # the plain shot
+    controller = api.start_live(scene, **PAPER_DODGE)
+    steered = sorted(f.name for f in controller.bank.fragments)
+    assert 0 < len(steered) < len(fragments)  # the blast sends some toward the camera
+    assert sorted(f.name for f in controller.fragments) == steered
+    (pool,) = reading_pools()
+    assert sorted(o.name for o in pool.objects) == steered
+    assert len(controller.reader.reader.pool) == len(steered)
+    path = str(tmp_path / "live.blend")
+    bpy.ops.wm.save_as_mainfile(filepath=path, copy=True)
+    with bpy.data.libraries.load(path) as (in_file, _):
+        saved_collections = list(in_file.collections)
+    assert pool.name not in saved_collections
+
+    bpy.ops.wm.open_mainfile(filepath=path)
+    scene = bpy.context.scene
+    assert scene.camdodge.dodge.live and session.controller_of(scene) is None
+    cache = scene.rigidbody_world.point_cache
+    with BakeWatch(scene).watching() as watch:
+        for frame in range(cache.frame_start, cache.frame_end + 1):
+            scene.frame_set(frame)  # the first frame's handler resumes live mode
+    watch.assert_resimulated(1)
+    resumed = session.controller_of(scene)
+    assert sorted(f.name for f in resumed.fragments) == steered
+    assert any(np.abs(push).sum() > 0 for push in resumed.pushes.values())
+    with BakeWatch(scene).watching() as watch:
+        api.bake(scene, progress=False)
+    watch.assert_resimulated(1)
+    assert api.evaluate(scene, **PAPER_DODGE)["hits"] == 0
+    assert api.stop_live(scene)
+    assert motors.actuator_objects(scene) == [] and reading_pools() == []
+
+
 def test_esc_during_the_dodge_puts_the_plain_shot_back(shot):
     from camdodge_addon.stages import dodge
 

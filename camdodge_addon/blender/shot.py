@@ -5,7 +5,7 @@ the cache) and gathers what every stage needs: fragments, frames, fps, gravity, 
 radii, masses, substeps, the blast frame; the camera track is read on first use.
 """
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 from mathutils import Vector
@@ -441,6 +441,25 @@ class Shot:
             offsets=offsets,
             support=support_sets(fragments, offsets),
             kinematic_ends=kinematic_ends(scene, fragments, cache.frame_start, cache.frame_end),
+        )
+
+    def subset(self, keep):
+        """The same shot for some of its fragments (``keep``: (N,) bool), e.g. the ones live
+        mode has motors for: its per-frame work then scales with those alone."""
+        keep = np.asarray(keep, dtype=bool)
+
+        def pick(values):
+            return None if values is None else values[keep]
+
+        return replace(
+            self,
+            fragments=[f for f, k in zip(self.fragments, keep, strict=True) if k],
+            radii=self.radii[keep],
+            masses=self.masses[keep],
+            offsets=pick(self.offsets),
+            support=pick(self.support),
+            kinematic_ends=pick(self.kinematic_ends),
+            _slide_deceleration=pick(self._slide_deceleration),
         )
 
     def first_free(self):

@@ -18,7 +18,9 @@ from ..core import control, cuts, metrics, shortfall
 class Controller:
     """Steers ``shot.fragments`` through ``bank`` with settings.DodgeOptions ``options``."""
 
-    def __init__(self, shot, bank, options, *, camera_speed, live=False, camera_path=None):
+    def __init__(
+        self, shot, bank, options, *, camera_speed, live=False, camera_path=None, pool=None
+    ):  # fmt: skip
         scene = shot.scene
         self.scene = scene
         self.camera = shot.camera
@@ -33,7 +35,7 @@ class Controller:
         # the known track; live mode takes the camera active now (``_camera_now``).
         self.shot = shot
         self.follows_cuts = shot.active is not None and len(shot.cameras) > 1
-        self.reader = StateReader(shot)
+        self.reader = StateReader(shot, pool)  # pool: blender.shot.smallest_pool by default
         self.masses = shot.masses
         self.fps = shot.fps
         self.dt = 1.0 / self.fps
@@ -47,9 +49,6 @@ class Controller:
         self.kinematic_end = int(self.kinematic_ends.min())
         row_of = {f.name: i for i, f in enumerate(bank.fragments)}
         self.bank_rows = np.array([row_of.get(o.name, -1) for o in shot.fragments])
-        # Live mode predicts for the fragments it can push only: its motors are made up
-        # front, it has no rerun to offer the others (a baked pass tests all, to rerun).
-        self.predicted = self.bank_rows >= 0 if live else np.ones(len(self.fragments), bool)
         self.reset()
 
     def reset(self):
@@ -145,8 +144,8 @@ class Controller:
 
     def _free(self, frame):
         """(N,) the fragments predicted for the step into ``frame``: moving freely (their
-        last step was a free one) and, in live mode, pushable."""
-        return (frame - 1 >= self.kinematic_ends) & self.predicted
+        last step was a free one)."""
+        return frame - 1 >= self.kinematic_ends
 
     def unavoided(self, failed):
         """core.shortfall summary of the ``failed`` (N,) fragments (still hit or cut open)."""

@@ -9,7 +9,7 @@ world simulates) for every fragment the blast can send into the camera's reach s
 import bpy
 import numpy as np
 
-from .. import session
+from .. import session, tags
 from ..blender import compat, fields, motors, world
 from ..blender.shot import Shot, chosen_objects, shot_fragments
 from ..core import control
@@ -33,11 +33,14 @@ def start_live(scene=None, *, camera=None, objects=None, **settings):
     motors.remove_actuators(scene)
     world.free_bake(scene)
     camera_speed = options.resolve_camera_speed(shot.measured_camera_speed(), live=True)
-    danger = launch_danger(shot, options, camera_speed)
-    bank = fields.bank_class(options.actuator).create(
-        scene, [f for f, d in zip(shot.fragments, danger, strict=True) if d], control.WORLD_AXES
-    )
-    controller = Controller(shot, bank, options, camera_speed=camera_speed, live=True)
+    # Live mode has no rerun to offer fragments without motors: it reads, predicts and
+    # steers the ones it has motors for alone (a third of them at 4,096 fragments).
+    shot = shot.subset(launch_danger(shot, options, camera_speed))
+    bank = fields.bank_class(options.actuator).create(scene, shot.fragments, control.WORLD_AXES)
+    controller = Controller(
+        shot, bank, options, camera_speed=camera_speed, live=True,
+        pool=reading_pool(scene, shot.fragments),
+    )  # fmt: skip
     session.attach(scene, controller)
     scene.camdodge.dodge.live = True
     return controller
@@ -107,10 +110,36 @@ def resume_live(scene):
         return None
     options = DodgeOptions.from_group(scene.camdodge.dodge)
     shot = Shot.open(scene, None, *world.cache_range(scene))  # the markers' cuts too
+    steered = {f.as_pointer() for f in bank.fragments}
+    shot = shot.subset([f.as_pointer() in steered for f in shot.fragments])
     # The camera's future is the user's: a measured speed would read it from its keys.
     camera_speed = options.resolve_camera_speed(0.0, live=True)
+    # Called from the frame handler: no reading collection made there (a datablock added
+    # mid-playback); the fragments' own collection serves, a little slower.
     controller = Controller(shot, bank, options, camera_speed=camera_speed, live=True)
     return session.attach(scene, controller)
+
+
+def reading_pool(scene, fragments):
+    """The objects of a collection holding ``fragments`` alone, for one bulk read a frame.
+
+    Their own collection holds every fragment of the shot (4,096 read to steer 1,442 at the
+    full-size shot: about 3 ms a frame from cold caches, against under 1). This one is
+    linked to no scene, so nothing evaluates or renders it, and it has no users, so it is
+    not saved; Stop Live removes it.
+    """
+    remove_reading_pool(scene)
+    pool = bpy.data.collections.new("CamDodge Live Reading")
+    pool[tags.READING_POOL] = scene.session_uid
+    for fragment in fragments:
+        pool.objects.link(fragment)
+    return pool.objects
+
+
+def remove_reading_pool(scene):
+    for collection in [c for c in bpy.data.collections if c.get(tags.READING_POOL) is not None]:
+        if collection[tags.READING_POOL] == scene.session_uid:
+            bpy.data.collections.remove(collection)
 
 
 def stop_live(scene=None, *, remove=True):
@@ -118,6 +147,7 @@ def stop_live(scene=None, *, remove=True):
     scene = scene or bpy.context.scene
     was_live = scene.camdodge.dodge.live
     controller = session.detach(scene)
+    remove_reading_pool(scene)
     if was_live:
         scene.camdodge.dodge.live = False
         if remove:
