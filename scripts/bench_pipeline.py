@@ -11,8 +11,10 @@ takes the danger set from the launch state: no plain bake first), and live mode'
 controller. Per stage: wall time, peak resident
 memory above the stage's start (the kernel's VmHWM, reset before each stage through
 /proc/self/clear_refs: tracemalloc cannot see Blender's C allocations). ``--repeat N``
-runs the plain bake and each dodge N times and keeps the fastest (a shared machine's
-noise moves single runs by 20-30%). Writes out/bench/pipeline.json. Not part of the test suite.
+runs N rounds of a plain bake and each dodge; a dodge's ratio is the median over the rounds
+of its time against the plain bake of its own round (a shared machine drifts by 10-30% over
+minutes), and the stages' seconds are the fastest runs. Writes out/bench/pipeline.json.
+Not part of the test suite.
 """
 
 import argparse
@@ -25,6 +27,7 @@ ROOT = Path(__file__).resolve().parent.parent
 sys.path[:0] = [str(ROOT), str(ROOT / "scenes")]
 
 import bpy
+import numpy as np
 import paper_cube
 
 import camdodge_addon
@@ -88,19 +91,50 @@ def _live_mode(scene, frames):
     }
 
 
-def _best(name, stages, fn, repeat, before=None):
-    """``_measure`` ``repeat`` times (``before()`` first each time after the first): the
-    fastest run's figures, the spread beside them (a shared machine's noise)."""
-    value = None
-    runs = []
-    for attempt in range(repeat):
-        if attempt and before is not None:
-            before()
-        value = _measure(name, stages, fn)
-        runs.append(stages[name])
-    stages[name] = dict(min(runs, key=lambda r: r["seconds"]))
-    stages[name]["all_seconds"] = [r["seconds"] for r in runs]
-    return value
+def _keep_fastest(stages, name, run):
+    """Keep the fastest of a stage's runs (and every run's seconds beside it)."""
+    seconds = [*stages.get(name, {}).get("all_seconds", []), run["seconds"]]
+    if name not in stages or run["seconds"] < stages[name]["seconds"]:
+        stages[name] = dict(run)
+    stages[name]["all_seconds"] = seconds
+
+
+def _rounds(scene, dodge, repeat, stages):
+    """``repeat`` rounds of a plain bake and then each dodge, every dodge timed against the
+    plain bake of its own round: this machine drifts by 10-30% over minutes, so a ratio of
+    two fastest runs taken minutes apart measures the drift as much as the dodge.
+
+    Returns ({dodge name: [ratio per round]}, {dodge name: DodgeResult of the last round})."""
+    ratios = {"dodge": [], "dodge_verified": [], "dodge_unbaked": []}
+    results = {}
+
+    def clear():
+        api.clear_dodge(scene, progress=False)  # re-bakes the plain shot (untimed)
+
+    def unbaked():
+        api.clear_dodge(scene, bake=False, progress=False)
+        api.free_bake(scene)
+
+    dodges = (
+        ("dodge", None, {}),  # the button after a bake: its defaults
+        ("dodge_verified", clear, {"verify": True}),
+        ("dodge_unbaked", unbaked, {}),  # the button on an unbaked shot
+    )
+    for _ in range(repeat):
+        api.clear_dodge(scene, bake=False, progress=False)
+        this_round = {}
+        _measure("plain_bake", this_round, lambda: api.bake(scene, progress=False))
+        for name, before, extra in dodges:
+            if before is not None:
+                before()
+            results[name] = _measure(
+                name, this_round, lambda extra=extra: api.dodge(scene, progress=False, **dodge,
+                                                                **extra),
+            )  # fmt: skip
+            ratios[name].append(this_round[name]["seconds"] / this_round["plain_bake"]["seconds"])
+        for name, run in this_round.items():
+            _keep_fastest(stages, name, run)
+    return ratios, results
 
 
 def run(grid, frames, repeat=1):
@@ -121,28 +155,12 @@ def run(grid, frames, repeat=1):
         ),
     )
     _measure("first_bake", stages, lambda: api.bake(scene, progress=False))  # builds shapes
-    _best("plain_bake", stages, lambda: api.bake(scene, progress=False), repeat)
     _measure("evaluate", stages, lambda: api.evaluate(scene, **dodge))
-
-    def clear():
-        api.clear_dodge(scene, progress=False)
-
-    button = _best("dodge", stages, lambda: api.dodge(scene, progress=False, **dodge), repeat,
-                   clear)  # fmt: skip
+    api.dodge(scene, progress=False, **dodge)
     dodged = _measure("evaluate_dodged", stages, lambda: api.evaluate(scene, **dodge))
-    _measure("clear_dodge", stages, clear)
-    verified = _best(
-        "dodge_verified", stages, lambda: api.dodge(scene, progress=False, verify=True, **dodge),
-        repeat, clear,
-    )  # fmt: skip
-
-    def unbaked():
-        api.clear_dodge(scene, progress=False)
-        api.free_bake(scene)
-
-    unbaked()
-    launch = _best("dodge_unbaked", stages, lambda: api.dodge(scene, progress=False, **dodge),
-                   repeat, unbaked)  # fmt: skip
+    _measure("clear_dodge", stages, lambda: api.clear_dodge(scene, progress=False))
+    ratios, results = _rounds(scene, dodge, repeat, stages)
+    button, verified, launch = (results[k] for k in ("dodge", "dodge_verified", "dodge_unbaked"))
     api.clear_dodge(scene, bake=False, progress=False)
     live = _measure("live_24_frames", stages, lambda: _live_mode(scene, 24))
     plain = stages["plain_bake"]["seconds"]
@@ -152,9 +170,9 @@ def run(grid, frames, repeat=1):
         "stages": stages,
         "plain_bake_seconds": plain,
         "explode_seconds": stages["explode"]["seconds"],
-        "dodge_vs_plain_bake": stages["dodge"]["seconds"] / plain,
-        "dodge_verified_vs_plain_bake": stages["dodge_verified"]["seconds"] / plain,
-        "dodge_unbaked_vs_plain_bake": stages["dodge_unbaked"]["seconds"] / plain,
+        # the median over the rounds of each dodge against its own round's plain bake
+        **{f"{k}_vs_plain_bake": float(np.median(v)) for k, v in ratios.items()},
+        "ratios_per_round": ratios,
         "evaluate_vs_plain_bake": stages["evaluate"]["seconds"] / plain,
         "live_controller_ms_per_frame": live["controller_ms"],
         "live": live,
@@ -177,7 +195,7 @@ def main(argv=None):
     parser.add_argument("--frames", type=int, default=72)
     parser.add_argument(
         "--repeat", type=int, default=1,
-        help="run the plain bake and each dodge this many times; the fastest counts",
+        help="rounds of a plain bake and each dodge; ratios are medians of paired rounds",
     )  # fmt: skip
     parser.add_argument("--out", default=str(ROOT / "out" / "bench" / "pipeline.json"))
     args = parser.parse_args(argv)
