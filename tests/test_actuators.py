@@ -79,23 +79,33 @@ def test_a_push_keys_its_direction_only_when_it_flips(scene):
         np.testing.assert_allclose(bank.keyed_forces(float(frame)), [[size, 0.0, 0.0]])
     x_motor = bank.motors[0][0]
     keyed = compat.find_fcurve(x_motor, motors.VELOCITY_PATH).keyframe_points
-    # The idle key at the scene's start, then one at each flip: 8 (to -X) and 11 (back).
-    assert [int(k.co[0]) for k in keyed] == [scene.frame_start, 8, 11]
+    idle = [scene.frame_start - 1, scene.frame_start]
+    # The idle keys at the scene's start, then one at each flip: 8 (to -X) and 11 (back).
+    assert [int(k.co[0]) for k in keyed] == [*idle, 8, 11]
     impulses = compat.find_fcurve(x_motor, motors.IMPULSE_PATH).keyframe_points
-    assert [int(k.co[0]) for k in impulses] == [scene.frame_start, *schedule]
+    assert [int(k.co[0]) for k in impulses] == [*idle, *schedule]
     # A bank found in a file knows no direction yet: its first push keys one.
     found = motors.MotorBank.find(scene)
     found.write(12, np.array([[5.0, 0.0, 0.0]]))
     assert [int(k.co[0]) for k in keyed][-1] == 12
     np.testing.assert_allclose(found.keyed_forces(12.0), [[5.0, 0.0, 0.0]])
-    # Back to idle: one zero key per motor, the pushes gone on every frame.
+    # A value holds until the next key (the keys take the idle keys' CONSTANT interpolation,
+    # never set per key: Blender gives a new key its neighbour's from the third key on).
+    found.write(20, np.array([[-1.0, 0.0, 0.0]]))
+    np.testing.assert_allclose(found.keyed_forces(16.0), [[5.0, 0.0, 0.0]])
+    np.testing.assert_allclose(found.keyed_forces(20.0), [[-1.0, 0.0, 0.0]])
+    assert {k.interpolation for k in (*keyed, *impulses)} == {"CONSTANT"}
+    # Switched on while it pushes only: on at 5, off at 7, on at 8, off at 10, on from 11.
+    switch = compat.find_fcurve(x_motor, motors.ENABLED_PATH).keyframe_points
+    assert [(int(k.co[0]), k.co[1]) for k in switch][2:6] == [(5, 1), (7, 0), (8, 1), (10, 0)]
+    # Back to idle: the idle keys alone, the pushes gone on every frame.
     for _ in range(2):
         found.reset_keys()
         for row in found.motors:
             for host in row:
-                for path in (motors.IMPULSE_PATH, motors.VELOCITY_PATH):
+                for path in (motors.IMPULSE_PATH, motors.VELOCITY_PATH, motors.ENABLED_PATH):
                     points = compat.find_fcurve(host, path).keyframe_points
-                    assert [int(k.co[0]) for k in points] == [scene.frame_start]
+                    assert [int(k.co[0]) for k in points] == idle
         for frame in range(scene.frame_start, 14):
             np.testing.assert_allclose(found.keyed_forces(float(frame)), 0.0)
         found.write(6, np.array([[0.0, -2.0, 0.0]]))  # keys again after a reset

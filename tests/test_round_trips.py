@@ -135,8 +135,9 @@ def test_verify_catches_keys_that_the_pass_did_not_simulate(shot, monkeypatch):
     def control_then_tamper(self, frame, positions, velocities):
         accel = original(self, frame, positions, velocities)
         if frame == 20:
-            curve = self.bank._impulse_curves[0][0]
-            curve.keyframe_points.insert(10, 500.0, options={"FAST"}).interpolation = "CONSTANT"
+            for curves, value in ((self.bank._impulse_curves, 500.0),
+                                  (self.bank._enabled_curves, 1.0)):  # fmt: skip
+                curves[0].keyframe_points.insert(10, value, options={"FAST"})
         return accel
 
     monkeypatch.setattr(Controller, "control", control_then_tamper)

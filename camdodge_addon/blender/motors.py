@@ -10,11 +10,14 @@ per motor per frame whatever the body count, and touches nothing else in the sho
 Each fragment gets two motors along the camera's right and up axes when the camera never
 turns (every push lies in its image plane), else three along world X, Y and Z
 (``core.control.push_axes``). The sign of the push is the sign of the
-keyed target velocity (-1e4 pushes along +X), its size the keyed max impulse. Keys are
+keyed target velocity (-1e4 pushes along +X), its size the keyed max impulse, and the
+constraint is keyed off while it does not push (Bullet skips a disabled constraint; the shot
+is the same to the bit). Keys are
 CONSTANT and written only when a value changes, directly on the F-curves: setting the
 property through RNA resets the simulation cache (and from a handler while the world
 simulates, crashes Blender); keys do not, and they stay so that a later plain bake
-reproduces the pass.
+reproduces the pass. What motors still cost a bake is mostly their helper bodies: at 512
+fragments 176 of them make a bake about 8-10% slower, wherever they sit (measured).
 
 Timing, measured (tests/test_actuators.py): a value keyed at frame f pushes over the step
 from f-1 to f, so a key written in ``frame_change_pre`` of f acts at once. That holds only
@@ -37,6 +40,7 @@ HOST_MESH_NAME = "CamDodge Motor Host"
 COLLECTION_NAME = "CamDodge Actuators"
 IMPULSE_PATH = "rigid_body_constraint.motor_lin_max_impulse"
 VELOCITY_PATH = "rigid_body_constraint.motor_lin_target_velocity"
+ENABLED_PATH = "rigid_body_constraint.enabled"
 SATURATED_VELOCITY = 1e4
 _FAST = {"FAST"}  # keyframe_points.insert: no handle recalculation per key
 WORLD_AXES = control.WORLD_AXES
@@ -122,10 +126,15 @@ def _make_anchor(scene, collection, rigidbody_world):
     return anchor
 
 
-def _idle_keys(impulse, velocity, start):
-    """A motor's F-curves back to its one idle key at ``start``: no push (+axis)."""
-    compat.set_keys(impulse, [start], [0.0], "CONSTANT")
-    compat.set_keys(velocity, [start], [-SATURATED_VELOCITY], "CONSTANT")
+def _idle_keys(impulse, velocity, enabled, start):
+    """A motor's F-curves back to idle: no push (+axis), switched off, two CONSTANT keys
+    each (at ``start`` and the frame before). From its third key on, a key inserted into an
+    F-curve takes its neighbour's interpolation (Blender 4.2 to 5.0, tested), so ``write``
+    never sets it: an RNA write per key, about a third of a key's cost in a frame handler."""
+    frames = [start - 1, start]
+    compat.set_keys(impulse, frames, [0.0, 0.0], "CONSTANT")
+    compat.set_keys(velocity, frames, [-SATURATED_VELOCITY] * 2, "CONSTANT")
+    compat.set_keys(enabled, frames, [0.0, 0.0], "CONSTANT")
 
 
 class MotorBank:
@@ -190,6 +199,7 @@ class MotorBank:
                 constraint.use_motor_ang = False
                 constraint.motor_lin_target_velocity = -SATURATED_VELOCITY
                 constraint.motor_lin_max_impulse = 0.0
+                constraint.enabled = False  # on only while it pushes (``write``)
                 constraint.disable_collisions = True
                 row.append(host)
             bank.motors.append(row)
@@ -225,52 +235,55 @@ class MotorBank:
         return bank
 
     def _bind_curves(self, reset):
-        self._impulse_curves, self._velocity_curves = [], []
-        for row in self.motors:
-            impulse_row, velocity_row = [], []
-            for empty in row:
-                impulse = compat.ensure_fcurve(empty, IMPULSE_PATH)
-                velocity = compat.ensure_fcurve(empty, VELOCITY_PATH)
-                if reset:
-                    _idle_keys(impulse, velocity, self.scene.frame_start)
-                impulse_row.append(impulse)
-                velocity_row.append(velocity)
-            self._impulse_curves.append(impulse_row)
-            self._velocity_curves.append(velocity_row)
-        # Each motor's key insertion, bound once, row-major (fragment, axis): a frame
-        # handler keys hundreds of them at 4,096 fragments.
-        self._impulse_inserts = [c.keyframe_points.insert for r in self._impulse_curves for c in r]
-        self._velocity_inserts = [
-            c.keyframe_points.insert for r in self._velocity_curves for c in r
-        ]
+        # Each motor's three F-curves, row-major (fragment, axis), and their key insertion
+        # bound once: a frame handler keys hundreds of them at 4,096 fragments.
+        self._impulse_curves, self._velocity_curves, self._enabled_curves = [], [], []
+        for empty in (host for row in self.motors for host in row):
+            impulse = compat.ensure_fcurve(empty, IMPULSE_PATH)
+            velocity = compat.ensure_fcurve(empty, VELOCITY_PATH)
+            enabled = compat.ensure_fcurve(empty, ENABLED_PATH)
+            if reset:
+                _idle_keys(impulse, velocity, enabled, self.scene.frame_start)
+            self._impulse_curves.append(impulse)
+            self._velocity_curves.append(velocity)
+            self._enabled_curves.append(enabled)
+        self._impulse_inserts = [c.keyframe_points.insert for c in self._impulse_curves]
+        self._velocity_inserts = [c.keyframe_points.insert for c in self._velocity_curves]
+        self._enabled_inserts = [c.keyframe_points.insert for c in self._enabled_curves]
         shape = (len(self.fragments), len(self.axes))
         self._last = np.zeros(shape) if reset else np.full(shape, np.nan)
         # The sign the velocity keys hold (+1: pushes along +axis), 0 when not known.
         self._sign = np.ones(shape) if reset else np.zeros(shape)
-        # Motors with keys besides the idle one (unknown for a bank found in a file: all).
+        # Motors with keys besides the idle ones (unknown for a bank found in a file: all).
         self._keyed = np.zeros(shape, dtype=bool) if reset else np.ones(shape, dtype=bool)
+        # Whether the enabled keys hold the motor on (not known for a bank found in a file:
+        # its first write keys them all).
+        self._on = np.zeros(shape) if reset else np.full(shape, np.nan)
 
     def reset_keys(self):
-        """Back to idle: one zero key per motor, as right after ``create``. Only the motors
+        """Back to idle: its idle keys, as right after ``create``. Only the motors
         keyed since are rewritten (all of them for a bank found in a file): a rewind in
         live mode must not stall on thousands of idle ones."""
         for motor in np.flatnonzero(self._keyed).tolist():
-            row, axis = divmod(motor, len(self.axes))
             _idle_keys(
-                self._impulse_curves[row][axis], self._velocity_curves[row][axis],
-                self.scene.frame_start,
+                self._impulse_curves[motor], self._velocity_curves[motor],
+                self._enabled_curves[motor], self.scene.frame_start,
             )  # fmt: skip
         self._last[:] = 0.0
         self._sign[:] = 1.0
         self._keyed[:] = False
+        self._on[:] = 0.0
 
     def write(self, frame, forces):
         """Key world-space ``forces`` (M,3) in newtons at ``frame``: the push over the step into it.
 
         Each force is split along the motors' axes (exact for a force in their span). Only
-        changed values get a key, and the direction (the velocity's sign) only when it
-        flips: idle motors cost nothing to write, a steady push one key a frame (a key
-        costs about 5 us, hundreds change a frame at 4,096 fragments in live mode).
+        changed values get a key, the direction (the velocity's sign) only when it flips,
+        and the constraint's ``enabled`` only when the push starts or stops: idle motors
+        cost nothing to write, a steady push one key a frame (a key costs about 5 us,
+        hundreds change a frame at 4,096 fragments in live mode). A motor is switched off
+        while it does not push: Bullet then skips it (an idle one on costs its solver rows
+        every substep; off, the same shot to the bit, measured), about 5% of a bake at 512.
         """
         forces = np.asarray(forces, dtype=np.float64) @ self.axes.T  # (M, K) per motor
         changed = ~np.isclose(forces, self._last, rtol=1e-6, atol=1e-9)
@@ -279,25 +292,31 @@ class MotorBank:
         changed_at = np.flatnonzero(changed)
         sizes = np.abs(forces.ravel()[changed_at]).tolist()
         for motor, size in zip(changed_at.tolist(), sizes, strict=True):
-            self._impulse_inserts[motor](frame, size, options=_FAST).interpolation = "CONSTANT"
+            self._impulse_inserts[motor](frame, size, options=_FAST)  # CONSTANT: _idle_keys
         flipped_at = np.flatnonzero(flipped)
         velocities = (-SATURATED_VELOCITY * signs.ravel()[flipped_at]).tolist()
         for motor, velocity in zip(flipped_at.tolist(), velocities, strict=True):
-            self._velocity_inserts[motor](frame, velocity, options=_FAST).interpolation = "CONSTANT"
+            self._velocity_inserts[motor](frame, velocity, options=_FAST)
+        on = (forces != 0.0).astype(float)
+        toggled = changed & (on != self._on)
+        toggled_at = np.flatnonzero(toggled)
+        for motor, value in zip(toggled_at.tolist(), on.ravel()[toggled_at].tolist(), strict=True):
+            self._enabled_inserts[motor](frame, value, options=_FAST)
         self._last[changed] = forces[changed]
         self._sign[flipped] = signs[flipped]
+        self._on[toggled] = on[toggled]
         self._keyed |= changed
         return int(changed.sum())
 
     def keyed_forces(self, frame):
         """(M,3) world forces the keys give at ``frame``: what a plain re-bake will apply."""
-        out = np.zeros((len(self.fragments), len(self.axes)))
-        for row in range(len(self.fragments)):
-            for axis in range(len(self.axes)):
-                size = self._impulse_curves[row][axis].evaluate(frame)
-                sign = -np.sign(self._velocity_curves[row][axis].evaluate(frame))
-                out[row, axis] = size * sign
-        return out @ self.axes
+        out = np.zeros(len(self._impulse_curves))
+        for motor, (impulse, velocity, enabled) in enumerate(
+            zip(self._impulse_curves, self._velocity_curves, self._enabled_curves, strict=True)
+        ):
+            on = not len(enabled.keyframe_points) or enabled.evaluate(frame) >= 0.5
+            out[motor] = impulse.evaluate(frame) * -np.sign(velocity.evaluate(frame)) * on
+        return out.reshape(len(self.fragments), len(self.axes)) @ self.axes
 
 
 def rest_locations(scene, fragments):

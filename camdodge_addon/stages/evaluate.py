@@ -53,6 +53,9 @@ def keyed_delta_v(scene, fragments, frames, positions=None):
             sign = -np.sign(
                 _step_curve(compat.find_fcurve(empty, motors.VELOCITY_PATH), key_frames)
             )
+            switch = compat.find_fcurve(empty, motors.ENABLED_PATH)  # None: older files
+            if switch is not None and len(switch.keyframe_points):
+                size = size * (_step_curve(switch, key_frames) >= 0.5)
             direction = motors.motor_direction(empty)
             delta_v[:, column[fragment.name]] += (size * sign / mass * dt)[:, None] * direction
     return delta_v
