@@ -176,6 +176,55 @@ def test_live_mode_steers_a_camera_moved_by_hand(scene):
     assert motors.actuator_objects(scene) == []  # switching live off cleans its motors up
 
 
+def test_live_mode_with_nothing_flying_at_the_camera_steers_nothing_and_cleans_up(scene):
+    """Live mode steers only the fragments the blast sends toward the camera's reach; with
+    none (a camera far away) it runs with no motor to key, and Stop Live leaves nothing."""
+    from camdodge_addon.blender import motors
+    from camdodge_addon.stages.live import start_live, stop_live
+
+    scene, fragments = build_paper_shot(count=27, frame_end=24, bake=False)
+    scene.camera.animation_data_clear()
+    scene.camera.location = (0.0, 500.0, 0.0)
+    objects_before = len(scene.objects)
+    controller = start_live(scene, camera_speed=1.0, safety_radius=0.35)
+    assert controller.fragments == [] and controller.bank.fragments == []
+    start = np.array(fragments[0].matrix_world.translation)
+    for frame in range(scene.rigidbody_world.point_cache.frame_start, 12):
+        scene.frame_set(frame)
+    assert np.linalg.norm(np.array(fragments[0].matrix_world.translation) - start) > 0.1
+    assert not any(np.any(push) for push in controller.pushes.values())
+    assert stop_live(scene)
+    assert motors.actuator_objects(scene) == [] and len(scene.objects) == objects_before
+
+
+def test_live_mode_that_fails_half_way_leaves_the_plain_shot(scene, monkeypatch):
+    import bpy
+
+    from camdodge_addon import tags
+    from camdodge_addon.blender import motors, world
+    from camdodge_addon.stages import controller as controller_module
+    from camdodge_addon.stages.live import start_live
+
+    scene, fragments = build_paper_shot(count=27, frame_end=24)  # baked
+    scene.frame_set(12)
+    plain = np.array(fragments[0].matrix_world.translation)
+    objects_before = len(scene.objects)
+
+    def broken(*_args, **_kwargs):
+        raise RuntimeError("boom")
+
+    monkeypatch.setattr(controller_module.Controller, "__init__", broken)
+    with pytest.raises(RuntimeError, match="boom"):
+        start_live(scene, camera_speed=1.0, safety_radius=0.35)
+    assert not scene.camdodge.dodge.live
+    assert motors.actuator_objects(scene) == [] and len(scene.objects) == objects_before
+    assert not [c for c in bpy.data.collections if c.get(tags.READING_POOL) is not None]
+    assert scene.rigidbody_world.point_cache.is_baked
+    assert world.last_bake(scene) is not None  # baked again, by a true simulation
+    scene.frame_set(12)
+    np.testing.assert_allclose(np.array(fragments[0].matrix_world.translation), plain, atol=1e-6)
+
+
 @pytest.mark.parametrize(
     "case", ["no_world", "no_camera", "disabled_world", "bad_mode", "negative_k", "bad_range"]
 )

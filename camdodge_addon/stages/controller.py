@@ -46,7 +46,9 @@ class Controller:
         # through blast+1, an artist's animated-to-dynamic switch wherever it is keyed); its
         # first free step, into the frame after, is the first one steered.
         self.kinematic_ends = np.maximum(shot.kinematic_ends, self.frame_start + 1)
-        self.kinematic_end = int(self.kinematic_ends.min())
+        # (live mode may have no fragment to steer: none flies toward the camera's reach)
+        ends = self.kinematic_ends
+        self.kinematic_end = int(ends.min()) if len(ends) else self.frame_start + 1
         row_of = {f.name: i for i, f in enumerate(bank.fragments)}
         self.bank_rows = np.array([row_of.get(o.name, -1) for o in shot.fragments])
         self.reset()

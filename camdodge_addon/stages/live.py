@@ -29,21 +29,37 @@ def start_live(scene=None, *, camera=None, objects=None, **settings):
     options = DodgeOptions.from_group(scene.camdodge.dodge, **settings)
     objects = chosen_objects(scene, objects, options.selected_only)
     shot = Shot.open(scene, camera, options.frame_start, options.frame_end, objects=objects)
+    was_baked = scene.rigidbody_world.point_cache.is_baked
     stop_live(scene)
-    motors.remove_actuators(scene)
-    world.free_bake(scene)
-    camera_speed = options.resolve_camera_speed(shot.measured_camera_speed(), live=True)
-    # Live mode has no rerun to offer fragments without motors: it reads, predicts and
-    # steers the ones it has motors for alone (a third of them at 4,096 fragments).
-    shot = shot.subset(launch_danger(shot, options, camera_speed))
-    bank = fields.bank_class(options.actuator).create(scene, shot.fragments, control.WORLD_AXES)
-    controller = Controller(
-        shot, bank, options, camera_speed=camera_speed, live=True,
-        pool=reading_pool(scene, shot.fragments),
-    )  # fmt: skip
+    try:
+        motors.remove_actuators(scene)
+        world.free_bake(scene)
+        camera_speed = options.resolve_camera_speed(shot.measured_camera_speed(), live=True)
+        # Live mode has no rerun to offer fragments without motors: it reads, predicts and
+        # steers the ones it has motors for alone (a third of them at 4,096 fragments).
+        shot = shot.subset(launch_danger(shot, options, camera_speed))
+        bank = fields.bank_class(options.actuator).create(scene, shot.fragments, control.WORLD_AXES)
+        controller = Controller(
+            shot, bank, options, camera_speed=camera_speed, live=True,
+            pool=reading_pool(scene, shot.fragments),
+        )  # fmt: skip
+    except BaseException:
+        _back_to_plain(scene, was_baked)
+        raise
     session.attach(scene, controller)
     scene.camdodge.dodge.live = True
     return controller
+
+
+def _back_to_plain(scene, was_baked):
+    """A start that failed half-way leaves no live mode behind: no reading collection, no
+    motors, and the plain shot (re-simulated when it was baked)."""
+    remove_reading_pool(scene)
+    motors.remove_actuators(scene)
+    if was_baked:
+        world.bake(scene, progress=False)
+    else:
+        world.free_bake(scene)
 
 
 def launch_velocities(scene, fragments):
