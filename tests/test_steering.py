@@ -160,6 +160,38 @@ def test_tilted_camera_pushes_along_its_own_axes():
     np.testing.assert_allclose(result.forces[0], [0.0, 0.0, 2.0])
 
 
+def test_motor_axes_span_every_push_of_a_camera_that_keeps_its_orientation():
+    from camdodge_addon.core.control import WORLD_AXES, live_axes, push_axes
+
+    # A slanted camera: yawed 30 degrees and pitched down 20, somewhere in the world.
+    yaw, pitch = np.radians(30.0), np.radians(-20.0)
+    forward = np.array([np.sin(yaw) * np.cos(pitch), np.cos(yaw) * np.cos(pitch), np.sin(pitch)])
+    right = np.array([np.cos(yaw), -np.sin(yaw), 0.0])
+    up = np.cross(right, forward)
+    matrix = np.eye(4)
+    matrix[:3, :3] = np.column_stack((right, up, -forward))
+    matrix[:3, 3] = (2.0, -5.0, 1.5)
+    cam = camera(matrix_world=matrix, resolution_x=1000, resolution_y=1000)
+    points = np.array([[0.3, 0.2, 0.1], [-0.4, 0.1, -0.2], [0.1, -0.5, 0.3]]) @ matrix[:3, :3].T
+    points += matrix[:3, 3] + 5.0 * forward
+    pushes = steering_forces(points, np.ones(3, bool), np.ones(3), cam, k=2.0).forces
+    assert np.all(np.linalg.norm(pushes, axis=1) > 0.1)
+    axes = live_axes(matrix)
+    np.testing.assert_allclose(axes @ axes.T, np.eye(3), atol=1e-12)  # orthonormal
+    np.testing.assert_allclose(np.linalg.det(axes), 1.0, atol=1e-12)
+    parts = pushes @ axes.T  # what each motor pushes
+    np.testing.assert_allclose(parts @ axes, pushes, atol=1e-12)  # exact, any push
+    np.testing.assert_allclose(parts[:, 2], 0.0, atol=1e-12)  # the view axis' motor idles
+    assert np.all(np.abs(parts[:, :2]).max(axis=1) > 0.1)
+    # In world X, Y, Z the same pushes need more motor values (the up push all three).
+    world_parts = np.abs(pushes @ np.array(WORLD_AXES).T) > 1e-9
+    assert world_parts.sum() > (np.abs(parts) > 1e-9).sum() and world_parts.all(axis=1).any()
+    np.testing.assert_allclose(push_axes(matrix[None]), axes[:2])
+    turned = matrix.copy()
+    turned[:3, :3] = np.column_stack((forward, up, right))  # looking along -right
+    np.testing.assert_allclose(push_axes(np.stack([matrix, turned])), WORLD_AXES)
+
+
 def test_orthographic_camera_and_no_candidates():
     cam = camera(type="ORTHO", ortho_scale=4.0)
     positions = np.array([[0.0, 3.0, 1.0], [0.0, -3.0, -0.1]])  # the second is behind: ortho ok

@@ -505,3 +505,14 @@ def push_axes(cam_matrices, tolerance_deg=0.5):
     right = rotations[0, :, 0] / np.linalg.norm(rotations[0, :, 0])
     up = np.cross(forward[0], right)  # exactly orthogonal even for a sheared camera matrix
     return np.array([right, -up if up @ rotations[0, :, 1] < 0 else up])
+
+
+def live_axes(cam_matrix):
+    """Three motor directions for live mode: the camera's right, up and view axes at start.
+
+    Live mode's camera may turn, so its motors must push any way; along the camera's own
+    axes, a push needs only two of them as long as the camera keeps its orientation (a
+    third fewer keys a frame than world X, Y and Z, which every push in a slanted image
+    plane needs all of)."""
+    right, up = push_axes(np.asarray(cam_matrix, dtype=float)[None])
+    return np.array([right, up, np.cross(right, up)])

@@ -38,7 +38,8 @@ def start_live(scene=None, *, camera=None, objects=None, **settings):
         # Live mode has no rerun to offer fragments without motors: it reads, predicts and
         # steers the ones it has motors for alone (a third of them at 4,096 fragments).
         shot = shot.subset(launch_danger(shot, options, camera_speed))
-        bank = fields.bank_class(options.actuator).create(scene, shot.fragments, control.WORLD_AXES)
+        axes = control.live_axes(shot.track.matrices[0])
+        bank = fields.bank_class(options.actuator).create(scene, shot.fragments, axes)
         controller = Controller(
             shot, bank, options, camera_speed=camera_speed, live=True,
             pool=reading_pool(scene, shot.fragments),
