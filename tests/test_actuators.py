@@ -94,9 +94,9 @@ def test_a_push_keys_its_direction_only_when_it_flips(scene):
     found.write(20, np.array([[-1.0, 0.0, 0.0]]))
     np.testing.assert_allclose(found.keyed_forces(16.0), [[5.0, 0.0, 0.0]])
     np.testing.assert_allclose(found.keyed_forces(20.0), [[-1.0, 0.0, 0.0]])
-    assert {k.interpolation for k in (*keyed, *impulses)} == {"CONSTANT"}
     # Switched on while it pushes only: on at 5, off at 7, on at 8, off at 10, on from 11.
     switch = compat.find_fcurve(x_motor, motors.ENABLED_PATH).keyframe_points
+    assert {k.interpolation for k in (*keyed, *impulses, *switch)} == {"CONSTANT"}
     assert [(int(k.co[0]), k.co[1]) for k in switch][2:6] == [(5, 1), (7, 0), (8, 1), (10, 0)]
     # Back to idle: the idle keys alone, the pushes gone on every frame.
     for _ in range(2):

@@ -283,7 +283,7 @@ class MotorBank:
         cost nothing to write, a steady push one key a frame (a key costs about 5 us,
         hundreds change a frame at 4,096 fragments in live mode). A motor is switched off
         while it does not push: Bullet then skips it (an idle one on costs its solver rows
-        every substep; off, the same shot to the bit, measured), about 5% of a bake at 512.
+        every substep; off, the same shot to the bit, measured), 3-5% of a bake at 512.
         """
         forces = np.asarray(forces, dtype=np.float64) @ self.axes.T  # (M, K) per motor
         changed = ~np.isclose(forces, self._last, rtol=1e-6, atol=1e-9)
