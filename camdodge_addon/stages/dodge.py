@@ -20,7 +20,7 @@ from ..blender.shot import Shot, chosen_objects, read_states, shot_fragments
 from ..core import control, shortfall
 from ..settings import DodgeOptions
 from .controller import Controller
-from .live import launch_velocities, stop_live
+from .live import back_to_plain, launch_velocities, stop_live
 
 # How much the plain bake's danger set over-reaches (radius, camera speed): the steered run
 # differs from the plain one (pushed fragments knock into others). On the three shipped shots
@@ -136,7 +136,7 @@ def dodge_steps(scene=None, *, camera=None, objects=None, progress=True, **setti
     yield DODGE_STEPS[0]
     # Whatever happens half-way (an error, Esc: GeneratorExit), the plain shot comes back.
     journal = Journal()
-    journal.add(lambda: _restore_plain(scene, was_baked))
+    journal.add(lambda: back_to_plain(scene, was_baked))
     try:
         motors.remove_actuators(scene)
         # The danger set: AUTO takes the plain shot in the cache when there is one (it also
@@ -274,16 +274,6 @@ def _arm(shot, danger, options, camera_speed, track):
     return Controller(
         shot, bank, options, camera_speed=camera_speed, camera_path=(shot.frames, track.positions)
     )
-
-
-def _restore_plain(scene, was_baked):
-    """Never a half-built dodge: no controller, no motors, the plain shot (re-simulated)."""
-    session.detach(scene)
-    motors.remove_actuators(scene)
-    if was_baked:
-        world.bake(scene, progress=False)
-    else:
-        world.free_bake(scene)
 
 
 def _store_results(scene, result):

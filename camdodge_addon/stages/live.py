@@ -45,16 +45,17 @@ def start_live(scene=None, *, camera=None, objects=None, **settings):
             pool=reading_pool(scene, shot.fragments),
         )  # fmt: skip
     except BaseException:
-        _back_to_plain(scene, was_baked)
+        back_to_plain(scene, was_baked)
         raise
     session.attach(scene, controller)
     scene.camdodge.dodge.live = True
     return controller
 
 
-def _back_to_plain(scene, was_baked):
-    """A start that failed half-way leaves no live mode behind: no reading collection, no
-    motors, and the plain shot (re-simulated when it was baked)."""
+def back_to_plain(scene, was_baked):
+    """Never a half-built dodge or live mode (an error or Esc half-way): no controller, no
+    reading collection, no motors, and the plain shot (re-simulated when it was baked)."""
+    session.detach(scene)
     remove_reading_pool(scene)
     motors.remove_actuators(scene)
     if was_baked:
