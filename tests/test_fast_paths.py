@@ -179,6 +179,49 @@ def test_the_bulk_reader_follows_its_pool_when_objects_come_and_go(scene):
         reader.positions()
 
 
+def test_a_private_pool_is_read_once_a_frame_and_still_notices_a_deleted_object(scene):
+    """Live mode's reading collection (linked to no scene, only CamDodge links into it) is
+    read without the membership check, one bulk read a frame; an object of ours deleted
+    shrinks it, which is still a clear error. The fragments' own collection is checked."""
+    import bpy
+
+    from camdodge_addon import tags
+    from camdodge_addon.blender.shot import is_reading_pool
+    from camdodge_addon.blender.world import MatrixReader
+    from camdodge_addon.errors import CamDodgeError
+
+    objects = []
+    for i in range(3):
+        bpy.ops.mesh.primitive_cube_add(size=0.2, location=(i, 2.0 * i, 0.5 * i))
+        objects.append(bpy.context.object)
+    private = bpy.data.collections.new("reading")
+    private[tags.READING_POOL] = scene.session_uid
+    for obj in objects:
+        private.objects.link(obj)
+    assert is_reading_pool(private.objects) and not is_reading_pool(scene.collection.objects)
+    assert not is_reading_pool(bpy.data.objects)
+    reader = MatrixReader(private.objects, objects, private=True)
+    reads = []
+    original_read = reader._pool_unchanged
+
+    def counted():
+        reads.append(1)
+        return original_read()
+
+    reader._pool_unchanged = counted
+    expected = np.array([[0.0, 0.0, 0.0], [1.0, 2.0, 0.5], [2.0, 4.0, 1.0]])
+    np.testing.assert_allclose(reader.positions(), expected)
+    before = reader._uids.copy()
+    objects[0].location.x = 5.0
+    bpy.context.view_layer.update()
+    np.testing.assert_allclose(reader.positions()[0], [5.0, 0.0, 0.0])
+    np.testing.assert_array_equal(reader._uids, before)  # the ids were not read again
+    assert len(reads) == 2
+    bpy.data.objects.remove(objects[1])
+    with pytest.raises(CamDodgeError, match="not in the shot any more"):
+        reader.positions()
+
+
 def test_the_state_reader_walks_the_fragments_own_collection(baked):
     """Not the rigid body world's, which also holds every motor's helper body."""
     from camdodge_addon import api

@@ -293,6 +293,7 @@ def test_live_mode_steers_its_motors_fragments_alone_and_resumes_after_reopening
     (pool,) = reading_pools()
     assert sorted(o.name for o in pool.objects) == steered
     assert len(controller.reader.reader.pool) == len(steered)
+    assert controller.reader.reader.private  # no membership check a frame
     path = str(tmp_path / "live.blend")
     bpy.ops.wm.save_as_mainfile(filepath=path, copy=True)
     with bpy.data.libraries.load(path) as (in_file, _):
@@ -309,6 +310,7 @@ def test_live_mode_steers_its_motors_fragments_alone_and_resumes_after_reopening
     watch.assert_resimulated(1)
     resumed = session.controller_of(scene)
     assert sorted(f.name for f in resumed.fragments) == steered
+    assert not resumed.reader.reader.private  # the fragments' own collection: checked
     assert any(np.abs(push).sum() > 0 for push in resumed.pushes.values())
     with BakeWatch(scene).watching() as watch:
         api.bake(scene, progress=False)

@@ -397,6 +397,8 @@ def _delete_objects(scene, objects):
     """
     import _bpy
 
+    if not objects:  # (every dodge asks first: the update below costs 50 ms at 512 fragments)
+        return
     view_layer = bpy.context.view_layer
     gone = {o.as_pointer() for o in objects}
     active = view_layer.objects.active

@@ -203,12 +203,21 @@ def smallest_pool(shot):
     return best
 
 
+def is_reading_pool(pool):
+    """Whether ``pool`` is the objects of a reading collection of live mode's
+    (``stages.live.reading_pool``): linked to no scene, only CamDodge links into it."""
+    import bpy
+
+    owner = getattr(pool, "id_data", None)
+    return isinstance(owner, bpy.types.Collection) and tags.READING_POOL in owner
+
+
 class StateReader:
     """The fragments' centres and linear parts (rotation and scale) read in bulk."""
 
     def __init__(self, shot, pool=None):
         pool = pool if pool is not None else smallest_pool(shot)
-        self.reader = MatrixReader(pool, shot.fragments)
+        self.reader = MatrixReader(pool, shot.fragments, private=is_reading_pool(pool))
         self.offsets = shot.offsets
         self._at_origins = self.offsets is None or not np.any(self.offsets)
 

@@ -327,11 +327,17 @@ class MatrixReader:
     ``pool`` is any collection of objects holding every one of them (it may hold others
     too): the rigid body world's ``collection.objects``, or ``bpy.data.objects``. The rows of
     ours are picked by pointer, so objects of the same name from a library are told apart.
+
+    ``private``: the pool is a collection only CamDodge links objects into (live mode's
+    reading collection, linked to no scene): it can only lose an object (deleted), so the
+    check of who is in it is skipped (a second bulk read and a compare, 0.3-0.5 ms a frame
+    from cold caches at 1,442 objects); the loss shows in the read itself.
     """
 
-    def __init__(self, pool, objects):
+    def __init__(self, pool, objects, private=False):
         self.pool = pool
         self.objects = list(objects)
+        self.private = private
         self._reindex()
 
     def _reindex(self):
@@ -362,12 +368,20 @@ class MatrixReader:
     def _pool_unchanged(self):
         """Whether the pool still holds the objects it held at the last indexing, in order.
 
-        Two bulk reads instead of len(pool), which walks the whole list cold (1-2 ms at
-        4,096 objects in a frame handler): a pool that grew or shrank makes foreach_get
-        refuse the buffer, and one that swapped objects shows other session ids.
+        Bulk reads instead of len(pool), which walks the whole list cold (1-2 ms at 4,096
+        objects in a frame handler): foreach_get refuses a buffer too small (the pool grew)
+        but fills a larger one only in part (it shrank), which leaves a NaN put in the last
+        row; a pool that swapped objects shows other session ids (not read for a private one).
         """
+        if not self._count:
+            return not len(self.pool)
+        self._buffer[-16] = np.nan
         try:
             self.pool.foreach_get("matrix_world", self._buffer)
+            if np.isnan(self._buffer[-16]):
+                return False
+            if self.private:
+                return True
             self.pool.foreach_get("session_uid", self._uids)
         except RuntimeError:
             return False
