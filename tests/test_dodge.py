@@ -201,7 +201,7 @@ def test_live_mode_that_fails_half_way_leaves_the_plain_shot(scene, monkeypatch)
     import bpy
 
     from camdodge_addon import tags
-    from camdodge_addon.blender import motors, world
+    from camdodge_addon.blender import motors, recordings
     from camdodge_addon.stages import controller as controller_module
     from camdodge_addon.stages.live import start_live
 
@@ -220,7 +220,7 @@ def test_live_mode_that_fails_half_way_leaves_the_plain_shot(scene, monkeypatch)
     assert motors.actuator_objects(scene) == [] and len(scene.objects) == objects_before
     assert not [c for c in bpy.data.collections if c.get(tags.READING_POOL) is not None]
     assert scene.rigidbody_world.point_cache.is_baked
-    assert world.last_bake(scene) is not None  # baked again, by a true simulation
+    assert recordings.last_bake(scene) is not None  # baked again, by a true simulation
     scene.frame_set(12)
     np.testing.assert_allclose(np.array(fragments[0].matrix_world.translation), plain, atol=1e-6)
 

@@ -123,12 +123,12 @@ def baked(scene):
 
 def test_evaluate_from_the_recording_equals_reading_the_cache(baked, monkeypatch):
     from camdodge_addon import api
-    from camdodge_addon.blender import world
+    from camdodge_addon.blender import recordings
 
     scene, _ = baked
-    assert world.last_bake(scene) is not None
+    assert recordings.last_bake(scene) is not None
     recorded = api.evaluate(scene, **PAPER_DODGE)
-    monkeypatch.setattr(world, "last_bake", lambda scene: None)
+    monkeypatch.setattr(recordings, "last_bake", lambda scene: None)
     read_back = api.evaluate(scene, **PAPER_DODGE)
     assert recorded.keys() == read_back.keys()
     for key in recorded:
@@ -137,20 +137,20 @@ def test_evaluate_from_the_recording_equals_reading_the_cache(baked, monkeypatch
 
 def test_a_recording_is_not_used_once_the_shot_or_camera_changed(baked):
     from camdodge_addon import api
-    from camdodge_addon.blender import world
+    from camdodge_addon.blender import recordings
 
     scene, _ = baked
-    assert world.last_bake(scene) is not None
+    assert recordings.last_bake(scene) is not None
     before = api.evaluate(scene, **PAPER_DODGE)
     camera = scene.camera
     camera.delta_location = (0.0, 0.0, 3.0)  # 3 m up, keys kept: the debris misses it
-    assert world.last_bake(scene) is None
+    assert recordings.last_bake(scene) is None
     after = api.evaluate(scene, **PAPER_DODGE)
     assert before["hits"] > 0 and after["hits"] == 0
     camera.delta_location = (0.0, 0.0, 0.0)
-    assert world.last_bake(scene) is not None  # the same shot and camera again
+    assert recordings.last_bake(scene) is not None  # the same shot and camera again
     api.free_bake(scene)
-    assert world.last_bake(scene) is None
+    assert recordings.last_bake(scene) is None
 
 
 def test_the_bulk_reader_follows_its_pool_when_objects_come_and_go(scene):
@@ -158,7 +158,7 @@ def test_the_bulk_reader_follows_its_pool_when_objects_come_and_go(scene):
     re-indexed (ours read right), and one of ours gone is a clear error."""
     import bpy
 
-    from camdodge_addon.blender.world import MatrixReader
+    from camdodge_addon.blender.recordings import MatrixReader
     from camdodge_addon.errors import CamDodgeError
 
     objects = []
@@ -186,8 +186,8 @@ def test_a_private_pool_is_read_once_a_frame_and_still_notices_a_deleted_object(
     import bpy
 
     from camdodge_addon import tags
+    from camdodge_addon.blender.recordings import MatrixReader
     from camdodge_addon.blender.shot import is_reading_pool
-    from camdodge_addon.blender.world import MatrixReader
     from camdodge_addon.errors import CamDodgeError
 
     objects = []

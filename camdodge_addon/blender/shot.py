@@ -17,7 +17,8 @@ from ..errors import CamDodgeError
 from . import colliders, compat
 from .camera import camera_tracks, measured_camera_speed, shot_cameras
 from .frames import world_paused
-from .world import MatrixReader, last_bake, read_matrices, scene_fps
+from .recordings import MatrixReader, last_bake
+from .world import read_matrices, scene_fps
 
 # What a body of the world is to the dodge when it is not one to steer (CamDodge's own).
 _NOT_DEBRIS_ROLES = ("HELPER", "SOURCE")

@@ -14,7 +14,7 @@ import bpy
 import numpy as np
 
 from .. import session, tags
-from ..blender import fields, motors, world
+from ..blender import fields, motors, recordings, world
 from ..blender.journal import Journal
 from ..blender.shot import Shot, chosen_objects, read_states, shot_fragments
 from ..core import control, shortfall
@@ -152,7 +152,7 @@ def dodge_steps(scene=None, *, camera=None, objects=None, progress=True, **setti
             launch = None
         plain = plain_linear = None
         if plain_cached:
-            recording = world.last_bake(scene)
+            recording = recordings.last_bake(scene)
             plain, plain_linear = read_states(shot, recording=recording)
             shot.track_from(recording)
         elif launch is None:

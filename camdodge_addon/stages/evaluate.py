@@ -7,7 +7,7 @@ motors' keys), so a shot saved to .blend and reopened evaluates the same.
 import bpy
 import numpy as np
 
-from ..blender import compat, fields, motors, world
+from ..blender import compat, fields, motors, recordings, world
 from ..blender.shot import Shot, chosen_objects, read_states
 from ..core import control, metrics, shortfall
 from ..errors import CamDodgeError
@@ -139,7 +139,7 @@ def evaluate(scene=None, *, camera=None, objects=None, plain_positions=None, **s
     shot = Shot.open(scene, camera, objects=objects)
     # This session's recording of the cached bake, when the cache still holds it: the bodies
     # and the camera without reading the cache back frame by frame.
-    recording = world.last_bake(scene)
+    recording = recordings.last_bake(scene)
     shot.track_from(recording)
     positions, linear = read_states(shot, recording=recording)
     track = shot.track

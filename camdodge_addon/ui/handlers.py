@@ -7,7 +7,7 @@ first so that reloading the add-on never leaves two.
 import bpy
 
 from .. import session
-from ..blender import motors, world
+from ..blender import motors, recordings
 from ..stages.live import resume_live
 
 
@@ -26,7 +26,7 @@ def on_load_post(*_args):
     """A new file: no controller of the old one may survive (live mode resumes lazily)."""
     session.forget_all()
     motors.forget_session_motors()
-    world.forget_bakes()
+    recordings.forget_bakes()
 
 
 # (handler list name, function) pairs.
