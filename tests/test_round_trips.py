@@ -275,7 +275,8 @@ def test_live_mode_then_bake_keeps_what_played(shot):
 def test_live_mode_steers_its_motors_fragments_alone_and_resumes_after_reopening(shot, tmp_path):
     """Live mode reads, predicts and pushes only the fragments it made motors for, through a
     collection of them alone that is never saved; a file saved with live mode on resumes
-    steering the same fragments, and its keys bake to a shot without hits."""
+    steering the same fragments, reading them through such a collection again, and its keys
+    bake to a shot without hits."""
     import bpy
 
     from camdodge_addon import api, session, tags
@@ -310,7 +311,8 @@ def test_live_mode_steers_its_motors_fragments_alone_and_resumes_after_reopening
     watch.assert_resimulated(1)
     resumed = session.controller_of(scene)
     assert sorted(f.name for f in resumed.fragments) == steered
-    assert not resumed.reader.reader.private  # the fragments' own collection: checked
+    # through a reading collection of them alone, made when the file loaded
+    assert resumed.reader.reader.private and len(resumed.reader.reader.pool) == len(steered)
     assert any(np.abs(push).sum() > 0 for push in resumed.pushes.values())
     with BakeWatch(scene).watching() as watch:
         api.bake(scene, progress=False)

@@ -132,10 +132,34 @@ def resume_live(scene):
     shot = shot.subset([f.as_pointer() in steered for f in shot.fragments])
     # The camera's future is the user's: a measured speed would read it from its keys.
     camera_speed = options.resolve_camera_speed(0.0, live=True)
-    # Called from the frame handler: no reading collection made there (a datablock added
-    # mid-playback); the fragments' own collection serves, a little slower.
-    controller = Controller(shot, bank, options, camera_speed=camera_speed, live=True)
+    # Called from the frame handler, where no datablock may be made (mid-playback): the
+    # reading collection made when the file was loaded (``prepare_resume``), else the
+    # fragments' own collection, slower (4,096 read to steer 1,442: 2-3 ms a frame).
+    pool = _reading_pool_of(scene, shot.fragments)
+    controller = Controller(shot, bank, options, camera_speed=camera_speed, live=True, pool=pool)
     return session.attach(scene, controller)
+
+
+def prepare_resume(scene):
+    """After a file loads (``load_post``, outside playback): the reading collection for a
+    scene saved in live mode, so that the frame handler resuming it reads its steered
+    fragments alone. Returns the collection's objects, or None (not in live mode)."""
+    if not scene.camdodge.dodge.live or scene.rigidbody_world is None:
+        return None
+    bank = fields.find_bank(scene)
+    if bank is None or not bank.fragments:
+        return None
+    return reading_pool(scene, bank.fragments)
+
+
+def _reading_pool_of(scene, fragments):
+    """The objects of the scene's reading collection when it holds exactly ``fragments``."""
+    wanted = {f.as_pointer() for f in fragments}
+    for collection in bpy.data.collections:
+        if collection.get(tags.READING_POOL) == scene.session_uid:
+            if {o.as_pointer() for o in collection.objects} == wanted:
+                return collection.objects
+    return None
 
 
 def reading_pool(scene, fragments):

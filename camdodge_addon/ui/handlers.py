@@ -8,7 +8,8 @@ import bpy
 
 from .. import session
 from ..blender import motors, recordings
-from ..stages.live import resume_live
+from ..errors import CamDodgeError
+from ..stages.live import prepare_resume, resume_live
 
 
 @bpy.app.handlers.persistent
@@ -23,10 +24,16 @@ def frame_change_pre(scene, depsgraph=None):
 
 @bpy.app.handlers.persistent
 def on_load_post(*_args):
-    """A new file: no controller of the old one may survive (live mode resumes lazily)."""
+    """A new file: no controller of the old one may survive (live mode resumes lazily, at
+    its first frame, reading through a collection made here)."""
     session.forget_all()
     motors.forget_session_motors()
     recordings.forget_bakes()
+    for scene in bpy.data.scenes:
+        try:
+            prepare_resume(scene)
+        except (CamDodgeError, ReferenceError, KeyError):  # resumes reading the slower way
+            pass
 
 
 # (handler list name, function) pairs.
