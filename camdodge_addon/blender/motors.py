@@ -16,8 +16,9 @@ is the same to the bit). Keys are
 CONSTANT and written only when a value changes, directly on the F-curves: setting the
 property through RNA resets the simulation cache (and from a handler while the world
 simulates, crashes Blender); keys do not, and they stay so that a later plain bake
-reproduces the pass. What motors still cost a bake is mostly their helper bodies: at 512
-fragments 176 of them make a bake about 8-10% slower, wherever they sit (measured).
+reproduces the pass. What idle motors still cost a bake is their helper bodies and their
+F-curves: at 512 fragments 176 of them make a bake about 5-10% slower, wherever they sit
+(measured in paired rounds; the pushes of a dodged shot cost about as much again).
 
 Timing, measured (tests/test_actuators.py): a value keyed at frame f pushes over the step
 from f-1 to f, so a key written in ``frame_change_pre`` of f acts at once. That holds only
