@@ -155,10 +155,9 @@ def prepare_resume(scene):
 def _reading_pool_of(scene, fragments):
     """The objects of the scene's reading collection when it holds exactly ``fragments``."""
     wanted = {f.as_pointer() for f in fragments}
-    for collection in bpy.data.collections:
-        if collection.get(tags.READING_POOL) == scene.session_uid:
-            if {o.as_pointer() for o in collection.objects} == wanted:
-                return collection.objects
+    for collection in _reading_collections(scene):
+        if {o.as_pointer() for o in collection.objects} == wanted:
+            return collection.objects
     return None
 
 
@@ -179,9 +178,13 @@ def reading_pool(scene, fragments):
 
 
 def remove_reading_pool(scene):
-    for collection in [c for c in bpy.data.collections if c.get(tags.READING_POOL) is not None]:
-        if collection[tags.READING_POOL] == scene.session_uid:
-            bpy.data.collections.remove(collection)
+    for collection in _reading_collections(scene):
+        bpy.data.collections.remove(collection)
+
+
+def _reading_collections(scene):
+    """The reading collections made for ``scene`` (tagged with its session id)."""
+    return [c for c in bpy.data.collections if c.get(tags.READING_POOL) == scene.session_uid]
 
 
 def stop_live(scene=None, *, remove=True):
