@@ -287,7 +287,9 @@ class MotorBank:
         every substep; off, the same shot to the bit, measured), 3-5% of a bake at 512.
         """
         forces = np.asarray(forces, dtype=np.float64) @ self.axes.T  # (M, K) per motor
-        changed = ~np.isclose(forces, self._last, rtol=1e-6, atol=1e-9)
+        # ~np.isclose(rtol=1e-6, atol=1e-9) in a third of its time; NaN (a found bank's
+        # unknown last value) counts as changed
+        changed = ~(np.abs(forces - self._last) <= 1e-9 + 1e-6 * np.abs(self._last))
         signs = np.where(forces >= 0.0, 1.0, -1.0)
         flipped = changed & (forces != 0.0) & (signs != self._sign)  # no push: no direction
         changed_at = np.flatnonzero(changed)

@@ -281,35 +281,25 @@ def earliest_entry(a4, a3, a2, a1, a0, lo, hi):
 def _solve_screened(a4, a3, a2, a1, a0, lo, hi):
     """earliest_entry for rows with a valid interval (lo <= hi) that passed the screen."""
     result = np.full(a0.shape, np.inf)
-    value_lo = _poly(a4, a3, a2, a1, a0, lo)
-    inside_now = value_lo <= 0.0
+    # The polynomial is monotone between consecutive knots lo <= c1 <= c2 <= c3 <= hi: all
+    # five knots of every row in one (5, K) evaluation (a frame handler's cost is the count
+    # of numpy calls, not their length).
+    critical = np.array(_critical_points(a4, a3, a2, a1))
+    critical = np.where(np.isnan(critical), lo, critical)
+    knots = np.concatenate([lo[None], np.minimum(np.maximum(critical, lo), hi), hi[None]])
+    values = _poly(a4, a3, a2, a1, a0, knots)
+    inside = values <= 0.0
+    inside_now = inside[0]
     result[inside_now] = lo[inside_now]
-    # The polynomial is monotone between consecutive knots lo <= c1 <= c2 <= c3 <= hi.
-    knots = [lo]
-    for critical in _critical_points(a4, a3, a2, a1):
-        critical = np.where(np.isnan(critical), lo, critical)
-        knots.append(np.minimum(np.maximum(critical, lo), hi))
-    knots.append(hi)
-    left = np.zeros_like(lo)
-    right = np.zeros_like(lo)
-    value_left = np.zeros_like(lo)
-    value_right = np.zeros_like(lo)
-    found = inside_now.copy()
-    value_prev = value_lo
-    for i in range(1, 5):
-        value = _poly(a4, a3, a2, a1, a0, knots[i])
-        first = ~found & (value <= 0.0)
-        left = np.where(first, knots[i - 1], left)
-        right = np.where(first, knots[i], right)
-        value_left = np.where(first, value_prev, value_left)
-        value_right = np.where(first, value, value_right)
-        found |= first
-        value_prev = value
-    todo = np.flatnonzero(found & ~inside_now)
+    # The first knot inside: the entry lies between it and the knot before (outside).
+    first = np.argmax(inside[1:], axis=0) + 1
+    todo = np.flatnonzero(inside[1:].any(axis=0) & ~inside_now)
     if todo.size:
-        # Start from the secant through the bracket ends (value_left > 0 >= value_right).
-        lft, rgt, vl = left[todo], right[todo], value_left[todo]
-        start = lft + (rgt - lft) * (vl / (vl - value_right[todo]))
+        after = first[todo]
+        lft, rgt = knots[after - 1, todo], knots[after, todo]
+        vl, vr = values[after - 1, todo], values[after, todo]
+        # Start from the secant through the bracket ends (vl > 0 >= vr).
+        start = lft + (rgt - lft) * (vl / (vl - vr))
         result[todo] = _bracketed_newton(
             a4, a3[todo], a2[todo], a1[todo], a0[todo], lft, rgt, start
         )
