@@ -45,12 +45,12 @@ def test_dodge_without_a_plain_bake_is_one_bake_and_the_same_shot(scene):
 
 def test_a_fragment_knocked_into_danger_gets_motors_and_a_second_pass(scene, monkeypatch):
     from camdodge_addon import api
-    from camdodge_addon.core import control
+    from camdodge_addon.stages import dodge
 
     scene, _ = build_paper_shot(count=125, frame_end=FRAMES, bake=False)
     # A launch prediction that misses every fragment: all the pass's candidates lack motors.
     monkeypatch.setattr(
-        control, "launch_danger_set", lambda positions, *a, **k: np.zeros(len(positions), bool)
+        dodge, "launch_danger_set", lambda positions, *a, **k: np.zeros(len(positions), bool)
     )
     result = api.dodge(scene, progress=False, **FROM_LAUNCH)
     assert result.reruns >= 1

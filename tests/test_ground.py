@@ -7,7 +7,7 @@ a drop from height h lands after sqrt(2 h / g), a level throw meets a wall at di
 import numpy as np
 import pytest
 
-from camdodge_addon.core import control, ground
+from camdodge_addon.core import control, danger, ground
 from camdodge_addon.core.prospect import collision_prospect
 from camdodge_addon.errors import CamDodgeError
 
@@ -179,7 +179,7 @@ def test_resting_on_a_ledge_before_the_launch_is_not_landed(room):
     )  # fmt: skip
     cameras = np.tile([0.0, 2.33, 2.1], (frames, 1))  # where it is 0.43 s after the launch
     factors = dict(radius_factor=1.0, speed_factor=1.0)
-    dropped = control.danger_set(positions, cameras, settings, fps, 10, **factors)
-    kept = control.danger_set(positions, cameras, settings, fps, 10, **factors,
+    dropped = danger.danger_set(positions, cameras, settings, fps, 10, **factors)
+    kept = danger.danger_set(positions, cameras, settings, fps, 10, **factors,
                               first_free=launch)  # fmt: skip
     assert not dropped[0] and kept[0]

@@ -3,12 +3,8 @@
 import numpy as np
 import pytest
 
-from camdodge_addon.core.prospect import (
-    DEFAULT_HORIZON_S,
-    collision_prospect,
-    earliest_entry,
-    ground_time,
-)
+from camdodge_addon.core.prospect import DEFAULT_HORIZON_S, collision_prospect, ground_time
+from camdodge_addon.core.quartic import earliest_entry
 from camdodge_addon.core.tracker import ProspectTracker
 
 G = np.array([0.0, 0.0, -9.81])

@@ -161,7 +161,7 @@ def test_tilted_camera_pushes_along_its_own_axes():
 
 
 def test_motor_axes_span_every_push_of_a_camera_that_keeps_its_orientation():
-    from camdodge_addon.core.control import WORLD_AXES, live_axes, push_axes
+    from camdodge_addon.core.danger import WORLD_AXES, live_axes, push_axes
 
     # A slanted camera: yawed 30 degrees and pitched down 20, somewhere in the world.
     yaw, pitch = np.radians(30.0), np.radians(-20.0)

@@ -9,7 +9,7 @@ per motor per frame whatever the body count, and touches nothing else in the sho
 
 Each fragment gets two motors along the camera's right and up axes when the camera never
 turns (every push lies in its image plane), else three along world X, Y and Z
-(``core.control.push_axes``). The sign of the push is the sign of the
+(``core.danger.push_axes``). The sign of the push is the sign of the
 keyed target velocity (-1e4 pushes along +X), its size the keyed max impulse, and the
 constraint is keyed off while it does not push (Bullet skips a disabled constraint; the shot
 is the same to the bit). Keys are
@@ -32,7 +32,7 @@ import bpy
 import numpy as np
 
 from .. import tags
-from ..core import control
+from ..core import danger
 from ..errors import CamDodgeError
 from . import compat
 
@@ -44,7 +44,7 @@ VELOCITY_PATH = "rigid_body_constraint.motor_lin_target_velocity"
 ENABLED_PATH = "rigid_body_constraint.enabled"
 SATURATED_VELOCITY = 1e4
 _FAST = {"FAST"}  # keyframe_points.insert: no handle recalculation per key
-WORLD_AXES = control.WORLD_AXES
+WORLD_AXES = danger.WORLD_AXES
 # The anchor lives alone on the last collision layer, far below the shot.
 ANCHOR_LAYER = 19
 ANCHOR_LOCATION = (0.0, 0.0, -10000.0)

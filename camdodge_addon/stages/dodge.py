@@ -17,7 +17,8 @@ from .. import session, tags
 from ..blender import fields, motors, recordings, world
 from ..blender.journal import Journal
 from ..blender.shot import Shot, chosen_objects, read_states, shot_fragments
-from ..core import control, shortfall
+from ..core import shortfall
+from ..core.danger import danger_set, launch_danger_set, push_axes
 from ..settings import DodgeOptions
 from .controller import Controller
 from .live import back_to_plain, launch_velocities, stop_live
@@ -249,7 +250,7 @@ def _danger(shot, options, step_settings, plain, plain_linear, launch):
     factors = dict(radius_factor=DANGER_RADIUS_FACTOR, speed_factor=DANGER_SPEED_FACTOR)
     if launch is None:
         cameras = shot.track.stacked_positions()  # every camera followed, active or not
-        return control.danger_set(
+        return danger_set(
             plain, cameras, step_settings, shot.fps, shot.substeps, **factors,
             linear=plain_linear, cam_models=shot.track.models, first_free=shot.first_free(),
         )  # fmt: skip
@@ -257,7 +258,7 @@ def _danger(shot, options, step_settings, plain, plain_linear, launch):
     index = int(np.clip(shot.blast_frame + 1 - shot.frames[0], 0, len(shot.frames) - 1))
     horizon = max((shot.frames[-1] - shot.frames[index]) / shot.fps, 1.0 / shot.fps)
     camera = shot.track.stacked_positions()[:, index]
-    return control.launch_danger_set(
+    return launch_danger_set(
         positions, velocities, camera, step_settings, horizon, **factors,
         camera=shot.track.models[index],
     )  # fmt: skip
@@ -269,7 +270,7 @@ def _arm(shot, danger, options, camera_speed, track):
         shot.scene,
         [f for f, d in zip(shot.fragments, danger, strict=True) if d],
         # Pushes follow every camera followed: the one active now or one cut to later.
-        control.push_axes(np.concatenate([v.matrices for v in track.views or [track]])),
+        push_axes(np.concatenate([v.matrices for v in track.views or [track]])),
     )
     return Controller(
         shot, bank, options, camera_speed=camera_speed, camera_path=(shot.frames, track.positions)

@@ -13,6 +13,7 @@ from .. import session, tags
 from ..blender import compat, fields, motors, world
 from ..blender.shot import Shot, chosen_objects, shot_fragments
 from ..core import control
+from ..core.danger import live_axes
 from ..core.prospect import collision_prospect
 from ..settings import DodgeOptions
 from .controller import Controller
@@ -38,7 +39,7 @@ def start_live(scene=None, *, camera=None, objects=None, **settings):
         # Live mode has no rerun to offer fragments without motors: it reads, predicts and
         # steers the ones it has motors for alone (a third of them at 4,096 fragments).
         shot = shot.subset(launch_danger(shot, options, camera_speed))
-        axes = control.live_axes(shot.track.matrices[0])
+        axes = live_axes(shot.track.matrices[0])
         bank = fields.bank_class(options.actuator).create(scene, shot.fragments, axes)
         controller = Controller(
             shot, bank, options, camera_speed=camera_speed, live=True,
