@@ -247,6 +247,57 @@ def test_dodge_undo_redo(shot):
     assert _max_deviation(true_resimulation(scene, fragments), dodged) < TOLERANCE_M
 
 
+def test_live_mode_undo_redo(shot):
+    """Undoing Start Live gives the plain shot back and leaves no controller holding the
+    freed motors and reading collection (it read freed memory each frame); redo resumes live
+    mode, which steers again through a new controller, and its keys bake to no hits."""
+    import bpy
+
+    from camdodge_addon import api, session
+
+    scene, fragments, plain = shot
+    names = [f.name for f in fragments]
+    for name, value in PAPER_DODGE.items():  # the button steers with the panel's settings
+        setattr(scene.camdodge.dodge, name, value)
+    bpy.ops.ed.undo_push(message="plain shot")
+    assert bpy.ops.camdodge.live("EXEC_DEFAULT", True) == {"FINISHED"}
+    started = session.controller_of(bpy.context.scene)
+    assert started is not None
+
+    with bpy.context.temp_override(**context_window()):
+        assert bpy.ops.ed.undo() == {"FINISHED"}
+    scene = bpy.context.scene
+    assert not scene.camdodge.dodge.live and session.controller_of(scene) is None
+    cache = scene.rigidbody_world.point_cache
+    with BakeWatch(scene).watching() as watch:
+        for frame in range(cache.frame_start, cache.frame_end + 1):
+            scene.frame_set(frame)
+    watch.assert_resimulated(1)
+    assert session.controller_of(scene) is None
+    fragments = [bpy.data.objects[n] for n in names]
+    played = np.array([[tuple(f.matrix_world.translation) for f in fragments]])
+    assert _max_deviation(played, plain[-1:]) < TOLERANCE_M  # the plain shot played
+
+    with bpy.context.temp_override(**context_window()):
+        assert bpy.ops.ed.redo() == {"FINISHED"}
+    scene = bpy.context.scene
+    assert scene.camdodge.dodge.live
+    cache = scene.rigidbody_world.point_cache
+    with BakeWatch(scene).watching() as watch:
+        for frame in range(cache.frame_start, cache.frame_end + 1):
+            scene.frame_set(frame)  # the first frame's handler resumes live mode
+    watch.assert_resimulated(1)
+    resumed = session.controller_of(scene)
+    assert resumed is not None and resumed is not started
+    assert resumed.last_frame == cache.frame_end  # it followed every frame, no error
+    assert any(np.abs(push).sum() > 0 for push in resumed.pushes.values())
+    with BakeWatch(scene).watching() as watch:
+        api.bake(scene, progress=False)
+    watch.assert_resimulated(1)
+    assert api.evaluate(scene, **PAPER_DODGE)["hits"] == 0
+    api.stop_live(scene)
+
+
 def test_live_mode_then_bake_keeps_what_played(shot):
     from camdodge_addon import api
 

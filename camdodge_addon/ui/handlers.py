@@ -26,9 +26,22 @@ def frame_change_pre(scene, depsgraph=None):
 def on_load_post(*_args):
     """A new file: no controller of the old one may survive (live mode resumes lazily, at
     its first frame, reading through a collection made here)."""
-    session.forget_all()
     motors.forget_session_motors()
-    recordings.forget_bakes()
+    _data_reloaded()
+
+
+@bpy.app.handlers.persistent
+def on_undo_redo_post(*_args):
+    """Undo and redo read the file's data back: a controller holds objects, F-curves and a
+    reading collection that may be gone (Start Live undone: reading its freed collection
+    printed garbage). Live mode, if the restored state has it on, resumes as after a load.
+    Bullet may still hold this session's motors, so that record stays."""
+    _data_reloaded()
+
+
+def _data_reloaded():
+    session.forget_all()
+    recordings.forget_bakes()  # the cache is the restored state's, not the last bake's
     for scene in bpy.data.scenes:
         try:
             prepare_resume(scene)
@@ -40,6 +53,8 @@ def on_load_post(*_args):
 HANDLERS = (
     ("frame_change_pre", frame_change_pre),
     ("load_post", on_load_post),
+    ("undo_post", on_undo_redo_post),
+    ("redo_post", on_undo_redo_post),
 )
 
 
