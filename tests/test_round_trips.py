@@ -217,6 +217,16 @@ def test_dodge_save_reopen_edit_rebake(shot, tmp_path):
     assert _max_deviation(true_resimulation(scene, fragments), rebaked) < TOLERANCE_M
 
 
+def _play_through(scene):
+    """Play the cache's frames in order, watching that they simulated; returns the cache."""
+    cache = scene.rigidbody_world.point_cache
+    with BakeWatch(scene).watching() as watch:
+        for frame in range(cache.frame_start, cache.frame_end + 1):
+            scene.frame_set(frame)
+    watch.assert_resimulated(1)
+    return cache
+
+
 def test_dodge_undo_redo(shot):
     import bpy
 
@@ -268,11 +278,7 @@ def test_live_mode_undo_redo(shot):
         assert bpy.ops.ed.undo() == {"FINISHED"}
     scene = bpy.context.scene
     assert not scene.camdodge.dodge.live and session.controller_of(scene) is None
-    cache = scene.rigidbody_world.point_cache
-    with BakeWatch(scene).watching() as watch:
-        for frame in range(cache.frame_start, cache.frame_end + 1):
-            scene.frame_set(frame)
-    watch.assert_resimulated(1)
+    _play_through(scene)
     assert session.controller_of(scene) is None
     fragments = [bpy.data.objects[n] for n in names]
     played = np.array([[tuple(f.matrix_world.translation) for f in fragments]])
@@ -282,11 +288,7 @@ def test_live_mode_undo_redo(shot):
         assert bpy.ops.ed.redo() == {"FINISHED"}
     scene = bpy.context.scene
     assert scene.camdodge.dodge.live
-    cache = scene.rigidbody_world.point_cache
-    with BakeWatch(scene).watching() as watch:
-        for frame in range(cache.frame_start, cache.frame_end + 1):
-            scene.frame_set(frame)  # the first frame's handler resumes live mode
-    watch.assert_resimulated(1)
+    cache = _play_through(scene)  # the first frame's handler resumes live mode
     resumed = session.controller_of(scene)
     assert resumed is not None and resumed is not started
     assert resumed.last_frame == cache.frame_end  # it followed every frame, no error
@@ -355,11 +357,7 @@ def test_live_mode_steers_its_motors_fragments_alone_and_resumes_after_reopening
     bpy.ops.wm.open_mainfile(filepath=path)
     scene = bpy.context.scene
     assert scene.camdodge.dodge.live and session.controller_of(scene) is None
-    cache = scene.rigidbody_world.point_cache
-    with BakeWatch(scene).watching() as watch:
-        for frame in range(cache.frame_start, cache.frame_end + 1):
-            scene.frame_set(frame)  # the first frame's handler resumes live mode
-    watch.assert_resimulated(1)
+    _play_through(scene)  # the first frame's handler resumes live mode
     resumed = session.controller_of(scene)
     assert sorted(f.name for f in resumed.fragments) == steered
     # through a reading collection of them alone, made when the file loaded
