@@ -355,6 +355,13 @@ class DodgeOptions(_Options):
     path_margin_rate: float = setting(
         0.5, "Path Margin Rate", "PATH mode margin growth for later camera edits (m/s)", panel=False
     )
+    escape_floor: bool = setting(
+        True,
+        "Escape Floor",
+        "Push a fragment in danger at least as hard as clearing the protected sphere takes "
+        "from now, across its path (off: the paper's k / tau alone, toward the nearest edge)",
+        panel=False,
+    )
     tau_floor_frames: float = setting(
         1.0,
         "Tau Floor",

@@ -13,11 +13,10 @@ import pytest
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "scripts"))
 
 SHOTS = 5
-# Where CamDodge loses (scripts/bench_random_shots.py: 3 hits by steerable fragments in 2 of
-# 20 shots, seeds 0 and 8). Strict: the day it passes, this list must shrink.
-KNOWN_FAILURES = {
-    0: "a 10 cm rock under Earth gravity: 2 of its 3 threatened fragments still hit",
-}
+# Where CamDodge loses among these shots (scripts/bench_random_shots.py over 20: 1 hit by a
+# steerable fragment, seed 8, one riding in contact with a neighbour that takes half of
+# its push). Strict: the day one passes, this list must shrink.
+KNOWN_FAILURES = {}
 
 
 @pytest.mark.parametrize(

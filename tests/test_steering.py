@@ -277,3 +277,63 @@ def test_a_low_camera_blocks_the_edge_into_the_floor():
     np.testing.assert_allclose(np.linalg.norm(steered.forces), np.linalg.norm(free.forces))
     roomy = ground_blocked(camera, room_below=2.0)
     assert not roomy.any()
+
+
+def _min_distance(offset, velocity, gravity, push, times):
+    """Closest distance to the lens of the arc pushed by the constant acceleration ``push``."""
+    t = times[:, None]
+    arc = offset + velocity * t + 0.5 * (gravity + push) * t**2
+    return np.linalg.norm(arc, axis=1).min()
+
+
+def test_the_escape_need_just_clears_the_sphere():
+    """escape_along: the least steady push along a direction that keeps the arc out of the
+    sphere; a touch more clears it (closest distance > R), a touch less does not."""
+    from camdodge_addon.core.steering import escape_along
+
+    velocity, radius = np.array([[0.0, -4.0, 0.0]]), np.array([0.5])
+    times = np.linspace(0.0, 1.5, 30001)
+    # In front of the lens and coming at it; under gravity from higher up (it drops 1.23 m
+    # by the time it passes the lens).
+    for offset, gravity in (([[0.1, 2.0, 0.3]], np.zeros(3)),
+                            ([[0.1, 2.0, 1.5]], np.array([0.0, 0.0, -9.81]))):  # fmt: skip
+        offset = np.array(offset)
+        tau = np.array([0.3])  # entry time (need not be exact: the pass is sampled after it)
+        right_up = np.array([[1.0, 0.0, 0.0], [0.0, 0.0, 1.0]])
+        needs = escape_along(offset, velocity, gravity, right_up, radius, tau, 1 / 24)[0]
+        for need, direction in zip(needs, right_up, strict=True):
+            assert _min_distance(offset[0], velocity[0], gravity, 1.02 * need * direction,
+                                 times) > radius[0]  # fmt: skip
+            assert _min_distance(offset[0], velocity[0], gravity, 0.95 * need * direction,
+                                 times) < radius[0]  # fmt: skip
+    # Already clear of the sphere along its whole pass: no push needed.
+    wide = escape_along(np.array([[2.0, 2.0, 0.0]]), velocity, np.zeros(3), right_up, radius,
+                        tau, 1 / 24)  # fmt: skip
+    np.testing.assert_allclose(wide, 0.0)
+
+
+def test_a_capped_push_too_weak_through_the_nearest_edge_leaves_by_another():
+    """Debris dropping onto the lens from above, seen at the top of the frame: its nearest
+    edge is the top, but a cap below g cannot hold it up, so it goes aside; pushed at the
+    need (above k / tau) it misses. With no cap in the way it keeps the top edge."""
+    cam = camera()
+    gravity = np.array([0.0, 0.0, -9.81])
+    positions = np.array([[0.05, 0.3, 1.2]])  # above the lens and a little in front
+    velocities = np.array([[0.0, 0.0, 0.0]])  # at the top of its arc
+    tau = np.array([0.4])  # it reaches the 0.4 m sphere after about 0.4 s
+    common = dict(k=0.3, velocities=velocities, gravity=gravity, clear_radius=0.4)
+    capped = steering_forces(positions, [True], tau, cam, cap=6.0, **common)
+    assert capped.edge[0] == EDGE_RIGHT  # the right side needs least (it is right of centre)
+    push = capped.accel[0]
+    assert np.linalg.norm(push) > 0.3 / tau[0] and np.linalg.norm(push) <= 6.0
+    times = np.linspace(0.0, 1.0, 10001)
+    # (the least push: it grazes the 0.4 m sphere, to the sampling's 0.1 mm)
+    assert _min_distance(positions[0], velocities[0], gravity, push, times) > 0.4 - 1e-4
+    # The paper's law alone (no escape floor) pushes up, too little, and it still hits.
+    plain = steering_forces(positions, [True], tau, cam, k=0.3, cap=6.0)
+    assert plain.edge[0] == EDGE_TOP
+    assert _min_distance(positions[0], velocities[0], gravity, plain.accel[0], times) < 0.4
+    # Without a cap the top is feasible and stays the choice.
+    free = steering_forces(positions, [True], tau, cam, cap=None, **common)
+    assert free.edge[0] == EDGE_TOP
+    assert _min_distance(positions[0], velocities[0], gravity, free.accel[0], times) > 0.4 - 1e-4

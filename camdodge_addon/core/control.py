@@ -108,6 +108,8 @@ class StepSettings:
     slide_deceleration: np.ndarray | None = None
     protected_radius: float = 0.35  # the protected sphere itself (the metrics' hits)
     clip_margin: float = 0.1  # the prediction's margin around the near-clip box
+    #: push candidates at least what clears the sphere along their push (core.steering)
+    escape_floor: bool = True
 
     @classmethod
     def from_options(cls, options, **shot):
@@ -115,6 +117,7 @@ class StepSettings:
         names = (
             "k", "mode", "paper_bookkeeping", "cap", "cap_mode", "scale_by_mass",
             "use_impact_point", "edge_weights", "path_margin_rate", "tau_floor_frames",
+            "escape_floor",
         )  # fmt: skip
         values = {name: getattr(options, name) for name in names}
         return cls(
@@ -287,6 +290,11 @@ class ControlStep:
         self.floored = candidate & (np.asarray(tau_c) < floor)
         forces = np.zeros_like(positions, dtype=float)
         cameras = [camera] if which is None else camera
+        # The sphere's escape floor needs the heading (k = 0 switches every push off); a
+        # near-clip box candidate leaves through the box's nearest side (its own floor).
+        clear_radius = None
+        if s.escape_floor and velocities is not None and s.k > 0:
+            clear_radius = np.where(self.clip_escape > 0.0, np.nan, s.safety_radius + s.radii)
         which = np.zeros(len(candidate), dtype=int) if which is None else np.asarray(which)
         for number, model in enumerate(cameras):
             chosen = candidate & (which == number)
@@ -308,6 +316,7 @@ class ControlStep:
                 edge_weights=s.edge_weights,
                 min_tau=floor,
                 at_least=CLIP_ESCAPE_FACTOR * self.clip_escape,
+                clear_radius=clear_radius,
                 blocked=ground_blocked(model, room_below(s, model)),
             ).forces
         return forces / np.asarray(s.masses, dtype=float)[:, None]

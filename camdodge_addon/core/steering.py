@@ -16,6 +16,10 @@ from .camera import camera_axes, frame_aspect, project_to_frame, world_to_camera
 EDGE_RIGHT, EDGE_LEFT, EDGE_TOP, EDGE_BOTTOM, EDGE_NONE = 0, 1, 2, 3, -1
 EDGE_NAMES = ("RIGHT", "LEFT", "TOP", "BOTTOM")
 CAP_MODES = ("ACCELERATION", "FORCE")
+# escape_along's samples of an arc's pass by the lens, and the slowest crossing it assumes
+# (a fragment nearly at rest there crosses 2.5 radii of the sphere in this many seconds).
+ESCAPE_SAMPLES = 40
+ESCAPE_SPAN_S = 1.0
 
 
 @dataclass(frozen=True)
@@ -79,6 +83,58 @@ def _best_open(scores, blocked):
     return np.where(usable, np.argmin(open_scores, axis=0), best).astype(np.int8)
 
 
+def escape_along(offsets, velocities, gravity, directions, radius, tau_c, min_tau):
+    """(N,D) the least steady acceleration (m/s^2) along each of ``directions`` (D,3 unit)
+    that keeps each arc ``offsets + V t + g t^2 / 2`` (from the lens, m) outside ``radius``
+    (N,) over its pass by the lens: from the predicted entry ``tau_c`` (N,) for as long as
+    the unpushed arc takes to cross the sphere, and as long as the entry took again (a
+    push against its heading makes it come later; ESCAPE_SAMPLES samples).
+
+    Pushed h = a t^2 / 2 along u by time t, the arc Q(t) is out when
+    h^2 + 2 h (Q.u) + |Q|^2 - R^2 >= 0, i.e. h >= sqrt((Q.u)^2 - |Q|^2 + R^2) - Q.u: the
+    need is the largest 2 h / t^2 over the samples, t at least ``min_tau``. Exact along the
+    arc up to the sampling and the window, gravity and a push against the miss included (a
+    fragment that would pass just above the lens, pushed down, must cross all of it); a
+    push that only delays a pass beyond the window reads too small, and the nearest edge
+    (the law without the floor) is kept then."""
+    tau = np.where(np.isfinite(tau_c), tau_c, 0.0)
+    heading = velocities + gravity * tau[:, None]
+    speed = np.maximum(np.linalg.norm(heading, axis=1), radius / ESCAPE_SPAN_S)
+    # A push against the heading delays the pass: the window runs on as long again.
+    span = tau + 2.5 * radius / speed
+    t = tau[:, None] + np.linspace(0.0, 1.0, ESCAPE_SAMPLES) * span[:, None]
+    t = np.maximum(t, min_tau)  # (N, S)
+    arc = offsets[:, None] + velocities[:, None] * t[..., None]
+    arc += 0.5 * gravity * t[..., None] ** 2  # (N, S, 3)
+    along = arc @ np.asarray(directions, dtype=np.float64).T  # (N, S, D)
+    inside = (radius[:, None] ** 2 - np.einsum("nsk,nsk->ns", arc, arc))[..., None]
+    reach = along**2 + inside
+    lift = np.where(reach > 0.0, np.maximum(np.sqrt(np.maximum(reach, 0.0)) - along, 0.0), 0.0)
+    return (2.0 * lift / (t**2)[..., None]).max(axis=1)
+
+
+def _accel_limit(cap, cap_mode, mass):
+    """The largest acceleration the cap allows (m/s^2; inf without a cap)."""
+    if cap is None:
+        return np.inf
+    return cap if cap_mode == "ACCELERATION" else cap / mass
+
+
+def _feasible_edge(chosen, needs, limit, weights, blocked):
+    """``chosen`` (C,) kept where its need (``needs`` (C,4)) is within the cap's ``limit``;
+    else the open edge that needs least, when one is within it."""
+    rows = np.arange(len(chosen))
+    over = needs[rows, chosen] > limit
+    if not over.any():
+        return chosen
+    closed = (needs > np.reshape(limit, (-1, 1))) | (weights == 0.0)
+    if blocked is not None:
+        closed |= blocked
+    open_needs = np.where(closed, np.inf, needs)
+    some = np.isfinite(open_needs).any(axis=1)
+    return np.where(over & some, open_needs.argmin(axis=1), chosen).astype(np.int8)
+
+
 def _edge_behind(local, weights, blocked=None):
     """Edge for points behind the eye: the side their camera-space offset points to."""
     scores = np.stack((local[:, 0], -local[:, 0], local[:, 1], -local[:, 1])) * weights[:, None]
@@ -127,6 +183,7 @@ def steering_forces(
     min_tau=1.0 / 24.0,
     at_least=0.0,
     blocked=None,
+    clear_radius=None,
 ):
     """World-space steering forces for the collision candidates.
 
@@ -143,6 +200,13 @@ def steering_forces(
     use the side their camera-space offset points to. at_least: (N,) or scalar acceleration
     (m/s^2) the push is raised to before the cap (the near-clip box's escape). blocked:
     (4,) or (N,4) bool edges a fragment may not leave through (``ground_blocked``), or None.
+    clear_radius: (N,) or scalar m (NaN: not for this one), or None: the push is raised
+    (before the cap) to the least steady acceleration along its direction that keeps the
+    fragment that far from the lens (``escape_along``; needs velocities and gravity):
+    k / tau, gentle while the impact is far, can grow too late under a cap. A fragment
+    the cap cannot push clear through its nearest edge leaves through the open edge that
+    needs least (one dropping onto the lens from above is not held up against gravity, but
+    pushed aside).
     Returns SteeringResult(forces (N,3) N, edge (N,) int8, accel (N,3) m/s^2).
     """
     positions = np.asarray(positions, dtype=np.float64)
@@ -201,6 +265,7 @@ def steering_forces(
 
     if blocked is not None:  # (4,) for all, or (N,4) per fragment
         blocked = np.broadcast_to(np.asarray(blocked, dtype=bool), (n, 4))[idx]
+    right, up, _ = camera_axes(camera)
     x, y, depth = project_to_frame(points, camera)
     chosen = nearest_edge(x, y, frame_aspect(camera), weights, blocked)
     behind = depth <= 0.0 if camera.type == "PERSP" else np.zeros(depth.shape, dtype=bool)
@@ -208,11 +273,24 @@ def steering_forces(
         local = world_to_camera_local(points[behind], camera)
         chosen[behind] = _edge_behind(local, weights, None if blocked is None else blocked[behind])
 
-    right, up, _ = camera_axes(camera)
-    directions = np.stack((right, -right, up, -up))[chosen]  # (C,3) unit vectors
+    edges = np.stack((right, -right, up, -up))  # (4,3) unit vectors
     magnitude = k / np.maximum(tau_candidate, min_tau)  # acceleration or force, see below
     mass_c = mass if np.ndim(mass) == 0 else mass[idx]
     floor = np.broadcast_to(np.asarray(at_least, dtype=np.float64), (n,))[idx]
+    if clear_radius is not None:
+        if velocities is None or gravity is None:
+            raise CamDodgeError("clear_radius needs velocities (N,3) and gravity (3,)")
+        radius = np.broadcast_to(np.asarray(clear_radius, dtype=np.float64), (n,))[idx]
+        lens = np.asarray(camera.matrix_world, dtype=np.float64)[:3, 3]
+        needs = escape_along(  # (C,4)
+            positions[idx] - lens, np.asarray(velocities, dtype=np.float64)[idx],
+            np.asarray(gravity, dtype=np.float64), edges, radius, tau_candidate, min_tau,
+        )  # fmt: skip
+        needs[~np.isfinite(radius)] = 0.0  # NaN: no floor, the nearest edge
+        chosen = _feasible_edge(chosen, needs, _accel_limit(cap, cap_mode, mass_c), weights,
+                                blocked)  # fmt: skip
+        floor = np.maximum(floor, needs[np.arange(idx.size), chosen])
+    directions = edges[chosen]  # (C,3)
     magnitude = np.maximum(magnitude, floor if scale_by_mass else floor * mass_c)
     if scale_by_mass:
         accel_mag = magnitude
