@@ -329,6 +329,10 @@ def test_a_capped_push_too_weak_through_the_nearest_edge_leaves_by_another():
     times = np.linspace(0.0, 1.0, 10001)
     # (the least push: it grazes the 0.4 m sphere, to the sampling's 0.1 mm)
     assert _min_distance(positions[0], velocities[0], gravity, push, times) > 0.4 - 1e-4
+    # A near-clip box candidate keeps its nearest edge (the box is left that way or not
+    # at all), floored at the need through it up to the cap.
+    kept = steering_forces(positions, [True], tau, cam, cap=6.0, keep_edge=[True], **common)
+    assert kept.edge[0] == EDGE_TOP and np.linalg.norm(kept.accel[0]) == pytest.approx(6.0)
     # The paper's law alone (no escape floor) pushes up, too little, and it still hits.
     plain = steering_forces(positions, [True], tau, cam, k=0.3, cap=6.0)
     assert plain.edge[0] == EDGE_TOP

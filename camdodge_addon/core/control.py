@@ -291,10 +291,12 @@ class ControlStep:
         forces = np.zeros_like(positions, dtype=float)
         cameras = [camera] if which is None else camera
         # The sphere's escape floor needs the heading (k = 0 switches every push off); a
-        # near-clip box candidate leaves through the box's nearest side (its own floor).
+        # near-clip box candidate keeps the box's nearest side (a frame-wide slab is left
+        # that way or not at all).
         clear_radius = None
         if s.escape_floor and velocities is not None and s.k > 0:
-            clear_radius = np.where(self.clip_escape > 0.0, np.nan, s.safety_radius + s.radii)
+            clear_radius = s.safety_radius + s.radii
+        keep_edge = self.clip_escape > 0.0
         which = np.zeros(len(candidate), dtype=int) if which is None else np.asarray(which)
         for number, model in enumerate(cameras):
             chosen = candidate & (which == number)
@@ -317,6 +319,7 @@ class ControlStep:
                 min_tau=floor,
                 at_least=CLIP_ESCAPE_FACTOR * self.clip_escape,
                 clear_radius=clear_radius,
+                keep_edge=keep_edge,
                 blocked=ground_blocked(model, room_below(s, model)),
             ).forces
         return forces / np.asarray(s.masses, dtype=float)[:, None]

@@ -120,11 +120,13 @@ def _accel_limit(cap, cap_mode, mass):
     return cap if cap_mode == "ACCELERATION" else cap / mass
 
 
-def _feasible_edge(chosen, needs, limit, weights, blocked):
+def _feasible_edge(chosen, needs, limit, weights, blocked, switch=None):
     """``chosen`` (C,) kept where its need (``needs`` (C,4)) is within the cap's ``limit``;
-    else the open edge that needs least, when one is within it."""
+    else the open edge that needs least, when one is within it (only where ``switch``)."""
     rows = np.arange(len(chosen))
     over = needs[rows, chosen] > limit
+    if switch is not None:
+        over &= switch
     if not over.any():
         return chosen
     closed = (needs > np.reshape(limit, (-1, 1))) | (weights == 0.0)
@@ -184,6 +186,7 @@ def steering_forces(
     at_least=0.0,
     blocked=None,
     clear_radius=None,
+    keep_edge=None,
 ):
     """World-space steering forces for the collision candidates.
 
@@ -200,13 +203,13 @@ def steering_forces(
     use the side their camera-space offset points to. at_least: (N,) or scalar acceleration
     (m/s^2) the push is raised to before the cap (the near-clip box's escape). blocked:
     (4,) or (N,4) bool edges a fragment may not leave through (``ground_blocked``), or None.
-    clear_radius: (N,) or scalar m (NaN: not for this one), or None: the push is raised
+    clear_radius: (N,) or scalar m, or None: the push is raised
     (before the cap) to the least steady acceleration along its direction that keeps the
     fragment that far from the lens (``escape_along``; needs velocities and gravity):
     k / tau, gentle while the impact is far, can grow too late under a cap. A fragment
     the cap cannot push clear through its nearest edge leaves through the open edge that
     needs least (one dropping onto the lens from above is not held up against gravity, but
-    pushed aside).
+    pushed aside). keep_edge: (N,) bool or None, fragments that keep their nearest edge.
     Returns SteeringResult(forces (N,3) N, edge (N,) int8, accel (N,3) m/s^2).
     """
     positions = np.asarray(positions, dtype=np.float64)
@@ -286,9 +289,9 @@ def steering_forces(
             positions[idx] - lens, np.asarray(velocities, dtype=np.float64)[idx],
             np.asarray(gravity, dtype=np.float64), edges, radius, tau_candidate, min_tau,
         )  # fmt: skip
-        needs[~np.isfinite(radius)] = 0.0  # NaN: no floor, the nearest edge
+        switch = None if keep_edge is None else ~np.asarray(keep_edge, dtype=bool)[idx]
         chosen = _feasible_edge(chosen, needs, _accel_limit(cap, cap_mode, mass_c), weights,
-                                blocked)  # fmt: skip
+                                blocked, switch)  # fmt: skip
         floor = np.maximum(floor, needs[np.arange(idx.size), chosen])
     directions = edges[chosen]  # (C,3)
     magnitude = np.maximum(magnitude, floor if scale_by_mass else floor * mass_c)
