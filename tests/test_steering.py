@@ -301,7 +301,8 @@ def test_the_escape_need_just_clears_the_sphere():
         tau = np.array([0.3])  # entry time (need not be exact: the pass is sampled after it)
         right_up = np.array([[1.0, 0.0, 0.0], [0.0, 0.0, 1.0]])
         needs = escape_along(offset, velocity, gravity, right_up, radius, tau, 1 / 24)[0]
-        for need, direction in zip(needs, right_up, strict=True):
+        directions = (right_up[0], -right_up[0], right_up[1], -right_up[1])
+        for need, direction in zip(needs, directions, strict=True):
             assert _min_distance(offset[0], velocity[0], gravity, 1.02 * need * direction,
                                  times) > radius[0]  # fmt: skip
             assert _min_distance(offset[0], velocity[0], gravity, 0.95 * need * direction,

@@ -20,6 +20,7 @@ CAP_MODES = ("ACCELERATION", "FORCE")
 # (a fragment nearly at rest there crosses 2.5 radii of the sphere in this many seconds).
 ESCAPE_SAMPLES = 40
 ESCAPE_SPAN_S = 1.0
+ESCAPE_ROUNDS = 4
 
 
 @dataclass(frozen=True)
@@ -83,34 +84,92 @@ def _best_open(scores, blocked):
     return np.where(usable, np.argmin(open_scores, axis=0), best).astype(np.int8)
 
 
-def escape_along(offsets, velocities, gravity, directions, radius, tau_c, min_tau):
-    """(N,D) the least steady acceleration (m/s^2) along each of ``directions`` (D,3 unit)
-    that keeps each arc ``offsets + V t + g t^2 / 2`` (from the lens, m) outside ``radius``
-    (N,) over its pass by the lens: from the predicted entry ``tau_c`` (N,) for as long as
-    the unpushed arc takes to cross the sphere, and as long as the entry took again (a
-    push against its heading makes it come later; ESCAPE_SAMPLES samples).
+def escape_along(offsets, velocities, gravity, axes, radius, tau_c, min_tau):
+    """(N,2K) the least steady acceleration (m/s^2) along +axis and -axis of each of
+    ``axes`` (K,3 unit; columns +a0, -a0, +a1, -a1, ...) that keeps each arc
+    ``offsets + V t + g t^2 / 2`` (from the lens, m) outside ``radius`` (N,) over its pass
+    by the lens: from the predicted entry ``tau_c`` (N,) for as long as the unpushed arc
+    takes to cross the sphere, and as long as the entry took again (a push against its
+    heading makes it come later; ESCAPE_SAMPLES samples).
 
     Pushed h = a t^2 / 2 along u by time t, the arc Q(t) is out when
-    h^2 + 2 h (Q.u) + |Q|^2 - R^2 >= 0, i.e. h >= sqrt((Q.u)^2 - |Q|^2 + R^2) - Q.u: the
-    need is the largest 2 h / t^2 over the samples, t at least ``min_tau``. Exact along the
+    h^2 + 2 h (Q.u) + |Q|^2 - R^2 >= 0, i.e. unless h lies between the roots
+    -Q.u -+ sqrt((Q.u)^2 - |Q|^2 + R^2). Where the unpushed arc is in, h must pass the
+    upper root: the need is the largest such 2 h / t^2 over the samples (t at least
+    ``min_tau``), raised past any sample it would push into the sphere. Exact along the
     arc up to the sampling and the window, gravity and a push against the miss included (a
     fragment that would pass just above the lens, pushed down, must cross all of it); a
     push that only delays a pass beyond the window reads too small, and the nearest edge
     (the law without the floor) is kept then."""
-    tau = np.where(np.isfinite(tau_c), tau_c, 0.0)
-    heading = velocities + gravity * tau[:, None]
-    speed = np.maximum(np.linalg.norm(heading, axis=1), radius / ESCAPE_SPAN_S)
-    # A push against the heading delays the pass: the window runs on as long again.
-    span = tau + 2.5 * radius / speed
-    t = tau[:, None] + np.linspace(0.0, 1.0, ESCAPE_SAMPLES) * span[:, None]
-    t = np.maximum(t, min_tau)  # (N, S)
-    arc = offsets[:, None] + velocities[:, None] * t[..., None]
-    arc += 0.5 * gravity * t[..., None] ** 2  # (N, S, 3)
-    along = arc @ np.asarray(directions, dtype=np.float64).T  # (N, S, D)
-    inside = (radius[:, None] ** 2 - np.einsum("nsk,nsk->ns", arc, arc))[..., None]
-    reach = along**2 + inside
-    lift = np.where(reach > 0.0, np.maximum(np.sqrt(np.maximum(reach, 0.0)) - along, 0.0), 0.0)
-    return (2.0 * lift / (t**2)[..., None]).max(axis=1)
+    axes = np.asarray(axes, dtype=np.float64)
+    both = np.stack((axes, -axes), axis=1).reshape(-1, 3)  # +a0, -a0, +a1, ...
+    return _Arcs(offsets, velocities, gravity, radius, tau_c, min_tau).needs(both)
+
+
+class _Arcs:
+    """The unpushed arcs of ``escape_along``, sampled once for several push directions."""
+
+    def __init__(self, offsets, velocities, gravity, radius, tau_c, min_tau):
+        tau = np.where(np.isfinite(tau_c), tau_c, 0.0)
+        heading = velocities + gravity * tau[:, None]
+        speed = np.maximum(np.linalg.norm(heading, axis=1), radius / ESCAPE_SPAN_S)
+        # A push against the heading delays the pass: the window runs on as long again.
+        span = tau + 2.5 * radius / speed
+        t = tau[:, None] + np.linspace(0.0, 1.0, ESCAPE_SAMPLES) * span[:, None]
+        self.t = np.maximum(t, min_tau)  # (N, S)
+        self.t2 = self.t * self.t
+        # Q(t) = D + V t + g t^2 / 2 as polynomials in t (no (N, S, 3) arcs): |Q|^2 - R^2
+        # by Horner from dot products of the fragments' rows.
+        self.offsets, self.velocities, self.half_g = offsets, velocities, 0.5 * gravity
+        half_g, t = self.half_g, self.t
+        outside = (half_g @ half_g) * t + 2.0 * (velocities @ half_g)[:, None]
+        outside = outside * t + (np.einsum("ij,ij->i", velocities, velocities)
+                                 + 2.0 * (offsets @ half_g))[:, None]  # fmt: skip
+        outside = outside * t + 2.0 * np.einsum("ij,ij->i", offsets, velocities)[:, None]
+        self.outside = outside * t + (np.einsum("ij,ij->i", offsets, offsets)
+                                      - radius**2)[:, None]  # fmt: skip
+
+    def take(self, rows):
+        """The arcs of ``rows`` alone."""
+        part = object.__new__(_Arcs)
+        for name in ("t", "t2", "outside", "offsets", "velocities"):
+            setattr(part, name, getattr(self, name)[rows])
+        part.half_g = self.half_g
+        return part
+
+    def needs(self, directions):
+        """(N,D) the needs along ``directions`` (D,3), the same for every arc."""
+        directions = np.asarray(directions, dtype=np.float64).T  # (3, D)
+        along = (self.velocities @ directions)[:, None] * self.t[..., None]
+        along += (self.half_g @ directions) * self.t2[..., None]
+        along += (self.offsets @ directions)[:, None]
+        return self._needs(along)
+
+    def needs_each(self, directions):
+        """(N,) the need of each arc along its own direction (N,3)."""
+        dots = lambda a: np.einsum("ij,ij->i", a, directions)  # noqa: E731
+        along = dots(self.offsets)[:, None] + dots(self.velocities)[:, None] * self.t
+        along += (directions @ self.half_g)[:, None] * self.t2
+        return self._needs(along[..., None])[:, 0]
+
+    def _needs(self, along):
+        """(N,D) from Q.u at the samples (N,S,D)."""
+        # At each sample the arc is in for pushes between the roots a_low < a < a_high
+        # (both below 0 when it is out and moving away, a_low below 0 when it is in).
+        reach = along * along - self.outside[..., None]
+        root = np.sqrt(np.maximum(reach, 0.0))
+        scale = (2.0 / self.t2)[..., None]
+        a_low = np.where(reach > 0.0, (-along - root) * scale, -np.inf)
+        a_high = np.where(reach > 0.0, (-along + root) * scale, -np.inf)
+        need = np.maximum(np.where(a_low < 0.0, a_high, 0.0).max(axis=1), 0.0)
+        # That need may push the arc into the sphere elsewhere (toward the lens where it was
+        # out): raise it past each such sample's a_high (a few rounds settle it).
+        for _ in range(ESCAPE_ROUNDS):
+            caught = (a_low < need[:, None]) & (need[:, None] < a_high)
+            if not caught.any():
+                break
+            need = np.maximum(need, np.where(caught, a_high, 0.0).max(axis=1))
+        return need
 
 
 def _accel_limit(cap, cap_mode, mass):
@@ -118,23 +177,6 @@ def _accel_limit(cap, cap_mode, mass):
     if cap is None:
         return np.inf
     return cap if cap_mode == "ACCELERATION" else cap / mass
-
-
-def _feasible_edge(chosen, needs, limit, weights, blocked, switch=None):
-    """``chosen`` (C,) kept where its need (``needs`` (C,4)) is within the cap's ``limit``;
-    else the open edge that needs least, when one is within it (only where ``switch``)."""
-    rows = np.arange(len(chosen))
-    over = needs[rows, chosen] > limit
-    if switch is not None:
-        over &= switch
-    if not over.any():
-        return chosen
-    closed = (needs > np.reshape(limit, (-1, 1))) | (weights == 0.0)
-    if blocked is not None:
-        closed |= blocked
-    open_needs = np.where(closed, np.inf, needs)
-    some = np.isfinite(open_needs).any(axis=1)
-    return np.where(over & some, open_needs.argmin(axis=1), chosen).astype(np.int8)
 
 
 def _edge_behind(local, weights, blocked=None):
@@ -285,14 +327,28 @@ def steering_forces(
             raise CamDodgeError("clear_radius needs velocities (N,3) and gravity (3,)")
         radius = np.broadcast_to(np.asarray(clear_radius, dtype=np.float64), (n,))[idx]
         lens = np.asarray(camera.matrix_world, dtype=np.float64)[:3, 3]
-        needs = escape_along(  # (C,4)
+        arcs = _Arcs(
             positions[idx] - lens, np.asarray(velocities, dtype=np.float64)[idx],
-            np.asarray(gravity, dtype=np.float64), edges, radius, tau_candidate, min_tau,
+            np.asarray(gravity, dtype=np.float64), radius, tau_candidate, min_tau,
         )  # fmt: skip
-        switch = None if keep_edge is None else ~np.asarray(keep_edge, dtype=bool)[idx]
-        chosen = _feasible_edge(chosen, needs, _accel_limit(cap, cap_mode, mass_c), weights,
-                                blocked, switch)  # fmt: skip
-        floor = np.maximum(floor, needs[np.arange(idx.size), chosen])
+        limit = np.broadcast_to(_accel_limit(cap, cap_mode, mass_c), (idx.size,))
+        need = arcs.needs_each(edges[chosen])
+        # Too much for the cap through the nearest edge: the open edge that needs least.
+        over = need > limit
+        if keep_edge is not None:
+            over &= ~np.asarray(keep_edge, dtype=bool)[idx]
+        if over.any():
+            rows = np.flatnonzero(over)
+            needs = arcs.take(rows).needs(edges)  # (R,4)
+            closed = (needs > limit[rows, None]) | (weights == 0.0)
+            if blocked is not None:
+                closed |= blocked[rows]
+            open_needs = np.where(closed, np.inf, needs)
+            some = np.isfinite(open_needs).any(axis=1)
+            best = open_needs.argmin(axis=1)
+            chosen[rows[some]] = best[some]
+            need[rows[some]] = needs[some, best[some]]
+        floor = np.maximum(floor, need)
     directions = edges[chosen]  # (C,3)
     magnitude = np.maximum(magnitude, floor if scale_by_mass else floor * mass_c)
     if scale_by_mass:
