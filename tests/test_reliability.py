@@ -602,6 +602,73 @@ def test_deleted_anchor_or_steered_fragment_is_refused_then_cleared_after_restar
     assert "HITS AFTER 0" in _python(_FRESH_SESSION.format(root=root, path=path))
 
 
+_LIVE_DELETION = """
+import os, sys
+sys.path[:0] = [{root!r}, {root!r} + "/tests", {root!r} + "/scenes"]
+import bpy
+import camdodge_addon
+camdodge_addon.register()
+from helpers_scene import build_paper_shot
+from camdodge_addon import api, session
+from camdodge_addon.ui import panels
+from test_reliability import PAPER_DODGE, _delete_by_hand
+scene, _ = build_paper_shot(count=27, frame_end=24, bake=False)
+controller = api.start_live(scene, **PAPER_DODGE)
+for frame in range(0, 4):
+    scene.frame_set(frame)
+print("STEERING", session.controller_of(scene) is controller, flush=True)
+victim = controller.fragments[0]
+if {how!r} == "operator":
+    _delete_by_hand(victim)  # Delete in the viewport: our reading collection keeps it
+else:
+    bpy.data.objects.remove(victim)  # gone at once, as a script may
+for frame in range(4, 12):
+    scene.frame_set(frame)
+sys.stderr.flush()
+print("CONTROLLER", session.controller_of(scene), flush=True)
+print("REASON", session.stopped_reason(scene), flush=True)
+lines = []
+class Layout:  # what the panel draws, as text
+    use_property_split = use_property_decorate = False
+    def __getattr__(self, name):
+        return lambda *args, **kwargs: lines.append(kwargs.get("text", "")) or self
+class Panel:
+    layout = Layout()
+panels.CAMDODGE_PT_dodge.draw(Panel(), bpy.context)
+print("PANEL", " ".join(line for line in lines if line), flush=True)
+try:
+    api.stop_live(scene)
+    print("STOPPED")
+except api.CamDodgeError as error:
+    print("STOP REFUSED:", error)
+sys.stdout.flush()
+os._exit(0)  # freeing this session's Bullet world is what can crash
+"""
+
+
+@pytest.mark.parametrize("how", ["operator", "data"])
+def test_live_mode_stops_with_one_line_when_a_steered_fragment_is_deleted(how):
+    """A steered fragment deleted by hand while the timeline plays: live mode stops steering
+    with one line on the console (no traceback, not one a frame), the panel shows why and
+    what to do, nothing resumes it, and Stop Live refuses with the way out (Bullet still
+    holds its motors). In a subprocess: a crash cannot take the suite."""
+    import subprocess
+
+    root = str(Path(__file__).resolve().parent.parent)
+    run = subprocess.run(
+        [sys.executable, "-c", _LIVE_DELETION.format(root=root, how=how)],
+        capture_output=True, text=True, timeout=120,
+    )  # fmt: skip
+    assert run.returncode == 0, run.stderr[-2000:]
+    out, err = run.stdout, run.stderr
+    assert "STEERING True" in out and "CONTROLLER None" in out, out
+    assert "REASON A CamDodge motor lost its anchor or its fragment" in out, out
+    assert err.count("CamDodge: Live Dodge stopped steering") == 1, err
+    assert "Traceback" not in err, err
+    assert "Live Dodge stopped steering:" in out and "restart Blender" in out, out
+    assert "STOP REFUSED: A CamDodge motor lost" in out, out
+
+
 def test_fragment_in_edit_mode_still_dodges(shot):
     """Bullet simulates the object's mesh, not the edit copy: a fragment left in Edit Mode
     is harmless, so the dodge works and leaves it in Edit Mode."""

@@ -48,6 +48,11 @@ WORLD_AXES = danger.WORLD_AXES
 # The anchor lives alone on the last collision layer, far below the shot.
 ANCHOR_LAYER = 19
 ANCHOR_LOCATION = (0.0, 0.0, -10000.0)
+BROKEN_MOTORS = (
+    "A CamDodge motor lost its anchor or its fragment (deleted by hand), and Blender can "
+    "crash if the motors change now: save the file, restart Blender, reopen it and use "
+    "Clear Dodge"
+)
 # Scenes (by pointer) whose motors were made in this session, so that Bullet may still hold
 # them; motors read from a file were never handed to a Bullet world with a deleted body.
 _scenes_with_live_bullet_motors = set()
@@ -346,11 +351,7 @@ def remove_actuators(scene):
         # Bullet still holds those motors on the freed body: removing them, a bake, undo,
         # even opening another file can then crash Blender (4.2 and 5.0, measured: some
         # runs). A fresh Blender session builds its world from the file and is safe.
-        raise CamDodgeError(
-            "A CamDodge motor lost its anchor or its fragment (deleted by hand), and Blender "
-            "can crash if the motors change now: save the file, restart Blender, reopen it "
-            "and use Clear Dodge"
-        )
+        raise CamDodgeError(BROKEN_MOTORS)
     actions = {o.animation_data.action for o in objects if o.animation_data} - {None}
     meshes = {o.data for o in objects} - {None}
     _delete_objects(scene, objects)
@@ -374,6 +375,11 @@ def remove_actuators(scene):
 def forget_session_motors():
     """After a file load no Bullet world holds motors of this session (load_post)."""
     _scenes_with_live_bullet_motors.clear()
+
+
+def has_broken_motors(scene):
+    """Whether a motor of ``scene`` lost its anchor or its fragment (deleted by hand)."""
+    return _has_broken_constraints(actuator_objects(scene))
 
 
 def _has_broken_constraints(objects):

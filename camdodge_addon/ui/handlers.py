@@ -4,6 +4,8 @@ Handlers are ``@persistent`` so they survive file loads; ``register`` removes an
 first so that reloading the add-on never leaves two.
 """
 
+import sys
+
 import bpy
 
 from .. import session
@@ -14,12 +16,51 @@ from ..stages.live import prepare_resume, resume_live
 
 @bpy.app.handlers.persistent
 def frame_change_pre(scene, depsgraph=None):
-    """Dispatch to the controller steering this scene, if any; tiny and exception-safe."""
+    """Dispatch to the controller steering this scene, if any.
+
+    Live mode runs while the artist plays and edits: a steered fragment deleted by hand
+    mid-playback stops it with one line on the console and the reason in the panel, not a
+    traceback (the dodge's own pass is left to raise)."""
     controller = session.controller_of(scene)
-    if controller is None and scene.camdodge.dodge.live and scene.rigidbody_world is not None:
-        controller = resume_live(scene)  # a file saved with live mode on
-    if controller is not None:
+    if controller is not None and not controller.live:
         controller.on_frame_change_pre(scene)
+        return
+    if controller is None:
+        if not scene.camdodge.dodge.live or scene.rigidbody_world is None:
+            return
+        if session.stopped_reason(scene) is not None:
+            return
+    try:
+        if controller is None:
+            controller = resume_live(scene)  # a file saved with live mode on
+        if controller is not None:
+            controller.on_frame_change_pre(scene)
+    except (CamDodgeError, ReferenceError) as error:
+        # A fragment deleted by hand breaks its motors: say what to do about those.
+        _stop_live(scene, motors.BROKEN_MOTORS if motors.has_broken_motors(scene) else str(error))
+
+
+@bpy.app.handlers.persistent
+def on_depsgraph_update_post(scene, depsgraph=None):
+    """An edit while live mode steers: a steered fragment deleted by hand (Delete keeps it
+    in live mode's reading collection, so the reads go on) leaves its motors broken, and
+    live mode stops with why. Only the rigid body world's size is looked at per edit."""
+    controller = session.controller_of(scene)
+    if controller is None or not controller.live:
+        return
+    world = scene.rigidbody_world
+    count = len(world.collection.objects) if world and world.collection else None
+    if count == controller.world_count:
+        return
+    if count is None or motors.has_broken_motors(scene):
+        _stop_live(scene, motors.BROKEN_MOTORS)
+    else:
+        controller.world_count = count  # an artist's body added or taken out: harmless
+
+
+def _stop_live(scene, reason):
+    session.stop_with(scene, reason)
+    print(f"CamDodge: Live Dodge stopped steering '{scene.name}': {reason}", file=sys.stderr)
 
 
 @bpy.app.handlers.persistent
@@ -52,6 +93,7 @@ def _data_reloaded():
 # (handler list name, function) pairs.
 HANDLERS = (
     ("frame_change_pre", frame_change_pre),
+    ("depsgraph_update_post", on_depsgraph_update_post),
     ("load_post", on_load_post),
     ("undo_post", on_undo_redo_post),
     ("redo_post", on_undo_redo_post),

@@ -1,6 +1,10 @@
 """The CamDodge tab in the 3D View sidebar, sections in workflow order."""
 
+import textwrap
+
 import bpy
+
+from .. import session
 
 
 class CamDodgePanel:
@@ -100,6 +104,12 @@ class CAMDODGE_PT_dodge(CamDodgePanel, bpy.types.Panel):
         live_icon = "PAUSE" if settings.live else "PLAY"
         live_text = "Stop Live Dodge" if settings.live else "Live Dodge"
         layout.operator("camdodge.live", text=live_text, icon=live_icon)
+        stopped = session.stopped_reason(context.scene) if settings.live else None
+        if stopped is not None:  # it stopped steering by itself (the console has it too)
+            box = layout.box()
+            box.label(text="Live Dodge stopped steering:", icon="ERROR")
+            for line in textwrap.wrap(stopped, 44):
+                box.label(text=line)
         world = context.scene.rigidbody_world
         if (
             settings.live
