@@ -21,6 +21,7 @@ CAP_MODES = ("ACCELERATION", "FORCE")
 ESCAPE_SAMPLES = 40
 ESCAPE_SPAN_S = 1.0
 ESCAPE_ROUNDS = 4
+_UNIT_SAMPLES = np.linspace(0.0, 1.0, ESCAPE_SAMPLES)
 
 
 @dataclass(frozen=True)
@@ -115,24 +116,24 @@ class _Arcs:
         speed = np.maximum(np.linalg.norm(heading, axis=1), radius / ESCAPE_SPAN_S)
         # A push against the heading delays the pass: the window runs on as long again.
         span = tau + 2.5 * radius / speed
-        t = tau[:, None] + np.linspace(0.0, 1.0, ESCAPE_SAMPLES) * span[:, None]
-        self.t = np.maximum(t, min_tau)  # (N, S)
-        self.t2 = self.t * self.t
-        # Q(t) = D + V t + g t^2 / 2 as polynomials in t (no (N, S, 3) arcs): |Q|^2 - R^2
-        # by Horner from dot products of the fragments' rows.
+        t = np.maximum(tau[:, None] + _UNIT_SAMPLES * span[:, None], min_tau)  # (N, S)
+        self.t, self.t2 = t, t * t
         self.offsets, self.velocities, self.half_g = offsets, velocities, 0.5 * gravity
-        half_g, t = self.half_g, self.t
+        # Q(t) = D + V t + g t^2 / 2 as polynomials in t (no (N, S, 3) arcs): |Q|^2 - R^2
+        # by Horner from the rows' dot products.
+        dot = np.einsum
+        half_g = self.half_g
         outside = (half_g @ half_g) * t + 2.0 * (velocities @ half_g)[:, None]
-        outside = outside * t + (np.einsum("ij,ij->i", velocities, velocities)
+        outside = outside * t + (dot("ij,ij->i", velocities, velocities)
                                  + 2.0 * (offsets @ half_g))[:, None]  # fmt: skip
-        outside = outside * t + 2.0 * np.einsum("ij,ij->i", offsets, velocities)[:, None]
-        self.outside = outside * t + (np.einsum("ij,ij->i", offsets, offsets)
-                                      - radius**2)[:, None]  # fmt: skip
+        outside = outside * t + 2.0 * dot("ij,ij->i", offsets, velocities)[:, None]
+        self.outside = outside * t + (dot("ij,ij->i", offsets, offsets) - radius**2)[:, None]
+        self.inside = self.outside < 0.0  # (N, S): in the sphere unpushed
 
     def take(self, rows):
         """The arcs of ``rows`` alone."""
         part = object.__new__(_Arcs)
-        for name in ("t", "t2", "outside", "offsets", "velocities"):
+        for name in ("t", "t2", "outside", "inside", "offsets", "velocities"):
             setattr(part, name, getattr(self, name)[rows])
         part.half_g = self.half_g
         return part
@@ -143,25 +144,25 @@ class _Arcs:
         along = (self.velocities @ directions)[:, None] * self.t[..., None]
         along += (self.half_g @ directions) * self.t2[..., None]
         along += (self.offsets @ directions)[:, None]
-        return self._needs(along)
+        return self._needs(along, self.outside[..., None], self.inside[..., None],
+                           (2.0 / self.t2)[..., None])  # fmt: skip
 
     def needs_each(self, directions):
         """(N,) the need of each arc along its own direction (N,3)."""
-        dots = lambda a: np.einsum("ij,ij->i", a, directions)  # noqa: E731
-        along = dots(self.offsets)[:, None] + dots(self.velocities)[:, None] * self.t
+        dot = np.einsum
+        along = dot("ij,ij->i", self.velocities, directions)[:, None] * self.t
+        along += dot("ij,ij->i", self.offsets, directions)[:, None]
         along += (directions @ self.half_g)[:, None] * self.t2
-        return self._needs(along[..., None])[:, 0]
+        return self._needs(along, self.outside, self.inside, 2.0 / self.t2)
 
-    def _needs(self, along):
-        """(N,D) from Q.u at the samples (N,S,D)."""
-        # At each sample the arc is in for pushes between the roots a_low < a < a_high
-        # (both below 0 when it is out and moving away, a_low below 0 when it is in).
-        reach = along * along - self.outside[..., None]
-        root = np.sqrt(np.maximum(reach, 0.0))
-        scale = (2.0 / self.t2)[..., None]
-        a_low = np.where(reach > 0.0, (-along - root) * scale, -np.inf)
-        a_high = np.where(reach > 0.0, (-along + root) * scale, -np.inf)
-        need = np.maximum(np.where(a_low < 0.0, a_high, 0.0).max(axis=1), 0.0)
+    @staticmethod
+    def _needs(along, outside, inside, scale):
+        """The needs from Q.u at the samples (along (N,S) or (N,S,D)), reduced over S."""
+        # At each sample the arc is in for pushes a_low < a < a_high (an empty range where
+        # the line of pushes misses the sphere; a_low < 0 when it is in unpushed).
+        root = np.sqrt(np.maximum(along * along - outside, 0.0))
+        a_low, a_high = (-along - root) * scale, (root - along) * scale
+        need = np.where(inside, a_high, 0.0).max(axis=1)  # (max(where=) is slower)
         # That need may push the arc into the sphere elsewhere (toward the lens where it was
         # out): raise it past each such sample's a_high (a few rounds settle it).
         for _ in range(ESCAPE_ROUNDS):
