@@ -249,13 +249,13 @@ def steering_forces(
     use the side their camera-space offset points to. at_least: (N,) or scalar acceleration
     (m/s^2) the push is raised to before the cap (the near-clip box's escape). blocked:
     (4,) or (N,4) bool edges a fragment may not leave through (``ground_blocked``), or None.
-    clear_radius: (N,) or scalar m, or None: the push is raised
-    (before the cap) to the least steady acceleration along its direction that keeps the
-    fragment that far from the lens (``escape_along``; needs velocities and gravity):
-    k / tau, gentle while the impact is far, can grow too late under a cap. A fragment
-    the cap cannot push clear through its nearest edge leaves through the open edge that
-    needs least (one dropping onto the lens from above is not held up against gravity, but
-    pushed aside). keep_edge: (N,) bool or None, fragments that keep their nearest edge.
+    clear_radius: (N,) or scalar m, or None: the push is raised (before the cap) to the
+    least steady acceleration along its direction that keeps the fragment that far from the
+    lens (``escape_along``; needs velocities and gravity): k / tau, gentle while the impact
+    is far, can grow too late under a cap. A fragment the cap cannot push clear through its
+    nearest edge leaves through the open edge that needs least (one dropping onto the lens
+    from above is not held up against gravity, but pushed aside). keep_edge: (N,) bool or
+    None, the fragments that keep their nearest edge whatever it needs.
     Returns SteeringResult(forces (N,3) N, edge (N,) int8, accel (N,3) m/s^2).
     """
     positions = np.asarray(positions, dtype=np.float64)

@@ -44,9 +44,12 @@ def frame_change_pre(scene, depsgraph=None):
 def on_depsgraph_update_post(scene, depsgraph=None):
     """An edit while live mode steers: a steered fragment deleted by hand (Delete keeps it
     in live mode's reading collection, so the reads go on) leaves its motors broken, and
-    live mode stops with why. Only the rigid body world's size is looked at per edit."""
+    live mode stops with why. Only edits of collections (a deletion unlinks the object from
+    its own) look at the rigid body world's size; a camera moved by hand or a key does not."""
     controller = session.controller_of(scene)
     if controller is None or not controller.live:
+        return
+    if depsgraph is not None and not depsgraph.id_type_updated("COLLECTION"):
         return
     world = scene.rigidbody_world
     count = len(world.collection.objects) if world and world.collection else None
