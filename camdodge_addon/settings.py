@@ -358,8 +358,9 @@ class DodgeOptions(_Options):
     escape_floor: bool = setting(
         True,
         "Escape Floor",
-        "Push a fragment in danger at least as hard as clearing the protected sphere takes "
-        "from now, across its path (off: the paper's k / tau alone, toward the nearest edge)",
+        "Push a fragment in danger at least as hard as keeping it out of the protected "
+        "sphere takes from now, along its push; one the cap cannot clear through its "
+        "nearest edge goes by another (off: the paper's k / tau alone, nearest edge)",
         panel=False,
     )
     tau_floor_frames: float = setting(

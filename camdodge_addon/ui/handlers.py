@@ -64,6 +64,10 @@ def on_depsgraph_update_post(scene, depsgraph=None):
 def _stop_live(scene, reason):
     session.stop_with(scene, reason)
     print(f"CamDodge: Live Dodge stopped steering '{scene.name}': {reason}", file=sys.stderr)
+    for window in getattr(bpy.context.window_manager, "windows", ()):  # the panel's box
+        for area in window.screen.areas:
+            if area.type == "VIEW_3D":
+                area.tag_redraw()
 
 
 @bpy.app.handlers.persistent
