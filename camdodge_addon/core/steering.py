@@ -15,6 +15,7 @@ import numpy as np
 
 from ..errors import CamDodgeError
 from .camera import camera_axes, frame_aspect, project_to_frame, world_to_camera_local
+from .shortfall import cap_acceleration
 
 EDGE_RIGHT, EDGE_LEFT, EDGE_TOP, EDGE_BOTTOM, EDGE_NONE = 0, 1, 2, 3, -1
 EDGE_NAMES = ("RIGHT", "LEFT", "TOP", "BOTTOM")
@@ -144,19 +145,25 @@ class _Arcs:
     def needs(self, directions):
         """(N,D) the needs along ``directions`` (D,3), the same for every arc."""
         directions = np.asarray(directions, dtype=np.float64).T  # (3, D)
-        along = (self.velocities @ directions)[:, None] * self.t[..., None]
-        along += (self.half_g @ directions) * self.t2[..., None]
-        along += (self.offsets @ directions)[:, None]
-        return self._needs(along, self.outside[..., None], self.inside[..., None],
-                           (2.0 / self.t2)[..., None])  # fmt: skip
+        return self._needs_along(
+            self.offsets @ directions, self.velocities @ directions, self.half_g @ directions
+        )
 
     def needs_each(self, directions):
         """(N,) the need of each arc along its own direction (N,3)."""
         dot = np.einsum
-        along = dot("ij,ij->i", self.velocities, directions)[:, None] * self.t
-        along += dot("ij,ij->i", self.offsets, directions)[:, None]
-        along += (directions @ self.half_g)[:, None] * self.t2
-        return self._needs(along, self.outside, self.inside, 2.0 / self.t2)
+        return self._needs_along(
+            dot("ij,ij->i", self.offsets, directions)[:, None],
+            dot("ij,ij->i", self.velocities, directions)[:, None],
+            (directions @ self.half_g)[:, None],
+        )[:, 0]
+
+    def _needs_along(self, offset_u, velocity_u, half_g_u):
+        """(N,D) the needs from D.u, V.u ((N,D) each) and g.u / 2 ((D,) or (N,D))."""
+        along = velocity_u[:, None] * self.t[..., None] + offset_u[:, None]
+        along += np.asarray(half_g_u)[..., None, :] * self.t2[..., None]  # Q.u: (N, S, D)
+        return self._needs(along, self.outside[..., None], self.inside[..., None],
+                           (2.0 / self.t2)[..., None])  # fmt: skip
 
     @staticmethod
     def _needs(along, outside, inside, scale):
@@ -174,13 +181,6 @@ class _Arcs:
                 break
             need = np.maximum(need, np.where(caught, a_high, 0.0).max(axis=1))
         return need
-
-
-def _accel_limit(cap, cap_mode, mass):
-    """The largest acceleration the cap allows (m/s^2; inf without a cap)."""
-    if cap is None:
-        return np.inf
-    return cap if cap_mode == "ACCELERATION" else cap / mass
 
 
 def _edge_behind(local, weights, blocked=None):
@@ -335,7 +335,7 @@ def steering_forces(
             positions[idx] - lens, np.asarray(velocities, dtype=np.float64)[idx],
             np.asarray(gravity, dtype=np.float64), radius, tau_candidate, min_tau,
         )  # fmt: skip
-        limit = np.broadcast_to(_accel_limit(cap, cap_mode, mass_c), (idx.size,))
+        limit = np.broadcast_to(cap_acceleration(cap, cap_mode, mass_c), (idx.size,))
         need = arcs.needs_each(edges[chosen])
         # Too much for the cap through the nearest edge: the open edge that needs least.
         over = need > limit
