@@ -96,25 +96,37 @@ def remove_fcurve(id_data, data_path, index=0):
     return True
 
 
+_INTERPOLATION_IDS = {}
+_SMALL_KEY_COUNT = 8  # up to here Python lists beat numpy buffers (explode sets 28,672 pairs)
+
+
 def set_keys(fcurve, frames, values, interpolation="LINEAR"):
     """Replace all keys of ``fcurve`` by (frames, values) in bulk (no keyframe_insert loop)."""
-    import numpy as np
-
-    frames = np.asarray(frames, dtype=np.float32).ravel()
-    values = np.asarray(values, dtype=np.float32).ravel()
-    if frames.shape != values.shape:
+    interp_id = _INTERPOLATION_IDS.get(interpolation)
+    if interp_id is None:  # an RNA lookup: a third of a two-key call's cost, so once each
+        enum = bpy.types.Keyframe.bl_rna.properties["interpolation"].enum_items
+        interp_id = _INTERPOLATION_IDS[interpolation] = enum[interpolation].value
+    count = len(frames)
+    if count != len(values):
         raise ValueError("set_keys: frames and values must have the same length")
+    if count <= _SMALL_KEY_COUNT:
+        co = [0.0] * (2 * count)
+        co[0::2] = [float(f) for f in frames]
+        co[1::2] = [float(v) for v in values]
+        kinds = [interp_id] * count
+    else:
+        import numpy as np
+
+        co = np.empty(2 * count, dtype=np.float32)
+        co[0::2] = np.asarray(frames, dtype=np.float32).ravel()
+        co[1::2] = np.asarray(values, dtype=np.float32).ravel()
+        kinds = np.full(count, interp_id, dtype=np.int32)
     points = fcurve.keyframe_points
-    points.clear()
-    points.add(len(frames))
-    co = np.empty(2 * len(frames), dtype=np.float32)
-    co[0::2] = frames
-    co[1::2] = values
+    if len(points):
+        points.clear()
+    points.add(count)
     points.foreach_set("co", co)
-    interp_id = (
-        bpy.types.Keyframe.bl_rna.properties["interpolation"].enum_items[interpolation].value
-    )
-    points.foreach_set("interpolation", np.full(len(frames), interp_id, dtype=np.int32))
+    points.foreach_set("interpolation", kinds)
     fcurve.update()
 
 
