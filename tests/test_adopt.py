@@ -132,6 +132,36 @@ def test_a_low_camera_is_dodged_with_the_debris_skimming_the_floor(scene, veloci
           f"{result.clip_before} -> {result.clip_after}, pushed {result.touched}")  # fmt: skip
 
 
+@pytest.mark.parametrize("world_speed", [0.5, 0.25])
+def test_a_slow_motion_world_is_dodged_in_simulated_time(scene, world_speed):
+    """A world Speed below 1 (slow motion): each frame simulates world_speed / fps seconds,
+    and the prediction, the velocities and the pushes are in simulated time, as Bullet's
+    (blender.world.simulation_fps). With frames taken for seconds, the dodge pushed late
+    and too little: 4 hits were left at Speed 0.25 on the paper's shot."""
+    scene, debris = build_user_shot("handoff")
+    scene.rigidbody_world.time_scale = world_speed
+    plain, result = _dodge_and_check(scene, debris)
+    assert result.unavoided == 0
+    print(f"speed {world_speed}: hits {result.hits_before} -> {result.hits_after}, clip "
+          f"{result.clip_before} -> {result.clip_after}, pushed {result.touched}")  # fmt: skip
+
+
+def test_a_world_at_speed_zero_is_refused_and_left_as_it_was(scene):
+    from camdodge_addon import api
+    from camdodge_addon.errors import CamDodgeError
+
+    scene, debris = build_user_shot("handoff")
+    scene.rigidbody_world.time_scale = 0.0
+    before = _user_data(scene)
+    for action in (api.dodge, api.evaluate, api.start_live):
+        with pytest.raises(CamDodgeError, match="Speed is 0, so nothing moves"):
+            action(scene)
+    with pytest.raises(CamDodgeError, match="Speed is 0, so nothing moves"):
+        api.explode(debris, scene=scene)
+    assert _user_data(scene) == before
+    assert not [o for o in scene.objects if o.get("camdodge_actuator")]
+
+
 def test_origins_off_centre_and_scaled_bodies(scene):
     """Origins moved off the meshes (Bullet turns them about the origin) and scaled cubes."""
     import bpy

@@ -15,7 +15,8 @@ SUBSTEPS = 10
 
 
 def measured_velocities(result, scene, after=2):
-    """Finite-difference velocities (N, 3) ``after`` frames into free flight, gravity-corrected.
+    """Finite-difference velocities (N, 3) ``after`` frames into free flight, gravity-corrected,
+    per simulated second (a frame is the world's Speed / FPS of them).
 
     Free flight starts at start_frame + 1. Bullet applies gravity half a substep early
     (semi-implicit Euler), which the correction includes.
@@ -23,8 +24,9 @@ def measured_velocities(result, scene, after=2):
     s = result.start_frame
     a, b = s + 1 + after, s + 2 + after
     positions, _ = api.read_transforms(result.fragments, [a, b], scene=scene)
-    measured = (positions[1] - positions[0]) * FPS
-    flight_time = (a + 0.5 - (s + 1)) / FPS + 0.5 / (FPS * SUBSTEPS)
+    sim_fps = FPS / scene.rigidbody_world.time_scale
+    measured = (positions[1] - positions[0]) * sim_fps
+    flight_time = (a + 0.5 - (s + 1)) / sim_fps + 0.5 / (sim_fps * SUBSTEPS)
     expected = result.velocities + np.array(scene.gravity) * flight_time
     return measured, expected
 
@@ -38,10 +40,18 @@ def key_count(obj):
     return 0 if fcurves is None else sum(len(fc.keyframe_points) for fc in fcurves)
 
 
-def test_loose_fragments_fly_at_the_requested_velocities_and_spins(scene):
+@pytest.mark.parametrize("world_speed", [1.0, 0.5])
+def test_loose_fragments_fly_at_the_requested_velocities_and_spins(scene, world_speed):
+    """Velocities and spins per simulated second, also in a slow-motion world (Speed 0.5:
+    half a second simulated per second of playback)."""
     scene.frame_end = 12
+    if world_speed != 1.0:
+        bpy.ops.rigidbody.world_add()
+        scene.rigidbody_world.time_scale = world_speed
     fragments = make_grid_fragments(n=3, size=0.6, center=(0, 0, 3), gap=0.6)
     result = api.explode(fragments, speed=5.0, randomness=0.1, up_bias=0.3, spin=6.0, seed=2)
+    assert scene.rigidbody_world.time_scale == world_speed
+    assert not result.warnings
     assert result.start_frame == 1 and result.frame_start == 0
     assert scene.rigidbody_world.point_cache.frame_start == 0
     assert all(o.rigid_body.type == "ACTIVE" for o in fragments)
@@ -63,7 +73,7 @@ def test_loose_fragments_fly_at_the_requested_velocities_and_spins(scene):
         * step[:, 1:]
         / np.linalg.norm(step[:, 1:], axis=1, keepdims=True)
     )
-    spin_measured = rotation_vectors * FPS
+    spin_measured = rotation_vectors * FPS / world_speed
     spin_errors = np.linalg.norm(spin_measured - result.angular_velocities, axis=1)
     # Angular damping 0.02 per second: a fraction of a percent after three frames.
     assert spin_errors.max() < 0.02 * np.linalg.norm(result.angular_velocities, axis=1).max()

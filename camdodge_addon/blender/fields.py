@@ -26,6 +26,7 @@ import numpy as np
 
 from .. import tags
 from . import compat, motors
+from .world import simulation_fps
 
 FIELD_MESH_NAME = "CamDodge Field Host"
 COLLECTION_PREFIX = "CamDodge Fields"
@@ -138,7 +139,7 @@ class FieldBank:
         self.fields = []  # (M,) field objects, row for row with fragments
         self.radii = np.zeros(len(self.fragments))
         self.rests = None  # (M,) where each fragment is when the world is built
-        self.fps = scene.render.fps / scene.render.fps_base
+        self.fps = simulation_fps(scene)
         self._curves = []  # per field: {path or (path, index): fcurve}
         self._pushing = np.zeros(len(self.fragments), dtype=bool)
         self._previous = None  # (frame, positions (M,3)) seen at the last write
@@ -319,7 +320,7 @@ def spill_delta_v(scene, bank, fragments, frames, positions, masses, substeps):
     between the two frames, sampled at the start of each of Bullet's substeps.
     """
     frames = np.asarray(frames)
-    fps = scene.render.fps / scene.render.fps_base
+    fps = simulation_fps(scene)
     delta_v = np.zeros((len(frames), len(fragments), 3))
     if len(frames) < 2:
         return delta_v

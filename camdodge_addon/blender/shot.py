@@ -18,7 +18,7 @@ from . import colliders, compat
 from .camera import camera_tracks, measured_camera_speed, shot_cameras
 from .frames import world_paused
 from .recordings import MatrixReader, last_bake
-from .world import read_matrices, scene_fps
+from .world import read_matrices, simulation_fps
 
 # What a body of the world is to the dodge when it is not one to steer (CamDodge's own).
 _NOT_DEBRIS_ROLES = ("HELPER", "SOURCE")
@@ -441,7 +441,7 @@ class Shot:
             active=active,
             fragments=fragments,
             frames=np.arange(start, end + 1),
-            fps=scene_fps(scene),
+            fps=simulation_fps(scene),
             gravity=shot_gravity(scene),
             ground_z=shot_ground(scene, fragments),
             radii=bounding_radii(fragments, offsets),

@@ -37,9 +37,20 @@ class BakeResult:
     recording: object = None  # BakeRecording: what the bake showed, frame by frame
 
 
-def scene_fps(scene):
-    """Frames per second of the scene (fps / fps_base)."""
-    return scene.render.fps / scene.render.fps_base
+def simulation_fps(scene):
+    """Frames per simulated second: each frame advances the rigid body world by its Speed
+    (``time_scale``) over the scene's fps (fps / fps_base), so a slow-motion world (Speed
+    0.25) simulates a quarter second per second of playback. CamDodge's times, velocities,
+    speeds and pushes are the simulation's, as Bullet's are."""
+    fps = scene.render.fps / scene.render.fps_base
+    world = scene.rigidbody_world
+    speed = 1.0 if world is None else float(world.time_scale)
+    if not speed > 0.0:
+        raise CamDodgeError(
+            "The rigid body world's Speed is 0, so nothing moves: set Scene > Rigid Body "
+            "World > Speed above 0"
+        )
+    return fps / speed
 
 
 def ensure_world(scene, journal=None):

@@ -34,7 +34,7 @@ import numpy as np
 
 from .. import tags
 from ..blender.camera import camera_model, resolve_camera
-from ..blender.world import free_bake, scene_fps
+from ..blender.world import free_bake, simulation_fps
 from ..core import camera as core_camera
 from ..errors import CamDodgeError
 
@@ -306,7 +306,7 @@ def add_repel_field(
     if strength is None:
         falloff = sphere_falloff(REPEL_TUNING_DISTANCE_M, REPEL_FALLOFF_POWER)
         strength = (
-            repel_strength_for(acceleration, _typical_mass(world), scene_fps(scene)) / falloff
+            repel_strength_for(acceleration, _typical_mass(world), simulation_fps(scene)) / falloff
         )
     elif not np.isfinite(strength) or strength <= 0.0:
         raise CamDodgeError(f"Repel strength must be a number > 0, got {strength}")

@@ -30,7 +30,7 @@ def keyed_delta_v(scene, fragments, frames, positions=None):
                                     substeps)  # fmt: skip
     if field_bank is not None:
         column = {f.name: i for i, f in enumerate(fragments)}
-        dt = 1.0 / world.scene_fps(scene)
+        dt = 1.0 / world.simulation_fps(scene)
         keyed = field_bank.keyed_fields(frames)
         for fragment, (strength, _, _, axis) in zip(field_bank.fragments, keyed, strict=True):
             if fragment.name in column:
@@ -41,7 +41,7 @@ def keyed_delta_v(scene, fragments, frames, positions=None):
     if bank is None:
         return delta_v
     column = {f.name: i for i, f in enumerate(fragments)}
-    dt = 1.0 / world.scene_fps(scene)
+    dt = 1.0 / world.simulation_fps(scene)
     # The value keyed at frame f is the push over the step into f (blender/motors.py).
     key_frames = np.asarray(frames, dtype=float)
     for fragment, row in zip(bank.fragments, bank.motors, strict=True):

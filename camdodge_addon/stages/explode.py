@@ -282,7 +282,7 @@ def explode(
             "The scene's rigid body world is disabled: enable it (Scene > Rigid Body World)"
         )
     start, cache_start, end = _validate_frames(scene, start_frame, frame_end)
-    fps = rb_world.scene_fps(scene)
+    fps = rb_world.simulation_fps(scene)
     if center is not None:
         center = np.asarray(center, dtype=np.float64).reshape(-1)
         if center.shape != (3,) or not np.all(np.isfinite(center)):
@@ -301,10 +301,13 @@ def explode(
         world.substeps_per_frame = int(options.substeps)
         world.solver_iterations = int(options.iterations)
         rb_world.set_cache_range(world.point_cache, cache_start, end)
-        if abs(world.time_scale - 1.0) > 1e-6:
+        if abs(world.time_scale - 1.0) > 1e-6 and options.method == "FIELD":
+            # Exact Velocity keys its hand-off per simulated second (simulation_fps); a
+            # field's push over a frame did not scale with Speed (measured: 53% of the
+            # speed at 0.5, 39% at 0.25).
             warnings.append(
-                f"Rigid body world speed is {world.time_scale:g}, not 1: launch velocities "
-                "are in simulation time"
+                f"Rigid body world Speed is {world.time_scale:g}, not 1: a Force Field "
+                "launch's speeds are only right at Speed 1; use Exact Velocity"
             )
         _setup_bodies(fragments, world, masses, options.collision_shape, own)
         ground_z = _ground(scene, world, fragments, options.add_ground, ground_z, own, warnings)

@@ -75,7 +75,7 @@ def launch_velocities(scene, fragments):
     if any(obj.camdodge.role != "FRAGMENT" for obj in fragments):
         return None
     blast = scene.camdodge.explosion.start_frame
-    fps = world.scene_fps(scene)
+    fps = world.simulation_fps(scene)
     positions = np.empty((len(fragments), 3))
     velocities = np.empty((len(fragments), 3))
     for i, obj in enumerate(fragments):
