@@ -253,7 +253,13 @@ def test_dodge_undo_redo(shot):
     with BakeWatch(scene).watching() as watch:
         api.bake(scene, progress=False)  # the redone dodge re-simulates to itself
     watch.assert_resimulated(1)
-    assert _max_deviation(_positions(scene, fragments), dodged) < TOLERANCE_M
+    rebaked = _positions(scene, fragments)
+    off = np.abs(rebaked - dodged).max(axis=2) >= TOLERANCE_M  # (frames, fragments)
+    first = int(np.argmax(off.any(axis=1))) + scene.frame_start
+    assert not off.any(), (
+        f"the redone dodge re-simulated {_max_deviation(rebaked, dodged):.3g} m away from "
+        f"itself, from frame {first} on (fragments {np.flatnonzero(off.any(axis=0))[:8]})"
+    )
     assert _max_deviation(true_resimulation(scene, fragments), dodged) < TOLERANCE_M
 
 
