@@ -192,6 +192,16 @@ def test_force_field_launch_depends_on_mass(scene):
     assert relative_errors(measured, expected, speeds).max() < 0.02
 
 
+def test_a_force_field_launch_in_a_slow_motion_world_says_it_is_only_right_at_speed_1(scene):
+    bpy.ops.rigidbody.world_add()
+    scene.rigidbody_world.time_scale = 0.5
+    fragments = make_grid_fragments(n=2, size=0.4, center=(0, 0, 3), gap=1.0)
+    field = api.explode(fragments, speed=5.0, method="FIELD", start_frame=2)
+    assert any("only right at Speed 1; use Exact Velocity" in w for w in field.warnings)
+    exact = api.explode(fragments, speed=5.0, start_frame=2)
+    assert not any("Speed" in w for w in exact.warnings)
+
+
 def test_saved_bake_survives_reopen(scene, tmp_path):
     scene.frame_end = 16
     fragments = make_grid_fragments(n=2, size=0.5, center=(0, 0, 2))
