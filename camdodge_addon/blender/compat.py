@@ -97,11 +97,13 @@ def remove_fcurve(id_data, data_path, index=0):
 
 
 _INTERPOLATION_IDS = {}
-_SMALL_KEY_COUNT = 8  # up to here Python lists beat numpy buffers (explode sets 28,672 pairs)
 
 
 def set_keys(fcurve, frames, values, interpolation="LINEAR"):
-    """Replace all keys of ``fcurve`` by (frames, values) in bulk (no keyframe_insert loop)."""
+    """Replace all keys of ``fcurve`` by (frames, values) in bulk (no keyframe_insert loop).
+
+    Plain lists, not numpy buffers: every caller sets a few keys (Explode 28,672 two-key
+    F-curves at 4,096 fragments), where numpy's set-up cost more than the copy."""
     interp_id = _INTERPOLATION_IDS.get(interpolation)
     if interp_id is None:  # an RNA lookup: a third of a two-key call's cost, so once each
         enum = bpy.types.Keyframe.bl_rna.properties["interpolation"].enum_items
@@ -109,24 +111,15 @@ def set_keys(fcurve, frames, values, interpolation="LINEAR"):
     count = len(frames)
     if count != len(values):
         raise ValueError("set_keys: frames and values must have the same length")
-    if count <= _SMALL_KEY_COUNT:
-        co = [0.0] * (2 * count)
-        co[0::2] = [float(f) for f in frames]
-        co[1::2] = [float(v) for v in values]
-        kinds = [interp_id] * count
-    else:
-        import numpy as np
-
-        co = np.empty(2 * count, dtype=np.float32)
-        co[0::2] = np.asarray(frames, dtype=np.float32).ravel()
-        co[1::2] = np.asarray(values, dtype=np.float32).ravel()
-        kinds = np.full(count, interp_id, dtype=np.int32)
+    co = [0.0] * (2 * count)
+    co[0::2] = [float(f) for f in frames]
+    co[1::2] = [float(v) for v in values]
     points = fcurve.keyframe_points
     if len(points):
         points.clear()
     points.add(count)
     points.foreach_set("co", co)
-    points.foreach_set("interpolation", kinds)
+    points.foreach_set("interpolation", [interp_id] * count)
     fcurve.update()
 
 
