@@ -137,3 +137,29 @@ def floating_fragments(scene, frames=24):
     explode.explode(fragments, speed=0.0, spin=0.0, randomness=0.0, up_bias=0.0, add_ground=False,
                       ground_z=-100.0, start_frame=2, frame_end=frames, scene=scene)  # fmt: skip
     return fragments
+
+
+def divergence(actual, expected, first_frame):
+    """'' when the (F,N,...) trajectories are bit-identical, else where they part: the first
+    frame that differs, how many bodies differ there, the largest difference then and overall
+    (a failing re-simulation says whether it went wrong from the start or late)."""
+    actual, expected = np.asarray(actual), np.asarray(expected)
+    if actual.shape != expected.shape:
+        return f"shapes differ: {actual.shape} against {expected.shape}"
+    off = np.abs(actual - expected).reshape(len(actual), actual.shape[1], -1).max(axis=2)
+    if not off.any():
+        return ""
+    first = int(np.argmax(off.any(axis=1)))
+    return (
+        f"from frame {first + first_frame} on ({int((off[first] > 0).sum())} bodies, at most "
+        f"{off[first].max():.3g} there; {off.max():.3g} m at most over the shot)"
+    )
+
+
+def keyed_forces(scene, frames):
+    """(F,M,3) the forces every motor's keys give at ``frames``, rows by fragment name."""
+    from camdodge_addon.blender import motors
+
+    bank = motors.MotorBank.find(scene)
+    order = np.argsort([f.name for f in bank.fragments])
+    return np.stack([bank.keyed_forces(int(f))[order] for f in frames])

@@ -162,6 +162,51 @@ def test_a_world_at_speed_zero_is_refused_and_left_as_it_was(scene):
     assert not [o for o in scene.objects if o.get("camdodge_actuator")]
 
 
+def _handoff_from(frame):
+    """The artist's hand-off shot with the cubes' last animated step into ``frame``."""
+    import bpy
+    import helpers_adopt
+
+    bpy.ops.wm.read_homefile(use_empty=True)
+    scene = helpers_adopt.setup_scene()
+    helpers_adopt.add_floor()
+    cubes = helpers_adopt.add_cubes()
+    helpers_adopt.make_active(cubes)
+    helpers_adopt.add_camera()
+    helpers_adopt.hand_off(cubes, (0.0, -6.0, 1.6), frame=frame)
+    helpers_adopt.setup_scene()
+    return scene, cubes
+
+
+def test_bodies_keyed_to_move_over_the_caches_first_step_are_named(scene):
+    """Blender builds the simulation while it evaluates the frame after the cache start,
+    and nothing orders that after the bodies' keys: a body keyed to move over that first
+    step is built where it stood at one frame or the other, bake by bake (12 plain bakes of
+    the first shot here gave 5 different shots, docs/RELIABILITY.md). The dodge says so and
+    what to do; the same motion a frame later (the test shots') is not named."""
+    import bpy
+
+    from camdodge_addon import api
+    from camdodge_addon.blender.shot import moving_at_cache_start
+
+    for last_animated, warned in ((2, True), (3, False)):
+        scene, cubes = _handoff_from(last_animated)
+        assert len(moving_at_cache_start(scene)) == (len(cubes) if warned else 0)
+        result = api.dodge(scene, progress=False)
+        said = [w for w in result.warnings if "two bakes of this shot can differ" in w]
+        assert len(said) == warned, result.warnings
+        if warned:
+            assert f"{len(cubes)} rigid bodies are keyed to move from frame 1 to 2" in said[0]
+    # A parent's keys move its children too.
+    mover = bpy.data.objects.new("Dolly", None)
+    scene.collection.objects.link(mover)
+    mover.keyframe_insert("location", frame=1)
+    mover.location.x += 0.5
+    mover.keyframe_insert("location", frame=2)
+    cubes[0].parent = mover
+    assert moving_at_cache_start(scene) == [cubes[0]]
+
+
 def test_origins_off_centre_and_scaled_bodies(scene):
     """Origins moved off the meshes (Bullet turns them about the origin) and scaled cubes."""
     import bpy

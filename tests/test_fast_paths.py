@@ -8,7 +8,7 @@
 
 import numpy as np
 import pytest
-from helpers_scene import build_paper_shot
+from helpers_scene import build_paper_shot, divergence, keyed_forces
 from test_round_trips import BakeWatch
 
 FRAMES = 48
@@ -23,6 +23,22 @@ def _positions(scene, fragments):
     return world.read_transforms(fragments, frames, scene=scene)[0]
 
 
+def _steered(scene, fragments):
+    """(positions (F,N,3), motor forces keyed (F,M,3)) of a dodged shot."""
+    frames = np.arange(scene.frame_start, scene.frame_end + 1)
+    return _positions(scene, fragments), keyed_forces(scene, frames)
+
+
+def _assert_same_shot(scene, again, first):
+    """Two dodges gave the same shot to the bit; if not, say where the keys and the
+    trajectories parted (keys alike but trajectories not: Bullet's side)."""
+    where = divergence(again[0], first[0], scene.frame_start)
+    assert not where, (
+        f"the second dodge's shot differs {where}; its keys "
+        f"{divergence(again[1], first[1], scene.frame_start) or 'are the same'}"
+    )
+
+
 def test_dodge_without_a_plain_bake_is_one_bake_and_the_same_shot(scene):
     from camdodge_addon import api
 
@@ -33,14 +49,14 @@ def test_dodge_without_a_plain_bake_is_one_bake_and_the_same_shot(scene):
     assert len(watch.starts) == 1 + first.reruns
     assert first.hits_before is None and first.plain_bake_seconds == 0.0
     assert first.hits_after == 0 and first.clip_after == 0
-    dodged = _positions(scene, fragments)
+    dodged = _steered(scene, fragments)
     # From a baked plain shot the danger set is the same (the launch's): so is the shot,
     # and now the "before" is measured from the cache.
     api.clear_dodge(scene, progress=False)
     second = api.dodge(scene, progress=False, **FROM_LAUNCH)
     assert second.hits_before > 0
     assert second.actuated == first.actuated
-    np.testing.assert_array_equal(_positions(scene, fragments), dodged)
+    _assert_same_shot(scene, _steered(scene, fragments), dodged)
 
 
 def test_a_fragment_knocked_into_danger_gets_motors_and_a_second_pass(scene, monkeypatch):
@@ -69,11 +85,11 @@ def test_by_default_an_unbaked_explode_shot_is_not_baked_plain_first(scene):
     assert len(watch.starts) == 1 + result.reruns
     assert result.plain_bake_seconds == 0.0 and result.hits_before is None
     assert result.hits_after == 0 and result.clip_after == 0
-    launched = _positions(scene, fragments)
+    launched = _steered(scene, fragments)
     api.clear_dodge(scene, progress=False)
     forced = api.dodge(scene, progress=False, **FROM_LAUNCH)
-    np.testing.assert_array_equal(_positions(scene, fragments), launched)  # LAUNCH's shot
     assert forced.actuated == result.actuated
+    _assert_same_shot(scene, _steered(scene, fragments), launched)  # LAUNCH's shot
 
 
 def test_by_default_a_plain_shot_in_the_cache_gives_the_danger_set_and_the_before(scene):
@@ -85,11 +101,11 @@ def test_by_default_a_plain_shot_in_the_cache_gives_the_danger_set_and_the_befor
     watch.assert_resimulated(1 + result.reruns)  # the steered pass only: the plain one reused
     assert result.plain_bake_seconds == 0.0 and result.hits_before > 0
     assert result.hits_after == 0
-    dodged = _positions(scene, fragments)
+    dodged = _steered(scene, fragments)
     api.clear_dodge(scene, progress=False)
     forced = api.dodge(scene, progress=False, danger_from="PLAIN", **PAPER_DODGE)
-    np.testing.assert_array_equal(_positions(scene, fragments), dodged)  # PLAIN's shot
     assert (forced.hits_before, forced.actuated) == (result.hits_before, result.actuated)
+    _assert_same_shot(scene, _steered(scene, fragments), dodged)  # PLAIN's shot
 
 
 def test_plain_bakes_the_plain_shot_first_when_none_is_cached(scene):

@@ -178,6 +178,58 @@ def kinematic_ends(scene, fragments, start, end):
     return ends
 
 
+# The F-curves that move an object (keyed transform channels).
+_TRANSFORM_PATHS = frozenset((
+    "location", "rotation_euler", "rotation_quaternion", "rotation_axis_angle", "scale",
+    "delta_location", "delta_rotation_euler", "delta_rotation_quaternion", "delta_scale",
+))  # fmt: skip
+
+
+def moving_at_cache_start(scene):
+    """The rigid bodies that their keys (or a parent's) move over the cache's first frame.
+
+    Blender builds the simulation while it evaluates the frame after the cache start, and
+    nothing orders that build after the objects' own transforms: each such body is built
+    where it stood at the first frame or already at the second, which varies from bake to
+    bake (docs/RELIABILITY.md: 12 bakes of one such shot gave 5 different shots; the same
+    shot keyed one frame later, 12 times the same). Explode's fragments stand still there
+    (it starts the cache a frame before the blast)."""
+    world = scene.rigidbody_world
+    if world is None or world.collection is None:
+        return []
+    start = world.point_cache.frame_start
+    moved = {}  # object pointer -> whether its keys move it over the first frame
+
+    def moves(obj):
+        key = obj.as_pointer()
+        if key not in moved:
+            fcurves = compat.fcurve_collection(obj)
+            moved[key] = bool(fcurves) and any(
+                f.data_path in _TRANSFORM_PATHS and not f.mute
+                and f.evaluate(start) != f.evaluate(start + 1)
+                for f in fcurves
+            )  # fmt: skip
+            moved[key] = moved[key] or (obj.parent is not None and moves(obj.parent))
+        return moved[key]
+
+    return [obj for obj in world.collection.objects if moves(obj)]
+
+
+def moving_at_cache_start_warning(scene):
+    """The artist's warning for ``moving_at_cache_start``, or None when none moves."""
+    moving = moving_at_cache_start(scene)
+    if not moving:
+        return None
+    start = scene.rigidbody_world.point_cache.frame_start
+    return (
+        f"{len(moving)} rigid bodies are keyed to move from frame {start} to {start + 1}, the "
+        f"cache's first step (e.g. '{moving[0].name}'): Blender builds the simulation while "
+        "it moves them, so two bakes of this shot can differ, and a re-bake may not keep the "
+        f"dodge's result. Hold them still until frame {start + 1} (start their motion a frame "
+        "later or the cache a frame earlier)"
+    )
+
+
 def centres(matrices, offsets):
     """(..., N, 3) world centres from world matrices (..., N, 4, 4) and object-space
     ``offsets`` (N,3)."""

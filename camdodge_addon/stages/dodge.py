@@ -16,7 +16,13 @@ import numpy as np
 from .. import session, tags
 from ..blender import fields, motors, recordings, world
 from ..blender.journal import Journal
-from ..blender.shot import Shot, chosen_objects, read_states, shot_fragments
+from ..blender.shot import (
+    Shot,
+    chosen_objects,
+    moving_at_cache_start_warning,
+    read_states,
+    shot_fragments,
+)
 from ..core import shortfall
 from ..core.danger import danger_set, launch_danger_set, push_axes
 from ..settings import DodgeOptions
@@ -132,6 +138,9 @@ def dodge_steps(scene=None, *, camera=None, objects=None, progress=True, **setti
     shot = Shot.open(scene, camera, options.frame_start, options.frame_end, objects=objects)
     stop_live(scene)
     result = DodgeResult(fragments=len(shot.fragments), frames=len(shot.frames))
+    unsteady_start = moving_at_cache_start_warning(scene)
+    if unsteady_start:
+        result.warnings.append(unsteady_start)
     had_dodge = bool(motors.actuator_objects(scene))
     was_baked = scene.rigidbody_world.point_cache.is_baked
     yield DODGE_STEPS[0]
