@@ -45,6 +45,33 @@ def test_dodge_clears_the_camera_and_rebakes_exactly(shot):
     assert scene.rigidbody_world.point_cache.is_baked
 
 
+def test_an_error_in_the_steered_pass_fails_the_dodge_and_gives_the_plain_shot_back(
+    shot, monkeypatch
+):
+    """Blender only prints an error raised in a frame handler and bakes on: a pass that
+    failed to steer one frame would otherwise be kept as the dodge's, silently."""
+    from camdodge_addon.blender import motors
+    from camdodge_addon.errors import CamDodgeError
+    from camdodge_addon.stages import dodge
+    from camdodge_addon.stages.controller import Controller
+
+    scene, fragments = shot
+    plain = _trajectories(scene, fragments)
+    steer = Controller.control
+
+    def fails_at_frame_9(self, frame, positions, velocities):
+        if frame == 9:
+            raise FloatingPointError("a push of NaN")
+        return steer(self, frame, positions, velocities)
+
+    monkeypatch.setattr(Controller, "control", fails_at_frame_9)
+    with pytest.raises(CamDodgeError, match=r"steered pass failed at frame 9 \(FloatingPointError"):
+        dodge.dodge(scene, progress=False, **_dodge_settings())
+    assert not motors.actuator_objects(scene)
+    assert scene.rigidbody_world.point_cache.is_baked
+    np.testing.assert_array_equal(_trajectories(scene, fragments), plain)
+
+
 def test_dodging_twice_equals_once_and_clear_restores_the_plain_bake(shot):
     from camdodge_addon.blender import motors
     from camdodge_addon.stages import dodge

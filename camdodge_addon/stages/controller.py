@@ -55,6 +55,10 @@ class Controller:
         # fragment deleted by hand (ui/handlers.py)
         world = scene.rigidbody_world.collection
         self.world_count = len(world.objects) if live and world is not None else None
+        # (frame, exception) of an error in a baked pass's frame handler: Blender prints it
+        # and bakes on, so the dodge checks this after the bake (a pass with a frame
+        # unsteered must not pass for the dodge)
+        self.failure = None
         self.reset()
 
     def reset(self):

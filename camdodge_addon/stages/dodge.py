@@ -25,6 +25,7 @@ from ..blender.shot import (
 )
 from ..core import shortfall
 from ..core.danger import danger_set, launch_danger_set, push_axes
+from ..errors import CamDodgeError
 from ..settings import DodgeOptions
 from .controller import Controller
 from .live import back_to_plain, launch_velocities, stop_live
@@ -200,6 +201,12 @@ def dodge_steps(scene=None, *, camera=None, objects=None, progress=True, **setti
                 seconds, controlled, _ = _baked_states(shot, progress)
             finally:
                 session.detach(scene)
+            if controller.failure is not None:
+                frame, error = controller.failure
+                raise CamDodgeError(
+                    f"The steered pass failed at frame {frame} ({type(error).__name__}: "
+                    f"{error}); the plain shot is back"
+                ) from error
             result.control_seconds += seconds
             missed = controller.unactuated
             if not missed.any() or attempt == MAX_PASSES - 1:

@@ -20,10 +20,15 @@ def frame_change_pre(scene, depsgraph=None):
 
     Live mode runs while the artist plays and edits: a steered fragment deleted by hand
     mid-playback stops it with one line on the console and the reason in the panel, not a
-    traceback (the dodge's own pass is left to raise)."""
+    traceback. An error in the dodge's own pass is kept on its controller for the dodge to
+    raise after the bake (Blender only prints a handler's error and bakes on)."""
     controller = session.controller_of(scene)
     if controller is not None and not controller.live:
-        controller.on_frame_change_pre(scene)
+        try:
+            controller.on_frame_change_pre(scene)
+        except Exception as error:  # Blender prints it and bakes on: the dodge raises it
+            controller.failure = controller.failure or (scene.frame_current, error)
+            raise
         return
     if controller is None:
         if not scene.camdodge.dodge.live or scene.rigidbody_world is None:
