@@ -219,6 +219,9 @@ def test_live_mode_with_nothing_flying_at_the_camera_steers_nothing_and_cleans_u
     for frame in range(scene.rigidbody_world.point_cache.frame_start, 12):
         scene.frame_set(frame)
     assert np.linalg.norm(np.array(fragments[0].matrix_world.translation) - start) > 0.1
+    assert controller.failure is None  # (its handler raised at every frame, printed only)
+    steered = sorted(controller.pushes)  # every frame stepped, through the last
+    assert controller.last_frame == 11 and steered == list(range(steered[0], 12))
     assert not any(np.any(push) for push in controller.pushes.values())
     assert stop_live(scene)
     assert motors.actuator_objects(scene) == [] and len(scene.objects) == objects_before

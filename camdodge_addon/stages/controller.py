@@ -50,7 +50,7 @@ class Controller:
         ends = self.kinematic_ends
         self.kinematic_end = int(ends.min()) if len(ends) else self.frame_start + 1
         row_of = {f.name: i for i, f in enumerate(bank.fragments)}
-        self.bank_rows = np.array([row_of.get(o.name, -1) for o in shot.fragments])
+        self.bank_rows = np.array([row_of.get(o.name, -1) for o in shot.fragments], dtype=int)
         # Live mode: the rigid body world's size, for the edit handler to notice a steered
         # fragment deleted by hand (ui/handlers.py)
         world = scene.rigidbody_world.collection

@@ -43,6 +43,10 @@ def frame_change_pre(scene, depsgraph=None):
     except (CamDodgeError, ReferenceError) as error:
         # A fragment deleted by hand breaks its motors: say what to do about those.
         _stop_live(scene, motors.BROKEN_MOTORS if motors.has_broken_motors(scene) else str(error))
+    except Exception as error:  # a bug: Blender prints it; kept for the tests to see
+        if controller is not None:
+            controller.failure = controller.failure or (scene.frame_current, error)
+        raise
 
 
 @bpy.app.handlers.persistent
