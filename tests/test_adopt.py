@@ -197,6 +197,9 @@ def test_bodies_keyed_to_move_over_the_caches_first_step_are_named(scene):
         assert len(said) == warned, result.warnings
         if warned:
             assert f"{len(cubes)} rigid bodies are keyed to move from frame 1 to 2" in said[0]
+        live = api.start_live(scene)
+        assert [w for w in live.warnings if "two bakes of this shot can differ" in w] == said
+        api.stop_live(scene)
     # A parent's keys move its children too.
     mover = bpy.data.objects.new("Dolly", None)
     scene.collection.objects.link(mover)

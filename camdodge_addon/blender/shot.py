@@ -224,9 +224,9 @@ def moving_at_cache_start_warning(scene):
     return (
         f"{len(moving)} rigid bodies are keyed to move from frame {start} to {start + 1}, the "
         f"cache's first step (e.g. '{moving[0].name}'): Blender builds the simulation while "
-        "it moves them, so two bakes of this shot can differ, and a re-bake may not keep the "
-        f"dodge's result. Hold them still until frame {start + 1} (start their motion a frame "
-        "later or the cache a frame earlier)"
+        "it moves them, so two bakes of this shot can differ (and two plays of it in Live "
+        "Dodge), and a re-bake may not keep the dodge's result. Hold them still until frame "
+        f"{start + 1} (start their motion a frame later or the cache a frame earlier)"
     )
 
 

@@ -59,6 +59,7 @@ class Controller:
         # and bakes on, so the dodge checks this after the bake (a pass with a frame
         # unsteered must not pass for the dodge)
         self.failure = None
+        self.warnings = []  # what the artist should know (Start Live reports them)
         self.reset()
 
     def reset(self):

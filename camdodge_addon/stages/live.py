@@ -11,7 +11,7 @@ import numpy as np
 
 from .. import session, tags
 from ..blender import compat, fields, motors, world
-from ..blender.shot import Shot, chosen_objects, shot_fragments
+from ..blender.shot import Shot, chosen_objects, moving_at_cache_start_warning, shot_fragments
 from ..core import control
 from ..core.danger import live_axes
 from ..core.prospect import collision_prospect
@@ -24,7 +24,9 @@ def start_live(scene=None, *, camera=None, objects=None, **settings):
 
     Motors are made up front (constraints cannot be added mid-simulation) for every fragment
     the blast sends into the camera's reach sphere (``launch_danger``): with a top camera
-    speed, that is every fragment the camera could possibly meet. Returns the controller.
+    speed, that is every fragment the camera could possibly meet. Returns the controller;
+    its ``warnings`` name bodies keyed to move over the cache's first step (each playback
+    of such a shot can differ: ``blender.shot.moving_at_cache_start``).
     """
     scene = scene or bpy.context.scene
     options = DodgeOptions.from_group(scene.camdodge.dodge, **settings)
@@ -48,6 +50,8 @@ def start_live(scene=None, *, camera=None, objects=None, **settings):
     except BaseException:
         back_to_plain(scene, was_baked)
         raise
+    unsteady_start = moving_at_cache_start_warning(scene)
+    controller.warnings = [unsteady_start] if unsteady_start else []
     session.attach(scene, controller)
     scene.camdodge.dodge.live = True
     return controller
