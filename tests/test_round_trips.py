@@ -14,7 +14,7 @@ import contextlib
 
 import numpy as np
 import pytest
-from helpers_scene import build_paper_shot, context_window
+from helpers_scene import build_paper_shot, context_window, divergence, keyed_forces
 
 FRAMES = 48
 TOLERANCE_M = 1e-4
@@ -239,6 +239,8 @@ def test_dodge_undo_redo(shot):
     scene = bpy.context.scene
     dodged = _positions(scene, [bpy.data.objects[n] for n in names])
     assert _max_deviation(dodged, plain) > 0.05
+    frames = np.arange(scene.frame_start, scene.frame_end + 1)
+    keys = keyed_forces(scene, frames)
 
     with bpy.context.temp_override(**context_window()):
         assert bpy.ops.ed.undo() == {"FINISHED"}
@@ -256,9 +258,11 @@ def test_dodge_undo_redo(shot):
     rebaked = _positions(scene, fragments)
     off = np.abs(rebaked - dodged).max(axis=2) >= TOLERANCE_M  # (frames, fragments)
     first = int(np.argmax(off.any(axis=1))) + scene.frame_start
+    keys_then = divergence(keyed_forces(scene, frames), keys, scene.frame_start)
     assert not off.any(), (
         f"the redone dodge re-simulated {_max_deviation(rebaked, dodged):.3g} m away from "
-        f"itself, from frame {first} on (fragments {np.flatnonzero(off.any(axis=0))[:8]})"
+        f"itself, from frame {first} on (fragments {np.flatnonzero(off.any(axis=0))[:8]}); "
+        f"its keys {keys_then or 'are the same'}"
     )
     assert _max_deviation(true_resimulation(scene, fragments), dodged) < TOLERANCE_M
 
