@@ -6,6 +6,8 @@
   numbers, and never a stale recording (an edit after the bake is read anew).
 """
 
+import functools
+
 import numpy as np
 import pytest
 from helpers_scene import build_paper_shot, divergence, keyed_forces
@@ -29,13 +31,24 @@ def _steered(scene, fragments):
     return _positions(scene, fragments), keyed_forces(scene, frames)
 
 
-def _assert_same_shot(scene, again, first):
+def _assert_same_shot(scene, fragments, again, first, redo):
     """Two dodges gave the same shot to the bit; if not, say where the keys and the
-    trajectories parted (keys alike but trajectories not: Bullet's side)."""
+    trajectories parted (keys alike but trajectories not: Bullet's side), and which of the
+    two a third dodge (``redo``, run only then) repeats: which one was the odd one out."""
     where = divergence(again[0], first[0], scene.frame_start)
-    assert not where, (
-        f"the second dodge's shot differs {where}; its keys "
-        f"{divergence(again[1], first[1], scene.frame_start) or 'are the same'}"
+    if not where:
+        return
+    keys = divergence(again[1], first[1], scene.frame_start) or "are the same"
+    from camdodge_addon import api
+
+    api.clear_dodge(scene, progress=False)
+    redo()
+    third = _positions(scene, fragments)
+    repeats = [n for n, shot in (("first", first[0]), ("second", again[0])) if
+               np.array_equal(third, shot)] or ["neither"]  # fmt: skip
+    raise AssertionError(
+        f"the second dodge's shot differs {where}; its keys {keys}; a third dodge repeats "
+        f"{repeats[0]}"
     )
 
 
@@ -56,7 +69,8 @@ def test_dodge_without_a_plain_bake_is_one_bake_and_the_same_shot(scene):
     second = api.dodge(scene, progress=False, **FROM_LAUNCH)
     assert second.hits_before > 0
     assert second.actuated == first.actuated
-    _assert_same_shot(scene, _steered(scene, fragments), dodged)
+    redo = functools.partial(api.dodge, scene, progress=False, **FROM_LAUNCH)
+    _assert_same_shot(scene, fragments, _steered(scene, fragments), dodged, redo)
 
 
 def test_a_fragment_knocked_into_danger_gets_motors_and_a_second_pass(scene, monkeypatch):
@@ -89,7 +103,8 @@ def test_by_default_an_unbaked_explode_shot_is_not_baked_plain_first(scene):
     api.clear_dodge(scene, progress=False)
     forced = api.dodge(scene, progress=False, **FROM_LAUNCH)
     assert forced.actuated == result.actuated
-    _assert_same_shot(scene, _steered(scene, fragments), launched)  # LAUNCH's shot
+    redo = functools.partial(api.dodge, scene, progress=False, **FROM_LAUNCH)
+    _assert_same_shot(scene, fragments, _steered(scene, fragments), launched, redo)
 
 
 def test_by_default_a_plain_shot_in_the_cache_gives_the_danger_set_and_the_before(scene):
@@ -105,7 +120,8 @@ def test_by_default_a_plain_shot_in_the_cache_gives_the_danger_set_and_the_befor
     api.clear_dodge(scene, progress=False)
     forced = api.dodge(scene, progress=False, danger_from="PLAIN", **PAPER_DODGE)
     assert (forced.hits_before, forced.actuated) == (result.hits_before, result.actuated)
-    _assert_same_shot(scene, _steered(scene, fragments), dodged)  # PLAIN's shot
+    redo = functools.partial(api.dodge, scene, progress=False, danger_from="PLAIN", **PAPER_DODGE)
+    _assert_same_shot(scene, fragments, _steered(scene, fragments), dodged, redo)
 
 
 def test_plain_bakes_the_plain_shot_first_when_none_is_cached(scene):
