@@ -55,9 +55,9 @@ class Controller:
         # fragment deleted by hand (ui/handlers.py)
         world = scene.rigidbody_world.collection
         self.world_count = len(world.objects) if live and world is not None else None
-        # (frame, exception) of an error in a baked pass's frame handler: Blender prints it
-        # and bakes on, so the dodge checks this after the bake (a pass with a frame
-        # unsteered must not pass for the dodge)
+        # (frame, exception) of the first error in this controller's frame handler: Blender
+        # prints it and bakes (or plays) on, so the dodge checks this after its bake (a pass
+        # with a frame unsteered must not pass for the dodge's), and the tests look at it
         self.failure = None
         self.warnings = []  # what the artist should know (Start Live reports them)
         self.reset()
