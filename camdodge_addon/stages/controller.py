@@ -77,6 +77,14 @@ class Controller:
         self.bank.reset_keys()
 
     def on_frame_change_pre(self, scene):
+        """One frame's step (``_step``); its first error is kept in ``failure`` and raised."""
+        try:
+            self._step(scene)
+        except Exception as error:
+            self.failure = self.failure or (scene.frame_current, error)
+            raise
+
+    def _step(self, scene):
         frame = scene.frame_current
         if not self.live and self.last_frame is not None and self.last_frame >= self.frame_end:
             # The steered pass is over: the bake's return to the artist's frame (the cache

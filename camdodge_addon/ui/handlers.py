@@ -20,15 +20,11 @@ def frame_change_pre(scene, depsgraph=None):
 
     Live mode runs while the artist plays and edits: a steered fragment deleted by hand
     mid-playback stops it with one line on the console and the reason in the panel, not a
-    traceback. An error in the dodge's own pass is kept on its controller for the dodge to
-    raise after the bake (Blender only prints a handler's error and bakes on)."""
+    traceback. An error in the dodge's own pass stays on its controller (``failure``) for
+    the dodge to raise after the bake (Blender only prints a handler's error and bakes on)."""
     controller = session.controller_of(scene)
     if controller is not None and not controller.live:
-        try:
-            controller.on_frame_change_pre(scene)
-        except Exception as error:  # Blender prints it and bakes on: the dodge raises it
-            controller.failure = controller.failure or (scene.frame_current, error)
-            raise
+        controller.on_frame_change_pre(scene)  # an error stays on it: the dodge raises it
         return
     if controller is None:
         if not scene.camdodge.dodge.live or scene.rigidbody_world is None:
@@ -43,10 +39,6 @@ def frame_change_pre(scene, depsgraph=None):
     except (CamDodgeError, ReferenceError) as error:
         # A fragment deleted by hand breaks its motors: say what to do about those.
         _stop_live(scene, motors.BROKEN_MOTORS if motors.has_broken_motors(scene) else str(error))
-    except Exception as error:  # a bug: Blender prints it; kept for the tests to see
-        if controller is not None:
-            controller.failure = controller.failure or (scene.frame_current, error)
-        raise
 
 
 @bpy.app.handlers.persistent
