@@ -267,10 +267,11 @@ def build_low_camera_shot(velocity=(0.0, -6.0, 0.8)):
     return scene, cubes
 
 
-def build_user_shot(kind="field", camera=None, strength=2500.0, **options):
+def build_user_shot(kind="field", camera=None, strength=2500.0, handoff_frame=3, **options):
     """One of the artist's shots: ``field`` (64 cubes, a keyed force field of ``strength``),
-    ``handoff`` (the cubes animated, then dynamic at a keyed frame). ``camera``: add_camera's
-    keyword arguments (an orthographic close-up: ``ortho_scale``, a far ``clip_start``)."""
+    ``handoff`` (the cubes animated through ``handoff_frame``, then dynamic). ``camera``:
+    add_camera's keyword arguments (an orthographic close-up: ``ortho_scale``, a far
+    ``clip_start``)."""
     scene = setup_scene()
     add_floor()
     cubes = add_cubes(**options)
@@ -279,6 +280,6 @@ def build_user_shot(kind="field", camera=None, strength=2500.0, **options):
     if kind == "field":
         add_keyed_field((0.0, 3.9, 0.9), strength)
     elif kind == "handoff":
-        hand_off(cubes, (0.0, -6.0, 1.6))
+        hand_off(cubes, (0.0, -6.0, 1.6), frame=handoff_frame)
     setup_scene()
     return scene, cubes

@@ -162,22 +162,6 @@ def test_a_world_at_speed_zero_is_refused_and_left_as_it_was(scene):
     assert not [o for o in scene.objects if o.get("camdodge_actuator")]
 
 
-def _handoff_from(frame):
-    """The artist's hand-off shot with the cubes' last animated step into ``frame``."""
-    import bpy
-    import helpers_adopt
-
-    bpy.ops.wm.read_homefile(use_empty=True)
-    scene = helpers_adopt.setup_scene()
-    helpers_adopt.add_floor()
-    cubes = helpers_adopt.add_cubes()
-    helpers_adopt.make_active(cubes)
-    helpers_adopt.add_camera()
-    helpers_adopt.hand_off(cubes, (0.0, -6.0, 1.6), frame=frame)
-    helpers_adopt.setup_scene()
-    return scene, cubes
-
-
 def test_bodies_keyed_to_move_over_the_caches_first_step_are_named(scene):
     """Blender builds the simulation while it evaluates the frame after the cache start,
     and nothing orders that after the bodies' keys: a body keyed to move over that first
@@ -190,7 +174,8 @@ def test_bodies_keyed_to_move_over_the_caches_first_step_are_named(scene):
     from camdodge_addon.blender.shot import moving_at_cache_start
 
     for last_animated, warned in ((2, True), (3, False)):
-        scene, cubes = _handoff_from(last_animated)
+        bpy.ops.wm.read_homefile(use_empty=True)
+        scene, cubes = build_user_shot("handoff", handoff_frame=last_animated)
         assert len(moving_at_cache_start(scene)) == (len(cubes) if warned else 0)
         result = api.dodge(scene, progress=False)
         said = [w for w in result.warnings if "two bakes of this shot can differ" in w]
