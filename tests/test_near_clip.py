@@ -6,6 +6,7 @@ bake is a true simulation (SimulationWatch in ``_dodge_and_check``). CamDodge's 
 are its defaults, except the cap in the test of what the cap makes impossible.
 """
 
+import numpy as np
 from helpers_adopt import build_user_shot
 from test_adopt import SimulationWatch, _dodge_and_check, _positions
 
@@ -95,3 +96,35 @@ def test_what_the_cap_makes_impossible_is_counted_with_its_reason(scene):
     assert (result.hits_after, result.clip_after) == (0, 0)
     _check_nothing_unavoided(scene, result)
     api.clear_dodge(scene, progress=False)
+
+
+def test_an_orthographic_slab_down_to_the_floor_is_left_sideways_or_up(scene):
+    """An orthographic frame 4 m wide on a lens 98 cm up reaches below the floor: 27 cubes
+    thrown at it, the lowest layer's nearest way out is the bottom edge, and debris pushed
+    down lands and slides across the floor into the slab (scripts/artist_shots.py, seed 10,
+    64 cubes: 16 intrusions left). It is left sideways or up instead: no intrusion, and no
+    push points down."""
+    from helpers_adopt import add_camera, add_cubes, add_floor, hand_off, make_active, setup_scene
+    from helpers_scene import keyed_forces
+
+    setup_scene()
+    add_floor()
+    debris = add_cubes(n=3, size=0.17, center=(0.4, 4.2, 0.91))
+    make_active(debris)
+    add_camera((0.0, 0.0, 0.98), ortho_scale=4.0, clip_start=0.16)
+    hand_off(debris, (-0.73, -7.64, 2.84))
+    setup_scene()
+
+    def no_push_down(scene, result):
+        frames = range(scene.frame_start, scene.frame_end + 1)
+        forces = keyed_forces(scene, frames)
+        assert np.abs(forces).max() > 0.0
+        assert forces[..., 2].min() >= -1e-9 * np.abs(forces).max()
+
+    plain, result = _dodge_and_check(scene, debris, after_dodge=no_push_down)
+    assert plain["clip_intrusions"] > 0
+    assert result.unavoided == 0
+    print(
+        f"ortho to the floor: clip {result.clip_before} -> {result.clip_after}, "
+        f"pushed {result.touched}"
+    )

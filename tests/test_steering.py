@@ -279,6 +279,32 @@ def test_a_low_camera_blocks_the_edge_into_the_floor():
     assert not roomy.any()
 
 
+def test_an_orthographic_slab_reaching_underground_blocks_the_edge_into_the_floor():
+    """An orthographic frame 2.25 m tall on a lens 1 m up reaches 12 cm into the floor:
+    debris pushed out under it would land and slide into the slab, so the bottom edge is
+    closed though the protected sphere has 65 cm of room under it; a perspective lens at
+    that height keeps every edge."""
+    from camdodge_addon.core import control
+
+    level = LOOK_ALONG_Y.copy()
+    level[2, 3] = 1.0
+    settings = control.StepSettings(
+        k=1.0, safety_radius=0.35, camera_speed=0.0, gravity=np.array([0.0, 0.0, -9.81]),
+        ground_z=0.0, radii=np.array([0.1]), masses=np.array([1.0]), dt=1 / 24,
+        clip_margin=0.1,
+    )  # fmt: skip
+    ortho = camera(matrix_world=level, type="ORTHO", ortho_scale=4.0, clip_start=0.16)
+    perspective = camera(matrix_world=level)
+    assert control.room_below(settings, level[:3, 3]) == pytest.approx(0.65)
+    assert control.room_below(settings, perspective) == pytest.approx(0.65)
+    assert control.room_below(settings, ortho) == pytest.approx(1.0 - 2.0 * 9 / 16 - 0.1)
+    step = control.ControlStep(settings, 1)
+    below_axis = np.array([[0.0, 3.0, 0.7]])  # nearest edge of both frames: the bottom one
+    for model, down in ((perspective, True), (ortho, False)):
+        push = step.push(below_axis, np.zeros((1, 3)), np.array([True]), np.array([0.5]), model)
+        assert (push[0, 2] < 0) == down, model.type
+
+
 def _min_distance(offset, velocity, gravity, push, times):
     """Closest distance to the lens of the arc pushed by the constant acceleration ``push``."""
     t = times[:, None]

@@ -326,20 +326,35 @@ class ControlStep:
 
 
 def room_below(settings, camera):
-    """Metres from the bottom of the camera's protected sphere down to the ground under it
-    (the ground plane, or the colliders' top below the lens; inf over nothing).
-    ``camera``: a CameraModel or the lens position (3,)."""
+    """Metres from the bottom of what the camera protects down to the ground under the lens
+    (the ground plane, or the colliders' top below the lens; inf over nothing): its
+    protected sphere, or its near-clip box where that reaches past the sphere and lower (an
+    orthographic frame's slab, grown by the clip margin: debris pushed out under a slab
+    whose bottom edge is underground lands and slides into it). ``camera``: a CameraModel,
+    or the lens position (3,) for the sphere alone."""
     matrix = getattr(camera, "matrix_world", None)
     lens = np.asarray(camera if matrix is None else np.asarray(matrix)[:3, 3], dtype=float)
     ground = settings.ground_z
     if isinstance(ground, HeightField):
         ground = float(ground.support_height(lens[None], np.array([lens[2]]))[0])
-    return lens[2] - settings.safety_radius - ground
+    depth = settings.safety_radius
+    box = None if matrix is None else settings.clip_box(camera)
+    if box is not None:
+        depth = max(depth, clip_box_depth(box) + settings.clip_margin)
+    return lens[2] - depth - ground
 
 
-def rooms_below(settings, cam_positions):
-    """(F,) ``room_below`` of the lens at each of ``cam_positions`` (F,3)."""
-    return np.array([room_below(settings, position) for position in cam_positions])
+def clip_box_depth(box):
+    """How far the NearClipBox ``box`` reaches below its lens (m)."""
+    right_z, up_z, forward_z = box.axes[:, 2]
+    return abs(right_z) * box.half_x + abs(up_z) * box.half_y - min(forward_z * box.clip_start, 0.0)
+
+
+def rooms_below(settings, cam_positions, models=None):
+    """(F,) ``room_below`` of the lens at each of ``cam_positions`` (F,3), or of each of the
+    CameraModels ``models`` (F,) when given (their near-clip boxes too)."""
+    cameras = cam_positions if models is None else models
+    return np.array([room_below(settings, camera) for camera in cameras])
 
 
 def sliding(settings, camera_position):

@@ -211,6 +211,7 @@ def repel_metrics(comparison, strength, plain):
                 DodgeOptions.from_values(**comparison.dodge_options), 0.0
             ),
             comparison.cam_positions,
+            comparison.models,
         ),  # fmt: skip
     )
     first = np.linalg.norm(delta_v[comparison.first_dynamic], axis=-1).sum()

@@ -153,7 +153,9 @@ def evaluate(scene=None, *, camera=None, objects=None, plain_positions=None, **s
         options.safety_radius,
         delta_v=delta_v,
         plain_positions=plain_positions,
-        room_below=control.rooms_below(shot.step_settings(options, 0.0), track.positions),
+        room_below=control.rooms_below(
+            shot.step_settings(options, 0.0), track.positions, track.models
+        ),
     )
     if track.active is not None:  # camera cuts: against the camera active at each frame
         hit, first_hit = track.hits(positions, shot.radii, options.safety_radius)
