@@ -93,6 +93,28 @@ def test_a_throw_over_the_step_lands_beyond_it(room):
     assert t[0] == pytest.approx(drop(3.5), abs=1e-6)
 
 
+def test_debris_sliding_fast_over_a_top_flies_on_over_its_edge(room):
+    """Debris skimming the 3 m platform, its lowest point 5 mm into the top (Bullet's
+    contact), at 4 m/s toward the edge 0.2 m away: it was judged landed now and never
+    predicted (scripts/artist_shots.py seed 32: cubes pushed along a platform by a field
+    at a lens beyond its edge, 2 of them hit after the dodge). It flies on over the edge
+    and falls to the floor. Still, or sliding on the floor, it stays landed now."""
+    skimming = ((0.0, 4.2, 3.095), (0.0, -4.0, 0.0))
+    t = landing(room, *skimming, depth=0.1)
+    assert t[0] == pytest.approx(drop(2.995), abs=1e-6)
+    assert landing(room, skimming[0], (0.0, 0.0, 0.0), depth=0.1)[0] == 0.0
+    assert landing(room, (-3.0, -3.0, 0.095), (4.0, 0.0, 0.0), depth=0.1)[0] == 0.0
+    # Deeper in than a contact is inside the platform: landed now, moving or not.
+    assert landing(room, (0.0, 4.2, 3.05), (0.0, -4.0, 0.0), depth=0.1)[0] == 0.0
+    # At a lens below the edge (1.6 m up at y = 2: 1.61 m up when it gets there).
+    candidate, _ = collision_prospect(
+        np.array([skimming[0]]), np.array([skimming[1]]), np.array([0.0, 2.0, 1.6]),
+        camera_speed=0.0, gravity=GRAVITY, safety_radius=0.3, ground_z=room,
+        fragment_extent=0.1,
+    )  # fmt: skip
+    assert candidate[0]
+
+
 def test_a_thin_top_is_not_jumped_through(room):
     # Falling fast onto the 5 cm table top: samples 0.2 m apart in height would skip it.
     t = landing(room, [(0.3, 0.3, 5.0)], [(0, 0, -20.0)])

@@ -32,6 +32,10 @@ MERGE_GAP_M = 1e-6
 MIN_SAMPLES, MAX_SAMPLES = 16, 1024
 #: Bisection refines the landing time to this (s).
 TIME_TOLERANCE_S = 1e-6
+#: A fragment whose lowest point is at most this far (m) inside a raised layer's top and
+#: that moves faster than SKIM_SPEED_MPS across it skims it: it can leave it over an edge.
+SKIM_DEPTH_M = 0.02
+SKIM_SPEED_MPS = 0.5
 #: Fragments times samples evaluated at once (memory bound of one chunk).
 _CHUNK = 1 << 18
 
@@ -108,12 +112,30 @@ class HeightField:
         )
         return inside.any(axis=0)
 
-    def _blocked(self, x, y, z, z_before):
-        """Landed at these points: inside a layer, or through its top since ``z_before``."""
+    def _blocked(self, x, y, z, z_before, skimmed=None):
+        """Landed at these points: inside a layer, or through its top since ``z_before``;
+        not in a layer whose top is at the height ``skimmed`` (NaN: none)."""
         index = self.cells(x, y)
         tops = self._tops[:, index]
         blocked = (z <= tops) & ((z > self._bottoms[:, index]) | (z_before > tops))
+        if skimmed is not None:
+            blocked &= ~(np.abs(tops - skimmed) <= MERGE_GAP_M)
         return blocked.any(axis=0)
+
+    def _skimmed(self, p, v, depths):
+        """(n,) the top each fragment skims (``SKIM_DEPTH_M``, ``SKIM_SPEED_MPS``), NaN for
+        the others. Debris sliding fast over a platform, a table or a step flies on over
+        its edge: judged landed now, it would never be predicted. The floor (the lowest
+        top) is not skimmed: debris sliding on it stays landed (the slide is
+        ``core.slide``'s)."""
+        index = self.cells(p[:, 0], p[:, 1])
+        tops, bottoms = self._tops[:, index], self._bottoms[:, index]
+        lowest = p[:, 2] - depths
+        inside = (lowest <= tops) & (lowest > bottoms) & (tops - lowest <= SKIM_DEPTH_M)
+        inside &= tops > self.floor_z + MERGE_GAP_M if np.isfinite(self.floor_z) else True
+        top = np.where(inside, tops, -np.inf).max(axis=0)
+        moving = np.hypot(v[:, 0], v[:, 1]) > SKIM_SPEED_MPS
+        return np.where(moving & np.isfinite(top), top, np.nan)
 
     def bound_time(self, positions, velocities, gravity, depths, cap):
         """(N,) a time by which each fragment has surely landed, or ``cap``: its lowest point
@@ -197,7 +219,8 @@ class HeightField:
 
         x, y, z = at(t)
         before = np.concatenate((z[:, :1], z[:, :-1]), axis=1)  # the previous sample's z
-        blocked = self._blocked(x, y, z, before)
+        skimmed = self._skimmed(p, v, depths)
+        blocked = self._blocked(x, y, z, before, skimmed[:, None])
         first = np.where(blocked.any(axis=1), blocked.argmax(axis=1), -1)
         landed = until.copy()
         now = first == 0
@@ -216,7 +239,7 @@ class HeightField:
                 xm = pr[:, 0] + vr[:, 0] * mid + 0.5 * g[0] * mid * mid
                 ym = pr[:, 1] + vr[:, 1] * mid + 0.5 * g[1] * mid * mid
                 zm = pr[:, 2] + vr[:, 2] * mid + 0.5 * g[2] * mid * mid - dr
-                hit = self._blocked(xm, ym, zm, z_lo)
+                hit = self._blocked(xm, ym, zm, z_lo, skimmed[rows])
                 hi = np.where(hit, mid, hi)
                 lo = np.where(hit, lo, mid)
                 z_lo = np.where(hit, z_lo, zm)
