@@ -179,6 +179,22 @@ def test_the_control_step_protects_the_slab_and_pushes_out_of_it():
     assert not step.candidates(positions, velocities, np.zeros(3), 2.0, camera=camera())[0].any()
 
 
+def test_what_slides_across_the_floor_into_a_slab_down_to_it_is_a_candidate():
+    """An orthographic slab 1.125 m tall on a lens 30 cm over the floor reaches 36 cm under
+    it (grown by the margin): a fragment thrown low lands 1.4 m in front and slides on into
+    the slab (scripts/artist_shots.py seed 38: 15 of 21 intrusions left were such). Its
+    entry is the slide's: landing after 0.101 s, then 1.094 m at 6 m/s slowed by 3 m/s^2,
+    0.293 s in all (a sample early). Without friction known, nothing slides: no candidate."""
+    s = settings(gravity=G, ground_z=-0.3, radii=np.array([0.1]), masses=np.array([1.0]),
+                 slide_deceleration=np.array([3.0]))  # fmt: skip
+    assert control.box_room_below(s, BOX) == pytest.approx(-0.5625 - 0.1 + 0.3)
+    positions, velocities = np.array([[0.3, 2.0, -0.25]]), np.array([[0.0, -6.0, 0.0]])
+    candidate, tau = control.clip_candidates(s, BOX, positions, velocities, 0.0, 2.0, True)
+    assert candidate[0] and 0.28 < tau[0] <= 0.2931
+    unknown = settings(gravity=G, ground_z=-0.3, radii=np.array([0.1]), masses=np.array([1.0]))
+    assert not control.clip_candidates(unknown, BOX, positions, velocities, 0.0, 2.0, True)[0][0]
+
+
 def test_a_fragment_already_inside_is_noted_at_its_first_step():
     step = control.ControlStep(settings(), 2)
     positions = np.array([[0.5, 0.05, 0.0], [0.0, 6.0, 3.0]])

@@ -21,9 +21,16 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from . import cuts
+from .camera import camera_axes
 from .extent import REST_TOLERANCE_M, at_rest, lowest_depths
 from .ground import HeightField
-from .nearclip import NearClipBox, clip_box_prospect, escape_acceleration, near_clip_box
+from .nearclip import (
+    NearClipBox,
+    clip_box_prospect,
+    clip_slide_prospect,
+    escape_acceleration,
+    near_clip_box,
+)
 from .prospect import ground_time
 from .steering import ground_blocked, steering_forces
 from .tracker import ProspectTracker
@@ -33,6 +40,7 @@ GROUND_TOLERANCE_M = REST_TOLERANCE_M
 # A near-clip box candidate is pushed at least this many times the sideways acceleration
 # that would just clear the box (k / tau_c alone comes too late for a frame-wide slab).
 CLIP_ESCAPE_FACTOR = 2.0
+UNKNOWN = object()  # an argument not given (None has a meaning of its own)
 
 
 def end_velocities(previous, positions, fps, *, gravity, substeps, pushes=0.0):
@@ -154,10 +162,20 @@ def clip_candidates(settings, box, positions, velocities, depths, horizon, teste
         positions[idx], velocities[idx], gravity=settings.gravity, ground_z=settings.ground_z,
         fragment_radius=depths, horizon=horizon,
     )  # fmt: skip
+    radius = settings.radii[idx] + settings.clip_margin
     candidate[idx], tau_c[idx] = clip_box_prospect(
         positions[idx], velocities[idx], box, gravity=settings.gravity, tau_ground=tau_ground,
-        radius=settings.radii[idx] + settings.clip_margin, speed=settings.camera_speed,
+        radius=radius, speed=settings.camera_speed,
     )  # fmt: skip
+    if settings.slide_deceleration is not None and box_room_below(settings, box) < 0.0:
+        # A slab down to the floor: what lands before it may slide on into it.
+        rest = np.flatnonzero(~candidate[idx])
+        slid, tau_slide = clip_slide_prospect(
+            positions[idx[rest]], velocities[idx[rest]], box, gravity=settings.gravity,
+            tau_ground=tau_ground[rest], horizon=horizon, radius=radius[rest],
+            deceleration=settings.slide_deceleration[idx[rest]], speed=settings.camera_speed,
+        )  # fmt: skip
+        candidate[idx[rest]], tau_c[idx[rest]] = slid, tau_slide
     return candidate, tau_c
 
 
@@ -183,6 +201,7 @@ class ControlStep:
         )
         self.grounded = np.zeros(self.count, dtype=bool)
         self.floored = np.zeros(self.count, dtype=bool)
+        self.clip_boxes = (None, None)  # (camera, its clip box) of the last candidates
         self.needed = np.full(self.count, np.inf)
         self.clip_escape = np.zeros(self.count)
         self.inside_at_start = np.zeros(self.count, dtype=bool)
@@ -215,6 +234,7 @@ class ControlStep:
             positions, velocities, camera_position, horizon, camera_path, depths, free, windows
         )
         box = s.clip_box(camera)
+        self.clip_boxes = (camera, box)  # this step's, for its push (``room_below``)
         in_box, tau_box = clip_candidates(s, box, positions, velocities, depths, horizon, tested)
         if box is not None:
             self.tracker.include(in_box, tau_box)
@@ -239,7 +259,7 @@ class ControlStep:
         state = positions[idx], velocities[idx]
         # The protected sphere as a box of no size at the lens, grown by its radius; sideways
         # is in the image plane (world axes without a camera).
-        axes = np.eye(3) if camera is None else near_clip_box(camera).axes
+        axes = np.eye(3) if camera is None else np.stack(camera_axes(camera))
         lens = NearClipBox(np.asarray(camera_position, dtype=float), axes, 0.0, 0.0, 0.0)
         now = np.where(sphere[idx], escape_acceleration(
             *state, lens, tau_sphere[idx], gravity=s.gravity,
@@ -320,28 +340,45 @@ class ControlStep:
                 at_least=CLIP_ESCAPE_FACTOR * self.clip_escape,
                 clear_radius=clear_radius,
                 keep_edge=keep_edge,
-                blocked=ground_blocked(model, room_below(s, model)),
+                blocked=ground_blocked(model, room_below(s, model, self._clip_box(model))),
             ).forces
         return forces / np.asarray(s.masses, dtype=float)[:, None]
 
+    def _clip_box(self, camera):
+        """The near-clip box of ``camera`` as this step's candidates found it (or anew)."""
+        tested, box = self.clip_boxes
+        return box if camera is tested else self.settings.clip_box(camera)
 
-def room_below(settings, camera):
+
+def room_below(settings, camera, box=UNKNOWN):
     """Metres from the bottom of what the camera protects down to the ground under the lens
     (the ground plane, or the colliders' top below the lens; inf over nothing): its
     protected sphere, or its near-clip box where that reaches past the sphere and lower (an
     orthographic frame's slab, grown by the clip margin: debris pushed out under a slab
     whose bottom edge is underground lands and slides into it). ``camera``: a CameraModel,
-    or the lens position (3,) for the sphere alone."""
+    or the lens position (3,) for the sphere alone; ``box``: its ``StepSettings.clip_box``
+    when known."""
     matrix = getattr(camera, "matrix_world", None)
     lens = np.asarray(camera if matrix is None else np.asarray(matrix)[:3, 3], dtype=float)
+    room = lens[2] - settings.safety_radius - _ground_under(settings, lens)
+    if box is UNKNOWN:
+        box = None if matrix is None else settings.clip_box(camera)
+    return room if box is None else min(room, box_room_below(settings, box))
+
+
+def box_room_below(settings, box):
+    """Metres from the NearClipBox ``box``'s lowest corner, grown by the clip margin, down
+    to the ground under its lens."""
+    lowest = box.origin[2] - clip_box_depth(box) - settings.clip_margin
+    return lowest - _ground_under(settings, box.origin)
+
+
+def _ground_under(settings, lens):
     ground = settings.ground_z
     if isinstance(ground, HeightField):
+        lens = np.asarray(lens, dtype=float)
         ground = float(ground.support_height(lens[None], np.array([lens[2]]))[0])
-    depth = settings.safety_radius
-    box = None if matrix is None else settings.clip_box(camera)
-    if box is not None:
-        depth = max(depth, clip_box_depth(box) + settings.clip_margin)
-    return lens[2] - depth - ground
+    return ground
 
 
 def clip_box_depth(box):

@@ -22,6 +22,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .camera import camera_axes, frame_half_extents
+from .slide import first_entry, slide_samples
 
 # A time is inside when every side's value is at most this (m): roots are exact to rounding.
 _INSIDE_TOLERANCE_M = 1e-9
@@ -127,3 +128,37 @@ def escape_acceleration(positions, velocities, box, tau_c, *, gravity, radius, s
     distance = np.maximum(np.minimum(side_x, side_y), 0.0)
     tau = np.maximum(lead[:, 0], min_tau)
     return np.where(np.isfinite(tau_c), 2.0 * distance / tau**2, np.inf)
+
+
+def clip_slide_prospect(
+    positions, velocities, box, *, gravity, tau_ground, horizon, radius, deceleration, speed=0.0
+):  # fmt: skip
+    """When each fragment, landed, slides into the grown near-clip box (``core.slide``'s
+    straight slide slowed by friction ``deceleration`` (N,) m/s^2): an orthographic slab
+    down to the floor takes in what slides across the floor in front of the lens. The
+    arguments as ``clip_box_prospect``'s, ``horizon`` (s) the end of the look-ahead.
+    Returns (candidate (N,) bool, tau_c (N,) s: the sample before the entry, +inf never)."""
+    n = len(positions)
+    radius = np.broadcast_to(np.asarray(radius, dtype=np.float64), (n,))
+    reach = box.reach + speed * horizon
+
+    def near(rows, start, direction, distance):  # the track passes within the box's reach
+        offset = box.origin - start
+        along = np.clip(np.einsum("ij,ij->i", offset[:, :2], direction), 0.0, distance)
+        nearest = start.copy()
+        nearest[:, :2] += direction * along[:, None]
+        return np.linalg.norm(box.origin - nearest, axis=1) <= radius[rows] + reach
+
+    rows, points, when = slide_samples(
+        positions, velocities, gravity, tau_ground, horizon, deceleration, 0.25 * radius, near
+    )
+    if not rows.size:
+        return np.zeros(n, dtype=bool), np.full(n, np.inf)
+    local = box.local(points.reshape(-1, 3)).reshape(points.shape)
+    grow = radius[rows, None] + speed * when
+    inside = (np.abs(local[..., 0]) <= box.half_x + grow) & (
+        np.abs(local[..., 1]) <= box.half_y + grow
+    )
+    inside &= (local[..., 2] >= -grow) & (local[..., 2] <= box.clip_start + grow)
+    tau_c = first_entry(n, rows, inside, when)
+    return np.isfinite(tau_c), tau_c

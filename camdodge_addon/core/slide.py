@@ -21,6 +21,57 @@ MIN_SLIDE_SPEED_MPS = 0.05
 MAX_SAMPLES = 64
 
 
+def slide_samples(positions, velocities, gravity, tau_ground, horizon, deceleration, spacing,
+                  near=None):  # fmt: skip
+    """Points along each fragment's slide: (rows (R,), points (R,T,3), when (R,T) s from
+    now), for the fragments that land before ``horizon`` and slide.
+
+    ``spacing`` (N,) m: samples no farther apart along a slide; ``near(rows (R,), start
+    (R,3), direction (R,2), distance (R,))`` -> (R,) bool, or None: a screen of the straight
+    tracks worth sampling (the rest are dropped). The other arguments as ``slide_entry``'s.
+    """
+    n = len(positions)
+    empty = np.zeros(0, dtype=np.intp), np.zeros((0, 2, 3)), np.zeros((0, 2))
+    land = np.asarray(tau_ground, dtype=np.float64)
+    lead = land[:, None]
+    landing = positions + velocities * lead + 0.5 * np.asarray(gravity) * lead**2
+    glide = velocities[:, :2] + np.asarray(gravity)[:2] * lead
+    speed = np.linalg.norm(glide, axis=1)
+    decel_all = np.broadcast_to(np.asarray(deceleration, dtype=np.float64), (n,))
+    rows = np.flatnonzero((speed > MIN_SLIDE_SPEED_MPS) & (land < horizon) & np.isfinite(decel_all))
+    if not rows.size:
+        return empty
+    speed, decel = speed[rows], decel_all[rows]
+    direction = glide[rows] / speed[:, None]
+    with np.errstate(divide="ignore"):
+        stop = np.where(decel > 0.0, speed / decel, np.inf)
+    length = np.minimum(stop, horizon - land[rows])  # seconds of slide to test
+    distance = speed * length - 0.5 * decel * length**2
+    if near is not None:
+        keep = near(rows, landing[rows], direction, distance)
+        if not keep.any():
+            return empty
+        rows, speed, decel, direction = rows[keep], speed[keep], decel[keep], direction[keep]
+        length, distance = length[keep], distance[keep]
+    spacing = np.broadcast_to(np.asarray(spacing, dtype=np.float64), (n,))[rows]
+    samples = int(np.clip(np.ceil((distance / spacing).max()) + 1, 2, MAX_SAMPLES))
+    t = length[:, None] * np.linspace(0.0, 1.0, samples)[None, :]  # (R,T) since landing
+    travelled = speed[:, None] * t - 0.5 * decel[:, None] * t**2
+    points = np.repeat(landing[rows, None, :], samples, axis=1)
+    points[..., :2] += direction[:, None, :] * travelled[..., None]
+    return rows, points, land[rows, None] + t
+
+
+def first_entry(count, rows, inside, when):
+    """(count,) the time of the sample before each row's first sample ``inside`` (R,T)
+    (early: the safe side), inf for rows never inside and for the others."""
+    entry = np.full(count, np.inf)
+    hit = inside.any(axis=1)
+    before = np.maximum(np.argmax(inside, axis=1) - 1, 0)
+    entry[rows[hit]] = when[hit, before[hit]]
+    return entry
+
+
 def slide_entry(
     positions, velocities, gravity, tau_ground, horizon, camera_at, reach, radius, deceleration,
     window=(0.0, np.inf),
@@ -35,54 +86,30 @@ def slide_entry(
     ``window`` (start, end) s: the camera counts only then (a camera cut).
     """
     n = len(positions)
-    entry = np.full(n, np.inf)
-    land = np.asarray(tau_ground, dtype=np.float64)
-    lead = land[:, None]
-    landing = positions + velocities * lead + 0.5 * np.asarray(gravity) * lead**2
-    glide = velocities[:, :2] + np.asarray(gravity)[:2] * lead
-    speed = np.linalg.norm(glide, axis=1)
-    decel_all = np.broadcast_to(np.asarray(deceleration, dtype=np.float64), (n,))
     radius = np.broadcast_to(np.asarray(radius, dtype=np.float64), (n,))
-    rows = np.flatnonzero((speed > MIN_SLIDE_SPEED_MPS) & (land < horizon) & np.isfinite(decel_all))
-    if not rows.size:
-        return entry
-    speed, decel = speed[rows], decel_all[rows]
-    direction = glide[rows] / speed[:, None]
-    with np.errstate(divide="ignore"):
-        stop = np.where(decel > 0.0, speed / decel, np.inf)
-    length = np.minimum(stop, horizon - land[rows])  # seconds of slide to test
-    distance = speed * length - 0.5 * decel * length**2
     # Screen: only a slide whose straight track passes within the largest reach of any
     # place the camera is at over it is sampled (most debris slides nowhere near).
     ends = np.linspace(0.0, horizon, 17)
     spots = np.asarray(camera_at(ends), dtype=np.float64).reshape(-1, 3)
-    widest = radius[rows] + float(np.max(reach(ends)))
-    widest += np.max(np.linalg.norm(spots - spots[0], axis=1))  # a path's sweep, roughly
-    start = landing[rows]
-    offset = spots[0] - start
-    along = np.clip(np.einsum("ij,ij->i", offset[:, :2], direction), 0.0, distance)
-    nearest = start.copy()
-    nearest[:, :2] += direction * along[:, None]
-    near = np.linalg.norm(spots[0] - nearest, axis=1) <= widest
-    if not near.any():
-        return entry
-    rows, speed, decel, direction = rows[near], speed[near], decel[near], direction[near]
-    length, distance = length[near], distance[near]
-    spacing = 0.25 * radius[rows]
-    samples = int(np.clip(np.ceil((distance / spacing).max()) + 1, 2, MAX_SAMPLES))
-    t = length[:, None] * np.linspace(0.0, 1.0, samples)[None, :]  # (R,T) since landing
-    travelled = speed[:, None] * t - 0.5 * decel[:, None] * t**2
-    points = np.repeat(landing[rows, None, :], samples, axis=1)
-    points[..., :2] += direction[:, None, :] * travelled[..., None]
-    when = land[rows, None] + t  # seconds from now
+    sweep = float(np.max(reach(ends))) + np.max(np.linalg.norm(spots - spots[0], axis=1))
+
+    def near(rows, start, direction, distance):
+        offset = spots[0] - start
+        along = np.clip(np.einsum("ij,ij->i", offset[:, :2], direction), 0.0, distance)
+        nearest = start.copy()
+        nearest[:, :2] += direction * along[:, None]
+        return np.linalg.norm(spots[0] - nearest, axis=1) <= radius[rows] + sweep
+
+    rows, points, when = slide_samples(
+        positions, velocities, gravity, tau_ground, horizon, deceleration, 0.25 * radius, near
+    )
+    if not rows.size:
+        return np.full(n, np.inf)
+    samples = points.shape[1]
     cameras = np.asarray(camera_at(when.ravel()), dtype=np.float64).reshape(-1, 3)
     cameras = np.broadcast_to(cameras.reshape(-1, samples, 3) if len(cameras) > 1 else cameras,
                               points.shape)  # fmt: skip
     gap = np.linalg.norm(points - cameras, axis=2)
     limit = radius[rows, None] + np.asarray(reach(when.ravel())).reshape(when.shape)
     inside = (gap <= limit) & (when >= window[0]) & (when <= window[1])
-    hit = inside.any(axis=1)
-    first = np.argmax(inside, axis=1)
-    before = np.maximum(first - 1, 0)
-    entry[rows[hit]] = when[hit, before[hit]]
-    return entry
+    return first_entry(n, rows, inside, when)
