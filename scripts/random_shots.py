@@ -174,11 +174,23 @@ def threat(shot, plain, cameras, radii):
     from camdodge_addon.core import metrics
 
     settings = dodge_settings(shot)
-    r_safe, cap = settings["safety_radius"], settings["cap"]
+    r_safe, first_index = settings["safety_radius"], FIRST_STEERED_INDEX
     hit, first = metrics.camera_hits(plain, radii, cameras, r_safe)
-    start = FIRST_STEERED_INDEX
-    tau = np.maximum(first - start, 0) / shot["fps"]
-    inside = np.linalg.norm(plain[start] - cameras[start], axis=1) < r_safe + radii
+    offsets = plain[first_index] - cameras[first_index]
+    steerable, exempt = exemptions(
+        hit, first, offsets, radii, r_safe, settings["cap"], shot["fps"], first_index
+    )
+    return hit, steerable, exempt
+
+
+def exemptions(hit, first, offsets, radii, r_safe, cap, fps, first_index):
+    """(steerable (N,) bool, {index: reason}) of the ``hit`` (N,) fragments of a plain
+    flight, first in the protected sphere ``r_safe`` (m) at frame index ``first`` (N,): a hit
+    is exempted when its ``offsets`` (N,3) from the lens at frame index ``first_index``
+    (steering's first state) put it inside the sphere already, or when pushing at the cap
+    (m/s^2) from then to its impact moves it less than r_safe plus its radius."""
+    tau = np.maximum(first - first_index, 0) / fps
+    inside = np.linalg.norm(offsets, axis=1) < r_safe + radii
     reach = 0.5 * cap * tau**2
     exempt = {}
     for i in np.flatnonzero(hit):
@@ -191,7 +203,7 @@ def threat(shot, plain, cameras, radii):
             )
     steerable = np.ones(len(radii), dtype=bool)
     steerable[list(exempt)] = False
-    return hit, steerable, exempt
+    return steerable, exempt
 
 
 def make(seed):
