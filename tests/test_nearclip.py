@@ -187,7 +187,8 @@ def test_what_slides_across_the_floor_into_a_slab_down_to_it_is_a_candidate():
     0.293 s in all (a sample early). Without friction known, nothing slides: no candidate."""
     s = settings(gravity=G, ground_z=-0.3, radii=np.array([0.1]), masses=np.array([1.0]),
                  slide_deceleration=np.array([3.0]))  # fmt: skip
-    assert control.box_room_below(s, BOX) == pytest.approx(-0.5625 - 0.1 + 0.3)
+    # its lowest corner grown by the margin, less the fragment's 0.2 m diameter
+    assert control.box_room_below(s, BOX) == pytest.approx(-0.5625 - 0.1 + 0.3 - 0.2)
     positions, velocities = np.array([[0.3, 2.0, -0.25]]), np.array([[0.0, -6.0, 0.0]])
     candidate, tau = control.clip_candidates(s, BOX, positions, velocities, 0.0, 2.0, True)
     assert candidate[0] and 0.28 < tau[0] <= 0.2931

@@ -282,8 +282,9 @@ def test_a_low_camera_blocks_the_edge_into_the_floor():
 def test_an_orthographic_slab_reaching_underground_blocks_the_edge_into_the_floor():
     """An orthographic frame 2.25 m tall on a lens 1 m up reaches 12 cm into the floor:
     debris pushed out under it would land and slide into the slab, so the bottom edge is
-    closed though the protected sphere has 65 cm of room under it; a perspective lens at
-    that height keeps every edge."""
+    closed though the protected sphere has 65 cm of room under it (a slab whose bottom is
+    less than a fragment's diameter over the floor too); a perspective lens at that height
+    keeps every edge."""
     from camdodge_addon.core import control
 
     level = LOOK_ALONG_Y.copy()
@@ -297,7 +298,13 @@ def test_an_orthographic_slab_reaching_underground_blocks_the_edge_into_the_floo
     perspective = camera(matrix_world=level)
     assert control.room_below(settings, level[:3, 3]) == pytest.approx(0.65)
     assert control.room_below(settings, perspective) == pytest.approx(0.65)
-    assert control.room_below(settings, ortho) == pytest.approx(1.0 - 2.0 * 9 / 16 - 0.1)
+    # the slab's bottom grown by the margin, less a fragment's diameter (0.2 m: debris
+    # pushed under the slab must pass between it and the floor)
+    assert control.room_below(settings, ortho) == pytest.approx(1.0 - 2.0 * 9 / 16 - 0.1 - 0.2)
+    higher = level.copy()
+    higher[2, 3] = 1.3  # the slab's bottom 17.5 cm over the floor: too little room still
+    higher_ortho = camera(matrix_world=higher, type="ORTHO", ortho_scale=4.0, clip_start=0.16)
+    assert control.room_below(settings, higher_ortho) == pytest.approx(1.3 - 1.125 - 0.1 - 0.2)
     step = control.ControlStep(settings, 1)
     below_axis = np.array([[0.0, 3.0, 0.7]])  # nearest edge of both frames: the bottom one
     for model, down in ((perspective, True), (ortho, False)):

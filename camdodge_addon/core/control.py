@@ -368,9 +368,12 @@ def room_below(settings, camera, box=UNKNOWN):
 
 def box_room_below(settings, box):
     """Metres from the NearClipBox ``box``'s lowest corner, grown by the clip margin, down
-    to the ground under its lens."""
+    to the ground under its lens, less the largest fragment's diameter: debris pushed out
+    under the slab must pass between it and the ground, and debris sliding on the ground
+    reaches that high."""
     lowest = box.origin[2] - clip_box_depth(box) - settings.clip_margin
-    return lowest - _ground_under(settings, box.origin)
+    largest = float(np.max(settings.radii)) if np.size(settings.radii) else 0.0
+    return lowest - _ground_under(settings, box.origin) - 2.0 * largest
 
 
 def _ground_under(settings, lens):
