@@ -13,7 +13,9 @@ import pytest
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "scripts"))
 
-SHOTS = 4  # Explode, a hand-off and a field on a floor, and Explode before a low wall
+SHOTS = (
+    12  # each launch (Explode, a hand-off, a field) on each ground (floor, wall, platform, steps)
+)
 
 
 @pytest.mark.parametrize("seed", range(SHOTS))
