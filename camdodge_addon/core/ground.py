@@ -63,6 +63,7 @@ class HeightField:
         self.void_cells = int((~real.any(axis=0)).sum())
         # The lowest top of all: below it every cell is solid (when none is void).
         self.floor_z = float(self._tops[:, :-1][real].min()) if real.any() else -np.inf
+        self._lowest_top = self.floor_z  # the floor's height even beside void cells
         if self.void_cells:
             self.floor_z = -np.inf
 
@@ -132,7 +133,7 @@ class HeightField:
         tops, bottoms = self._tops[:, index], self._bottoms[:, index]
         lowest = p[:, 2] - depths
         inside = (lowest <= tops) & (lowest > bottoms) & (tops - lowest <= SKIM_DEPTH_M)
-        inside &= tops > self.floor_z + MERGE_GAP_M if np.isfinite(self.floor_z) else True
+        inside &= tops > self._lowest_top + MERGE_GAP_M
         top = np.where(inside, tops, -np.inf).max(axis=0)
         moving = np.hypot(v[:, 0], v[:, 1]) > SKIM_SPEED_MPS
         return np.where(moving & np.isfinite(top), top, np.nan)

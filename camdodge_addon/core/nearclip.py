@@ -22,7 +22,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .camera import camera_axes, frame_half_extents
-from .slide import first_entry, slide_samples
+from .slide import first_entry, slide_samples, track_distance
 
 # A time is inside when every side's value is at most this (m): roots are exact to rounding.
 _INSIDE_TOLERANCE_M = 1e-9
@@ -143,11 +143,7 @@ def clip_slide_prospect(
     reach = box.reach + speed * horizon
 
     def near(rows, start, direction, distance):  # the track passes within the box's reach
-        offset = box.origin - start
-        along = np.clip(np.einsum("ij,ij->i", offset[:, :2], direction), 0.0, distance)
-        nearest = start.copy()
-        nearest[:, :2] += direction * along[:, None]
-        return np.linalg.norm(box.origin - nearest, axis=1) <= radius[rows] + reach
+        return track_distance(start, direction, distance, box.origin) <= radius[rows] + reach
 
     rows, points, when = slide_samples(
         positions, velocities, gravity, tau_ground, horizon, deceleration, 0.25 * radius, near

@@ -62,6 +62,16 @@ def slide_samples(positions, velocities, gravity, tau_ground, horizon, decelerat
     return rows, points, land[rows, None] + t
 
 
+def track_distance(start, direction, distance, point):
+    """(R,) how close each straight slide track (from ``start`` (R,3) along the unit
+    ``direction`` (R,2) for ``distance`` (R,) m) comes to ``point`` (3,)."""
+    offset = point - start
+    along = np.clip(np.einsum("ij,ij->i", offset[:, :2], direction), 0.0, distance)
+    nearest = start.copy()
+    nearest[:, :2] += direction * along[:, None]
+    return np.linalg.norm(point - nearest, axis=1)
+
+
 def first_entry(count, rows, inside, when):
     """(count,) the time of the sample before each row's first sample ``inside`` (R,T)
     (early: the safe side), inf for rows never inside and for the others."""
@@ -94,11 +104,7 @@ def slide_entry(
     sweep = float(np.max(reach(ends))) + np.max(np.linalg.norm(spots - spots[0], axis=1))
 
     def near(rows, start, direction, distance):
-        offset = spots[0] - start
-        along = np.clip(np.einsum("ij,ij->i", offset[:, :2], direction), 0.0, distance)
-        nearest = start.copy()
-        nearest[:, :2] += direction * along[:, None]
-        return np.linalg.norm(spots[0] - nearest, axis=1) <= radius[rows] + sweep
+        return track_distance(start, direction, distance, spots[0]) <= radius[rows] + sweep
 
     rows, points, when = slide_samples(
         positions, velocities, gravity, tau_ground, horizon, deceleration, 0.25 * radius, near
