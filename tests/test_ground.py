@@ -104,6 +104,9 @@ def test_debris_sliding_fast_over_a_top_flies_on_over_its_edge(room):
     assert t[0] == pytest.approx(drop(2.995), abs=1e-6)
     assert landing(room, skimming[0], (0.0, 0.0, 0.0), depth=0.1)[0] == 0.0
     assert landing(room, (-3.0, -3.0, 0.095), (4.0, 0.0, 0.0), depth=0.1)[0] == 0.0
+    # A floor with a gap in it (void cells beside it) is still the floor.
+    split = ground.from_solids([plane((-5, -5), (0, 5), 0.0), plane((1, -5), (5, 5), 0.0)])
+    assert split.void_cells and landing(split, (-3.0, 0.0, 0.095), (4.0, 0.0, 0.0), 0.1)[0] == 0.0
     # Deeper in than a contact is inside the platform: landed now, moving or not.
     assert landing(room, (0.0, 4.2, 3.05), (0.0, -4.0, 0.0), depth=0.1)[0] == 0.0
     # At a lens below the edge (1.6 m up at y = 2: 1.61 m up when it gets there).
