@@ -13,9 +13,8 @@ import pytest
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "scripts"))
 
-SHOTS = (
-    12  # each launch (Explode, a hand-off, a field) on each ground (floor, wall, platform, steps)
-)
+# Each launch (Explode, a hand-off, a field) on each ground (floor, wall, platform, steps).
+SHOTS = 12
 
 
 @pytest.mark.parametrize("seed", range(SHOTS))
