@@ -95,7 +95,8 @@ def _aim(shot, debris, lens):
 
 
 def _ground(shot, debris_low):
-    """The ground's pieces (Blender's Add Passive) and the debris' resting height."""
+    """The ground's pieces (Blender's Add Passive): a floor, and the shot's wall, platform
+    or steps, their tops at ``debris_low`` (m) where the debris rests on them."""
     parts.add_floor()
     kind, distance = shot["ground"], shot["distance"]
     if kind == "wall":  # a low wall halfway to the lens
@@ -107,7 +108,7 @@ def _ground(shot, debris_low):
     elif kind == "steps":  # steps climbing from the lens to the debris
         rise = max(debris_low, 0.3) / 3
         parts.add_stairs(3, rise, 0.3, distance - 0.9)
-        parts.add_box((-1.5, distance - 0.0, 0.0), (1.5, distance + 1.5, 3 * rise), name="Top")
+        parts.add_box((-1.5, distance, 0.0), (1.5, distance + 1.5, 3 * rise), name="Top")
 
 
 def build(shot):
