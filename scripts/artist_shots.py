@@ -209,16 +209,15 @@ def threat(positions, radii, track, first_index, settings):
 
 def run(seed):
     """Draw until the shot threatens, dodge it with the defaults, judge it (a dict)."""
-    import bpy
-
     from camdodge_addon import api
     from camdodge_addon.settings import DodgeOptions
 
-    settings = DodgeOptions.from_group(bpy.context.scene.camdodge.dodge)
     tries = []
     for attempt in range(MAX_TRIES):
         shot = draw(seed, attempt)
         scene, debris, first_index = build(shot)
+        # judged with the settings the dodge below reads: the new scene's (the defaults)
+        settings = DodgeOptions.from_group(scene.camdodge.dodge)
         positions, radii, track = _flight(scene, debris)
         hit, steerable, exempt = threat(positions, radii, track, first_index, settings)
         tries.append(int((hit & steerable).sum()))
