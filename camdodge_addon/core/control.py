@@ -32,7 +32,7 @@ from .nearclip import (
     near_clip_box,
 )
 from .prospect import ground_time
-from .steering import ground_blocked, steering_forces
+from .steering import Arcs, checked_edge_weights, ground_blocked, impact_points, steer_rows
 from .tracker import ProspectTracker
 
 # Fragments whose lowest point is this close to the ground touch it (metres).
@@ -202,6 +202,7 @@ class ControlStep:
         self.grounded = np.zeros(self.count, dtype=bool)
         self.floored = np.zeros(self.count, dtype=bool)
         self.clip_boxes = (None, None)  # (camera, its clip box) of the last candidates
+        self._edge_weights = checked_edge_weights(self.settings.edge_weights)
         self.needed = np.full(self.count, np.inf)
         self.clip_escape = np.zeros(self.count)
         self.inside_at_start = np.zeros(self.count, dtype=bool)
@@ -307,42 +308,40 @@ class ControlStep:
         one each candidate would hit: it is pushed toward that camera's nearest edge."""
         s = self.settings
         floor = s.dt * s.tau_floor_frames
-        self.floored = candidate & (np.asarray(tau_c) < floor)
+        tau_c = np.asarray(tau_c, dtype=np.float64)
+        self.floored = candidate & (tau_c < floor)
         forces = np.zeros_like(positions, dtype=float)
         cameras = [camera] if which is None else camera
         # The sphere's escape floor needs the heading (k = 0 switches every push off); a
         # near-clip box candidate keeps the box's nearest side (a frame-wide slab is left
         # that way or not at all).
-        clear_radius = None
-        if s.escape_floor and velocities is not None and s.k > 0:
-            clear_radius = s.safety_radius + s.radii
+        clear = s.escape_floor and velocities is not None and s.k > 0
         keep_edge = self.clip_escape > 0.0
-        which = np.zeros(len(candidate), dtype=int) if which is None else np.asarray(which)
+        at_least = CLIP_ESCAPE_FACTOR * self.clip_escape
+        masses = np.asarray(s.masses, dtype=float)
         for number, model in enumerate(cameras):
-            chosen = candidate & (which == number)
-            if not chosen.any():
+            idx = np.flatnonzero(candidate if which is None else candidate & (which == number))
+            if not idx.size:
                 continue
-            forces += steering_forces(
-                positions,
-                chosen,
-                tau_c,
-                model,
-                k=s.k,
-                masses=s.masses,
+            tau = tau_c[idx]
+            arcs = None
+            if clear:
+                lens = model.matrix_world[:3, 3]
+                arcs = Arcs(positions[idx] - lens, velocities[idx], s.gravity,
+                            s.safety_radius + s.radii[idx], tau, floor)  # fmt: skip
+            blocked = ground_blocked(model, room_below(s, model, self._clip_box(model)))
+            points = positions[idx]
+            if s.use_impact_point:
+                points = impact_points(points, velocities[idx], s.gravity, tau)
+            _, directions, force = steer_rows(
+                points, tau, model, k=s.k, weights=self._edge_weights, min_tau=floor,
+                mass=masses[idx], floor=at_least[idx],
+                blocked=np.broadcast_to(blocked, (idx.size, 4)), arcs=arcs,
+                keep_edge=keep_edge[idx], cap=s.cap, cap_mode=s.cap_mode,
                 scale_by_mass=s.scale_by_mass,
-                cap=s.cap,
-                cap_mode=s.cap_mode,
-                use_impact_point=s.use_impact_point,
-                velocities=velocities,
-                gravity=s.gravity,
-                edge_weights=s.edge_weights,
-                min_tau=floor,
-                at_least=CLIP_ESCAPE_FACTOR * self.clip_escape,
-                clear_radius=clear_radius,
-                keep_edge=keep_edge,
-                blocked=ground_blocked(model, room_below(s, model, self._clip_box(model))),
-            ).forces
-        return forces / np.asarray(s.masses, dtype=float)[:, None]
+            )  # fmt: skip
+            forces[idx] += directions * force[:, None]
+        return forces / masses[:, None]
 
     def _clip_box(self, camera):
         """The near-clip box of ``camera`` as this step's candidates found it (or anew)."""

@@ -39,7 +39,7 @@ class SteeringResult:
     accel: np.ndarray
 
 
-def _edge_weights(edge_weights):
+def checked_edge_weights(edge_weights):
     weights = np.asarray(edge_weights, dtype=np.float64)
     if weights.shape != (4,) or not np.isfinite(weights).all() or (weights < 0).any():
         raise CamDodgeError(
@@ -64,12 +64,17 @@ def nearest_edge(x, y, aspect, edge_weights=(1.0, 1.0, 1.0, 1.0), blocked=None):
     way); a point with every weighted edge blocked keeps its unblocked choice.
     Returns (N,) int8: 0 right, 1 left, 2 top, 3 bottom.
     """
-    weights = _edge_weights(edge_weights)
+    weights = checked_edge_weights(edge_weights)
     x = np.asarray(x, dtype=np.float64)
     y = np.asarray(y, dtype=np.float64)
     aspect = np.asarray(aspect, dtype=np.float64)
     if not (np.all(np.isfinite(aspect)) and np.all(aspect > 0)):
         raise CamDodgeError(f"aspect must be a positive number, got {aspect}")
+    return _nearest_open_edge(x, y, aspect, weights, blocked)
+
+
+def _nearest_open_edge(x, y, aspect, weights, blocked):
+    """``nearest_edge`` with checked arguments (``weights`` from ``checked_edge_weights``)."""
     distances = (aspect * (1.0 - x), aspect * (1.0 + x), 1.0 - y, 1.0 + y)
     scores = np.full((4,) + x.shape, np.inf)
     for index, (distance, weight) in enumerate(zip(distances, weights, strict=True)):
@@ -108,10 +113,10 @@ def escape_along(offsets, velocities, gravity, axes, radius, tau_c, min_tau):
     (the law without the floor) is kept then."""
     axes = np.asarray(axes, dtype=np.float64)
     both = np.stack((axes, -axes), axis=1).reshape(-1, 3)  # +a0, -a0, +a1, ...
-    return _Arcs(offsets, velocities, gravity, radius, tau_c, min_tau).needs(both)
+    return Arcs(offsets, velocities, gravity, radius, tau_c, min_tau).needs(both)
 
 
-class _Arcs:
+class Arcs:
     """The unpushed arcs of ``escape_along``, sampled once for several push directions."""
 
     def __init__(self, offsets, velocities, gravity, radius, tau_c, min_tau):
@@ -136,7 +141,7 @@ class _Arcs:
 
     def take(self, rows):
         """The arcs of ``rows`` alone."""
-        part = object.__new__(_Arcs)
+        part = object.__new__(Arcs)
         for name in ("t", "t2", "outside", "inside", "offsets", "velocities"):
             setattr(part, name, getattr(self, name)[rows])
         part.half_g = self.half_g
@@ -278,7 +283,7 @@ def steering_forces(
         cap = float(cap)
         if np.isnan(cap) or cap < 0:
             raise CamDodgeError(f"cap must be >= 0 or None, got {cap}")
-    weights = _edge_weights(edge_weights)
+    weights = checked_edge_weights(edge_weights)
     mass = 1.0 if masses is None else np.asarray(masses, dtype=np.float64)
     if np.ndim(mass) not in (0, 1) or (np.ndim(mass) == 1 and mass.shape != (n,)):
         raise CamDodgeError(f"masses must be a scalar or have shape ({n},)")
@@ -307,40 +312,72 @@ def steering_forces(
                 f"velocities must be ({n}, 3) and gravity (3,), got "
                 f"{velocities.shape} and {gravity.shape}"
             )
-        lead = np.where(np.isfinite(tau_candidate), tau_candidate, 0.0)[:, None]
-        points = points + velocities[idx] * lead + 0.5 * gravity * lead**2
+        points = impact_points(points, velocities[idx], gravity, tau_candidate)
         if not np.isfinite(points).all():
             raise CamDodgeError("velocities or gravity contain NaN or infinite values")
 
     if blocked is not None:  # (4,) for all, or (N,4) per fragment
         blocked = np.broadcast_to(np.asarray(blocked, dtype=bool), (n, 4))[idx]
+    mass_c = mass if np.ndim(mass) == 0 else mass[idx]
+    arcs = None
+    if clear_radius is not None:
+        if velocities is None or gravity is None:
+            raise CamDodgeError("clear_radius needs velocities (N,3) and gravity (3,)")
+        radius = np.broadcast_to(np.asarray(clear_radius, dtype=np.float64), (n,))[idx]
+        lens = np.asarray(camera.matrix_world, dtype=np.float64)[:3, 3]
+        arcs = Arcs(
+            positions[idx] - lens, np.asarray(velocities, dtype=np.float64)[idx],
+            np.asarray(gravity, dtype=np.float64), radius, tau_candidate, min_tau,
+        )  # fmt: skip
+    chosen, directions, force_mag = steer_rows(
+        points, tau_candidate, camera, k=k, weights=weights, min_tau=min_tau, mass=mass_c,
+        floor=np.broadcast_to(np.asarray(at_least, dtype=np.float64), (n,))[idx],
+        blocked=blocked, arcs=arcs, cap=cap, cap_mode=cap_mode, scale_by_mass=scale_by_mass,
+        keep_edge=None if keep_edge is None else np.asarray(keep_edge, dtype=bool)[idx],
+    )  # fmt: skip
+    forces[idx] = directions * force_mag[:, None]
+    accel[idx] = forces[idx] / np.broadcast_to(mass_c, tau_candidate.shape)[:, None]
+    edge[idx] = chosen
+    return SteeringResult(forces, edge, accel)
+
+
+def impact_points(points, velocities, gravity, tau_c):
+    """(C,3) where each arc from ``points`` (C,3) is at its entry ``tau_c`` (C,) (its
+    start where that is inf)."""
+    lead = np.where(np.isfinite(tau_c), tau_c, 0.0)[:, None]
+    return points + velocities * lead + 0.5 * gravity * lead**2
+
+
+def steer_rows(
+    points, tau, camera, *, k, weights, min_tau, mass, floor, blocked, arcs, keep_edge, cap,
+    cap_mode, scale_by_mass,
+):  # fmt: skip
+    """``steering_forces`` for its candidates alone, with checked arguments (the control
+    step's hot path calls it directly: a frame handler's cost is its count of numpy calls).
+
+    ``points`` (C,3) where each edge is chosen from, ``tau`` (C,) s to the entry, ``mass``
+    a scalar or (C,), ``floor`` (C,) the least push, ``blocked`` (C,4) bool or None,
+    ``arcs`` the candidates' ``Arcs`` (the escape floor) or None, ``keep_edge`` (C,) bool
+    or None; ``weights`` checked by ``checked_edge_weights``; the rest as ``steering_forces``.
+    Returns (edge (C,) int8, direction (C,3) unit, force magnitude (C,)).
+    """
     right, up, _ = camera_axes(camera)
     x, y, depth = project_to_frame(points, camera)
-    chosen = nearest_edge(x, y, frame_aspect(camera), weights, blocked)
+    chosen = _nearest_open_edge(x, y, frame_aspect(camera), weights, blocked)
     behind = depth <= 0.0 if camera.type == "PERSP" else np.zeros(depth.shape, dtype=bool)
     if behind.any():
         local = world_to_camera_local(points[behind], camera)
         chosen[behind] = _edge_behind(local, weights, None if blocked is None else blocked[behind])
 
     edges = np.stack((right, -right, up, -up))  # (4,3) unit vectors
-    magnitude = k / np.maximum(tau_candidate, min_tau)  # acceleration or force, see below
-    mass_c = mass if np.ndim(mass) == 0 else mass[idx]
-    floor = np.broadcast_to(np.asarray(at_least, dtype=np.float64), (n,))[idx]
-    if clear_radius is not None:
-        if velocities is None or gravity is None:
-            raise CamDodgeError("clear_radius needs velocities (N,3) and gravity (3,)")
-        radius = np.broadcast_to(np.asarray(clear_radius, dtype=np.float64), (n,))[idx]
-        lens = np.asarray(camera.matrix_world, dtype=np.float64)[:3, 3]
-        arcs = _Arcs(
-            positions[idx] - lens, np.asarray(velocities, dtype=np.float64)[idx],
-            np.asarray(gravity, dtype=np.float64), radius, tau_candidate, min_tau,
-        )  # fmt: skip
-        limit = np.broadcast_to(cap_acceleration(cap, cap_mode, mass_c), (idx.size,))
+    magnitude = k / np.maximum(tau, min_tau)  # acceleration or force, see below
+    if arcs is not None:
+        limit = np.broadcast_to(cap_acceleration(cap, cap_mode, mass), tau.shape)
         need = arcs.needs_each(edges[chosen])
         # Too much for the cap through the nearest edge: the open edge that needs least.
         over = need > limit
         if keep_edge is not None:
-            over &= ~np.asarray(keep_edge, dtype=bool)[idx]
+            over &= ~keep_edge
         if over.any():
             rows = np.flatnonzero(over)
             needs = arcs.take(rows).needs(edges)  # (R,4)
@@ -354,12 +391,12 @@ def steering_forces(
             need[rows[some]] = needs[some, best[some]]
         floor = np.maximum(floor, need)
     directions = edges[chosen]  # (C,3)
-    magnitude = np.maximum(magnitude, floor if scale_by_mass else floor * mass_c)
+    magnitude = np.maximum(magnitude, floor if scale_by_mass else floor * mass)
     if scale_by_mass:
         accel_mag = magnitude
         if cap is not None and cap_mode == "ACCELERATION":
             accel_mag = np.minimum(accel_mag, cap)
-        force_mag = accel_mag * mass_c
+        force_mag = accel_mag * mass
         if cap is not None and cap_mode == "FORCE":
             force_mag = np.minimum(force_mag, cap)
     else:
@@ -367,9 +404,5 @@ def steering_forces(
         if cap is not None and cap_mode == "FORCE":
             force_mag = np.minimum(force_mag, cap)
         if cap is not None and cap_mode == "ACCELERATION":
-            force_mag = np.minimum(force_mag, cap * mass_c)
-    force_mag = np.broadcast_to(force_mag, tau_candidate.shape)
-    forces[idx] = directions * force_mag[:, None]
-    accel[idx] = forces[idx] / np.broadcast_to(mass_c, tau_candidate.shape)[:, None]
-    edge[idx] = chosen
-    return SteeringResult(forces, edge, accel)
+            force_mag = np.minimum(force_mag, cap * mass)
+    return chosen, directions, np.broadcast_to(force_mag, tau.shape)
