@@ -22,7 +22,7 @@ import numpy as np
 
 from . import cuts
 from .camera import camera_axes
-from .extent import REST_TOLERANCE_M, at_rest, lowest_depths
+from .extent import REST_TOLERANCE_M, at_rest, component_rows, lowest_depths
 from .ground import HeightField
 from .nearclip import (
     NearClipBox,
@@ -59,7 +59,7 @@ def extents(settings, linear):
     or matrices: the centre stands for the fragment)."""
     if settings.support is None or linear is None:
         return np.zeros(len(settings.radii))
-    return np.maximum(lowest_depths(linear, settings.support), 0.0)
+    return np.maximum(lowest_depths(linear, settings.support, rows=settings.support_rows), 0.0)
 
 
 def landed(positions, velocities, depths, ground_z):
@@ -118,6 +118,10 @@ class StepSettings:
     clip_margin: float = 0.1  # the prediction's margin around the near-clip box
     #: push candidates at least what clears the sphere along their push (core.steering)
     escape_floor: bool = True
+
+    def __post_init__(self):
+        # ``support`` by component, read every step (core.extent.component_rows)
+        self.support_rows = None if self.support is None else component_rows(self.support)
 
     @classmethod
     def from_options(cls, options, **shot):

@@ -7,9 +7,11 @@
   never turns, every push lies in its image plane).
 """
 
+from dataclasses import replace
+
 import numpy as np
 
-from .control import StepSettings, clip_candidates, end_velocities, extents, landed, sliding
+from .control import clip_candidates, end_velocities, extents, landed, sliding
 from .prospect import collision_prospect
 
 WORLD_AXES = ((1.0, 0.0, 0.0), (0.0, 1.0, 0.0), (0.0, 0.0, 1.0))
@@ -57,14 +59,12 @@ def danger_set(
 
 
 def _widened(settings, radius_factor, speed_factor):
-    return StepSettings(
-        **{
-            **settings.__dict__,
-            "safety_radius": radius_factor * settings.safety_radius,
-            "camera_speed": speed_factor * settings.camera_speed,
-            "clip_margin": radius_factor * settings.clip_margin,
-            "mode": "CONE" if settings.mode == "PATH" else settings.mode,
-        }
+    return replace(
+        settings,
+        safety_radius=radius_factor * settings.safety_radius,
+        camera_speed=speed_factor * settings.camera_speed,
+        clip_margin=radius_factor * settings.clip_margin,
+        mode="CONE" if settings.mode == "PATH" else settings.mode,
     )
 
 
