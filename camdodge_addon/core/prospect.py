@@ -234,19 +234,58 @@ def collision_prospect(
     entry time (0 for a fragment already inside, +inf for non-candidates).
     Raises CamDodgeError (a ValueError) for NaN/inf input, bad shapes, or an unknown mode.
     """
-    if mode not in MODES:
-        raise CamDodgeError(f"mode must be one of {', '.join(MODES)}, got {mode!r}")
     positions = _finite_array("positions", positions, (3,))
     n = positions.shape[0]
-    velocities = _finite_array("velocities", velocities, (3,), n=n)
+    return checked_prospect(
+        positions,
+        _finite_array("velocities", velocities, (3,), n=n),
+        camera_position,
+        camera_speed=camera_speed,
+        gravity=gravity,
+        ground_z=ground_z,
+        safety_radius=safety_radius,
+        fragment_radius=_per_fragment("fragment_radius", fragment_radius, n, minimum=0.0),
+        fragment_extent=_per_fragment("fragment_extent", fragment_extent, n),
+        mode=mode,
+        horizon=horizon,
+        camera_path=camera_path,
+        path_margin_rate=path_margin_rate,
+        window=window,
+        slide_deceleration=slide_deceleration,
+    )
+
+
+def checked_prospect(
+    positions,
+    velocities,
+    camera_position,
+    *,
+    camera_speed,
+    gravity,
+    ground_z,
+    safety_radius,
+    fragment_radius,
+    fragment_extent,
+    mode="SPHERE",
+    horizon=None,
+    camera_path=None,
+    path_margin_rate=None,
+    window=None,
+    slide_deceleration=None,
+):
+    """``collision_prospect`` for per-fragment arguments already checked: ``positions`` and
+    ``velocities`` finite float64 (N,3), ``fragment_radius`` (>= 0) and ``fragment_extent``
+    floats or finite float64 (N,). ``ProspectTracker.update`` checks them once a control
+    step (a frame handler's cost is its count of numpy calls); the rest is checked here."""
+    if mode not in MODES:
+        raise CamDodgeError(f"mode must be one of {', '.join(MODES)}, got {mode!r}")
+    n = positions.shape[0]
     camera_position = _check_vec3("camera_position", camera_position)
     gravity = _check_vec3("gravity", gravity)
     field = ground_z if isinstance(ground_z, HeightField) else None
     if field is None:
         ground_z = _finite_scalar("ground_z", ground_z)
     safety_radius = _finite_scalar("safety_radius", safety_radius, minimum=0.0)
-    fragment_radius = _per_fragment("fragment_radius", fragment_radius, n, minimum=0.0)
-    fragment_extent = _per_fragment("fragment_extent", fragment_extent, n)
     if mode != "PATH":
         camera_speed = _finite_scalar("camera_speed", camera_speed, minimum=0.0)
     if horizon is not None:

@@ -4,7 +4,7 @@ over ``core.prospect``'s prediction. Only numpy is imported."""
 import numpy as np
 
 from ..errors import CamDodgeError
-from .prospect import _finite_array, _per_fragment, _slide_decelerations, collision_prospect
+from .prospect import _finite_array, _per_fragment, _slide_decelerations, checked_prospect
 
 
 def touching_ground(positions, *, ground_z, fragment_radius=0.0, tolerance=1e-3):
@@ -101,7 +101,7 @@ class ProspectTracker:
         sub_tau = np.full(idx.size, np.inf)
         sub_window = np.full(idx.size, -1)
         for number, view in enumerate(views):
-            _, tau = collision_prospect(
+            _, tau = checked_prospect(
                 positions[idx], velocities[idx], fragment_radius=radius,
                 fragment_extent=extent, slide_deceleration=slide, **{**prospect_kwargs, **view},
             )  # fmt: skip
