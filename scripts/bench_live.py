@@ -6,9 +6,10 @@
 The paper's shot fractured as a GRID of n^3 boxes (16: 4,096 fragments) and exploded; each
 run is a new Python process that starts live mode, steps the first ``--frames`` frames and
 reports the median Python milliseconds of its controller per stepped frame (the figure of
-``bench_pipeline.py``'s live stage). One process says little on a shared machine: the same
-code measured 3.9 to 7.5 ms at 4,096 in one morning's processes, the CPU time equal to the
-wall time in each.
+``bench_pipeline.py``'s live stage) and of each of its parts: reading the fragments,
+predicting, steering, keying the motors and the rest. One process says little on a shared
+machine: the same code measured 3.9 to 7.5 ms at 4,096 in one morning's processes, the CPU
+time equal to the wall time in each.
 
 Allocators: Blender's own Linux builds link jemalloc (CMake's ``WITH_MEM_JEMALLOC``, on by
 default there); the bpy module is built without it (``bpy_module.cmake``: jemalloc does not
@@ -89,11 +90,20 @@ def _run(grid, frames, allocator, library):
     return run
 
 
+def _median(values):
+    values = sorted(values)
+    return values[len(values) // 2]
+
+
 def _summary(runs):
     figures = sorted(r["controller_ms"] for r in runs)
     return {
         "controller_ms_per_run": [r["controller_ms"] for r in runs],
         "median_of_runs_ms": figures[len(figures) // 2],
+        # each section's median frame, the median of the runs (bench_pipeline.LIVE_SECTIONS)
+        "sections_ms": {
+            name: _median(r["sections_ms"][name] for r in runs) for name in runs[0]["sections_ms"]
+        },
         "runs_at_most_5_ms": sum(f <= 5.0 for f in figures),
         "runs": runs,
     }
@@ -138,6 +148,8 @@ def main(argv=None):
             f"median {summary['median_of_runs_ms']:.2f} ms, {summary['runs_at_most_5_ms']} of "
             f"{len(figures)} runs at most 5 ms"
         )
+        parts = ", ".join(f"{k} {v:.2f}" for k, v in summary["sections_ms"].items())
+        print(f"  median frame by section (ms): {parts}")
     print(f"-> {out}")
     return 0
 

@@ -32,7 +32,18 @@ import paper_cube
 
 import camdodge_addon
 from camdodge_addon import api
+from camdodge_addon.blender.motors import MotorBank
+from camdodge_addon.blender.shot import StateReader
+from camdodge_addon.core.control import ControlStep
 from camdodge_addon.stages import controller as controller_module
+
+# Live mode's frame handler in parts: (name, class, method) each timed per frame.
+LIVE_SECTIONS = (
+    ("read", StateReader, "state"),
+    ("predict", ControlStep, "candidates"),
+    ("push", ControlStep, "push"),
+    ("keys", MotorBank, "write"),
+)
 
 
 def _status_kib(field):
@@ -60,15 +71,32 @@ def _measure(name, stages, fn):
 
 def _live_mode(scene, frames):
     """Live mode over ``frames`` frames: {median Python ms of its controller per stepped
-    frame, seconds to start it (its motors made), to stop it (removed), per frame stepped}."""
-    spent = []
+    frame, the median ms of each of its LIVE_SECTIONS and of the rest (over the frames that
+    steered), seconds to start it (its motors made), to stop it (removed), per frame
+    stepped}."""
+    spent, parts = [], []
     original = controller_module.Controller.on_frame_change_pre
 
     def timed(self, scene_):
+        parts.append({})
         began = time.perf_counter()
         original(self, scene_)
         spent.append(time.perf_counter() - began)
 
+    def section(name, method):
+        def run(*args, **kwargs):
+            began = time.perf_counter()
+            try:
+                return method(*args, **kwargs)
+            finally:
+                if parts:
+                    parts[-1][name] = parts[-1].get(name, 0.0) + time.perf_counter() - began
+
+        return run
+
+    originals = [(owner, attr, getattr(owner, attr)) for _, owner, attr in LIVE_SECTIONS]
+    for (name, owner, attr), (_, _, method) in zip(LIVE_SECTIONS, originals, strict=True):
+        setattr(owner, attr, section(name, method))
     controller_module.Controller.on_frame_change_pre = timed
     began = time.perf_counter()
     try:
@@ -81,10 +109,21 @@ def _live_mode(scene, frames):
         stepped = time.perf_counter()
     finally:
         controller_module.Controller.on_frame_change_pre = original
+        for owner, attr, method in originals:
+            setattr(owner, attr, method)
         api.stop_live(scene)
+    steered = [(total, part) for total, part in zip(spent, parts, strict=True) if "push" in part]
+    sections = {}
+    for name in [name for name, _, _ in LIVE_SECTIONS] + ["rest"]:
+        values = sorted(
+            1000 * (total - sum(part.values()) if name == "rest" else part.get(name, 0.0))
+            for total, part in steered
+        )
+        sections[name] = values[len(values) // 2] if values else 0.0
     spent.sort()
     return {
         "controller_ms": 1000 * spent[len(spent) // 2] if spent else 0.0,
+        "sections_ms": sections,
         "start_seconds": started - began,
         "stop_seconds": time.perf_counter() - stepped,
         "seconds_per_frame": (stepped - started) / (last - cache.frame_start + 1),
