@@ -51,6 +51,9 @@ class Controller:
         self.kinematic_end = int(ends.min()) if len(ends) else self.frame_start + 1
         row_of = {f.name: i for i, f in enumerate(bank.fragments)}
         self.bank_rows = np.array([row_of.get(o.name, -1) for o in shot.fragments], dtype=int)
+        self.actuated = self.bank_rows >= 0
+        # Live mode's usual case: the bank holds the fragments, in order (no gather a frame)
+        self.bank_in_order = np.array_equal(self.bank_rows, np.arange(len(bank.fragments)))
         # Live mode: the rigid body world's size, for the edit handler to notice a steered
         # fragment deleted by hand (ui/handlers.py)
         world = scene.rigidbody_world.collection
@@ -100,15 +103,13 @@ class Controller:
             return  # a jump: Bullet does not simulate it, so neither do we
         positions, linear = self.reader.state()  # the state of frame - 1
         dynamic = (frame - 1 > self.kinematic_ends)[:, None]  # the last step was a free one
-        pushes = self.pushes.get(frame - 1, 0.0)
+        gravity, pushes = self.gravity, self.pushes.get(frame - 1, 0.0)
+        if not dynamic.all():  # still animated: no gravity, no push over that step
+            gravity, pushes = np.where(dynamic, gravity, 0.0), np.where(dynamic, pushes, 0.0)
         velocities = control.end_velocities(
-            self.last_positions,
-            positions,
-            self.fps,
-            gravity=np.where(dynamic, self.gravity, 0.0),
-            substeps=self.substeps,
-            pushes=np.where(dynamic, pushes, 0.0),
-        )
+            self.last_positions, positions, self.fps, gravity=gravity, substeps=self.substeps,
+            pushes=pushes,
+        )  # fmt: skip
         self.last_frame, self.last_positions, self.last_linear = frame, positions, linear
         if frame - 1 < self.kinematic_end:
             return
@@ -151,12 +152,15 @@ class Controller:
             )  # fmt: skip
             self.candidates_per_frame[frame - 1] = int(candidate.sum())
             accel = self.step.push(positions, velocities, candidate, tau_c, camera)
-        actuated = self.bank_rows >= 0
+        actuated = self.actuated
         accel[~actuated] = 0.0
         self.unactuated |= candidate & ~actuated
         self.floor_dv += float(np.linalg.norm(accel[self.step.floored], axis=1).sum()) * self.dt
-        bank_forces = np.zeros((len(self.bank.fragments), 3))
-        bank_forces[self.bank_rows[actuated]] = accel[actuated] * self.masses[actuated, None]
+        if self.bank_in_order:
+            bank_forces = accel * self.masses[:, None]
+        else:
+            bank_forces = np.zeros((len(self.bank.fragments), 3))
+            bank_forces[self.bank_rows[actuated]] = accel[actuated] * self.masses[actuated, None]
         self.bank.write(frame, bank_forces)
         self.pushes[frame] = accel
         return accel
