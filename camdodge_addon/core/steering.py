@@ -40,6 +40,7 @@ class SteeringResult:
 
 
 def checked_edge_weights(edge_weights):
+    """(4,) float64 (right, left, top, bottom) weights: finite, >= 0, at least one above 0."""
     weights = np.asarray(edge_weights, dtype=np.float64)
     if weights.shape != (4,) or not np.isfinite(weights).all() or (weights < 0).any():
         raise CamDodgeError(
