@@ -375,3 +375,43 @@ def test_a_capped_push_too_weak_through_the_nearest_edge_leaves_by_another():
     free = steering_forces(positions, [True], tau, cam, cap=None, **common)
     assert free.edge[0] == EDGE_TOP
     assert _min_distance(positions[0], velocities[0], gravity, free.accel[0], times) > 0.4 - 1e-4
+
+
+def test_a_push_near_its_cap_carries_the_chain_in_contact_ahead_of_it():
+    """A cube pushed up into the cube on top of it gains half its push alone (artists'
+    shots): the neighbours in contact ahead of a push above half its cap, moving with it,
+    get the same push, and the chain ahead of them; beside, behind, moving apart or under a
+    gentler push nothing is carried, and a neighbour with its own push keeps it."""
+    from camdodge_addon.core import control
+
+    side = 0.135  # cubes of 13.5 cm: bounding radius 0.117 m, face neighbours 0.135 m apart
+    positions = np.array([
+        [0.0, 0.0, 0.0],  # 0: pushed up at 47 m/s^2 (cap 60)
+        [0.0, 0.0, side],  # 1: on top of it: carried
+        [0.0, 0.0, 2 * side],  # 2: on top of 1: carried (the chain)
+        [side, 0.0, 0.0],  # 3: beside 0: not ahead
+        [0.0, 0.0, -side],  # 4: under 0: behind
+        [0.0, 0.0, 3 * side],  # 5: on top of 2 but flying off at 2 m/s
+        [2.0, 0.0, 0.0],  # 6: pushed itself, sideways
+        [2.0, 0.0, side],  # 7: on 6, across its push: not ahead of it
+    ])  # fmt: skip
+    velocities = np.zeros((8, 3))
+    velocities[:, 1] = -8.0  # all flying at the lens together
+    velocities[5, 2] = 2.0
+    settings = control.StepSettings(
+        k=3.0, safety_radius=0.35, camera_speed=0.0, gravity=np.array([0.0, 0.0, -9.81]),
+        ground_z=-10.0, radii=np.full(8, side * 3**0.5 / 2), masses=np.ones(8), dt=1 / 24,
+    )  # fmt: skip
+    push = np.zeros((8, 3))
+    push[0] = [0.0, 0.0, 47.0]
+    push[6] = [40.0, 0.0, 0.0]
+    carried = control.carry_contacts(settings, positions, velocities, push.copy())
+    expected = push.copy()
+    expected[1] = expected[2] = push[0]
+    np.testing.assert_array_equal(carried, expected)
+    # Half the cap and below: a neighbour sharing the push leaves room to make it up.
+    gentle = np.zeros((8, 3))
+    gentle[0] = [0.0, 0.0, 29.0]
+    np.testing.assert_array_equal(
+        control.carry_contacts(settings, positions, velocities, gentle.copy()), gentle
+    )

@@ -9,7 +9,8 @@ and the replay of a baked shot's candidates all call these, so they see the same
 - ``ControlStep``: per step, which fragments have come to rest (``core.extent``), which
   are collision candidates (``core.prospect``; the near-clip box of ``core.nearclip`` too,
   where it reaches past the protected sphere) and the push each candidate gets
-  (``core.steering``).
+  (``core.steering``), given too to what is in contact ahead of a push near its cap
+  (``carry_contacts``).
 
 A fragment's lowest point is its real extent below its centre in its current orientation
 (``core.extent.lowest_depths`` from its world matrix and support points); without support
@@ -32,6 +33,7 @@ from .nearclip import (
     near_clip_box,
 )
 from .prospect import ground_time
+from .shortfall import cap_acceleration
 from .steering import Arcs, checked_edge_weights, ground_blocked, impact_points, steer_rows
 from .tracker import ProspectTracker
 
@@ -40,6 +42,12 @@ GROUND_TOLERANCE_M = REST_TOLERANCE_M
 # A near-clip box candidate is pushed at least this many times the sideways acceleration
 # that would just clear the box (k / tau_c alone comes too late for a frame-wide slab).
 CLIP_ESCAPE_FACTOR = 2.0
+# A push above this share of its cap leaves no room for a neighbour in contact ahead that
+# takes part of it: that neighbour (and the chain ahead of it) gets the same push.
+CARRY_SHARE_OF_CAP = 0.5
+CARRY_AHEAD_COS = 0.8  # ahead: within about 37 degrees of the push
+CARRY_TOGETHER_MPS = 1.0  # moving with it
+CARRY_DEPTH = 4
 UNKNOWN = object()  # an argument not given (None has a meaning of its own)
 
 
@@ -345,12 +353,55 @@ class ControlStep:
                 scale_by_mass=s.scale_by_mass,
             )  # fmt: skip
             forces[idx] += directions * force[:, None]
-        return forces / masses[:, None]
+        return carry_contacts(s, positions, velocities, forces / masses[:, None])
 
     def _clip_box(self, camera):
         """The near-clip box of ``camera`` as this step's candidates found it (or anew)."""
         tested, box = self.clip_boxes
         return box if camera is tested else self.settings.clip_box(camera)
+
+
+def carry_contacts(settings, positions, velocities, accel):
+    """``accel`` (N,3) with the neighbours in contact ahead of a push above
+    CARRY_SHARE_OF_CAP of its cap pushed the same, and the chain ahead of them: a cube pushed
+    into the one above it lifts both and gains half its push alone, which a push near its
+    cap cannot make up (artists' shots thrown from under 2 m). A neighbour is in contact
+    when the two bounding spheres overlap, ahead within CARRY_AHEAD_COS of the push, moving
+    with it (CARRY_TOGETHER_MPS), and not pushed itself. ``velocities`` None: as it is."""
+    if velocities is None or settings.cap is None:
+        return accel
+    magnitude = np.linalg.norm(accel, axis=1)
+    limit = cap_acceleration(settings.cap, settings.cap_mode, settings.masses)
+    front = np.flatnonzero(magnitude > CARRY_SHARE_OF_CAP * limit)
+    radii = np.broadcast_to(np.asarray(settings.radii, dtype=float), magnitude.shape)
+    for _ in range(CARRY_DEPTH):
+        pairs = [
+            _contacts_ahead(positions, velocities, accel, magnitude, radii, front[i : i + 128])
+            for i in range(0, front.size, 128)  # (128,N,3) at most: 12 MB at 4,096
+        ]
+        if not pairs:
+            break
+        pusher = np.concatenate([p for p, _ in pairs])
+        neighbour = np.concatenate([n for _, n in pairs])
+        if not neighbour.size:
+            break
+        accel[neighbour] = accel[pusher]
+        magnitude[neighbour] = magnitude[pusher]
+        front = np.unique(neighbour)
+    return accel
+
+
+def _contacts_ahead(positions, velocities, accel, magnitude, radii, front):
+    """(pusher, neighbour) index pairs of ``carry_contacts``'s rule for the pushes ``front``."""
+    offsets = positions[None, :, :] - positions[front, None, :]  # (T,N,3)
+    distance = np.linalg.norm(offsets, axis=2)
+    heading = accel[front] / magnitude[front, None]
+    ahead = np.einsum("tnk,tk->tn", offsets, heading) > CARRY_AHEAD_COS * distance
+    near = distance < radii[front, None] + radii[None, :]
+    apart = np.linalg.norm(velocities[None] - velocities[front, None], axis=2)
+    carried = near & ahead & (apart < CARRY_TOGETHER_MPS) & (magnitude[None, :] == 0)
+    rows, neighbour = np.nonzero(carried)
+    return front[rows], neighbour
 
 
 def room_below(settings, camera, box=UNKNOWN):
