@@ -13,11 +13,13 @@ import pytest
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "scripts"))
 
-# Each launch (Explode, a hand-off, a field) on each ground (floor, wall, platform, steps).
-SHOTS = 12
+# Each launch (Explode, a hand-off, a field) on each ground (floor, wall, platform, steps);
+# 13 and 16: debris thrown from under 2 m, cubes pushed into the cubes on top of them
+# (core.control.carry_contacts: each had a steerable hit before).
+SEEDS = (*range(12), 13, 16)
 
 
-@pytest.mark.parametrize("seed", range(SHOTS))
+@pytest.mark.parametrize("seed", SEEDS)
 def test_an_artists_shot_is_dodged_with_the_defaults(scene, seed):
     import artist_shots
 

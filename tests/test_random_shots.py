@@ -12,10 +12,11 @@ import pytest
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "scripts"))
 
-SHOTS = 5
-# Where CamDodge loses among these shots (scripts/bench_random_shots.py over 20: 1 hit by a
-# steerable fragment, seed 8, one riding in contact with a neighbour that takes half of
-# its push). Strict: the day one passes, this list must shrink.
+# The first five, and seed 8: a fragment riding in contact with a neighbour that took half
+# of its push hit before core.control.carry_contacts (scripts/bench_random_shots.py over 20:
+# no steerable hit now).
+SEEDS = (*range(5), 8)
+# Where CamDodge loses among these shots. Strict: the day one passes, this list must shrink.
 KNOWN_FAILURES = {}
 
 
@@ -25,7 +26,7 @@ KNOWN_FAILURES = {}
         pytest.param(s, marks=pytest.mark.xfail(strict=True, reason=KNOWN_FAILURES[s]))
         if s in KNOWN_FAILURES
         else s
-        for s in range(SHOTS)
+        for s in SEEDS
     ],
 )
 def test_random_shot_dodges_every_steerable_fragment(scene, seed):
