@@ -415,3 +415,20 @@ def test_a_push_near_its_cap_carries_the_chain_in_contact_ahead_of_it():
     np.testing.assert_array_equal(
         control.carry_contacts(settings, positions, velocities, gentle.copy()), gentle
     )
+
+
+def test_a_carried_neighbour_keeps_to_its_own_force_cap():
+    """With the cap on the force, a neighbour four times as heavy is carried at the
+    acceleration its own cap allows, not at the lighter pusher's."""
+    from camdodge_addon.core import control
+
+    positions = np.array([[0.0, 0.0, 0.0], [0.0, 0.0, 0.135]])
+    velocities = np.tile([0.0, -8.0, 0.0], (2, 1))
+    settings = control.StepSettings(
+        k=3.0, safety_radius=0.35, camera_speed=0.0, gravity=np.array([0.0, 0.0, -9.81]),
+        ground_z=-10.0, radii=np.full(2, 0.117), masses=np.array([1.0, 4.0]), dt=1 / 24,
+        cap=60.0, cap_mode="FORCE",
+    )  # fmt: skip
+    push = np.array([[0.0, 0.0, 47.0], [0.0, 0.0, 0.0]])
+    carried = control.carry_contacts(settings, positions, velocities, push.copy())
+    np.testing.assert_allclose(carried, [[0.0, 0.0, 47.0], [0.0, 0.0, 15.0]])

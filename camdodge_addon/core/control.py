@@ -371,7 +371,9 @@ def carry_contacts(settings, positions, velocities, accel):
     if velocities is None or settings.cap is None:
         return accel
     magnitude = np.linalg.norm(accel, axis=1)
-    limit = cap_acceleration(settings.cap, settings.cap_mode, settings.masses)
+    limit = np.broadcast_to(
+        cap_acceleration(settings.cap, settings.cap_mode, settings.masses), magnitude.shape
+    )
     front = np.flatnonzero(magnitude > CARRY_SHARE_OF_CAP * limit)
     radii = np.broadcast_to(np.asarray(settings.radii, dtype=float), magnitude.shape)
     for _ in range(CARRY_DEPTH):
@@ -385,8 +387,10 @@ def carry_contacts(settings, positions, velocities, accel):
         neighbour = np.concatenate([n for _, n in pairs])
         if not neighbour.size:
             break
-        accel[neighbour] = accel[pusher]
-        magnitude[neighbour] = magnitude[pusher]
+        # the same acceleration, within the neighbour's own cap (FORCE caps differ by mass)
+        share = np.minimum(1.0, limit[neighbour] / magnitude[pusher])
+        accel[neighbour] = accel[pusher] * share[:, None]
+        magnitude[neighbour] = magnitude[pusher] * share
         front = np.unique(neighbour)
     return accel
 
