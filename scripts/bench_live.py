@@ -96,10 +96,10 @@ def _median(values):
 
 
 def _summary(runs):
-    figures = sorted(r["controller_ms"] for r in runs)
+    figures = [r["controller_ms"] for r in runs]
     return {
-        "controller_ms_per_run": [r["controller_ms"] for r in runs],
-        "median_of_runs_ms": figures[len(figures) // 2],
+        "controller_ms_per_run": figures,
+        "median_of_runs_ms": _median(figures),
         # each section's median frame, the median of the runs (bench_pipeline.LIVE_SECTIONS)
         "sections_ms": {
             name: _median(r["sections_ms"][name] for r in runs) for name in runs[0]["sections_ms"]

@@ -80,8 +80,10 @@ def _live_mode(scene, frames):
     def timed(self, scene_):
         parts.append({})
         began = time.perf_counter()
-        original(self, scene_)
-        spent.append(time.perf_counter() - began)
+        try:
+            original(self, scene_)
+        finally:  # one entry per frame in both lists, a frame that raised too
+            spent.append(time.perf_counter() - began)
 
     def section(name, method):
         def run(*args, **kwargs):
