@@ -1,7 +1,7 @@
 """Live mode's controller, per frame, over several fresh processes, under each allocator.
 
     .venv/bin/python scripts/bench_live.py [--grid 16] [--runs 5] [--frames 24]
-                                           [--allocator both|glibc|jemalloc]
+                                           [--allocator both|glibc|jemalloc] [--out F]
 
 The paper's shot fractured as a GRID of n^3 boxes (16: 4,096 fragments) and exploded; each
 run is a new Python process that starts live mode, steps the first ``--frames`` frames and
@@ -20,7 +20,8 @@ no context switch, no garbage collection; malloc sorting the chunks the step fre
 jemalloc does not do. ``both`` (the default) alternates the two, one process each in turn,
 jemalloc through ``LD_PRELOAD`` where the system has it (Debian: ``apt-get install
 libjemalloc2``; without it only glibc is measured). Writes out/bench/live_<fragments>.json
-with every run. Not part of the test suite.
+(or ``--out``) with every run. Not part of the test suite (tests/test_benchmarks.py runs it
+at 8 fragments).
 """
 
 import argparse
@@ -115,6 +116,7 @@ def main(argv=None):
     parser.add_argument("--runs", type=int, default=5, help="fresh processes per allocator")
     parser.add_argument("--frames", type=int, default=24)
     parser.add_argument("--allocator", choices=("both", "glibc", "jemalloc"), default="both")
+    parser.add_argument("--out", help="default: out/bench/live_<fragments>.json")
     parser.add_argument("--one", action="store_true", help=argparse.SUPPRESS)
     args = parser.parse_args(argv)
     if args.one:
@@ -137,7 +139,7 @@ def main(argv=None):
     fragments = next(iter(runs.values()))[0]["fragments"]
     report = {"fragments": fragments, "frames": args.frames,
               **{name: _summary(r) for name, r in runs.items()}}  # fmt: skip
-    out = ROOT / "out" / "bench" / f"live_{fragments}.json"
+    out = Path(args.out) if args.out else ROOT / "out" / "bench" / f"live_{fragments}.json"
     out.parent.mkdir(parents=True, exist_ok=True)
     out.write_text(json.dumps(report, indent=2))
     for name in allocators:

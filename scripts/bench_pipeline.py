@@ -13,8 +13,8 @@ memory above the stage's start (the kernel's VmHWM, reset before each stage thro
 /proc/self/clear_refs: tracemalloc cannot see Blender's C allocations). ``--repeat N``
 runs N rounds of a plain bake and each dodge; a dodge's ratio is the median over the rounds
 of its time against the plain bake of its own round (a shared machine drifts by 10-30% over
-minutes), and the stages' seconds are the fastest runs. Writes out/bench/pipeline.json.
-Not part of the test suite.
+minutes), and the stages' seconds are the fastest runs. Writes out/bench/pipeline.json
+(or ``--out``). Not part of the test suite (tests/test_benchmarks.py runs it at 8 fragments).
 """
 
 import argparse
@@ -247,6 +247,7 @@ def main(argv=None):
     for grid in args.sizes:
         report = run(grid, args.frames, args.repeat)
         runs.append(report)
+        out.write_text(json.dumps({"blender": bpy.app.version_string, "runs": runs}, indent=2))
         print(f"\n{report['fragments']} fragments x {report['frames']} frames")
         for name, stage in report["stages"].items():
             print(
@@ -255,9 +256,13 @@ def main(argv=None):
         keys = [k for k in report if k.endswith(("_vs_plain_bake", "_ms_per_frame"))]
         print("  " + ", ".join(f"{k} = {report[k]:.2f}" for k in keys))
         print(f"  hits {report['hits']}, clip {report['clip']}, reruns {report['reruns']}")
-        print("  live mode: " + ", ".join(f"{k} {v:.3g}" for k, v in report["live"].items()))
+        live = report["live"]
+        print(
+            f"  live mode: {live['controller_ms']:.2f} ms a frame ("
+            + ", ".join(f"{k} {v:.2f}" for k, v in live["sections_ms"].items())
+            + f"), start {live['start_seconds']:.2f} s, stop {live['stop_seconds']:.2f} s"
+        )
         sys.stdout.flush()
-        out.write_text(json.dumps({"blender": bpy.app.version_string, "runs": runs}, indent=2))
     print(f"\nwrote {out}")
 
 

@@ -1,0 +1,57 @@
+"""The speed benchmarks (scripts/bench_pipeline.py, scripts/bench_live.py) run end to end.
+
+Their figures are the README's Speed section; they run for minutes at full size and are
+not timed here. Each runs once on the paper's shot at 8 fragments in a subprocess, so a
+change that breaks a benchmark (its report, its printing) fails here, not after a
+20-minute run.
+"""
+
+import json
+import math
+import subprocess
+import sys
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parent.parent
+LIVE_PARTS = {"read", "predict", "push", "keys", "rest"}
+
+
+def run_script(name, *args):
+    done = subprocess.run(
+        [sys.executable, str(ROOT / "scripts" / name), *map(str, args)],
+        capture_output=True, text=True, cwd=ROOT, timeout=300,
+    )  # fmt: skip
+    assert done.returncode == 0, done.stderr[-3000:]
+    return done
+
+
+def test_bench_pipeline_reports_every_stage_against_its_plain_bake(tmp_path):
+    out = tmp_path / "pipeline.json"
+    done = run_script("bench_pipeline.py", "--sizes", 2, "--frames", 12, "--repeat", 1,
+                      "--out", out)  # fmt: skip
+    (report,) = json.loads(out.read_text())["runs"]
+    assert (report["fragments"], report["frames"]) == (8, 12)
+    for name in ("plain_bake", "dodge", "dodge_verified", "dodge_unbaked", "evaluate"):
+        assert report["stages"][name]["seconds"] > 0.0, name
+    for name in ("dodge", "dodge_verified", "dodge_unbaked"):
+        (ratio,) = report["ratios_per_round"][name]
+        assert report[f"{name}_vs_plain_bake"] == ratio
+        assert math.isfinite(ratio) and ratio > 0.0
+    # The verified dodge re-simulated its own pass exactly (a true bake, not a playback).
+    assert report["rebake_max_deviation_m"] == 0.0
+    assert len(report["hits"]) == len(report["clip"]) == 3
+    assert set(report["live"]["sections_ms"]) == LIVE_PARTS
+    assert "live mode:" in done.stdout and "ms a frame" in done.stdout
+
+
+def test_bench_live_reports_each_run_and_its_sections(tmp_path):
+    out = tmp_path / "live.json"
+    done = run_script("bench_live.py", "--grid", 2, "--runs", 1, "--frames", 6,
+                      "--allocator", "glibc", "--out", out)  # fmt: skip
+    report = json.loads(out.read_text())
+    assert report["fragments"] == 8
+    summary = report["glibc"]
+    (figure,) = summary["controller_ms_per_run"]
+    assert figure > 0.0 and summary["median_of_runs_ms"] == figure
+    assert set(summary["sections_ms"]) == LIVE_PARTS
+    assert "8 fragments, glibc" in done.stdout
