@@ -11,10 +11,11 @@ takes the danger set from the launch state: no plain bake first), and live mode'
 controller. Per stage: wall time, peak resident
 memory above the stage's start (the kernel's VmHWM, reset before each stage through
 /proc/self/clear_refs: tracemalloc cannot see Blender's C allocations). ``--repeat N``
-runs N rounds of a plain bake and each dodge; a dodge's ratio is the median over the rounds
-of its time against the plain bake of its own round (a shared machine drifts by 10-30% over
-minutes), and the stages' seconds are the fastest runs. Writes out/bench/pipeline.json
-(or ``--out``). Not part of the test suite (tests/test_benchmarks.py runs it at 8 fragments).
+runs N rounds of each dodge, each after a plain bake of its own; a dodge's ratio is the
+median over the rounds of its time against the plain bake just before it (a shared machine
+drifts by 10-30% over minutes), and the stages' seconds are the fastest runs. Writes
+out/bench/pipeline.json (or ``--out``). Not part of the test suite (tests/test_benchmarks.py
+runs it at 8 fragments).
 """
 
 import argparse
@@ -141,40 +142,33 @@ def _keep_fastest(stages, name, run):
 
 
 def _rounds(scene, dodge, repeat, stages):
-    """``repeat`` rounds of a plain bake and then each dodge, every dodge timed against the
-    plain bake of its own round: this machine drifts by 10-30% over minutes, so a ratio of
-    two fastest runs taken minutes apart measures the drift as much as the dodge.
+    """``repeat`` rounds of each dodge, every dodge timed against a plain bake made just
+    before it: this machine drifts by 10-30% over minutes, so a ratio of two runs taken
+    minutes apart (or of two fastest runs) measures the drift as much as the dodge.
 
     Returns ({dodge name: [ratio per round]}, {dodge name: DodgeResult of the last round})."""
     ratios = {"dodge": [], "dodge_verified": [], "dodge_unbaked": []}
     results = {}
-
-    def clear():
-        api.clear_dodge(scene, progress=False)  # re-bakes the plain shot (untimed)
-
-    def unbaked():
-        api.clear_dodge(scene, bake=False, progress=False)
-        api.free_bake(scene)
-
     dodges = (
         ("dodge", None, {}),  # the button after a bake: its defaults
-        ("dodge_verified", clear, {"verify": True}),
-        ("dodge_unbaked", unbaked, {}),  # the button on an unbaked shot
+        ("dodge_verified", None, {"verify": True}),
+        # the button on an unbaked shot (its plain bake is the reference, then freed)
+        ("dodge_unbaked", lambda: api.free_bake(scene), {}),
     )
     for _ in range(repeat):
-        api.clear_dodge(scene, bake=False, progress=False)
-        this_round = {}
-        _measure("plain_bake", this_round, lambda: api.bake(scene, progress=False))
-        for name, before, extra in dodges:
-            if before is not None:
-                before()
+        for name, after_plain, extra in dodges:
+            this_pair = {}
+            api.clear_dodge(scene, bake=False, progress=False)
+            _measure("plain_bake", this_pair, lambda: api.bake(scene, progress=False))
+            if after_plain is not None:
+                after_plain()
             results[name] = _measure(
-                name, this_round, lambda extra=extra: api.dodge(scene, progress=False, **dodge,
-                                                                **extra),
+                name, this_pair, lambda extra=extra: api.dodge(scene, progress=False, **dodge,
+                                                               **extra),
             )  # fmt: skip
-            ratios[name].append(this_round[name]["seconds"] / this_round["plain_bake"]["seconds"])
-        for name, run in this_round.items():
-            _keep_fastest(stages, name, run)
+            ratios[name].append(this_pair[name]["seconds"] / this_pair["plain_bake"]["seconds"])
+            for stage, run in this_pair.items():
+                _keep_fastest(stages, stage, run)
     return ratios, results
 
 
