@@ -37,7 +37,8 @@ def test_bench_pipeline_reports_every_stage_against_its_plain_bake(tmp_path):
         (ratio,) = report["ratios_per_round"][name]
         assert report[f"{name}_vs_plain_bake"] == ratio
         assert math.isfinite(ratio) and ratio > 0.0
-    # The verified dodge re-simulated its own pass exactly (a true bake, not a playback).
+    # The verify's re-simulation gave its pass to the bit (world.bake, which every bake here
+    # goes through, raises when a bake only plays the cache back).
     assert report["rebake_max_deviation_m"] == 0.0
     assert len(report["hits"]) == len(report["clip"]) == 3
     assert set(report["live"]["sections_ms"]) == LIVE_PARTS
