@@ -91,19 +91,21 @@ def _run(grid, frames, allocator, library):
     return run
 
 
-def _median(values):
+def median(values):
+    """The middle value (the upper of the two middle ones for an even count), 0.0 for none:
+    the figure of a run of frames, and of runs, in both live benchmarks."""
     values = sorted(values)
-    return values[len(values) // 2]
+    return values[len(values) // 2] if values else 0.0
 
 
 def _summary(runs):
     figures = [r["controller_ms"] for r in runs]
     return {
         "controller_ms_per_run": figures,
-        "median_of_runs_ms": _median(figures),
+        "median_of_runs_ms": median(figures),
         # each section's median frame, the median of the runs (bench_pipeline.LIVE_SECTIONS)
         "sections_ms": {
-            name: _median(r["sections_ms"][name] for r in runs) for name in runs[0]["sections_ms"]
+            name: median(r["sections_ms"][name] for r in runs) for name in runs[0]["sections_ms"]
         },
         "runs_at_most_5_ms": sum(f <= 5.0 for f in figures),
         "runs": runs,

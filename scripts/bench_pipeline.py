@@ -30,6 +30,7 @@ sys.path[:0] = [str(ROOT), str(ROOT / "scenes")]
 import bpy
 import numpy as np
 import paper_cube
+from bench_live import median
 
 import camdodge_addon
 from camdodge_addon import api
@@ -116,16 +117,15 @@ def _live_mode(scene, frames):
             setattr(owner, attr, method)
         api.stop_live(scene)
     steered = [(total, part) for total, part in zip(spent, parts, strict=True) if "push" in part]
-    sections = {}
-    for name in [name for name, _, _ in LIVE_SECTIONS] + ["rest"]:
-        values = sorted(
+    sections = {
+        name: median(
             1000 * (total - sum(part.values()) if name == "rest" else part.get(name, 0.0))
             for total, part in steered
         )
-        sections[name] = values[len(values) // 2] if values else 0.0
-    spent.sort()
+        for name in [name for name, _, _ in LIVE_SECTIONS] + ["rest"]
+    }
     return {
-        "controller_ms": 1000 * spent[len(spent) // 2] if spent else 0.0,
+        "controller_ms": 1000 * median(spent),
         "sections_ms": sections,
         "start_seconds": started - began,
         "stop_seconds": time.perf_counter() - stepped,
