@@ -15,8 +15,9 @@ sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "scripts"))
 
 # Each launch (Explode, a hand-off, a field) on each ground (floor, wall, platform, steps);
 # 13 and 16: debris thrown from under 2 m, cubes pushed into the cubes on top of them
-# (core.control.carry_contacts: each had a steerable hit before).
-SEEDS = (*range(12), 13, 16)
+# (core.control.carry_contacts: each had a steerable hit before); 77: a cube come to rest
+# in the way of a low camera that dollies into it (core.resting: it hit before).
+SEEDS = (*range(12), 13, 16, 77)
 
 
 @pytest.mark.parametrize("seed", SEEDS)

@@ -450,6 +450,7 @@ class Shot:
     active: np.ndarray = None
     _track: CameraTrack | None = field(default=None, repr=False)
     _slide_deceleration: np.ndarray | None = field(default=None, repr=False)
+    _friction_deceleration: np.ndarray | None = field(default=None, repr=False)
 
     @classmethod
     def open(cls, scene, camera=None, frame_start=None, frame_end=None, objects=None):
@@ -522,6 +523,7 @@ class Shot:
             support=pick(self.support),
             kinematic_ends=pick(self.kinematic_ends),
             _slide_deceleration=pick(self._slide_deceleration),
+            _friction_deceleration=pick(self._friction_deceleration),
         )
 
     def first_free(self):
@@ -554,19 +556,31 @@ class Shot:
             dt=1.0 / self.fps,
             support=self.support,
             slide_deceleration=self.slide_deceleration(),
+            rest_friction=self.friction_deceleration(),
         )
 
     def slide_deceleration(self):
-        """(N,) m/s^2 friction slows each fragment by while it slides on the ground: Bullet's
-        combined friction (the product of the two bodies') against the slipperiest passive
-        collider, times gravity, halved for rolling and bouncing debris (the safe side)."""
+        """(N,) m/s^2 friction slows each fragment by while it slides on the ground, against
+        the slipperiest passive collider, halved for rolling and bouncing debris (the safe
+        side: it slides farther)."""
         if self._slide_deceleration is None:
-            own = np.array([o.rigid_body.friction for o in self.fragments], dtype=float)
-            passive = colliders.passive_colliders(self.scene, self.fragments)
-            ground = min((o.rigid_body.friction for o in passive), default=1.0)
-            g = float(np.linalg.norm(self.gravity))
-            self._slide_deceleration = SLIDE_FRICTION_SHARE * own * ground * g
+            self._slide_deceleration = SLIDE_FRICTION_SHARE * self._friction_against(min)
         return self._slide_deceleration
+
+    def friction_deceleration(self):
+        """(N,) m/s^2 the whole of friction's hold on each fragment at rest, against the
+        grippiest passive collider: what a push sliding it aside must overcome."""
+        if self._friction_deceleration is None:
+            self._friction_deceleration = self._friction_against(max)
+        return self._friction_deceleration
+
+    def _friction_against(self, choose):
+        """Bullet's combined friction (the product of the two bodies') times gravity, with
+        the passive colliders' friction ``choose``-n (min or max) for the ground's."""
+        own = np.array([o.rigid_body.friction for o in self.fragments], dtype=float)
+        passive = colliders.passive_colliders(self.scene, self.fragments)
+        ground = choose((o.rigid_body.friction for o in passive), default=1.0)
+        return own * ground * float(np.linalg.norm(self.gravity))
 
     def track_from(self, recording):
         """Take the camera track from a bake's recording when it holds every camera."""

@@ -33,6 +33,7 @@ from .nearclip import (
     near_clip_box,
 )
 from .prospect import ground_time
+from .resting import rest_escape, rest_prospect
 from .shortfall import cap_acceleration
 from .steering import Arcs, checked_edge_weights, ground_blocked, impact_points, steer_rows
 from .tracker import ProspectTracker
@@ -126,6 +127,9 @@ class StepSettings:
     clip_margin: float = 0.1  # the prediction's margin around the near-clip box
     #: push candidates at least what clears the sphere along their push (core.steering)
     escape_floor: bool = True
+    #: (N,) m/s^2 the whole of friction's hold on a fragment at rest on the ground (what a
+    #: push must overcome to slide it out of a moving camera's way, core.resting); None: 0
+    rest_friction: np.ndarray | None = None
 
     def __post_init__(self):
         # ``support`` by component, read every step (core.extent.component_rows)
@@ -219,10 +223,14 @@ class ControlStep:
         self.clip_escape = np.zeros(self.count)
         self.inside_at_start = np.zeros(self.count, dtype=bool)
         self._seen = np.zeros(self.count, dtype=bool)
+        #: (N,) bool: this step's candidates at rest in the camera's path (core.resting),
+        #: and the least push each needs (m/s^2)
+        self.resting = np.zeros(self.count, dtype=bool)
+        self.rest_floor = np.zeros(self.count)
 
     def candidates(
         self, positions, velocities, camera_position, horizon, camera_path=None, *,
-        linear=None, free=None, camera=None, windows=None,
+        linear=None, free=None, camera=None, windows=None, rest_path=None,
     ):  # fmt: skip
         """(candidate (N,) bool, tau_c (N,) s) for the state at one step.
 
@@ -232,7 +240,9 @@ class ControlStep:
         for its near-clip box (None: the protected sphere only). ``windows``: camera
         cuts, the prospect per camera window (``core.cuts.prospect_views``);
         ``self.tracker.window`` then says whose window each candidate enters first (the
-        near-clip box is the camera's active now, window 0).
+        near-clip box is the camera's active now, window 0). ``rest_path``: the camera's
+        known path (times (K,) s from now, positions (K,3), joined (K-1,) bool or None,
+        ``core.resting``), against which debris at rest is tested; None: not tested.
         """
         s = self.settings
         depths = extents(s, linear)
@@ -255,6 +265,11 @@ class ControlStep:
         tau_c = np.minimum(tau_sphere, tau_box)
         self._note_needed(positions, velocities, camera_position, camera, box, sphere,
                           tau_sphere, in_box, tau_box)  # fmt: skip
+        in_way, tau_way = self._rest_candidates(positions, rest_path, free)
+        if in_way.any():
+            self.tracker.include(in_way, tau_way)
+            candidate = candidate | in_way
+            tau_c = np.minimum(tau_c, tau_way)
         first = tested & ~self._seen
         self.inside_at_start |= first & candidate & (tau_c == 0.0)
         self._seen |= tested
@@ -286,6 +301,33 @@ class ControlStep:
             now = np.maximum(now, clip)
             self.clip_escape[idx] = clip
         self.needed[idx] = np.minimum(self.needed[idx], now)
+
+    def _rest_candidates(self, positions, rest_path, free):
+        """(resting (N,) bool, tau_c (N,) s): the fragments at rest on the ground that the
+        camera's known path ``rest_path`` comes within their protected radius of (once in
+        its way, one stays a candidate until it is out of it, the camera there or not)."""
+        s = self.settings
+        before, self.resting = self.resting, np.zeros(self.count, dtype=bool)
+        tau_c = np.full(self.count, np.inf)
+        if rest_path is None:
+            return self.resting, tau_c
+        idx = np.flatnonzero(self.grounded if free is None else self.grounded & free)
+        if not idx.size:
+            return self.resting, tau_c
+        times, path, joined = rest_path
+        radius = s.safety_radius + s.radii[idx]
+        tau, miss = rest_prospect(positions[idx], radius, times, path, joined)
+        # Already inside when first seen at rest: the hit is behind it (as before, left be).
+        ahead = np.isfinite(tau) & ((tau > 0.0) | before[idx])
+        idx, tau, miss, radius = idx[ahead], tau[ahead], miss[ahead], radius[ahead]
+        self.resting[idx] = True
+        tau_c[idx] = tau
+        friction = 0.0 if s.rest_friction is None else np.asarray(s.rest_friction)[idx]
+        floor = s.dt * s.tau_floor_frames
+        self.rest_floor = np.zeros(self.count)
+        self.rest_floor[idx] = rest_escape(miss, radius, tau, friction, floor)
+        self.needed[idx] = np.minimum(self.needed[idx], self.rest_floor[idx])
+        return self.resting, tau_c
 
     def _sphere_candidates(self, positions, velocities, camera_position, horizon, camera_path,
                            depths, free, windows):  # fmt: skip
@@ -331,34 +373,52 @@ class ControlStep:
         keep_edge = self.clip_escape > 0.0
         at_least = CLIP_ESCAPE_FACTOR * self.clip_escape
         masses = np.asarray(s.masses, dtype=float)
+        # Debris at rest in the camera's way slides out over the floor: no arc to clear,
+        # its own least push (core.resting), no push up off the floor or down into it.
+        any_rest = bool(self.resting.any())
+        if any_rest:
+            at_least = np.where(self.resting, self.rest_floor, at_least)
         for number, model in enumerate(cameras):
-            idx = np.flatnonzero(candidate if which is None else candidate & (which == number))
-            if not idx.size:
-                continue
-            tau = tau_c[idx]
-            arcs = None
-            if clear:
-                lens = model.matrix_world[:3, 3]
-                arcs = Arcs(positions[idx] - lens, velocities[idx], s.gravity,
-                            s.safety_radius + s.radii[idx], tau, floor)  # fmt: skip
-            blocked = ground_blocked(model, room_below(s, model, self._clip_box(model)))
-            points = positions[idx]
-            if s.use_impact_point:
-                points = impact_points(points, velocities[idx], s.gravity, tau)
-            _, directions, force = steer_rows(
-                points, tau, model, k=s.k, weights=self._edge_weights, min_tau=floor,
-                mass=masses[idx], floor=at_least[idx],
-                blocked=np.broadcast_to(blocked, (idx.size, 4)), arcs=arcs,
-                keep_edge=keep_edge[idx], cap=s.cap, cap_mode=s.cap_mode,
-                scale_by_mass=s.scale_by_mass,
-            )  # fmt: skip
-            forces[idx] += directions * force[:, None]
+            chosen = candidate if which is None else candidate & (which == number)
+            groups = [(chosen & ~self.resting, False), (chosen & self.resting, True)]
+            for rows, rest in groups if any_rest else [(chosen, False)]:
+                idx = np.flatnonzero(rows)
+                if not idx.size:
+                    continue
+                tau = tau_c[idx]
+                arcs = None
+                if clear and not rest:
+                    lens = model.matrix_world[:3, 3]
+                    arcs = Arcs(positions[idx] - lens, velocities[idx], s.gravity,
+                                s.safety_radius + s.radii[idx], tau, floor)  # fmt: skip
+                if rest:
+                    blocked = off_the_floor(model)
+                else:
+                    blocked = ground_blocked(model, room_below(s, model, self._clip_box(model)))
+                points = positions[idx]
+                if s.use_impact_point and not rest:
+                    points = impact_points(points, velocities[idx], s.gravity, tau)
+                _, directions, force = steer_rows(
+                    points, tau, model, k=s.k, weights=self._edge_weights, min_tau=floor,
+                    mass=masses[idx], floor=at_least[idx],
+                    blocked=np.broadcast_to(blocked, (idx.size, 4)), arcs=arcs,
+                    keep_edge=keep_edge[idx], cap=s.cap, cap_mode=s.cap_mode,
+                    scale_by_mass=s.scale_by_mass,
+                )  # fmt: skip
+                forces[idx] += directions * force[:, None]
         return carry_contacts(s, positions, velocities, forces / masses[:, None])
 
     def _clip_box(self, camera):
         """The near-clip box of ``camera`` as this step's candidates found it (or anew)."""
         tested, box = self.clip_boxes
         return box if camera is tested else self.settings.clip_box(camera)
+
+
+def off_the_floor(camera):
+    """(4,) bool: the frame edges (right, left, top, bottom) whose push is more up or down
+    than along the floor (over 30 degrees from it), which cannot slide debris at rest."""
+    right, up, _ = camera_axes(camera)
+    return np.abs(np.array((right[2], -right[2], up[2], -up[2]))) > 0.5
 
 
 def carry_contacts(settings, positions, velocities, accel):

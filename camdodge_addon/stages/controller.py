@@ -31,6 +31,10 @@ class Controller:
         self.frame_start, self.frame_end = cache_range(scene)
         self.camera_speed = camera_speed
         self.camera_path = camera_path  # (frames (F,), positions (F,3)) or None
+        # The steered pass knows where the camera goes: debris at rest in its way is
+        # pushed aside (core.resting). Live mode does not know, and leaves it be.
+        active = shot.track.active
+        self.rest_joins = None if active is None else active[1:] == active[:-1]
         # Camera cuts (timeline markers): the baked pass predicts per camera window from
         # the known track; live mode takes the camera active now (``_camera_now``).
         self.shot = shot
@@ -133,7 +137,7 @@ class Controller:
             candidate, tau_c = self.step.candidates(
                 positions, velocities, track.positions[index], horizon,
                 linear=self.last_linear, free=self._free(frame), windows=views,
-                camera=track.models[index],
+                camera=track.models[index], rest_path=self._rest_path(frame),
             )  # fmt: skip
             models = [track.views[w.camera].models[w.first] for w in windows]
             which = self.step.tracker.window
@@ -149,6 +153,7 @@ class Controller:
             candidate, tau_c = self.step.candidates(
                 positions, velocities, camera.matrix_world[:3, 3], horizon, camera_path,
                 linear=self.last_linear, free=self._free(frame), camera=camera,
+                rest_path=self._rest_path(frame),
             )  # fmt: skip
             self.candidates_per_frame[frame - 1] = int(candidate.sum())
             accel = self.step.push(positions, velocities, candidate, tau_c, camera)
@@ -164,6 +169,17 @@ class Controller:
         self.bank.write(frame, bank_forces)
         self.pushes[frame] = accel
         return accel
+
+    def _rest_path(self, frame):
+        """The camera's known path from the state of frame-1 on, for debris at rest in its
+        way (``ControlStep.candidates``): (times (K,) s, positions (K,3), joined (K-1,)
+        bool or None), None in live mode."""
+        if self.live or self.camera_path is None:
+            return None
+        frames, points = self.camera_path
+        ahead = np.flatnonzero(frames >= frame - 1)
+        joined = None if self.rest_joins is None else self.rest_joins[ahead[:-1]]
+        return (frames[ahead] - (frame - 1)) * self.dt, points[ahead], joined
 
     def _free(self, frame):
         """(N,) the fragments predicted for the step into ``frame``: moving freely (their
