@@ -70,6 +70,8 @@ class CameraModel:
                 raise CamDodgeError(f"camera {name} must be finite")
         if np.abs(np.linalg.det(self.matrix_world[:3, :3])) < 1e-12:
             raise CamDodgeError("camera matrix_world is singular (zero scale?)")
+        # read many times a control step
+        object.__setattr__(self, "_axes", _unit_axes(matrix))
 
     @property
     def position(self):
@@ -94,7 +96,12 @@ def camera_axes(camera):
 
     right = local +X, up = local +Y, forward = local -Z (the view direction).
     """
-    rotation = camera.matrix_world[:3, :3]
+    axes = getattr(camera, "_axes", None)  # worked out once, when the model is made
+    return _unit_axes(camera.matrix_world) if axes is None else axes
+
+
+def _unit_axes(matrix):
+    rotation = matrix[:3, :3]
     right = rotation[:, 0] / np.linalg.norm(rotation[:, 0])
     up = rotation[:, 1] / np.linalg.norm(rotation[:, 1])
     back = rotation[:, 2] / np.linalg.norm(rotation[:, 2])
