@@ -36,3 +36,38 @@ def test_an_artists_shot_is_dodged_with_the_defaults(scene, seed):
     assert report["threatened_steerable"] >= artist_shots.MIN_THREATENED
     assert report["steerable_hits_after"] == [], report
     assert report["clip_after"] == 0, report
+
+
+def test_live_mode_slides_debris_at_rest_out_of_a_dollying_camera_s_way(scene):
+    """Seed 77 played in live mode: a cube comes to rest before a lens 33 cm up that then
+    dollies into it. Live mode does not know the camera's keys; taking the camera on as it
+    moves now (stages.controller.LIVE_REST_LOOKAHEAD_S) it slides the cube aside. Without
+    that it hit (1 of the plain shot's 5)."""
+    import artist_shots
+    import numpy as np
+
+    from camdodge_addon.blender import world
+    from camdodge_addon.blender.shot import Shot
+    from camdodge_addon.settings import DodgeOptions
+    from camdodge_addon.stages.live import start_live, stop_live
+
+    def played_hits(live):
+        shot = artist_shots.draw(77, attempt=1)
+        built, debris, _ = artist_shots.build(shot)
+        world.free_bake(built)  # each frame below is simulated, not read from a cache
+        controller = start_live(built) if live else None
+        cache = built.rigidbody_world.point_cache
+        positions = []
+        for frame in range(cache.frame_start, cache.frame_end + 1):
+            built.frame_set(frame)
+            positions.append([np.array(o.matrix_world.translation) for o in debris])
+        played = Shot.open(built, None, *world.cache_range(built), objects=debris)
+        radius = DodgeOptions.from_group(built.camdodge.dodge).safety_radius
+        hits, _ = played.track.hits(np.array(positions), played.radii, radius)
+        if live:
+            assert controller.failure is None and not controller.unactuated.any()
+            assert stop_live(built)
+        return int(hits.sum())
+
+    assert played_hits(live=False) == 5
+    assert played_hits(live=True) == 0

@@ -5,8 +5,8 @@ prediction drops it for good (``ControlStep.grounded``). A camera whose known pa
 within the protected radius of it later drives into it: such a fragment is a candidate from
 the time its rest point is first in that path's way, and it is pushed aside over the floor,
 its friction overcome, before the camera gets there. The path is the camera's own keys,
-which the steered pass knows; live mode does not know the camera's future and leaves debris
-at rest alone. Only numpy is imported.
+which the steered pass knows; live mode, which does not know the camera's future, takes the
+camera on as it moves now (``stages.controller``). Only numpy is imported.
 """
 
 import numpy as np

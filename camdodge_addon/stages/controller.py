@@ -14,6 +14,10 @@ from ..blender.shot import StateReader
 from ..blender.world import cache_range
 from ..core import control, cuts, metrics, shortfall
 
+#: Live mode: debris at rest is tested against where the camera gets to in this many
+#: seconds if it moves on as it moves now (its future is the artist's hand).
+LIVE_REST_LOOKAHEAD_S = 1.0
+
 
 class Controller:
     """Steers ``shot.fragments`` through ``bank`` with settings.DodgeOptions ``options``."""
@@ -31,8 +35,7 @@ class Controller:
         self.frame_start, self.frame_end = cache_range(scene)
         self.camera_speed = camera_speed
         self.camera_path = camera_path  # (frames (F,), positions (F,3)) or None
-        # The steered pass knows where the camera goes: debris at rest in its way is
-        # pushed aside (core.resting). Live mode does not know, and leaves it be.
+        # Debris at rest in the camera's way is pushed aside (core.resting, ``_rest_path``).
         active = shot.track.active
         self.rest_joins = None if active is None else active[1:] == active[:-1]
         # Camera cuts (timeline markers): the baked pass predicts per camera window from
@@ -75,6 +78,7 @@ class Controller:
         self.last_frame = None
         self.last_positions = None
         self.last_linear = None
+        self.last_lens = None  # live mode: (frame, camera, lens position) of the last step
         self.candidates_per_frame = {}
         # velocity added by pushes at the floor of k / max(tau_c, floor): impact near or now
         self.floor_dv = 0.0
@@ -137,7 +141,7 @@ class Controller:
             candidate, tau_c = self.step.candidates(
                 positions, velocities, track.positions[index], horizon,
                 linear=self.last_linear, free=self._free(frame), windows=views,
-                camera=track.models[index], rest_path=self._rest_path(frame),
+                camera=track.models[index], rest_path=self._rest_path(frame, None),
             )  # fmt: skip
             models = [track.views[w.camera].models[w.first] for w in windows]
             which = self.step.tracker.window
@@ -153,7 +157,7 @@ class Controller:
             candidate, tau_c = self.step.candidates(
                 positions, velocities, camera.matrix_world[:3, 3], horizon, camera_path,
                 linear=self.last_linear, free=self._free(frame), camera=camera,
-                rest_path=self._rest_path(frame),
+                rest_path=self._rest_path(frame, camera),
             )  # fmt: skip
             self.candidates_per_frame[frame - 1] = int(candidate.sum())
             accel = self.step.push(positions, velocities, candidate, tau_c, camera)
@@ -170,11 +174,24 @@ class Controller:
         self.pushes[frame] = accel
         return accel
 
-    def _rest_path(self, frame):
-        """The camera's known path from the state of frame-1 on, for debris at rest in its
-        way (``ControlStep.candidates``): (times (K,) s, positions (K,3), joined (K-1,)
-        bool or None), None in live mode."""
-        if self.live or self.camera_path is None:
+    def _rest_path(self, frame, camera):
+        """The camera's path from the state of frame-1 on, for debris at rest in its way
+        (``ControlStep.candidates``): (times (K,) s, positions (K,3), joined (K-1,) bool or
+        None). The steered pass knows it (the camera's keys); live mode, which does not,
+        takes the camera on as it moves now for LIVE_REST_LOOKAHEAD_S (``camera``: the
+        CameraModel now), None while it holds still or just cut to another camera."""
+        if self.live:
+            lens = camera.matrix_world[:3, 3]
+            shown = self._camera_now(frame - 1)
+            last, self.last_lens = self.last_lens, (frame, shown, lens)
+            if last is None or last[0] != frame - 1 or last[1] != shown:
+                return None
+            velocity = (lens - last[2]) * self.fps
+            if not velocity.any():
+                return None
+            ahead = LIVE_REST_LOOKAHEAD_S
+            return np.array([0.0, ahead]), np.stack((lens, lens + velocity * ahead)), None
+        if self.camera_path is None:
             return None
         frames, points = self.camera_path
         ahead = np.flatnonzero(frames >= frame - 1)
