@@ -102,3 +102,19 @@ def test_debris_at_rest_is_left_be_without_a_camera_coming_at_it(case):
     candidate, _ = step.candidates(np.array([point]), np.zeros((1, 3)), path[0], 3.0,
                                    camera=_low_camera(), rest_path=rest_path)  # fmt: skip
     assert not candidate[0]
+
+
+@pytest.mark.parametrize("speed, expected", [(1.0, True), (0.0, False)])
+def test_the_danger_set_gives_motors_to_debris_at_rest_in_the_camera_s_way(speed, expected):
+    """A plain bake in which a fragment lies on the floor 2 m ahead of a low camera: it
+    gets motors when the camera dollies at it, none when the camera holds still."""
+    from camdodge_addon.core import danger
+
+    fps, frames = 24, 72
+    positions = np.tile([0.15, 2.0, 0.01], (frames, 1, 1))
+    times = np.arange(frames) / fps
+    track = np.stack([np.zeros(frames), speed * times, np.full(frames, 0.3)], axis=1)
+    settings = _settings()
+    found = danger.danger_set(positions, track, settings, fps, 10, radius_factor=1.0,
+                              speed_factor=1.0)  # fmt: skip
+    assert found[0] == expected

@@ -1,7 +1,8 @@
 """Which fragments get motors, and along which axes, bpy-free.
 
 - ``danger_set``: the fragments a plain bake shows could come near the camera, by the
-  controller's own prediction (``core.control``) widened in radius and camera speed.
+  controller's own prediction (``core.control``) widened in radius and camera speed, and
+  those that come to rest in the way of a camera that drives on (``core.resting``).
 - ``launch_danger_set``: the same from the launch state alone (no plain bake first).
 - ``push_axes`` and ``live_axes``: the motors' directions (two per fragment when the camera
   never turns, every push lies in its image plane).
@@ -13,6 +14,7 @@ import numpy as np
 
 from .control import clip_candidates, end_velocities, extents, landed, sliding
 from .prospect import collision_prospect
+from .resting import rest_prospect
 
 WORLD_AXES = ((1.0, 0.0, 0.0), (0.0, 1.0, 0.0), (0.0, 0.0, 1.0))
 
@@ -47,7 +49,11 @@ def danger_set(
             positions[i - 1], positions[i], fps, gravity=wide.gravity, substeps=substeps
         )
         depths = extents(wide, None if linear is None else linear[i])
-        grounded |= landed(positions[i], velocities, depths, wide.ground_z) & (first_free <= i)
+        now = landed(positions[i], velocities, depths, wide.ground_z) & (first_free <= i)
+        # Come to rest in the way of a camera that drives on (core.resting): tested where
+        # it first rests (debris knocked on after that is the pass's rerun to find).
+        danger |= _in_the_way(wide, positions[i], now & ~grounded, stack[:, i:], dt)
+        grounded |= now
         horizon = max((len(positions) - 1 - i) * dt, dt)
         box = wide.clip_box(None if cam_models is None else cam_models[i])
         danger |= clip_candidates(wide, box, positions[i], velocities, depths, horizon,
@@ -56,6 +62,20 @@ def danger_set(
             candidate = _screened(wide, positions[i], velocities, track[i], depths, horizon)
             danger |= candidate & ~grounded
     return danger
+
+
+def _in_the_way(wide, positions, resting, tracks, dt):
+    """(N,) bool: the ``resting`` fragments that a camera's track ahead (K,T,3), a frame
+    ``dt`` apart, comes within the widened protected radius of."""
+    rows = np.flatnonzero(resting)
+    found = np.zeros(len(positions), dtype=bool)
+    if not rows.size:
+        return found
+    times = np.arange(tracks.shape[1]) * dt
+    for track in tracks:
+        tau, _ = rest_prospect(positions[rows], wide.safety_radius + wide.radii[rows], times, track)
+        found[rows] |= np.isfinite(tau)
+    return found
 
 
 def _widened(settings, radius_factor, speed_factor):
