@@ -363,6 +363,14 @@ class DodgeOptions(_Options):
         "nearest edge goes by another (off: the paper's k / tau alone, nearest edge)",
         panel=False,
     )
+    rest_in_way: bool = setting(
+        True,
+        "Debris At Rest",
+        "Slide debris at rest out of the way of a camera that drives on into it (the "
+        "camera's keys; live mode: the way it moves now, 1 s ahead). Off: the paper's "
+        "method, which forgets debris once it has come to rest",
+        panel=False,
+    )
     tau_floor_frames: float = setting(
         1.0,
         "Tau Floor",

@@ -92,13 +92,20 @@ def test_a_camera_driving_into_debris_at_rest_pushes_it_aside_along_the_floor():
     assert not candidate[0]
 
 
-@pytest.mark.parametrize("case", ["still camera", "live mode", "inside at first sight"])
+@pytest.mark.parametrize(
+    "case", ["still camera", "no path known", "inside at first sight", "switched off"]
+)
 def test_debris_at_rest_is_left_be_without_a_camera_coming_at_it(case):
-    step = control.ControlStep(_settings(), 1)
+    """Left be: before a camera that holds still, without a path (live mode before the
+    camera moves), when already inside at first sight (its hit is behind it) and with
+    ``rest_in_way`` off (the paper's method)."""
+    settings = _settings()
+    settings.rest_in_way = case != "switched off"
+    step = control.ControlStep(settings, 1)
     times, path = dolly(speed=0.0 if case == "still camera" else 1.0)
     path[:, 2] = 0.3
     point = [0.15, 0.2, 0.01] if case == "inside at first sight" else [0.15, 2.0, 0.01]
-    rest_path = None if case == "live mode" else (times, path, None)
+    rest_path = None if case == "no path known" else (times, path, None)
     candidate, _ = step.candidates(np.array([point]), np.zeros((1, 3)), path[0], 3.0,
                                    camera=_low_camera(), rest_path=rest_path)  # fmt: skip
     assert not candidate[0]

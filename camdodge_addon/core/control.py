@@ -127,6 +127,8 @@ class StepSettings:
     clip_margin: float = 0.1  # the prediction's margin around the near-clip box
     #: push candidates at least what clears the sphere along their push (core.steering)
     escape_floor: bool = True
+    #: slide debris at rest out of the way of a camera that drives on (core.resting)
+    rest_in_way: bool = True
     #: (N,) m/s^2 the whole of friction's hold on a fragment at rest on the ground (what a
     #: push must overcome to slide it out of a moving camera's way, core.resting); None: 0
     rest_friction: np.ndarray | None = None
@@ -141,7 +143,7 @@ class StepSettings:
         names = (
             "k", "mode", "paper_bookkeeping", "cap", "cap_mode", "scale_by_mass",
             "use_impact_point", "edge_weights", "path_margin_rate", "tau_floor_frames",
-            "escape_floor",
+            "escape_floor", "rest_in_way",
         )  # fmt: skip
         values = {name: getattr(options, name) for name in names}
         return cls(
@@ -309,7 +311,7 @@ class ControlStep:
         s = self.settings
         before, self.resting = self.resting, np.zeros(self.count, dtype=bool)
         tau_c = np.full(self.count, np.inf)
-        if rest_path is None:
+        if rest_path is None or not s.rest_in_way:
             return self.resting, tau_c
         idx = np.flatnonzero(self.grounded if free is None else self.grounded & free)
         if not idx.size:

@@ -52,7 +52,8 @@ def danger_set(
         now = landed(positions[i], velocities, depths, wide.ground_z) & (first_free <= i)
         # Come to rest in the way of a camera that drives on (core.resting): tested where
         # it first rests (debris knocked on after that is the pass's rerun to find).
-        danger |= _in_the_way(wide, positions[i], now & ~grounded, stack[:, i:], dt)
+        if wide.rest_in_way:
+            danger |= _in_the_way(wide, positions[i], now & ~grounded, stack[:, i:], dt)
         grounded |= now
         horizon = max((len(positions) - 1 - i) * dt, dt)
         box = wide.clip_box(None if cam_models is None else cam_models[i])

@@ -282,6 +282,7 @@ def run_method(method, comparison, plain, options, log):
                 margin=0.0,
                 tau_floor_frames=2.0 if method == "paper_floor2" else 1.0,
                 escape_floor=False,
+                rest_in_way=False,
             )
             extra["paper_k_newtons"] = settings["k"]
         outcome = dodge.dodge(scene, verify=True, progress=False, **settings)
