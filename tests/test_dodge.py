@@ -98,6 +98,9 @@ def test_dodging_twice_equals_once_and_clear_restores_the_plain_bake(shot):
 
 
 def test_pushes_only_airborne_fragments_and_leaves_everything_else_alone(shot):
+    """Landed debris is not pushed here: none comes to rest on this camera's path (debris
+    at rest a camera drives into is, tests/test_resting.py); the artist's bodies, force
+    field weights and everything else are left as they were."""
     import bpy
 
     from camdodge_addon.blender import world

@@ -377,8 +377,9 @@ def effort_by_rule(delta_v, landed):
 
     ``delta_v`` (F, N, 3): the velocity a method added over the step into each frame (m/s);
     ``landed`` (F, N) bools: the fragment had landed before that step (the controller's
-    rule, ``core.control.landed_before_step``). CamDodge never pushes landed debris; a field
-    pushes everything in reach, so its pushes on debris lying on the ground are split off.
+    rule, ``core.control.landed_before_step``). CamDodge pushes landed debris only out of
+    the way of a camera that drives into it (``core.resting``); a field pushes everything in
+    reach, so the pushes on debris lying on the ground are split off, for every method.
 
     Returns ``dict(effort_dv, touched)`` over airborne pushes only (the comparison's rule,
     ``EFFORT_RULE``) and ``effort_all_dv, touched_all`` over every push.
