@@ -16,8 +16,10 @@ sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "scripts"))
 # Each launch (Explode, a hand-off, a field) on each ground (floor, wall, platform, steps);
 # 13 and 16: debris thrown from under 2 m, cubes pushed into the cubes on top of them
 # (core.control.carry_contacts: each had a steerable hit before); 77: a cube come to rest
-# in the way of a low camera that dollies into it (core.resting: it hit before).
-SEEDS = (*range(12), 13, 16, 77)
+# in the way of a low camera that dollies into it (core.resting: it hit before); 38: a low
+# orthographic slab whose bottom edge the floor closes (its escape need is by an open side,
+# core.nearclip.escape_acceleration: 2 near-clip intrusions before).
+SEEDS = (*range(12), 13, 16, 38, 77)
 
 
 @pytest.mark.parametrize("seed", SEEDS)

@@ -140,6 +140,24 @@ def test_the_escape_acceleration_just_clears_the_box():
     assert never[0] == np.inf
 
 
+def test_the_escape_acceleration_leaves_by_an_open_side():
+    """With the top closed (the floor in the way of an upside-down frame, or its weight 0)
+    the need is the next nearest open side's, the bottom 0.5625 + 0.13 + 0.1 = 0.7925 m
+    away, and with the bottom closed too the right one, 1 + 0.13 - 0.2 = 0.93 m; with every
+    side closed, the nearest of them all (as with none closed)."""
+    position, velocity, radius = np.array([[0.2, 5.0, 0.1]]), np.array([[0.0, -5.0, 0.0]]), 0.13
+    _, tau = box_prospect(position, velocity, radius=radius)
+    options = dict(gravity=NO_GRAVITY, radius=radius, min_tau=1 / 24)
+    top_closed = np.array([False, False, True, False])
+    needed = escape_acceleration(position, velocity, BOX, tau, closed=top_closed, **options)
+    assert needed[0] == pytest.approx(2 * 0.7925 / tau[0] ** 2)
+    up_and_down = np.array([False, False, True, True])
+    needed = escape_acceleration(position, velocity, BOX, tau, closed=up_and_down, **options)
+    assert needed[0] == pytest.approx(2 * 0.93 / tau[0] ** 2)
+    every = escape_acceleration(position, velocity, BOX, tau, closed=np.ones(4, bool), **options)
+    assert every[0] == escape_acceleration(position, velocity, BOX, tau, **options)[0]
+
+
 def settings(**kwargs):
     options = dict(
         k=3.0, safety_radius=0.45, protected_radius=0.35, clip_margin=0.1, camera_speed=0.0,

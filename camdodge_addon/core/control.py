@@ -288,17 +288,22 @@ class ControlStep:
         floor = s.dt * s.tau_floor_frames
         state = positions[idx], velocities[idx]
         # The protected sphere as a box of no size at the lens, grown by its radius; sideways
-        # is in the image plane (world axes without a camera).
-        axes = np.eye(3) if camera is None else np.stack(camera_axes(camera))
+        # is in the image plane (world axes without a camera). Out by a side the push may
+        # take (the steering's: not into the floor, not by an edge weighted 0).
+        axes, closed = np.eye(3), None
+        if camera is not None:
+            axes = np.stack(camera_axes(camera))
+            closed = ground_blocked(camera, room_below(s, camera, box)) | (self._edge_weights == 0)
         lens = NearClipBox(np.asarray(camera_position, dtype=float), axes, 0.0, 0.0, 0.0)
         now = np.where(sphere[idx], escape_acceleration(
             *state, lens, tau_sphere[idx], gravity=s.gravity,
-            radius=s.protected_radius + s.radii[idx], min_tau=floor,
+            radius=s.protected_radius + s.radii[idx], min_tau=floor, closed=closed,
         ), 0.0)  # fmt: skip
         if box is not None:
             clip = escape_acceleration(
-                *state, box, tau_box[idx], gravity=s.gravity, radius=s.radii[idx], min_tau=floor
-            )
+                *state, box, tau_box[idx], gravity=s.gravity, radius=s.radii[idx],
+                min_tau=floor, closed=closed,
+            )  # fmt: skip
             clip = np.where(in_box[idx], clip, 0.0)
             now = np.maximum(now, clip)
             self.clip_escape[idx] = clip
@@ -369,7 +374,7 @@ class ControlStep:
         forces = np.zeros_like(positions, dtype=float)
         cameras = [camera] if which is None else camera
         # The sphere's escape floor needs the heading (k = 0 switches every push off); a
-        # near-clip box candidate keeps the box's nearest side (a frame-wide slab is left
+        # near-clip box candidate keeps the box's nearest open side (a frame-wide slab is left
         # that way or not at all).
         clear = s.escape_floor and velocities is not None and s.k > 0
         keep_edge = self.clip_escape > 0.0

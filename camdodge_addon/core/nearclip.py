@@ -111,21 +111,28 @@ def clip_box_prospect(positions, velocities, box, *, gravity, tau_ground, radius
     return np.isfinite(tau_c), tau_c
 
 
-def escape_acceleration(positions, velocities, box, tau_c, *, gravity, radius, speed=0.0, min_tau):
+def escape_acceleration(
+    positions, velocities, box, tau_c, *, gravity, radius, speed=0.0, min_tau, closed=None
+):  # fmt: skip
     """(N,) the smallest constant sideways acceleration (m/s^2) that, from now, keeps each
     fragment out of the grown box when its arc would enter it: ``2 d / tau^2`` for the
     sideways distance d from its predicted entry point out past the nearest side (in the
-    image plane), tau = max(tau_c, min_tau). inf where tau_c is inf (never enters: 0 is
-    not meant, it is not a candidate)."""
+    image plane) that is open, tau = max(tau_c, min_tau). ``closed`` (4,) bool or None:
+    the sides (right, left, top, bottom) a push may not leave by (the floor in the way,
+    ``core.steering.ground_blocked``; all closed counts them all). inf where tau_c is inf
+    (never enters: 0 is not meant, it is not a candidate)."""
     tau_c = np.asarray(tau_c, dtype=np.float64)
     lead = np.where(np.isfinite(tau_c), tau_c, 0.0)[:, None]
     gravity = np.asarray(gravity, dtype=np.float64)
     ahead = np.asarray(positions) + np.asarray(velocities) * lead + 0.5 * gravity * lead**2
     local = box.local(ahead)
     grow = np.asarray(radius, dtype=np.float64) + speed * lead[:, 0]
-    side_x = box.half_x + grow - np.abs(local[:, 0])
-    side_y = box.half_y + grow - np.abs(local[:, 1])
-    distance = np.maximum(np.minimum(side_x, side_y), 0.0)
+    across, up = box.half_x + grow, box.half_y + grow
+    x, y = local[:, 0], local[:, 1]
+    sides = np.stack((across - x, across + x, up - y, up + y), axis=1)  # right, left, ...
+    if closed is not None and not np.all(closed):
+        sides = np.where(closed, np.inf, sides)
+    distance = np.maximum(sides.min(axis=1), 0.0)
     tau = np.maximum(lead[:, 0], min_tau)
     return np.where(np.isfinite(tau_c), 2.0 * distance / tau**2, np.inf)
 
