@@ -335,11 +335,14 @@ def test_live_mode_then_bake_keeps_what_played(shot):
     api.stop_live(scene)
 
 
-def test_live_mode_steers_its_motors_fragments_alone_and_resumes_after_reopening(shot, tmp_path):
+def test_live_mode_steers_its_motors_fragments_alone_and_resumes_after_reopening(
+    shot, tmp_path, monkeypatch
+):  # fmt: skip
     """Live mode reads, predicts and pushes only the fragments it made motors for, through a
     collection of them alone that is never saved; a file saved with live mode on resumes
-    steering the same fragments, reading them through such a collection again, and its keys
-    bake to a shot without hits."""
+    steering the same fragments, reading them through such a collection again (and no
+    camera track over the whole shot: that happens in a frame handler), and its keys bake
+    to a shot without hits."""
     import bpy
 
     from camdodge_addon import api, session, tags
@@ -367,7 +370,16 @@ def test_live_mode_steers_its_motors_fragments_alone_and_resumes_after_reopening
     bpy.ops.wm.open_mainfile(filepath=path)
     scene = bpy.context.scene
     assert scene.camdodge.dodge.live and session.controller_of(scene) is None
+    from camdodge_addon.blender.shot import Shot
+
+    tracks_read = []
+    whole_track = Shot.track
+    monkeypatch.setattr(Shot, "track", property(
+        lambda self: tracks_read.append(self) or whole_track.fget(self), whole_track.fset
+    ))  # fmt: skip
     _play_through(scene)  # the first frame's handler resumes live mode
+    assert tracks_read == []
+    monkeypatch.undo()
     resumed = session.controller_of(scene)
     assert sorted(f.name for f in resumed.fragments) == steered
     # through a reading collection of them alone, made when the file loaded

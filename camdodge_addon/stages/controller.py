@@ -35,8 +35,10 @@ class Controller:
         self.frame_start, self.frame_end = cache_range(scene)
         self.camera_speed = camera_speed
         self.camera_path = camera_path  # (frames (F,), positions (F,3)) or None
-        # Debris at rest in the camera's way is pushed aside (core.resting, ``_rest_path``).
-        active = shot.track.active
+        # Debris at rest in the camera's way is pushed aside (core.resting, ``_rest_path``):
+        # the steered pass's path joins its frames but at a cut (``shot.active``, not the
+        # track, which live mode does not read: resuming it in a frame handler must not).
+        active = None if live or len(shot.cameras) < 2 else np.asarray(shot.active)
         self.rest_joins = None if active is None else active[1:] == active[:-1]
         # Camera cuts (timeline markers): the baked pass predicts per camera window from
         # the known track; live mode takes the camera active now (``_camera_now``).
