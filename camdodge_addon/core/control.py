@@ -219,7 +219,9 @@ class ControlStep:
         )
         self.grounded = np.zeros(self.count, dtype=bool)
         self.floored = np.zeros(self.count, dtype=bool)
-        self.clip_boxes = (None, None)  # (camera, its clip box) of the last candidates
+        # (camera, its clip box, its edges into the floor or None: not yet worked out) of
+        # the last candidates
+        self.clip_boxes = (None, None, None)
         self._edge_weights = checked_edge_weights(self.settings.edge_weights)
         self.needed = np.full(self.count, np.inf)
         self.clip_escape = np.zeros(self.count)
@@ -259,7 +261,7 @@ class ControlStep:
             positions, velocities, camera_position, horizon, camera_path, depths, free, windows
         )
         box = s.clip_box(camera)
-        self.clip_boxes = (camera, box)  # this step's, for its push (``room_below``)
+        self.clip_boxes = (camera, box, None)  # this step's, for its push (``room_below``)
         in_box, tau_box = clip_candidates(s, box, positions, velocities, depths, horizon, tested)
         if box is not None:
             self.tracker.include(in_box, tau_box)
@@ -293,7 +295,7 @@ class ControlStep:
         axes, closed = np.eye(3), None
         if camera is not None:
             axes = np.stack(camera_axes(camera))
-            closed = ground_blocked(camera, room_below(s, camera, box)) | (self._edge_weights == 0)
+            closed = self._ground_blocked(camera) | (self._edge_weights == 0)
         lens = NearClipBox(np.asarray(camera_position, dtype=float), axes, 0.0, 0.0, 0.0)
         now = np.where(sphere[idx], escape_acceleration(
             *state, lens, tau_sphere[idx], gravity=s.gravity,
@@ -401,7 +403,7 @@ class ControlStep:
                 if rest:
                     blocked = off_the_floor(model)
                 else:
-                    blocked = ground_blocked(model, room_below(s, model, self._clip_box(model)))
+                    blocked = self._ground_blocked(model)
                 points = positions[idx]
                 if s.use_impact_point and not rest:
                     points = impact_points(points, velocities[idx], s.gravity, tau)
@@ -415,10 +417,19 @@ class ControlStep:
                 forces[idx] += directions * force[:, None]
         return carry_contacts(s, positions, velocities, forces / masses[:, None])
 
-    def _clip_box(self, camera):
-        """The near-clip box of ``camera`` as this step's candidates found it (or anew)."""
-        tested, box = self.clip_boxes
-        return box if camera is tested else self.settings.clip_box(camera)
+    def _ground_blocked(self, camera):
+        """``ground_blocked`` for ``camera`` under its protected sphere or near-clip box:
+        once a step for the camera of this step's candidates (its escape need and its push
+        both read it), anew for another."""
+        tested, box, blocked = self.clip_boxes
+        if camera is not tested:
+            box = self.settings.clip_box(camera)
+        elif blocked is not None:
+            return blocked
+        blocked = ground_blocked(camera, room_below(self.settings, camera, box))
+        if camera is tested:
+            self.clip_boxes = (tested, box, blocked)
+        return blocked
 
 
 def off_the_floor(camera):

@@ -143,14 +143,15 @@ class Controller:
             candidate, tau_c = self.step.candidates(
                 positions, velocities, track.positions[index], horizon,
                 linear=self.last_linear, free=self._free(frame), windows=views,
-                camera=track.models[index], rest_path=self._rest_path(frame, None),
+                camera=track.models[index], rest_path=self._rest_path(frame),
             )  # fmt: skip
             models = [track.views[w.camera].models[w.first] for w in windows]
             which = self.step.tracker.window
             self.candidates_per_frame[frame - 1] = int(candidate.sum())
             accel = self.step.push(positions, velocities, candidate, tau_c, models, which)
         else:
-            camera = current_camera_model(self._camera_now(frame - 1), self.scene)
+            shown = self._camera_now(frame - 1)
+            camera = current_camera_model(shown, self.scene)
             camera_path = None
             if self.options.mode == "PATH" and self.camera_path is not None:
                 frames, points = self.camera_path
@@ -159,7 +160,7 @@ class Controller:
             candidate, tau_c = self.step.candidates(
                 positions, velocities, camera.matrix_world[:3, 3], horizon, camera_path,
                 linear=self.last_linear, free=self._free(frame), camera=camera,
-                rest_path=self._rest_path(frame, camera),
+                rest_path=self._rest_path(frame, camera, shown),
             )  # fmt: skip
             self.candidates_per_frame[frame - 1] = int(candidate.sum())
             accel = self.step.push(positions, velocities, candidate, tau_c, camera)
@@ -176,15 +177,15 @@ class Controller:
         self.pushes[frame] = accel
         return accel
 
-    def _rest_path(self, frame, camera):
+    def _rest_path(self, frame, camera=None, shown=None):
         """The camera's path from the state of frame-1 on, for debris at rest in its way
         (``ControlStep.candidates``): (times (K,) s, positions (K,3), joined (K-1,) bool or
         None). The steered pass knows it (the camera's keys); live mode, which does not,
         takes the camera on as it moves now for LIVE_REST_LOOKAHEAD_S (``camera``: the
-        CameraModel now), None while it holds still or just cut to another camera."""
+        CameraModel now, of the camera object ``shown``), None while it holds still or just
+        cut to another camera."""
         if self.live:
             lens = camera.matrix_world[:3, 3]
-            shown = self._camera_now(frame - 1)
             last, self.last_lens = self.last_lens, (frame, shown, lens)
             if last is None or last[0] != frame - 1 or last[1] != shown:
                 return None
