@@ -18,8 +18,10 @@ sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "scripts"))
 # (core.control.carry_contacts: each had a steerable hit before); 77: a cube come to rest
 # in the way of a low camera that dollies into it (core.resting: it hit before); 38: a low
 # orthographic slab whose bottom edge the floor closes (its escape need is by an open side,
-# core.nearclip.escape_acceleration: 2 near-clip intrusions before).
-SEEDS = (*range(12), 13, 16, 38, 77)
+# core.nearclip.escape_acceleration: 2 near-clip intrusions before); 99 and 195: Voronoi
+# pieces pushed at a third to a half of the cap down into their clump (carried from 0.3 of
+# the cap, core.control.CARRY_SHARE_OF_CAP: each had a steerable hit from 0.5).
+SEEDS = (*range(12), 13, 16, 38, 77, 99, 195)
 
 
 @pytest.mark.parametrize("seed", SEEDS)

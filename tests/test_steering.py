@@ -379,7 +379,7 @@ def test_a_capped_push_too_weak_through_the_nearest_edge_leaves_by_another():
 
 def test_a_push_near_its_cap_carries_the_chain_in_contact_ahead_of_it():
     """A cube pushed up into the cube on top of it gains half its push alone (artists'
-    shots): the neighbours in contact ahead of a push above half its cap, moving with it,
+    shots): the neighbours in contact ahead of a push above 0.3 of its cap, moving with it,
     get the same push, and the chain ahead of them; beside, behind, moving apart or under a
     gentler push nothing is carried, and a neighbour with its own push keeps it."""
     from camdodge_addon.core import control
@@ -409,12 +409,18 @@ def test_a_push_near_its_cap_carries_the_chain_in_contact_ahead_of_it():
     expected = push.copy()
     expected[1] = expected[2] = push[0]
     np.testing.assert_array_equal(carried, expected)
-    # Half the cap and below: a neighbour sharing the push leaves room to make it up.
+    # 0.3 of the cap and below: the next steps have room to make up what the chain takes.
     gentle = np.zeros((8, 3))
-    gentle[0] = [0.0, 0.0, 29.0]
+    gentle[0] = [0.0, 0.0, 17.0]
     np.testing.assert_array_equal(
         control.carry_contacts(settings, positions, velocities, gentle.copy()), gentle
     )
+    # 24 m/s^2 (0.4 of the cap: artists' seed 99, a piece pushed down into its clump) is
+    # carried: with two in the way it gains a third of it, too little to make up.
+    firm = np.zeros((8, 3))
+    firm[0] = [0.0, 0.0, 24.0]
+    carried = control.carry_contacts(settings, positions, velocities, firm.copy())
+    np.testing.assert_array_equal(carried[[0, 1, 2]], np.tile(firm[0], (3, 1)))
 
 
 def test_a_carried_neighbour_keeps_to_its_own_force_cap():

@@ -43,9 +43,13 @@ GROUND_TOLERANCE_M = REST_TOLERANCE_M
 # A near-clip box candidate is pushed at least this many times the sideways acceleration
 # that would just clear the box (k / tau_c alone comes too late for a frame-wide slab).
 CLIP_ESCAPE_FACTOR = 2.0
-# A push above this share of its cap leaves no room for a neighbour in contact ahead that
-# takes part of it: that neighbour (and the chain ahead of it) gets the same push.
-CARRY_SHARE_OF_CAP = 0.5
+# A push above this share of its cap leaves no room for the neighbours in contact ahead that
+# take part of it: that neighbour (and the chain ahead of it) gets the same push. One
+# neighbour halves what the pusher gains, two or more in a clump leave it a third or less,
+# which the next steps make up only under a third of the cap. Over 200 artists' shots
+# (docs/METHOD.md, section 2) 0.5 left 2 steerable hits, 0.4 one, 0.3 and below none; 0.3
+# touches the fewest more fragments of those.
+CARRY_SHARE_OF_CAP = 0.3
 CARRY_AHEAD_COS = 0.8  # ahead: within about 37 degrees of the push
 CARRY_TOGETHER_MPS = 1.0  # moving with it
 CARRY_DEPTH = 4
