@@ -20,8 +20,10 @@ sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "scripts"))
 # orthographic slab whose bottom edge the floor closes (its escape need is by an open side,
 # core.nearclip.escape_acceleration: 2 near-clip intrusions before); 99 and 195: Voronoi
 # pieces pushed at a third to a half of the cap down into their clump (carried from 0.3 of
-# the cap, core.control.CARRY_SHARE_OF_CAP: each had a steerable hit from 0.5).
-SEEDS = (*range(12), 13, 16, 38, 77, 99, 195)
+# the cap, core.control.CARRY_SHARE_OF_CAP: each had a steerable hit from 0.5); 257 and
+# 263: debris the artist's field still speeds up when it is first predicted (its push
+# folded into the prediction, core.effectors: 7 near-clip intrusions and 1 hit before).
+SEEDS = (*range(12), 13, 16, 38, 77, 99, 195, 257, 263)
 
 
 @pytest.mark.parametrize("seed", SEEDS)

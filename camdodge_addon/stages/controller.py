@@ -10,9 +10,10 @@ danger for the step into frame f. The keys stay, so a plain bake reproduces the 
 import numpy as np
 
 from ..blender.camera import active_camera_at, current_camera_model
+from ..blender.effectors import field_tracks, unpredicted_warning
 from ..blender.shot import StateReader
 from ..blender.world import cache_range
-from ..core import control, cuts, metrics, shortfall
+from ..core import control, cuts, effectors, metrics, shortfall
 
 #: Live mode: debris at rest is tested against where the camera gets to in this many
 #: seconds if it moves on as it moves now (its future is the artist's hand).
@@ -72,6 +73,12 @@ class Controller:
         # with a frame unsteered must not pass for the dodge's), and the tests look at it
         self.failure = None
         self.warnings = []  # what the artist should know (Start Live reports them)
+        # The artist's force fields (core.effectors): their push still to come is folded
+        # into the state the prediction starts from, their last one into the velocities.
+        self.fields, unpredicted = field_tracks(scene, self.frame_start, self.frame_end)
+        self.field_fps = scene.render.fps / scene.render.fps_base  # Blender's force / fps
+        if unpredicted:
+            self.warnings.append(unpredicted_warning(unpredicted))
         self.reset()
 
     def reset(self):
@@ -79,6 +86,7 @@ class Controller:
         self.step = control.ControlStep(self.step_settings, n)
         self.last_frame = None
         self.last_positions = None
+        self.last_velocities = None
         self.last_linear = None
         self.last_lens = None  # live mode: (frame, camera, lens position) of the last step
         self.candidates_per_frame = {}
@@ -114,6 +122,11 @@ class Controller:
         positions, linear = self.reader.state()  # the state of frame - 1
         dynamic = (frame - 1 > self.kinematic_ends)[:, None]  # the last step was a free one
         gravity, pushes = self.gravity, self.pushes.get(frame - 1, 0.0)
+        if self.fields:  # the fields' push over that step, from where the bodies were
+            pushes = pushes + effectors.accelerations(
+                self.fields, frame - 1, self.last_positions, self.last_velocities,
+                self.masses, self.field_fps,
+            )  # fmt: skip
         if not dynamic.all():  # still animated: no gravity, no push over that step
             gravity, pushes = np.where(dynamic, gravity, 0.0), np.where(dynamic, pushes, 0.0)
         velocities = control.end_velocities(
@@ -121,8 +134,14 @@ class Controller:
             pushes=pushes,
         )  # fmt: skip
         self.last_frame, self.last_positions, self.last_linear = frame, positions, linear
+        self.last_velocities = velocities
         if frame - 1 < self.kinematic_end:
             return
+        if self.fields:  # the push still to come, folded into the predicted state
+            positions, velocities = effectors.pending(
+                self.fields, frame, positions, velocities, self.masses, self.field_fps,
+                self.dt, self.substeps,
+            )  # fmt: skip
         self.control(frame, positions, velocities)
 
     def control(self, frame, positions, velocities):

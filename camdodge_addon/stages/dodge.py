@@ -192,6 +192,7 @@ def dodge_steps(scene=None, *, camera=None, objects=None, progress=True, **setti
                 "sphere (is the camera inside the object?): they cannot be steered clear"
             )
         controller = _arm(shot, danger, options, camera_speed, track)
+        result.warnings.extend(controller.warnings)  # (force fields it cannot predict)
         yield DODGE_STEPS[2]
         for attempt in range(MAX_PASSES):
             if attempt:

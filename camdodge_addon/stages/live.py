@@ -51,7 +51,8 @@ def start_live(scene=None, *, camera=None, objects=None, **settings):
         back_to_plain(scene, was_baked)
         raise
     unsteady_start = moving_at_cache_start_warning(scene)
-    controller.warnings = [unsteady_start] if unsteady_start else []
+    if unsteady_start:
+        controller.warnings.insert(0, unsteady_start)
     session.attach(scene, controller)
     scene.camdodge.dodge.live = True
     return controller
