@@ -166,3 +166,27 @@ def test_fields_the_prediction_cannot_follow_are_named_and_camdodge_s_own_are_le
     scene.collection.children.link(collection)
     scene.rigidbody_world.effector_weights.collection = collection
     assert field_tracks(scene, 1, 24) == ([], [])
+
+
+def test_evaluate_replays_the_controller_s_candidates_with_the_artist_s_field(scene, monkeypatch):
+    """An artist's shot thrown by a keyed field (scripts/artist_shots.py, seed 263): the
+    candidates Evaluate replays from the bake are the ones the steered pass saw, frame for
+    frame (from the replay's first frame on); taken for ballistic they are not."""
+    import sys
+    from pathlib import Path
+
+    sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "scripts"))
+    import artist_shots
+
+    from camdodge_addon import api
+    from camdodge_addon.stages import evaluate
+
+    built, _, _ = artist_shots.build(artist_shots.draw(263, 0))
+    steered = np.array(api.dodge(built, progress=False).candidates_per_frame)
+    replayed = np.array(api.evaluate(built)["candidates_per_frame"])
+    first = int(np.flatnonzero(replayed)[0])
+    assert first <= 2 and steered[first:].max() > 10
+    np.testing.assert_array_equal(replayed[first:], steered[first:])
+    monkeypatch.setattr(evaluate, "field_tracks", lambda *_: ([], []))
+    ballistic = np.array(api.evaluate(built)["candidates_per_frame"])
+    assert (ballistic[first:] != steered[first:]).any()

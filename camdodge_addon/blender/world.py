@@ -37,12 +37,17 @@ class BakeResult:
     recording: object = None  # BakeRecording: what the bake showed, frame by frame
 
 
+def scene_fps(scene):
+    """The scene's frames per second of playback (fps / fps_base)."""
+    return scene.render.fps / scene.render.fps_base
+
+
 def simulation_fps(scene):
     """Frames per simulated second: each frame advances the rigid body world by its Speed
     (``time_scale``) over the scene's fps (fps / fps_base), so a slow-motion world (Speed
     0.25) simulates a quarter second per second of playback. CamDodge's times, velocities,
     speeds and pushes are the simulation's, as Bullet's are."""
-    fps = scene.render.fps / scene.render.fps_base
+    fps = scene_fps(scene)
     world = scene.rigidbody_world
     speed = 1.0 if world is None else float(world.time_scale)
     if not speed > 0.0:

@@ -21,7 +21,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from . import cuts
+from . import cuts, effectors
 from .camera import camera_axes
 from .extent import REST_TOLERANCE_M, at_rest, component_rows, lowest_depths
 from .ground import HeightField
@@ -550,7 +550,7 @@ def sliding(settings, camera_position):
 
 def replay_candidates(
     positions, cam_positions, delta_v, settings, fps, substeps, first_free, linear=None,
-    cam_models=None, active=None,
+    cam_models=None, active=None, fields=(), frames=None, field_fps=None,
 ):  # fmt: skip
     """Candidates per frame as the controller's prediction sees the trajectories (F,N,3).
 
@@ -563,21 +563,37 @@ def replay_candidates(
     frame and the ControlStep (its ``needed`` and ``inside_at_start``).
     Camera cuts: ``cam_positions`` (K,F,3) every camera's track and ``active`` (F,) the
     active one, predicted per camera window as the controller does (``core.cuts``).
+    ``fields``: the artist's force fields (core.effectors.FieldTrack), followed as the
+    controller follows them, with ``frames`` (F,) the frame numbers and ``field_fps`` the
+    scene's frame rate.
     """
+    frames_at = None if frames is None else np.asarray(frames, dtype=int)
     frames = len(positions)
     step = ControlStep(settings, positions.shape[1])
     dt = 1.0 / fps
     history = [0] * frames
     first_free = np.broadcast_to(np.asarray(first_free), (positions.shape[1],))
+    velocities = None
     for i in range(max(int(first_free.min()), 1), frames):
+        pushes = delta_v[i] / dt
+        if fields:  # the fields' push over the step into frame i, on the bodies free then
+            pushed = effectors.accelerations(
+                fields, frames_at[i], positions[i - 1], velocities, settings.masses, field_fps
+            )  # fmt: skip
+            pushes = pushes + np.where((first_free <= i)[:, None], pushed, 0.0)
         velocities = end_velocities(
             positions[i - 1],
             positions[i],
             fps,
             gravity=settings.gravity,
             substeps=substeps,
-            pushes=delta_v[i] / dt,
+            pushes=pushes,
         )
+        state = positions[i], velocities
+        if fields:  # the push still to come, from the step into the next frame on
+            state = effectors.pending(
+                fields, frames_at[i] + 1, *state, settings.masses, field_fps, dt, substeps
+            )  # fmt: skip
         windows = None
         if active is not None:
             camera = cam_positions[active[i], i]
@@ -586,7 +602,7 @@ def replay_candidates(
         else:
             camera = cam_positions[i]
         candidate, _ = step.candidates(
-            positions[i], velocities, camera, max((frames - 1 - i) * dt, dt),
+            *state, camera, max((frames - 1 - i) * dt, dt),
             linear=None if linear is None else linear[i], free=first_free <= i,
             camera=None if cam_models is None else cam_models[i],
             windows=windows,

@@ -12,7 +12,7 @@ import numpy as np
 from ..blender.camera import active_camera_at, current_camera_model
 from ..blender.effectors import field_tracks, unpredicted_warning
 from ..blender.shot import StateReader
-from ..blender.world import cache_range
+from ..blender.world import cache_range, scene_fps
 from ..core import control, cuts, effectors, metrics, shortfall
 
 #: Live mode: debris at rest is tested against where the camera gets to in this many
@@ -76,7 +76,7 @@ class Controller:
         # The artist's force fields (core.effectors): their push still to come is folded
         # into the state the prediction starts from, their last one into the velocities.
         self.fields, unpredicted = field_tracks(scene, self.frame_start, self.frame_end)
-        self.field_fps = scene.render.fps / scene.render.fps_base  # Blender's force / fps
+        self.field_fps = scene_fps(scene)  # Blender's field force is over this
         if unpredicted:
             self.warnings.append(unpredicted_warning(unpredicted))
         self.reset()

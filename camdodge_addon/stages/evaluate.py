@@ -8,6 +8,7 @@ import bpy
 import numpy as np
 
 from ..blender import compat, fields, motors, recordings, world
+from ..blender.effectors import field_tracks
 from ..blender.shot import Shot, chosen_objects, read_states
 from ..core import control, metrics, shortfall
 from ..errors import CamDodgeError
@@ -177,6 +178,10 @@ def evaluate(scene=None, *, camera=None, objects=None, plain_positions=None, **s
         linear=linear,
         cam_models=track.models,
         active=track.active,
+        # the artist's force fields, as the controller follows them
+        fields=field_tracks(scene, shot.frames[0], shot.frames[-1])[0],
+        frames=shot.frames,
+        field_fps=world.scene_fps(scene),
     )
     summary.update(_unavoided(scene, shot, positions, options, step_settings, replay))
     summary["camera_speed"] = camera_speed
