@@ -168,16 +168,36 @@ def test_fields_the_prediction_cannot_follow_are_named_and_camdodge_s_own_are_le
     assert field_tracks(scene, 1, 24) == ([], [])
 
 
-def test_evaluate_replays_the_controller_s_candidates_with_the_artist_s_field(scene, monkeypatch):
-    """An artist's shot thrown by a keyed field (scripts/artist_shots.py, seed 263): the
-    candidates Evaluate replays from the bake are the ones the steered pass saw, frame for
-    frame (from the replay's first frame on); taken for ballistic they are not."""
+def test_the_dodge_names_a_field_it_does_not_predict(scene):
+    """A vortex field blowing on an artist's shot: the dodge runs and says which field it
+    could not follow (the panel's report and Results show the warning)."""
+    import bpy
+
+    artist_shots = _artist_shots()
+    from camdodge_addon import api
+
+    built, _, _ = artist_shots.build(artist_shots.draw(263, 0))
+    bpy.ops.object.effector_add(type="VORTEX", location=(0.0, 1.0, 0.0))
+    bpy.context.object.name, bpy.context.object.field.strength = "Swirl", 2.0
+    warnings = api.dodge(built, progress=False).warnings
+    assert any("'Swirl' (a vortex field) is not predicted" in w for w in warnings), warnings
+
+
+def _artist_shots():
     import sys
     from pathlib import Path
 
     sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "scripts"))
     import artist_shots
 
+    return artist_shots
+
+
+def test_evaluate_replays_the_controller_s_candidates_with_the_artist_s_field(scene, monkeypatch):
+    """An artist's shot thrown by a keyed field (scripts/artist_shots.py, seed 263): the
+    candidates Evaluate replays from the bake are the ones the steered pass saw, frame for
+    frame (from the replay's first frame on); taken for ballistic they are not."""
+    artist_shots = _artist_shots()
     from camdodge_addon import api
     from camdodge_addon.stages import evaluate
 
