@@ -243,23 +243,33 @@ def test_the_tracker_includes_another_regions_candidates():
 
 
 def test_what_could_not_be_avoided_is_counted_once_with_the_first_reason():
-    failed = np.array([True, True, True, True, True, False])
+    failed = np.array([True, True, True, True, True, True, False])
+    # pushes (F,N,3): the 6th fragment first pushed at its cap of 60, the 5th below it
+    pushes = np.zeros((3, 7, 3))
+    pushes[1, 4] = [0.0, 0.0, 30.0]
+    pushes[2, 4] = [0.0, 0.0, 60.0]
+    pushes[1, 5] = [36.0, 48.0, 0.0]
+    cap = shortfall.cap_acceleration(60.0, "ACCELERATION", np.ones(7))
+    at_cap = shortfall.first_push_at_cap(pushes, cap)
+    assert at_cap.tolist() == [False] * 5 + [True, False]
     summary = shortfall.unavoided(
         failed,
-        needed=np.array([1.0, 90.0, 80.0, np.inf, 5.0, 500.0]),
-        cap_accel=shortfall.cap_acceleration(60.0, "ACCELERATION", np.ones(6)),
-        unactuated=np.array([False, True, False, False, False, False]),
-        inside_at_start=np.array([True, False, False, False, False, False]),
+        needed=np.array([1.0, 90.0, 80.0, np.inf, 5.0, 50.0, 500.0]),
+        cap_accel=cap,
+        unactuated=np.array([False, True, False, False, False, False, False]),
+        inside_at_start=np.array([True, False, False, False, False, False, False]),
+        at_cap=at_cap,
     )
-    assert summary["count"] == 5
+    assert summary["count"] == 6
     assert summary["reasons"] == {"inside_at_start": 1, "no_motor": 1, "not_predicted": 1,
-                                  "above_cap": 1, "other": 1}  # fmt: skip
+                                  "above_cap": 1, "at_cap": 1, "other": 1}  # fmt: skip
+    assert "1 pushed at the cap from their first push" in shortfall.describe(summary)
     assert summary["needed_max_mps2"] == 80.0 and summary["cap_mps2"] == 60.0
     text = shortfall.describe(summary)
-    assert text.startswith("5 fragment(s) could not be avoided: 1 already inside")
+    assert text.startswith("6 fragment(s) could not be avoided: 1 already inside")
     assert "1 needed up to 80 m/s^2, 20 m/s^2 above the cap of 60 m/s^2" in text
     assert shortfall.describe(shortfall.unavoided(
-        ~failed, needed=np.zeros(6), cap_accel=60.0, unactuated=failed, inside_at_start=failed,
+        ~failed, needed=np.zeros(7), cap_accel=60.0, unactuated=failed, inside_at_start=failed,
         push_off=True,
     )) == "1 fragment(s) could not be avoided: 1 the push is off (k or cap 0)"  # fmt: skip
     # A force cap allows a heavier fragment less acceleration.

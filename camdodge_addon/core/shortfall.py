@@ -11,6 +11,8 @@ Reasons, in the order they are given (a fragment gets the first that applies):
   see coming, or the camera moved faster than its assumed speed);
 - ``above_cap``: even its best chance needed a sideways acceleration above the cap
   (``ControlStep.needed``: 2 d / tau^2 to clear by the predicted entry);
+- ``at_cap``: pushed at its cap from its first push on: the need was within the cap, too
+  close to it for what gravity and the neighbours in contact take (a higher cap helps);
 - ``other``: a push within the cap would have done at its best step, but the pushes
   (k / tau_c) and the collisions on the way did not.
 
@@ -19,13 +21,18 @@ Only numpy is imported.
 
 import numpy as np
 
-REASONS = ("push_off", "inside_at_start", "no_motor", "not_predicted", "above_cap", "other")
+REASONS = (
+    "push_off", "inside_at_start", "no_motor", "not_predicted", "above_cap", "at_cap", "other",
+)  # fmt: skip
+#: A push this close to its cap is at it (the cap clamps it exactly; keys round it).
+AT_CAP_SHARE = 0.999
 
 _TEXT = {
     "push_off": "the push is off (k or cap 0)",
     "inside_at_start": "already inside when first predicted",
     "no_motor": "a candidate without a motor",
     "not_predicted": "never predicted (knocked in by collisions?)",
+    "at_cap": "pushed at the cap from their first push, still short (a higher cap helps)",
     "other": "within the cap at their best step, yet not kept out (still being launched "
     "then, or knocked by others)",
 }
@@ -38,10 +45,25 @@ def cap_acceleration(cap, cap_mode, masses):
     return np.broadcast_to(cap if cap_mode == "ACCELERATION" else cap / masses, masses.shape)
 
 
-def unavoided(failed, *, needed, cap_accel, unactuated, inside_at_start, push_off=False):
+def first_push_at_cap(pushes, cap_accel):
+    """(N,) bool: each fragment's first push (the first nonzero row of ``pushes`` (F,N,3)
+    accelerations, m/s^2, in frame order) was at its cap ``cap_accel`` (N,)."""
+    pushes = np.asarray(pushes, dtype=np.float64)
+    if not pushes.size:
+        return np.zeros(pushes.shape[1:2], dtype=bool)
+    size = np.linalg.norm(pushes, axis=2)  # (F,N)
+    pushed = size > 0.0
+    first = np.argmax(pushed, axis=0)
+    first_size = size[first, np.arange(size.shape[1])]
+    return pushed.any(axis=0) & (first_size >= AT_CAP_SHARE * np.asarray(cap_accel))
+
+
+def unavoided(failed, *, needed, cap_accel, unactuated, inside_at_start, push_off=False,
+              at_cap=None):  # fmt: skip
     """Summary of the ``failed`` (N,) fragments: ``dict(count, reasons={reason: count},
     needed_max_mps2, cap_mps2)``; needed_max is the largest best-step acceleration needed
-    among those above the cap (None when none is), cap the smallest such fragment's cap."""
+    among those above the cap (None when none is), cap the smallest such fragment's cap.
+    ``at_cap`` (N,) bool: pushed at the cap from the first push (``first_push_at_cap``)."""
     failed = np.asarray(failed, dtype=bool)
     needed = np.asarray(needed, dtype=np.float64)
     cap_accel = np.broadcast_to(np.asarray(cap_accel, dtype=np.float64), failed.shape)
@@ -51,6 +73,7 @@ def unavoided(failed, *, needed, cap_accel, unactuated, inside_at_start, push_of
         np.asarray(unactuated, dtype=bool),
         ~np.isfinite(needed),
         needed > cap_accel,
+        np.zeros(failed.shape, dtype=bool) if at_cap is None else np.asarray(at_cap, dtype=bool),
         np.ones(failed.shape, dtype=bool),
     )
     left = failed.copy()

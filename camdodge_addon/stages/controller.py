@@ -228,10 +228,15 @@ class Controller:
     def unavoided(self, failed):
         """core.shortfall summary of the ``failed`` (N,) fragments (still hit or cut open)."""
         s = self.step_settings
+        cap_accel = shortfall.cap_acceleration(s.cap, s.cap_mode, self.masses)
+        pushes = [self.pushes[frame] for frame in sorted(self.pushes)]
         return shortfall.unavoided(
             failed,
             needed=self.step.needed,
-            cap_accel=shortfall.cap_acceleration(s.cap, s.cap_mode, self.masses),
+            cap_accel=cap_accel,
+            at_cap=shortfall.first_push_at_cap(
+                np.stack(pushes) if pushes else np.zeros((0, len(failed), 3)), cap_accel
+            ),
             unactuated=self.unactuated,
             inside_at_start=self.step.inside_at_start,
             push_off=s.k == 0 or s.cap == 0,

@@ -62,7 +62,7 @@ def keyed_delta_v(scene, fragments, frames, positions=None):
     return delta_v
 
 
-def _unavoided(scene, shot, positions, options, step_settings, replay):
+def _unavoided(scene, shot, positions, options, step_settings, replay, delta_v):
     """What a dodged shot still could not avoid, and why (``core.shortfall``), from the
     prediction's replay: keys unavoided, unavoided_reasons, unavoided_needed_max_mps2,
     unavoided_why. None each on a shot that is not dodged (nothing tried to avoid it)."""
@@ -76,10 +76,12 @@ def _unavoided(scene, shot, positions, options, step_settings, replay):
     steered = {f.name for f in bank.fragments}
     has_motor = np.array([f.name in steered for f in shot.fragments])
     s = step_settings
+    cap_accel = shortfall.cap_acceleration(s.cap, s.cap_mode, s.masses)
     summary = shortfall.unavoided(
         hits | clip,
         needed=replay.needed,
-        cap_accel=shortfall.cap_acceleration(s.cap, s.cap_mode, s.masses),
+        cap_accel=cap_accel,
+        at_cap=shortfall.first_push_at_cap(delta_v * shot.fps, cap_accel),
         unactuated=np.isfinite(replay.needed) & ~has_motor,
         inside_at_start=replay.inside_at_start,
         push_off=s.k == 0 or s.cap == 0,
@@ -183,7 +185,7 @@ def evaluate(scene=None, *, camera=None, objects=None, plain_positions=None, **s
         frames=shot.frames,
         field_fps=world.scene_fps(scene),
     )
-    summary.update(_unavoided(scene, shot, positions, options, step_settings, replay))
+    summary.update(_unavoided(scene, shot, positions, options, step_settings, replay, delta_v))
     summary["camera_speed"] = camera_speed
     summary["frame_start"] = int(shot.frames[0])
     return summary
