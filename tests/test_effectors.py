@@ -161,6 +161,20 @@ def test_fields_the_prediction_cannot_follow_are_named_and_camdodge_s_own_are_le
     assert [t.strengths.max() for t in tracks] == [800.0]
     assert unpredicted == [("Swirl", "a vortex field")]
     assert "'Swirl' (a vortex field)" in unpredicted_warning(unpredicted)
+    # A collection excluded from the view layer does not act.
+    hidden = bpy.data.collections.new("Switched off")
+    scene.collection.children.link(hidden)
+    bpy.ops.object.effector_add(type="FORCE", location=(4.0, 0.0, 0.0))
+    off = bpy.context.object
+    off.field.strength = 300.0
+    for owner in off.users_collection:
+        owner.objects.unlink(off)
+    hidden.objects.link(off)
+    layer = bpy.context.view_layer.layer_collection.children[hidden.name]
+    assert sorted(t.strengths.max() for t in field_tracks(scene, 1, 24)[0]) == [300.0, 800.0]
+    layer.exclude = True
+    bpy.context.view_layer.update()
+    assert [t.strengths.max() for t in field_tracks(scene, 1, 24)[0]] == [800.0]
     # With an effector collection, only its fields act on the world (Blender's rule).
     collection = bpy.data.collections.new("Wind only")
     scene.collection.children.link(collection)

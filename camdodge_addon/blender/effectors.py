@@ -1,7 +1,7 @@
 """The force fields that act on a shot's rigid bodies, read for the prediction (core.effectors).
 
 Every field the rigid body world feels: the objects of its effector collection when it has
-one, else every field of the scene (Blender's rule). CamDodge's own pushes (the FIELDS
+one, else every field of the view layer (Blender's rule). CamDodge's own pushes (the FIELDS
 actuator) are left out: the controller knows them already. Explode's field launch stays in:
 it is the shot's own blast.
 """
@@ -16,10 +16,18 @@ _WEIGHTS = {"FORCE": "force", "WIND": "wind"}
 
 
 def world_fields(scene):
-    """The field objects acting on ``scene``'s rigid body world (CamDodge's pushes left out)."""
+    """The field objects acting on ``scene``'s rigid body world (CamDodge's pushes left out):
+    those of its effector collection, else those of the view layer (a collection excluded
+    from it does not act)."""
+    import bpy
+
     world = scene.rigidbody_world
     collection = None if world is None else world.effector_weights.collection
-    pool = collection.all_objects if collection is not None else scene.objects
+    if collection is not None:
+        pool = collection.all_objects
+    else:
+        layer = bpy.context.view_layer if bpy.context.scene == scene else scene.view_layers[0]
+        pool = layer.objects
     return [
         obj for obj in pool
         if obj.field is not None and obj.field.type != "NONE" and not obj.hide_viewport
