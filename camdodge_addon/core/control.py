@@ -479,15 +479,22 @@ def carry_contacts(settings, positions, velocities, accel):
 
 def _contacts_ahead(positions, velocities, accel, magnitude, radii, front):
     """(pusher, neighbour) index pairs of ``carry_contacts``'s rule for the pushes ``front``."""
-    offsets = positions[None, :, :] - positions[front, None, :]  # (T,N,3)
+    # Only fragments without a push inside the pushers' bounding box, grown by the longest
+    # contact distance, can be in contact: the pair test runs on those alone (a few pushers
+    # in a clump of a 4,096-piece shot took 1-2 ms against all of them).
+    reach = radii[front].max() + radii.max()
+    low = positions[front].min(axis=0) - reach
+    high = positions[front].max(axis=0) + reach
+    inside = ((positions >= low) & (positions <= high)).all(axis=1)
+    pool = np.flatnonzero(inside & (magnitude == 0))
+    offsets = positions[None, pool, :] - positions[front, None, :]  # (T,M,3)
     distance = np.linalg.norm(offsets, axis=2)
     heading = accel[front] / magnitude[front, None]
     ahead = np.einsum("tnk,tk->tn", offsets, heading) > CARRY_AHEAD_COS * distance
-    near = distance < radii[front, None] + radii[None, :]
-    apart = np.linalg.norm(velocities[None] - velocities[front, None], axis=2)
-    carried = near & ahead & (apart < CARRY_TOGETHER_MPS) & (magnitude[None, :] == 0)
-    rows, neighbour = np.nonzero(carried)
-    return front[rows], neighbour
+    near = distance < radii[front, None] + radii[None, pool]
+    apart = np.linalg.norm(velocities[None, pool] - velocities[front, None], axis=2)
+    rows, columns = np.nonzero(near & ahead & (apart < CARRY_TOGETHER_MPS))
+    return front[rows], pool[columns]
 
 
 def room_below(settings, camera, box=UNKNOWN):
