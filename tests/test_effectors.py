@@ -224,3 +224,34 @@ def test_evaluate_replays_the_controller_s_candidates_with_the_artist_s_field(sc
     monkeypatch.setattr(evaluate, "field_tracks", lambda *_: ([], []))
     ballistic = np.array(api.evaluate(built)["candidates_per_frame"])
     assert (ballistic[first:] != steered[first:]).any()
+
+
+def test_a_steady_wind_toward_the_lens_is_followed_only_a_short_way_ahead(scene, monkeypatch):
+    """Artists' seed 1 (cubes handed off at the lens) with a wind blowing them on at 4 m/s^2
+    for the whole shot. Folded in far ahead (0.5 s), the push made the prediction late for
+    what the wind keeps bringing in, and 2 cubes the dodge could steer clear hit; 0.2 s
+    ahead (core.effectors.LOOKAHEAD_S) none does."""
+    import math
+
+    import bpy
+
+    artist_shots = _artist_shots()
+    from camdodge_addon import api
+
+    build = artist_shots.build
+
+    def windy(shot):
+        built, debris, first = build(shot)
+        bpy.ops.object.effector_add(type="WIND", location=(0.0, 10.0, 1.0))
+        wind = bpy.context.object
+        wind.rotation_euler = (math.radians(90.0), 0.0, 0.0)  # its Z along -Y, at the lens
+        mass = float(np.mean([d.rigid_body.mass for d in debris]))
+        wind.field.strength = 4.0 * mass * built.render.fps
+        wind.field.flow = 0.0
+        api.bake(built, progress=False)
+        return built, debris, first
+
+    monkeypatch.setattr(artist_shots, "build", windy)
+    report = artist_shots.run(1)
+    assert report["threatened_steerable"] >= artist_shots.MIN_THREATENED
+    assert report["steerable_hits_after"] == [], report["steerable_hits_after"]

@@ -17,8 +17,9 @@ follow the fields here:
 - ``pending``: the push still to come over the steps ahead (at most ``LOOKAHEAD_S``),
   folded into the state the prediction starts from: the velocity it will add, and the
   position moved back so that the ballistic path from the folded state is the true path
-  once the push is over (exact for a push that ends inside the lookahead; for one that
-  lasts longer, its first LOOKAHEAD_S).
+  once the push is over (exact for a push that ends inside the lookahead). For a push a
+  that lasts on, the folded path is off by a (t - T)^2 / 2 at time t for a lookahead T,
+  ignoring it by a t^2 / 2: exact at T, and no worse than ignoring it from T / 2 on.
 
 Modelled: FORCE fields of shape POINT, WIND fields of shape POINT or PLANE, SPHERE
 falloff (power, minimum and maximum distance), the Z direction, the world's effector
@@ -31,8 +32,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-#: The push of the fields over this many seconds ahead is folded into the prediction.
-LOOKAHEAD_S = 0.5
+#: The push of the fields over this many seconds ahead is folded into the prediction: an
+#: artist's blast of a few frames whole, a wind that blows on only so far (0.5 s made the
+#: prediction late for debris a steady wind brings in, measured: docs/METHOD.md).
+LOOKAHEAD_S = 0.2
 
 
 @dataclass(frozen=True)
