@@ -104,12 +104,29 @@ def accelerations(fields, frame, positions, velocities, masses, fps):
     """(N,3) m/s^2 the ``fields`` give the bodies over the step into ``frame``, from their
     ``positions`` and ``velocities`` (N,3) and ``masses`` (N,); ``fps`` the scene's."""
     positions = np.asarray(positions, dtype=np.float64)
-    total = np.zeros_like(positions)
+    return _accelerations(fields, _Falloffs(positions), frame, velocities, masses, fps)
+
+
+class _Falloffs:
+    """Each field's ``_falloff`` at ``positions``, worked out once however many steps ask."""
+
+    def __init__(self, positions):
+        self.positions = positions
+        self._by_field = {}
+
+    def of(self, field):
+        if id(field) not in self._by_field:
+            self._by_field[id(field)] = _falloff(field, self.positions)
+        return self._by_field[id(field)]
+
+
+def _accelerations(fields, falloffs, frame, velocities, masses, fps):
+    total = np.zeros_like(falloffs.positions)
     for field in fields:
         strength = field.strength_at(frame)
         if strength == 0.0 and field.flow == 0.0:
             continue
-        falloff, direction = _falloff(field, positions)
+        falloff, direction = falloffs.of(field)
         total += direction * (strength * falloff / fps)[:, None]
         if field.flow and velocities is not None:
             total -= np.asarray(velocities) * (field.flow * falloff)[:, None]
@@ -141,8 +158,9 @@ def pending(fields, frame, positions, velocities, masses, fps, dt, substeps):
     gain = np.zeros_like(positions, dtype=np.float64)
     shift = np.zeros_like(gain)
     lag = (substeps - 1) / (2 * substeps)
+    falloffs = _Falloffs(np.asarray(positions, dtype=np.float64))  # the same every step
     for k in range(steps):
-        push = accelerations(fields, frame + k, positions, velocities, masses, fps)
+        push = _accelerations(fields, falloffs, frame + k, velocities, masses, fps)
         if not push.any():
             continue
         gain += push * dt
