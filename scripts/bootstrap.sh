@@ -37,4 +37,10 @@ if ! err="$("$venv/bin/python" -c 'import bpy' 2>&1)"; then
     echo "$err" >&2; exit 1
   fi
 fi
+# scripts/bench_instructions.py counts instructions under valgrind (its test runs it).
+if ! command -v callgrind_control >/dev/null && command -v apt-get >/dev/null; then
+  echo "bootstrap: installing valgrind (scripts/bench_instructions.py)" >&2
+  apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq valgrind >/dev/null \
+    || echo "bootstrap: valgrind not installed; tests/test_benchmarks.py will say so" >&2
+fi
 echo "$venv"

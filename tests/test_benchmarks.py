@@ -1,4 +1,5 @@
-"""The speed benchmarks (scripts/bench_pipeline.py, scripts/bench_live.py) run end to end.
+"""The speed benchmarks (scripts/bench_pipeline.py, bench_live.py, bench_instructions.py) run
+end to end.
 
 Their figures are the README's Speed section; they run for minutes at full size and are
 not timed here. Each runs once on the paper's shot at 8 fragments in a subprocess, so a
@@ -41,6 +42,10 @@ def test_bench_pipeline_reports_every_stage_against_its_plain_bake(tmp_path):
     # goes through, raises when a bake only plays the cache back).
     assert report["rebake_max_deviation_m"] == 0.0
     assert len(report["hits"]) == len(report["clip"]) == 3
+    # The memory figure: the dodge's peak above its own round's plain bake's peak.
+    (memory,) = report["peak_mib_above_plain_bake_per_round"]["dodge"]
+    assert report["dodge_peak_mib_above_plain_bake"] == memory
+    assert report["stages"]["dodge"]["peak_mib"] > 0.0
     assert set(report["live"]["sections_ms"]) == LIVE_PARTS
     assert "live mode:" in done.stdout and "ms a frame" in done.stdout
 
@@ -56,3 +61,25 @@ def test_bench_live_reports_each_run_and_its_sections(tmp_path):
     assert figure > 0.0 and summary["median_of_runs_ms"] == figure
     assert set(summary["sections_ms"]) == LIVE_PARTS
     assert "8 fragments, glibc" in done.stdout
+
+
+def test_bench_instructions_counts_each_stage_against_its_plain_bake(tmp_path):
+    # Under valgrind (on every machine of this workplace; bootstrap.sh installs it else).
+    out = tmp_path / "instructions.json"
+    done = run_script("bench_instructions.py", "--grid", 2, "--frames", 8, "--out", out)
+    report = json.loads(out.read_text())
+    assert report["fragments"] == 8
+    counts = report["instructions"]
+    # Each stage dumped on its own: a dodge's bake and handlers are counted in its own stage.
+    for stage in ("plain_bake", "dodge", "plain_bake_again", "dodge_verified"):
+        assert counts[stage]["bullet"] > 0, stage
+        assert counts[stage]["total"] > counts[stage]["bullet"], stage
+    assert counts["dodge"]["python_handlers"] > 0  # the controller ran in the steered pass
+    # The verified dodge steps Bullet twice (pass and re-simulation), the dodge once.
+    bullet = {stage: counts[stage]["bullet"] for stage in counts}
+    assert 1.5 < bullet["dodge_verified"] / bullet["dodge"] < 2.5
+    for dodge, base in (("dodge", "plain_bake"), ("dodge_verified", "plain_bake_again")):
+        ratio = counts[dodge]["total"] / counts[base]["total"]
+        assert report["vs_plain_bake"][dodge]["total"] == ratio
+    assert report["results"]["dodge_verified"]["rebake_max_deviation_m"] == 0.0
+    assert "dodge_verified:" in done.stdout and "x its plain bake" in done.stdout
