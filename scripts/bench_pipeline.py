@@ -8,9 +8,10 @@ the reference), evaluate, the dodge as the panel's button runs it after that bak
 defaults: danger set from the plain shot in the cache, no verify), Clear Dodge, the dodge
 with the verifying re-simulation on, the button's dodge from an unbaked shot (its default
 takes the danger set from the launch state: no plain bake first), and live mode's
-controller. Per stage: wall time, peak resident
-memory above the stage's start (the kernel's VmHWM, reset before each stage through
-/proc/self/clear_refs: tracemalloc cannot see Blender's C allocations). ``--repeat N``
+controller. Per stage: wall time, peak resident memory (the kernel's VmHWM, reset before
+each stage through /proc/self/clear_refs: tracemalloc cannot see Blender's C allocations)
+and its rise above the stage's start; the dodge's memory figure is its peak above the peak
+of its round's plain bake, the largest over the rounds. ``--repeat N``
 runs N rounds of each dodge, each after a plain bake of its own; a dodge's ratio is the
 median over the rounds of its time against the plain bake just before it (a shared machine
 drifts by 10-30% over minutes), and the stages' seconds are the fastest runs. Writes
@@ -65,7 +66,9 @@ def _measure(name, stages, fn):
     value = fn()
     stages[name] = {
         "seconds": time.perf_counter() - began,
+        "peak_mib": _status_kib("VmHWM") / 1024,  # the stage's own peak (VmHWM was reset)
         "peak_mib_above_start": max(_status_kib("VmHWM") - rss_before, 0) / 1024,
+        "rss_mib_before": rss_before / 1024,
         "rss_mib_after": _status_kib("VmRSS") / 1024,
     }
     return value
@@ -146,8 +149,10 @@ def _rounds(scene, dodge, repeat, stages):
     before it: this machine drifts by 10-30% over minutes, so a ratio of two runs taken
     minutes apart (or of two fastest runs) measures the drift as much as the dodge.
 
-    Returns ({dodge name: [ratio per round]}, {dodge name: DodgeResult of the last round})."""
+    Returns ({dodge name: [ratio per round]}, {dodge name: [its peak memory above its plain
+    bake's, MiB, per round]}, {dodge name: DodgeResult of the last round})."""
     ratios = {"dodge": [], "dodge_verified": [], "dodge_unbaked": []}
+    memory = {name: [] for name in ratios}
     results = {}
     dodges = (
         ("dodge", None, {}),  # the button after a bake: its defaults
@@ -167,9 +172,12 @@ def _rounds(scene, dodge, repeat, stages):
                                                                **extra),
             )  # fmt: skip
             ratios[name].append(this_pair[name]["seconds"] / this_pair["plain_bake"]["seconds"])
+            # Peaks, not rises from each stage's start: what the process held before a
+            # stage moves by hundreds of MiB at 4,096 (memory handed back to the system).
+            memory[name].append(this_pair[name]["peak_mib"] - this_pair["plain_bake"]["peak_mib"])
             for stage, run in this_pair.items():
                 _keep_fastest(stages, stage, run)
-    return ratios, results
+    return ratios, memory, results
 
 
 def run(grid, frames, repeat=1):
@@ -194,7 +202,7 @@ def run(grid, frames, repeat=1):
     api.dodge(scene, progress=False, **dodge)
     dodged = _measure("evaluate_dodged", stages, lambda: api.evaluate(scene, **dodge))
     _measure("clear_dodge", stages, lambda: api.clear_dodge(scene, progress=False))
-    ratios, results = _rounds(scene, dodge, repeat, stages)
+    ratios, memory, results = _rounds(scene, dodge, repeat, stages)
     button, verified, launch = (results[k] for k in ("dodge", "dodge_verified", "dodge_unbaked"))
     api.clear_dodge(scene, bake=False, progress=False)
     live = _measure("live_24_frames", stages, lambda: _live_mode(scene, 24))
@@ -211,8 +219,9 @@ def run(grid, frames, repeat=1):
         "evaluate_vs_plain_bake": stages["evaluate"]["seconds"] / plain,
         "live_controller_ms_per_frame": live["controller_ms"],
         "live": live,
-        "dodge_peak_mib_above_plain_bake": stages["dodge"]["peak_mib_above_start"]
-        - stages["plain_bake"]["peak_mib_above_start"],
+        # the largest over the rounds of the button's dodge's peak above its plain bake's
+        "dodge_peak_mib_above_plain_bake": max(memory["dodge"]),
+        "peak_mib_above_plain_bake_per_round": memory,
         "actuated": button.actuated,
         "touched": button.touched,
         "reruns": {"dodge": button.reruns, "unbaked": launch.reruns},
