@@ -229,7 +229,8 @@ def run(grid, frames, repeat=1):
         "clip": [button.clip_before, dodged["clip_intrusions"], launch.clip_after],
         "rebake_max_deviation_m": verified.rebake_max_deviation_m,
         "verify_seconds": verified.verify_seconds,
-        "peak_rss_mib_process": _status_kib("VmHWM") / 1024,
+        # (VmHWM is reset before each stage, so the process's peak is the stages' largest)
+        "peak_rss_mib_process": max(stage["peak_mib"] for stage in stages.values()),
     }
 
 

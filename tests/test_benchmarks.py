@@ -45,7 +45,8 @@ def test_bench_pipeline_reports_every_stage_against_its_plain_bake(tmp_path):
     # The memory figure: the dodge's peak above its own round's plain bake's peak.
     (memory,) = report["peak_mib_above_plain_bake_per_round"]["dodge"]
     assert report["dodge_peak_mib_above_plain_bake"] == memory
-    assert report["stages"]["dodge"]["peak_mib"] > 0.0
+    peaks = [stage["peak_mib"] for stage in report["stages"].values()]
+    assert min(peaks) > 0.0 and report["peak_rss_mib_process"] == max(peaks)
     assert set(report["live"]["sections_ms"]) == LIVE_PARTS
     assert "live mode:" in done.stdout and "ms a frame" in done.stdout
 
