@@ -11,7 +11,8 @@ that bake, a plain bake again, the dodge with Verify by Re-simulation. Each dodg
 against the plain bake just before it, in all and in parts (inclusive counts of Bullet's
 stepping, Blender's animation evaluation and the Python frame handlers, which are the
 controller). Instructions are the work, not the time: cache misses and the memory's speed
-are not counted. Under callgrind Blender runs about 50x slower: 8 minutes at 512.
+are not counted. Under callgrind Blender runs about 50x slower: 12 minutes at 512, 50 at
+1,728 (4,096 would take hours).
 
 Needs valgrind (Debian: ``apt-get install valgrind``). Writes out/bench/instructions_<n>.json
 (or ``--out``). Not part of the test suite (tests/test_benchmarks.py runs it at 8 fragments).
