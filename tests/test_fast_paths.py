@@ -281,3 +281,37 @@ def test_the_state_reader_walks_the_fragments_own_collection(baked):
     elsewhere.objects.link(moved)
     assert StateReader(shot).reader.pool == world_objects
     np.testing.assert_allclose(StateReader(shot).state()[0], expected + 0.0, atol=1e-6)
+
+
+@pytest.mark.parametrize(
+    "keys, interpolation, extrapolation, cycles",
+    [
+        ([(10, 1.0), (11, 0.0)], "CONSTANT", "CONSTANT", False),  # Explode's hand-off
+        ([(10, 0.0), (20, 1.0)], "CONSTANT", "CONSTANT", False),  # on from 20 to the end
+        ([(2, 1.0), (3, 0.0)], "CONSTANT", "CONSTANT", False),  # off before the range
+        ([(70, 1.0), (80, 0.0)], "CONSTANT", "CONSTANT", False),  # keys past the range
+        ([(10, 0.0), (11, 0.2)], "LINEAR", "LINEAR", False),  # rises on past its keys
+        ([(10, 1.0), (12, 0.0)], "CONSTANT", "CONSTANT", True),  # repeats (Cycles)
+        ([(10.5, 1.0), (10.7, 0.0)], "BEZIER", "CONSTANT", False),  # subframe keys
+        ([(10, 1.0), (14, 0.0)], "BEZIER", "CONSTANT", False),
+    ],
+)
+def test_the_last_animated_frame_read_from_the_keys_equals_reading_every_frame(
+    scene, keys, interpolation, extrapolation, cycles
+):  # fmt: skip
+    import bpy
+
+    from camdodge_addon.blender import compat
+    from camdodge_addon.blender.shot import _last_animated_frame
+
+    obj = bpy.data.objects.new("Switch", None)
+    scene.collection.objects.link(obj)
+    fcurve = compat.ensure_fcurve(obj, "location", 0)
+    frames, values = zip(*keys, strict=True)
+    compat.set_keys(fcurve, list(frames), list(values), interpolation)
+    fcurve.extrapolation = extrapolation
+    if cycles:
+        fcurve.modifiers.new("CYCLES")
+    start, end = 5, 60
+    every = [f for f in range(start, end + 1) if fcurve.evaluate(f) >= 0.5]
+    assert _last_animated_frame(fcurve, start, end) == (every[-1] if every else None)

@@ -156,11 +156,11 @@ def dodge_steps(scene=None, *, camera=None, objects=None, progress=True, **setti
         plain_cached = was_baked and not had_dodge
         # Dodging a dodged shot again takes the danger set from where the last dodge did.
         last_source = scene.get(tags.DANGER_SOURCE) if had_dodge else None
-        launch = launch_velocities(scene, shot.fragments)  # None: not launched by Explode
-        if options.danger_from == "PLAIN" or (
+        from_plain = options.danger_from == "PLAIN" or (
             options.danger_from == "AUTO" and (plain_cached or last_source == "PLAIN")
-        ):
-            launch = None
+        )
+        # (read only when used: 3 F-curves a fragment, 15 ms at 512)
+        launch = None if from_plain else launch_velocities(scene, shot.fragments)
         plain = plain_linear = None
         if plain_cached:
             recording = recordings.last_bake(scene)
