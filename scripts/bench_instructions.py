@@ -33,11 +33,12 @@ ROOT = Path(__file__).resolve().parent.parent
 # The stages in the order they run; each dodge's reference is the plain bake before it.
 STAGES = ("setup", "plain_bake", "dodge", "plain_bake_again", "dodge_verified")
 REFERENCE = {"dodge": "plain_bake", "dodge_verified": "plain_bake_again"}
-# Inclusive counts of these functions, per stage (names as callgrind reads Blender's symbols).
+# Inclusive counts of these functions, per stage (bare names: 4.2 has the animation's as a
+# C symbol, 4.5 and 5.0 as a C++ one with its parameters).
 PARTS = {
-    "bullet": "btDiscreteDynamicsWorld::stepSimulation(double, int, double)",
-    "animation": "BKE_animsys_eval_animdata(Depsgraph*, ID*)",
-    "python_handlers": "bpy_app_generic_callback(Main*, PointerRNA**, int, void*)",
+    "bullet": "btDiscreteDynamicsWorld::stepSimulation",
+    "animation": "BKE_animsys_eval_animdata",
+    "python_handlers": "bpy_app_generic_callback",
 }
 
 
@@ -99,6 +100,7 @@ def read_dumps(paths):
             if found:
                 names[found.group(1)] = found.group(2)
     wanted = {name: part for part, name in PARTS.items()}
+    bare = {number: _bare(name) for number, name in names.items()}
     report = {}
     for path in paths:
         stage, total, inclusive, function = None, 0, Counter(), None
@@ -108,7 +110,7 @@ def read_dumps(paths):
             elif line.startswith(("summary:", "totals:")):
                 total = int(line.split()[1])
             elif line.startswith("fn="):
-                function = wanted.get(names.get(line[4:].split(")")[0]))
+                function = wanted.get(bare.get(line[4:].split(")")[0]))
             elif function is not None and (line[:1].isdigit() or line[:1] in "+-*"):
                 fields = line.split()  # (position, cost); "calls=", "cfn=", "fl=": no cost
                 if len(fields) > 1:
@@ -116,6 +118,14 @@ def read_dumps(paths):
         if stage in STAGES:
             report[stage] = {"total": total, **{part: inclusive[part] for part in PARTS}}
     return report
+
+
+def _bare(name):
+    """A function's name without its parameters; None for a recursion level of it, which
+    callgrind names apart ("f'2") and which its outer call's cost already holds."""
+    if "'" in name.rsplit(")", 1)[-1]:
+        return None
+    return name.split("(", 1)[0].strip()
 
 
 def ratios(stages):

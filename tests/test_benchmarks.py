@@ -76,6 +76,7 @@ def test_bench_instructions_counts_each_stage_against_its_plain_bake(tmp_path):
         assert counts[stage]["bullet"] > 0, stage
         assert counts[stage]["total"] > counts[stage]["bullet"], stage
     assert counts["dodge"]["python_handlers"] > 0  # the controller ran in the steered pass
+    assert counts["dodge"]["animation"] > 0  # (found on 4.2's C symbol and 5.0's C++ one)
     # The verified dodge steps Bullet twice (pass and re-simulation), the dodge once.
     bullet = {stage: counts[stage]["bullet"] for stage in counts}
     assert 1.5 < bullet["dodge_verified"] / bullet["dodge"] < 2.5
