@@ -191,7 +191,7 @@ def _last_animated_frame(fcurve, start, end):
         if past_keys < end:
             if fcurve.evaluate(past_keys) >= 0.5:
                 return end
-            scan_end = max(past_keys, start - 1)
+            scan_end = past_keys - 1  # (read just now: off)
     animated = [f for f in range(start, scan_end + 1) if fcurve.evaluate(f) >= 0.5]
     return animated[-1] if animated else None
 
