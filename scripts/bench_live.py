@@ -6,8 +6,10 @@
 The paper's shot fractured as a GRID of n^3 boxes (16: 4,096 fragments) and exploded; each
 run is a new Python process that starts live mode, steps the first ``--frames`` frames and
 reports the median Python milliseconds of its controller per stepped frame (the figure of
-``bench_pipeline.py``'s live stage) and of each of its parts: reading the fragments,
-predicting, steering, keying the motors and the rest. One process says little on a shared
+``bench_pipeline.py``'s live stage), the same without the frame's first sizeable
+allocation (a 16 KB ``np.empty`` timed apart before the handler: glibc's stall, below),
+and each of its parts: reading the fragments, predicting, steering, keying the motors and
+the rest. One process says little on a shared
 machine: the same code measured 3.9 to 7.5 ms at 4,096 in one morning's processes, the CPU
 time equal to the wall time in each.
 
@@ -100,14 +102,20 @@ def median(values):
 
 def _summary(runs):
     figures = [r["controller_ms"] for r in runs]
+    without = [r["controller_ms_after_first_allocation"] for r in runs]
     return {
         "controller_ms_per_run": figures,
         "median_of_runs_ms": median(figures),
+        # the same frames, the frame's first allocation (glibc's stall, README Speed) apart
+        "after_first_allocation_ms_per_run": without,
+        "median_after_first_allocation_ms": median(without),
+        "first_allocation_ms_per_run": [r["first_allocation_ms"] for r in runs],
         # each section's median frame, the median of the runs (bench_pipeline.LIVE_SECTIONS)
         "sections_ms": {
             name: median(r["sections_ms"][name] for r in runs) for name in runs[0]["sections_ms"]
         },
         "runs_at_most_5_ms": sum(f <= 5.0 for f in figures),
+        "runs_at_most_5_ms_after_first_allocation": sum(f <= 5.0 for f in without),
         "runs": runs,
     }
 
@@ -151,6 +159,12 @@ def main(argv=None):
             f"{fragments} fragments, {name}: {', '.join(f'{f:.2f}' for f in figures)} ms; "
             f"median {summary['median_of_runs_ms']:.2f} ms, {summary['runs_at_most_5_ms']} of "
             f"{len(figures)} runs at most 5 ms"
+        )
+        without = sorted(summary["after_first_allocation_ms_per_run"])
+        print(
+            f"  without the frame's first allocation: {', '.join(f'{f:.2f}' for f in without)}"
+            f" ms; median {summary['median_after_first_allocation_ms']:.2f} ms, "
+            f"{summary['runs_at_most_5_ms_after_first_allocation']} of {len(without)} at most 5 ms"
         )
         parts = ", ".join(f"{k} {v:.2f}" for k, v in summary["sections_ms"].items())
         print(f"  median frame by section (ms): {parts}")

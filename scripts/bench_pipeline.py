@@ -40,6 +40,9 @@ from camdodge_addon.blender.shot import StateReader
 from camdodge_addon.core.control import ControlStep
 from camdodge_addon.stages import controller as controller_module
 
+# 16 KB: past glibc's small bins (1 KB, where a request sorts the freed small chunks first)
+# and numpy's own cache of small blocks, under the heap's mmap threshold.
+FIRST_ALLOCATION_FLOATS = 2048
 # Live mode's frame handler in parts: (name, class, method) each timed per frame.
 LIVE_SECTIONS = (
     ("read", StateReader, "state"),
@@ -76,19 +79,25 @@ def _measure(name, stages, fn):
 
 def _live_mode(scene, frames):
     """Live mode over ``frames`` frames: {median Python ms of its controller per stepped
-    frame, the median ms of each of its LIVE_SECTIONS and of the rest (over the frames that
-    steered), seconds to start it (its motors made), to stop it (removed), per frame
-    stepped}."""
-    spent, parts = [], []
+    frame, the same without the frame's first allocation and that allocation alone, the
+    median ms of each of its LIVE_SECTIONS and of the rest (over the frames that steered),
+    seconds to start it (its motors made), to stop it (removed), per frame stepped}."""
+    spent, parts, first = [], [], []
     original = controller_module.Controller.on_frame_change_pre
 
     def timed(self, scene_):
         parts.append({})
         began = time.perf_counter()
+        # The frame's first sizeable allocation, timed on its own: under glibc it stalls in
+        # about a third of the frames (malloc sorting what Bullet's step freed, README Speed),
+        # a cost that lands on whoever allocates first; the handler would make it otherwise.
+        np.empty(FIRST_ALLOCATION_FLOATS)
+        allocated = time.perf_counter()
         try:
             original(self, scene_)
-        finally:  # one entry per frame in both lists, a frame that raised too
+        finally:  # one entry per frame in each list, a frame that raised too
             spent.append(time.perf_counter() - began)
+            first.append(allocated - began)
 
     def section(name, method):
         def run(*args, **kwargs):
@@ -119,7 +128,11 @@ def _live_mode(scene, frames):
         for owner, attr, method in originals:
             setattr(owner, attr, method)
         api.stop_live(scene)
-    steered = [(total, part) for total, part in zip(spent, parts, strict=True) if "push" in part]
+    steered = [
+        (total - alloc, part)
+        for total, alloc, part in zip(spent, first, parts, strict=True)
+        if "push" in part
+    ]
     sections = {
         name: median(
             1000 * (total - sum(part.values()) if name == "rest" else part.get(name, 0.0))
@@ -127,8 +140,12 @@ def _live_mode(scene, frames):
         )
         for name in [name for name, _, _ in LIVE_SECTIONS] + ["rest"]
     }
+    after_first = [total - alloc for total, alloc in zip(spent, first, strict=True)]
     return {
         "controller_ms": 1000 * median(spent),
+        # the same frames, the first allocation (above) apart and alone
+        "controller_ms_after_first_allocation": 1000 * median(after_first),
+        "first_allocation_ms": 1000 * median(first),
         "sections_ms": sections,
         "start_seconds": started - began,
         "stop_seconds": time.perf_counter() - stepped,
@@ -263,6 +280,7 @@ def main(argv=None):
         live = report["live"]
         print(
             f"  live mode: {live['controller_ms']:.2f} ms a frame ("
+            + f"first allocation {live['first_allocation_ms']:.2f}, "
             + ", ".join(f"{k} {v:.2f}" for k, v in live["sections_ms"].items())
             + f"), start {live['start_seconds']:.2f} s, stop {live['stop_seconds']:.2f} s"
         )

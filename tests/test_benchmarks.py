@@ -47,7 +47,11 @@ def test_bench_pipeline_reports_every_stage_against_its_plain_bake(tmp_path):
     assert report["dodge_peak_mib_above_plain_bake"] == memory
     peaks = [stage["peak_mib"] for stage in report["stages"].values()]
     assert min(peaks) > 0.0 and report["peak_rss_mib_process"] == max(peaks)
-    assert set(report["live"]["sections_ms"]) == LIVE_PARTS
+    live = report["live"]
+    assert set(live["sections_ms"]) == LIVE_PARTS
+    # The frame's first allocation is timed apart and inside the frame's figure.
+    assert 0.0 < live["first_allocation_ms"] < live["controller_ms"]
+    assert 0.0 < live["controller_ms_after_first_allocation"] < live["controller_ms"]
     assert "live mode:" in done.stdout and "ms a frame" in done.stdout
 
 
@@ -60,6 +64,8 @@ def test_bench_live_reports_each_run_and_its_sections(tmp_path):
     summary = report["glibc"]
     (figure,) = summary["controller_ms_per_run"]
     assert figure > 0.0 and summary["median_of_runs_ms"] == figure
+    (without,) = summary["after_first_allocation_ms_per_run"]
+    assert 0.0 < without < figure and summary["median_after_first_allocation_ms"] == without
     assert set(summary["sections_ms"]) == LIVE_PARTS
     assert "8 fragments, glibc" in done.stdout
 
