@@ -9,9 +9,8 @@ reports the median Python milliseconds of its controller per stepped frame (the 
 ``bench_pipeline.py``'s live stage), the same without the frame's first sizeable
 allocation (a 16 KB ``np.empty`` timed apart before the handler: glibc's stall, below),
 and each of its parts: reading the fragments, predicting, steering, keying the motors and
-the rest. One process says little on a shared
-machine: the same code measured 3.9 to 7.5 ms at 4,096 in one morning's processes, the CPU
-time equal to the wall time in each.
+the rest. One process says little on a shared machine: the same code measured 3.9 to 7.5
+ms at 4,096 in one morning's processes, the CPU time equal to the wall time in each.
 
 Allocators: Blender's own Linux builds link jemalloc (CMake's ``WITH_MEM_JEMALLOC``, on by
 default there); the bpy module is built without it (``bpy_module.cmake``: jemalloc does not

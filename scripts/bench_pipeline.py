@@ -40,8 +40,9 @@ from camdodge_addon.blender.shot import StateReader
 from camdodge_addon.core.control import ControlStep
 from camdodge_addon.stages import controller as controller_module
 
-# 16 KB: past glibc's small bins (1 KB, where a request sorts the freed small chunks first)
-# and numpy's own cache of small blocks, under the heap's mmap threshold.
+# 16 KB: above glibc's small-bin sizes (under 1 KB; a larger request first merges the small
+# chunks freed since, malloc_consolidate) and numpy's own cache of small blocks, under the
+# mmap threshold (128 KB), so it comes from the heap as the handler's arrays do.
 FIRST_ALLOCATION_FLOATS = 2048
 # Live mode's frame handler in parts: (name, class, method) each timed per frame.
 LIVE_SECTIONS = (
