@@ -68,10 +68,12 @@ def _measure(name, stages, fn):
     rss_before = _status_kib("VmRSS")
     began = time.perf_counter()
     value = fn()
+    seconds = time.perf_counter() - began
+    peak_kib = _status_kib("VmHWM")  # read once: the peak and its rise from one reading
     stages[name] = {
-        "seconds": time.perf_counter() - began,
-        "peak_mib": _status_kib("VmHWM") / 1024,  # the stage's own peak (VmHWM was reset)
-        "peak_mib_above_start": max(_status_kib("VmHWM") - rss_before, 0) / 1024,
+        "seconds": seconds,
+        "peak_mib": peak_kib / 1024,  # the stage's own peak (VmHWM was reset)
+        "peak_mib_above_start": max(peak_kib - rss_before, 0) / 1024,
         "rss_mib_before": rss_before / 1024,
         "rss_mib_after": _status_kib("VmRSS") / 1024,
     }
@@ -129,11 +131,9 @@ def _live_mode(scene, frames):
         for owner, attr, method in originals:
             setattr(owner, attr, method)
         api.stop_live(scene)
-    steered = [
-        (total - alloc, part)
-        for total, alloc, part in zip(spent, first, parts, strict=True)
-        if "push" in part
-    ]
+    # each frame without its first allocation (timed apart above)
+    after_first = [total - alloc for total, alloc in zip(spent, first, strict=True)]
+    steered = [(own, part) for own, part in zip(after_first, parts, strict=True) if "push" in part]
     sections = {
         name: median(
             1000 * (total - sum(part.values()) if name == "rest" else part.get(name, 0.0))
@@ -141,7 +141,6 @@ def _live_mode(scene, frames):
         )
         for name in [name for name, _, _ in LIVE_SECTIONS] + ["rest"]
     }
-    after_first = [total - alloc for total, alloc in zip(spent, first, strict=True)]
     return {
         "controller_ms": 1000 * median(spent),
         # the same frames, the first allocation (above) apart and alone
