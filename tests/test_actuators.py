@@ -67,6 +67,40 @@ def test_keyed_forces_read_back_and_remove_restores_the_scene(scene):
     assert not motors.remove_actuators(scene)
 
 
+def test_removing_when_there_is_nothing_to_remove_frees_no_data(scene, monkeypatch):
+    """Every dodge removes the last one's actuators first. Even an empty
+    ``bpy.data.batch_remove`` tags the whole dependency graph for a rebuild (the next frame
+    change then took 60 ms instead of 4 at 512 fragments), so none is made for nothing."""
+    import bpy
+
+    from camdodge_addon.blender import motors
+
+    fragments = floating_fragments(scene)
+    removed = []
+
+    class Data:
+        def __getattr__(self, name):
+            return getattr(bpy.data, name)
+
+        def batch_remove(self, ids):
+            removed.append(len(ids))
+            bpy.data.batch_remove(ids)
+
+    class Bpy:
+        data = Data()
+
+        def __getattr__(self, name):
+            return getattr(bpy, name)
+
+    monkeypatch.setattr(motors, "bpy", Bpy())
+    assert not motors.remove_actuators(scene)
+    assert removed == []
+    motors.MotorBank.create(scene, fragments[:1])
+    assert motors.remove_actuators(scene)
+    assert removed and all(removed)  # the motors and anchor, then their meshes and actions
+    assert not motors.actuator_objects(scene)
+
+
 def test_a_push_keys_its_direction_only_when_it_flips(scene):
     from camdodge_addon.blender import compat, motors
 

@@ -357,7 +357,11 @@ def remove_actuators(scene):
     _delete_objects(scene, objects)
     world = scene.rigidbody_world
     # One batch: each single remove scans every datablock's users (O(n^2) over thousands).
-    bpy.data.batch_remove([d for d in (*actions, *meshes) if d.users == 0])
+    # Even an empty batch tags the whole dependency graph for a rebuild (the next frame
+    # change then took 60 ms instead of 4 at 512 fragments), and every dodge asks first.
+    unused = [d for d in (*actions, *meshes) if d.users == 0]
+    if unused:
+        bpy.data.batch_remove(unused)
     collection = bpy.data.collections.get(COLLECTION_NAME)
     if collection is not None and not collection.all_objects:
         bpy.data.collections.remove(collection)
