@@ -12,9 +12,11 @@ controller. Per stage: wall time, peak resident memory (the kernel's VmHWM, rese
 each stage through /proc/self/clear_refs: tracemalloc cannot see Blender's C allocations)
 and its rise above the stage's start; the dodge's memory figure is its peak above the peak
 of its round's plain bake, the largest over the rounds. ``--repeat N``
-runs N rounds of each dodge, each after a plain bake of its own; a dodge's ratio is the
-median over the rounds of its time against the plain bake just before it (a shared machine
-drifts by 10-30% over minutes), and the stages' seconds are the fastest runs. Writes
+runs N rounds of each dodge, each between two plain bakes (its own before it, the next
+dodge's or a last one after it); a dodge's ratio is the median over the rounds of its time
+against the mean of those two (this machine's speed swings by up to 2x within seconds and
+drifts over minutes; the ratio against the bake before alone is kept beside it), and the
+stages' seconds are the fastest runs. Writes
 out/bench/pipeline.json (or ``--out``). Not part of the test suite (tests/test_benchmarks.py
 runs it at 8 fragments).
 """
@@ -162,14 +164,18 @@ def _keep_fastest(stages, name, run):
 
 
 def _rounds(scene, dodge, repeat, stages):
-    """``repeat`` rounds of each dodge, every dodge timed against a plain bake made just
-    before it: this machine drifts by 10-30% over minutes, so a ratio of two runs taken
-    minutes apart (or of two fastest runs) measures the drift as much as the dodge.
+    """``repeat`` rounds of each dodge, every dodge timed against the plain bakes made just
+    before and just after it (the next dodge's, or a last one): this machine's speed swings
+    by up to 2x from one second to the next, and over minutes, so a ratio of two runs taken
+    minutes apart (or of two fastest runs) measures the swing as much as the dodge; the mean
+    of the bakes either side cancels a steady drift, and against one noisy bake a ratio's
+    median runs high (its mean of 1/x exceeds 1/mean).
 
-    Returns ({dodge name: [ratio per round]}, {dodge name: [its peak memory above its plain
-    bake's, MiB, per round]}, {dodge name: DodgeResult of the last round})."""
-    ratios = {"dodge": [], "dodge_verified": [], "dodge_unbaked": []}
-    memory = {name: [] for name in ratios}
+    Returns ({dodge name: [ratio per round]}, {dodge name: [ratio against the plain bake
+    before it alone, per round]}, {dodge name: [its peak memory above its plain bake's,
+    MiB, per round]}, {dodge name: DodgeResult of the last round})."""
+    names = ("dodge", "dodge_verified", "dodge_unbaked")
+    memory = {name: [] for name in names}
     results = {}
     dodges = (
         ("dodge", None, {}),  # the button after a bake: its defaults
@@ -177,24 +183,37 @@ def _rounds(scene, dodge, repeat, stages):
         # the button on an unbaked shot (its plain bake is the reference, then freed)
         ("dodge_unbaked", lambda: api.free_bake(scene), {}),
     )
+    plains, timed = [], []  # every plain bake's seconds; (name, seconds, plain bakes before)
+
+    def plain_bake():
+        run = {}
+        api.clear_dodge(scene, bake=False, progress=False)
+        _measure("plain_bake", run, lambda: api.bake(scene, progress=False))
+        plains.append(run["plain_bake"]["seconds"])
+        _keep_fastest(stages, "plain_bake", run["plain_bake"])
+        return run["plain_bake"]
+
     for _ in range(repeat):
         for name, after_plain, extra in dodges:
-            this_pair = {}
-            api.clear_dodge(scene, bake=False, progress=False)
-            _measure("plain_bake", this_pair, lambda: api.bake(scene, progress=False))
+            this_pair = {"plain_bake": plain_bake()}
             if after_plain is not None:
                 after_plain()
             results[name] = _measure(
                 name, this_pair, lambda extra=extra: api.dodge(scene, progress=False, **dodge,
                                                                **extra),
             )  # fmt: skip
-            ratios[name].append(this_pair[name]["seconds"] / this_pair["plain_bake"]["seconds"])
+            timed.append((name, this_pair[name]["seconds"], len(plains)))
             # Peaks, not rises from each stage's start: what the process held before a
             # stage moves by hundreds of MiB at 4,096 (memory handed back to the system).
             memory[name].append(this_pair[name]["peak_mib"] - this_pair["plain_bake"]["peak_mib"])
-            for stage, run in this_pair.items():
-                _keep_fastest(stages, stage, run)
-    return ratios, memory, results
+            _keep_fastest(stages, name, this_pair[name])
+    plain_bake()  # the last dodge's bake after it
+    ratios = {name: [] for name in names}
+    against_before = {name: [] for name in names}
+    for name, seconds, before in timed:
+        ratios[name].append(seconds / ((plains[before - 1] + plains[before]) / 2))
+        against_before[name].append(seconds / plains[before - 1])
+    return ratios, against_before, memory, results
 
 
 def run(grid, frames, repeat=1):
@@ -219,7 +238,7 @@ def run(grid, frames, repeat=1):
     api.dodge(scene, progress=False, **dodge)
     dodged = _measure("evaluate_dodged", stages, lambda: api.evaluate(scene, **dodge))
     _measure("clear_dodge", stages, lambda: api.clear_dodge(scene, progress=False))
-    ratios, memory, results = _rounds(scene, dodge, repeat, stages)
+    ratios, against_before, memory, results = _rounds(scene, dodge, repeat, stages)
     button, verified, launch = (results[k] for k in ("dodge", "dodge_verified", "dodge_unbaked"))
     api.clear_dodge(scene, bake=False, progress=False)
     live = _measure("live_24_frames", stages, lambda: _live_mode(scene, 24))
@@ -230,9 +249,11 @@ def run(grid, frames, repeat=1):
         "stages": stages,
         "plain_bake_seconds": plain,
         "explode_seconds": stages["explode"]["seconds"],
-        # the median over the rounds of each dodge against its own round's plain bake
+        # the median over the rounds of each dodge against the plain bakes either side of it
         **{f"{k}_vs_plain_bake": float(np.median(v)) for k, v in ratios.items()},
         "ratios_per_round": ratios,
+        # the same against the plain bake just before it alone (the earlier figure)
+        "ratios_against_plain_before": against_before,
         "evaluate_vs_plain_bake": stages["evaluate"]["seconds"] / plain,
         "live_controller_ms_per_frame": live["controller_ms"],
         "live": live,

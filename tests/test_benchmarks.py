@@ -34,10 +34,18 @@ def test_bench_pipeline_reports_every_stage_against_its_plain_bake(tmp_path):
     assert (report["fragments"], report["frames"]) == (8, 12)
     for name in ("plain_bake", "dodge", "dodge_verified", "dodge_unbaked", "evaluate"):
         assert report["stages"][name]["seconds"] > 0.0, name
-    for name in ("dodge", "dodge_verified", "dodge_unbaked"):
+    # Each dodge against the mean of the plain bakes either side of it: one before each
+    # dodge and one after the last, in the order the rounds ran them.
+    plains = report["stages"]["plain_bake"]["all_seconds"]
+    assert len(plains) == 4
+    for k, name in enumerate(("dodge", "dodge_verified", "dodge_unbaked")):
         (ratio,) = report["ratios_per_round"][name]
+        (before,) = report["ratios_against_plain_before"][name]
         assert report[f"{name}_vs_plain_bake"] == ratio
         assert math.isfinite(ratio) and ratio > 0.0
+        (seconds,) = report["stages"][name]["all_seconds"]
+        assert math.isclose(ratio, seconds / ((plains[k] + plains[k + 1]) / 2))
+        assert math.isclose(before, seconds / plains[k])
     # The verify's re-simulation gave its pass to the bit (world.bake, which every bake here
     # goes through, raises when a bake only plays the cache back).
     assert report["rebake_max_deviation_m"] == 0.0
