@@ -188,6 +188,9 @@ def _rounds(scene, dodge, repeat, stages):
     def plain_bake():
         run = {}
         api.clear_dodge(scene, bake=False, progress=False)
+        # Removing the last dodge's motors leaves the dependency graph to rebuild (0.1 s at
+        # 512 fragments): settled here, untimed, as in a shot that never had a dodge.
+        bpy.context.view_layer.update()
         _measure("plain_bake", run, lambda: api.bake(scene, progress=False))
         plains.append(run["plain_bake"]["seconds"])
         _keep_fastest(stages, "plain_bake", run["plain_bake"])
