@@ -1,6 +1,6 @@
 """Instructions, not seconds: a plain bake and each dodge counted by callgrind.
 
-    .venv/bin/python scripts/bench_instructions.py [--grid 8] [--frames 72] [--out F]
+    .venv/bin/python scripts/bench_instructions.py [--grid 8] [--frames 72] [--cache-sim] [--out F]
 
 This machine's speed swings by 10-30% within minutes (README, Speed), more than the margins
 of the speed targets; the instructions a stage executes do not: valgrind's callgrind counts
@@ -11,8 +11,10 @@ that bake, a plain bake again, the dodge with Verify by Re-simulation. Each dodg
 against the plain bake just before it, in all and in parts (inclusive counts of Bullet's
 stepping, Blender's animation evaluation and the Python frame handlers, which are the
 controller). Instructions are the work, not the time: cache misses and the memory's speed
-are not counted. Under callgrind Blender runs about 50x slower: 12 minutes at 512, 50 at
-1,728 (4,096 would take hours).
+are not counted. ``--cache-sim`` simulates the caches too and adds each stage's misses and
+callgrind's estimated cycles (a first-level miss 10 cycles, a last-level one 100), as
+repeatable as the instructions. Under callgrind Blender runs about 50x slower: 12 minutes at
+512, 50 at 1,728 (4,096 would take hours); the cache simulation about doubles that.
 
 Needs valgrind (Debian: ``apt-get install valgrind``). Writes out/bench/instructions_<n>.json
 (or ``--out``). Not part of the test suite (tests/test_benchmarks.py runs it at 8 fragments).
@@ -35,6 +37,9 @@ STAGES = ("setup", "plain_bake", "dodge", "plain_bake_again", "dodge_verified")
 REFERENCE = {"dodge": "plain_bake", "dodge_verified": "plain_bake_again"}
 # Inclusive counts of these functions, per stage (bare names: 4.2 has the animation's as a
 # C symbol, 4.5 and 5.0 as a C++ one with its parameters).
+# Callgrind's cache simulation (--cache-sim): first-level and last-level misses, read of
+# instructions (I), read and written data (D).
+CACHE_EVENTS = ("I1mr", "D1mr", "D1mw", "ILmr", "DLmr", "DLmw")
 PARTS = {
     "bullet": "btDiscreteDynamicsWorld::stepSimulation",
     "animation": "BKE_animsys_eval_animdata",
@@ -104,11 +109,17 @@ def read_dumps(paths):
     report = {}
     for path in paths:
         stage, total, inclusive, function = None, 0, Counter(), None
+        events, counts = ["Ir"], {}
         for line in Path(path).read_text(errors="replace").splitlines():
             if line.startswith("desc: Trigger: dump "):
                 stage = line.split("dump ", 1)[1].strip()
+            elif line.startswith("events:"):
+                events = line.split()[1:]
             elif line.startswith(("summary:", "totals:")):
-                total = int(line.split()[1])
+                values = [int(v) for v in line.split()[1:]]
+                # (callgrind leaves trailing zero counts out)
+                counts = dict(zip(events, values + [0] * (len(events) - len(values)), strict=True))
+                total = counts["Ir"]
             elif line.startswith("fn="):
                 function = wanted.get(bare.get(line[4:].split(")")[0]))
             elif function is not None and (line[:1].isdigit() or line[:1] in "+-*"):
@@ -117,7 +128,19 @@ def read_dumps(paths):
                     inclusive[function] += int(fields[1])
         if stage in STAGES:
             report[stage] = {"total": total, **{part: inclusive[part] for part in PARTS}}
+            if set(CACHE_EVENTS) <= set(counts):  # --cache-sim
+                report[stage]["cache"] = {name: counts[name] for name in CACHE_EVENTS}
+                report[stage]["estimated_cycles"] = estimated_cycles(counts)
     return report
+
+
+def estimated_cycles(counts):
+    """Callgrind's (and KCachegrind's) cycle estimate: an instruction a cycle, 10 more for a
+    first-level miss, 100 more for a last-level one. Not this machine's clock, but like the
+    instructions the same every run, and it charges the cache misses instructions do not."""
+    first = counts["I1mr"] + counts["D1mr"] + counts["D1mw"]
+    last = counts["ILmr"] + counts["DLmr"] + counts["DLmw"]
+    return counts["Ir"] + 10 * first + 100 * last
 
 
 def _bare(name):
@@ -129,12 +152,18 @@ def _bare(name):
 
 
 def ratios(stages):
-    """{dodge: {"total": x, part: x}} each against the plain bake just before it."""
+    """{dodge: {"total": x, part: x[, "estimated_cycles": x]}} each against the plain bake
+    just before it (a part: its instructions against all of the plain bake's)."""
     out = {}
     for dodge, reference in REFERENCE.items():
         if dodge in stages and reference in stages:
             base = stages[reference]["total"]
-            out[dodge] = {key: value / base for key, value in stages[dodge].items()}
+            counts = stages[dodge]
+            out[dodge] = {key: counts[key] / base for key in ("total", *PARTS)}
+            if "estimated_cycles" in counts:
+                out[dodge]["estimated_cycles"] = (
+                    counts["estimated_cycles"] / stages[reference]["estimated_cycles"]
+                )
     return out
 
 
@@ -143,6 +172,10 @@ def main(argv=None):
     parser.add_argument("--grid", type=int, default=8, help="grid n (n^3 fragments)")
     parser.add_argument("--frames", type=int, default=72)
     parser.add_argument("--out", help="default: out/bench/instructions_<fragments>.json")
+    parser.add_argument(
+        "--cache-sim", action="store_true",
+        help="simulate the caches too (about 2x slower): misses and estimated cycles per stage",
+    )  # fmt: skip
     parser.add_argument("--one", action="store_true", help=argparse.SUPPRESS)
     args = parser.parse_args(argv)
     if args.one:
@@ -154,8 +187,8 @@ def main(argv=None):
     with tempfile.TemporaryDirectory(prefix="camdodge-callgrind-") as folder:
         done = subprocess.run(
             ["valgrind", "--tool=callgrind", f"--callgrind-out-file={folder}/callgrind.out",
-             sys.executable, __file__, "--one", "--grid", str(args.grid),
-             "--frames", str(args.frames)],
+             f"--cache-sim={'yes' if args.cache_sim else 'no'}", sys.executable, __file__,
+             "--one", "--grid", str(args.grid), "--frames", str(args.frames)],
             capture_output=True, text=True,
         )  # fmt: skip
         if done.returncode != 0:
@@ -175,7 +208,9 @@ def main(argv=None):
         print(f"  {stage:<18}{counts['total'] / 1e9:>8.2f} G ({parts})")
     for dodge, against in report["vs_plain_bake"].items():
         parts = ", ".join(f"{part} {against[part]:.3f}" for part in PARTS)
-        print(f"  {dodge}: {against['total']:.3f}x its plain bake ({parts})")
+        cycles = against.get("estimated_cycles")
+        cycles = "" if cycles is None else f"; estimated cycles {cycles:.3f}x"
+        print(f"  {dodge}: {against['total']:.3f}x its plain bake ({parts}){cycles}")
     print(f"-> {out}")
     return 0
 

@@ -99,3 +99,36 @@ def test_bench_instructions_counts_each_stage_against_its_plain_bake(tmp_path):
         assert report["vs_plain_bake"][dodge]["total"] == ratio
     assert report["results"]["dodge_verified"]["rebake_max_deviation_m"] == 0.0
     assert "dodge_verified:" in done.stdout and "x its plain bake" in done.stdout
+
+
+def test_bench_instructions_reads_the_cache_simulation_and_estimates_cycles(tmp_path):
+    """``--cache-sim`` dumps: every event's total (callgrind leaves trailing zeros out) and
+    the cycle estimate, Ir + 10 first-level misses + 100 last-level ones."""
+    sys.path.insert(0, str(ROOT / "scripts"))
+    try:
+        import bench_instructions
+    finally:
+        sys.path.remove(str(ROOT / "scripts"))
+    events = "events: Ir Dr Dw I1mr D1mr D1mw ILmr DLmr DLmw"
+    dumps = {
+        "plain_bake": "1000 300 200 10 20 5 1 2 3",
+        "dodge": "1500 400 300 30 40 10 2 4",  # DLmw 0, left out
+    }
+    paths = []
+    for number, (stage, totals) in enumerate(dumps.items(), start=1):
+        path = tmp_path / f"callgrind.out.{number}"
+        path.write_text(
+            f"desc: Trigger: dump {stage}\n{events}\nsummary: {totals}\n\n"
+            "fn=(1) btDiscreteDynamicsWorld::stepSimulation(float, int, float)\n"
+            "0 700 1 2\n"
+            f"totals: {totals}\n"
+        )
+        paths.append(path)
+    counts = bench_instructions.read_dumps(paths)
+    assert counts["plain_bake"]["total"] == 1000 and counts["plain_bake"]["bullet"] == 700
+    assert counts["plain_bake"]["estimated_cycles"] == 1000 + 10 * 35 + 100 * 6
+    assert counts["dodge"]["cache"]["DLmw"] == 0
+    assert counts["dodge"]["estimated_cycles"] == 1500 + 10 * 80 + 100 * 6
+    against = bench_instructions.ratios(counts)["dodge"]
+    assert against["total"] == 1.5
+    assert math.isclose(against["estimated_cycles"], 2900 / 1950)
