@@ -16,7 +16,8 @@ runs N rounds of each dodge, each between two plain bakes (its own before it, th
 dodge's or a last one after it); a dodge's ratio is the median over the rounds of its time
 against the mean of those two (this machine's speed swings by up to 2x within seconds and
 drifts over minutes; the ratio against the bake before alone is kept beside it), and the
-stages' seconds are the fastest runs. Writes
+stages' seconds are the fastest runs (evaluate is given against the plain bake just before
+it, the first one). Writes
 out/bench/pipeline.json (or ``--out``). Not part of the test suite (tests/test_benchmarks.py
 runs it at 8 fragments).
 """
@@ -257,7 +258,8 @@ def run(grid, frames, repeat=1):
         "ratios_per_round": ratios,
         # the same against the plain bake just before it alone (the earlier figure)
         "ratios_against_plain_before": against_before,
-        "evaluate_vs_plain_bake": stages["evaluate"]["seconds"] / plain,
+        # against the plain bake just before it (the first: minutes from the rounds' fastest)
+        "evaluate_vs_plain_bake": stages["evaluate"]["seconds"] / stages["first_bake"]["seconds"],
         "live_controller_ms_per_frame": live["controller_ms"],
         "live": live,
         # the largest over the rounds of the button's dodge's peak above its plain bake's

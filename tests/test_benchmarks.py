@@ -50,6 +50,9 @@ def test_bench_pipeline_reports_every_stage_against_its_plain_bake(tmp_path):
     # goes through, raises when a bake only plays the cache back).
     assert report["rebake_max_deviation_m"] == 0.0
     assert len(report["hits"]) == len(report["clip"]) == 3
+    stages = report["stages"]
+    evaluate = stages["evaluate"]["seconds"] / stages["first_bake"]["seconds"]
+    assert report["evaluate_vs_plain_bake"] == evaluate
     # The memory figure: the dodge's peak above its own round's plain bake's peak.
     (memory,) = report["peak_mib_above_plain_bake_per_round"]["dodge"]
     assert report["dodge_peak_mib_above_plain_bake"] == memory
