@@ -2,12 +2,13 @@
 
     .venv/bin/python scripts/bench_instructions.py [--grid 8] [--frames 72] [--cache-sim] [--out F]
 
-This machine's speed swings by 10-30% within minutes (README, Speed), more than the margins
-of the speed targets; the instructions a stage executes do not: valgrind's callgrind counts
-every one. The paper's shot (scenes/paper_cube.py) fractured as a GRID of n^3 boxes and
-exploded, then in one process under callgrind, its counters dumped after each stage
+This machine's speed swings by up to 2x from one second to the next (README, Speed), more
+than the margins of the speed targets; the instructions a stage executes do not: valgrind's
+callgrind counts every one. The paper's shot (scenes/paper_cube.py) fractured as a GRID of
+n^3 boxes and exploded, then in one process under callgrind, its counters dumped after each stage
 (``callgrind_control --dump``): a plain bake, the dodge as the panel's button runs it after
-that bake, a plain bake again, the dodge with Verify by Re-simulation. Each dodge is given
+that bake, a plain bake again (Clear Dodge's removal before it counted apart, in no stage),
+the dodge with Verify by Re-simulation. Each dodge is given
 against the plain bake just before it, in all and in parts (inclusive counts of Bullet's
 stepping, Blender's animation evaluation and the Python frame handlers, which are the
 controller). Instructions are the work, not the time: cache misses and the memory's speed
@@ -35,11 +36,11 @@ ROOT = Path(__file__).resolve().parent.parent
 # The stages in the order they run; each dodge's reference is the plain bake before it.
 STAGES = ("setup", "plain_bake", "dodge", "plain_bake_again", "dodge_verified")
 REFERENCE = {"dodge": "plain_bake", "dodge_verified": "plain_bake_again"}
-# Inclusive counts of these functions, per stage (bare names: 4.2 has the animation's as a
-# C symbol, 4.5 and 5.0 as a C++ one with its parameters).
 # Callgrind's cache simulation (--cache-sim): first-level and last-level misses, read of
 # instructions (I), read and written data (D).
 CACHE_EVENTS = ("I1mr", "D1mr", "D1mw", "ILmr", "DLmr", "DLmw")
+# Inclusive counts of these functions, per stage (bare names: 4.2 has the animation's as a
+# C symbol, 4.5 and 5.0 as a C++ one with its parameters).
 PARTS = {
     "bullet": "btDiscreteDynamicsWorld::stepSimulation",
     "animation": "BKE_animsys_eval_animdata",
@@ -74,7 +75,11 @@ def one_run(grid, frames):
         results = {}
         for stage in STAGES[1:]:
             if stage.startswith("plain"):
+                # Clear Dodge's removal and the graph's rebuild it leaves are no part of a
+                # plain bake (0.34 G, 2% of one at 512): counted apart, in no stage.
                 api.clear_dodge(scene, bake=False, progress=False)
+                bpy.context.view_layer.update()
+                dump("cleared")
                 api.bake(scene, progress=False)  # a true simulation (world.bake)
             else:
                 verify = stage == "dodge_verified"

@@ -93,6 +93,10 @@ def test_bench_instructions_counts_each_stage_against_its_plain_bake(tmp_path):
         assert counts[stage]["bullet"] > 0, stage
         assert counts[stage]["total"] > counts[stage]["bullet"], stage
     assert counts["dodge"]["python_handlers"] > 0  # the controller ran in the steered pass
+    # Clear Dodge's removal before the second plain bake is counted in no stage: the two
+    # plain bakes run the same work (with it the second held 46% more at 8 fragments).
+    again = counts["plain_bake_again"]["total"] / counts["plain_bake"]["total"]
+    assert 0.95 < again < 1.05
     assert counts["dodge"]["animation"] > 0  # (found on 4.2's C symbol and 5.0's C++ one)
     # The verified dodge steps Bullet twice (pass and re-simulation), the dodge once.
     bullet = {stage: counts[stage]["bullet"] for stage in counts}
