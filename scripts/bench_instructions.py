@@ -5,11 +5,11 @@
 This machine's speed swings by up to 2x from one second to the next (README, Speed), more
 than the margins of the speed targets; the instructions a stage executes do not: valgrind's
 callgrind counts every one. The paper's shot (scenes/paper_cube.py) fractured as a GRID of
-n^3 boxes and exploded, then in one process under callgrind, its counters dumped after each stage
-(``callgrind_control --dump``): a plain bake, the dodge as the panel's button runs it after
-that bake, a plain bake again (Clear Dodge's removal before it counted apart, in no stage),
-the dodge with Verify by Re-simulation. Each dodge is given
-against the plain bake just before it, in all and in parts (inclusive counts of Bullet's
+n^3 boxes and exploded, then in one process under callgrind, its counters dumped after each
+stage (``callgrind_control --dump``): a plain bake, the dodge as the panel's button runs it
+after that bake, a plain bake again (Clear Dodge's removal before it counted apart, in no
+stage), the dodge with Verify by Re-simulation. Each dodge is given against the plain bake
+just before it, in all and in parts (inclusive counts of Bullet's
 stepping, Blender's animation evaluation and the Python frame handlers, which are the
 controller). Instructions are the work, not the time: cache misses and the memory's speed
 are not counted. ``--cache-sim`` simulates the caches too and adds each stage's misses and

@@ -175,15 +175,15 @@ def _rounds(scene, dodge, repeat, stages):
     Returns ({dodge name: [ratio per round]}, {dodge name: [ratio against the plain bake
     before it alone, per round]}, {dodge name: [its peak memory above its plain bake's,
     MiB, per round]}, {dodge name: DodgeResult of the last round})."""
-    names = ("dodge", "dodge_verified", "dodge_unbaked")
-    memory = {name: [] for name in names}
-    results = {}
     dodges = (
         ("dodge", None, {}),  # the button after a bake: its defaults
         ("dodge_verified", None, {"verify": True}),
         # the button on an unbaked shot (its plain bake is the reference, then freed)
         ("dodge_unbaked", lambda: api.free_bake(scene), {}),
     )
+    names = [name for name, _, _ in dodges]
+    memory = {name: [] for name in names}
+    results = {}
     plains, timed = [], []  # every plain bake's seconds; (name, seconds, plain bakes before)
 
     def plain_bake():
