@@ -233,7 +233,8 @@ def run(seed):
     fragments, plain, cameras, radii = _trajectories(scene)
     settings = dodge_settings(shot)
     result = api.dodge(scene, progress=False, verify=False, **settings)
-    steered = api.read_transforms(fragments, np.arange(1, shot["frames"] + 1), scene=scene)[0]
+    frames = np.arange(scene.frame_start, scene.frame_end + 1)
+    steered = api.read_transforms(fragments, frames, scene=scene)[0]
     hit_before, steerable, exempt = threat(shot, plain, cameras, radii)
     hit, _ = metrics.camera_hits(steered, radii, cameras, settings["safety_radius"])
     return {

@@ -88,6 +88,7 @@ def scene_signature(scene):
             (o.name, tuple(round(v, 6) for v in o.location)) for o in bpy.data.objects
         ),
         "frame": scene.frame_current,
+        "frame_range": (scene.frame_start, scene.frame_end),
     }
 
 

@@ -97,10 +97,10 @@ def test_failures_are_recorded_and_the_others_go_on(failing_batch):
         assert (out / name / "metrics.json").is_file() == (name == "good")
     assert "Traceback" in (out / "boom" / "shot.log").read_text()
     good = rows["good"]
-    assert good["fragments"] == 27 and good["frames"] == 24 and good["hits"] == 0
+    assert good["fragments"] == 27 and good["frames"] == 25 and good["hits"] == 0
     assert (out / "good" / "shot.blend").is_file() and (out / "good" / "entry.sha256").is_file()
     table = (out / "summary.md").read_text()
-    assert "| good | 27 | 24 | " in table and "| crash | - |" in table
+    assert "| good | 27 | 25 | " in table and "| crash | - |" in table
     boom = f"- `boom` failed: RuntimeError: this build is broken (log: {rows['boom']['log']})"
     assert boom in table
 
@@ -136,7 +136,7 @@ def test_resume_skips_unchanged_shots_and_reruns_the_others(tmp_path):
     assert (out / "same" / "metrics.json").stat().st_mtime_ns == stamp
     assert rows["same"]["fragments"] == 27 and rows["changed"]["fragments"] == 8
     assert rows["incomplete"]["hits"] == 0
-    assert "| same | 27 | 24 | 3 -> 0 |" in (out / "summary.md").read_text()
+    assert "| same | 27 | 25 | 3 -> 0 |" in (out / "summary.md").read_text()
     assert "ok (resumed)" in (out / "summary.md").read_text()
 
 
@@ -160,14 +160,15 @@ def test_render_chunks_give_the_frames_of_one_process(tmp_path):
     done = run_cli("--batch", batch, "--out", out, "--workers", "2", "--render-chunk", "3")
     assert done.returncode == 0, done.stderr
     frames = sorted((out / "cube" / "frames").glob("*.png"))
-    assert [p.name for p in frames] == [f"frame_{f:04d}.png" for f in (1, 7, 13, 19)]
+    # 0..24 (the scene starts a frame before the blast on frame 1), every 6th, 3 a chunk
+    assert [p.name for p in frames] == [f"frame_{f:04d}.png" for f in (0, 6, 12, 18, 24)]
     assert sorted(p.name for p in (out / "cube").glob("render_*.log")) == [
-        "render_0001-0013.log",
-        "render_0019-0019.log",
+        "render_0000-0012.log",
+        "render_0018-0024.log",
     ]
     metrics = json.loads((out / "cube" / "metrics.json").read_text())
     assert [Path(p).name for p in metrics["renders"]] == [p.name for p in frames]
-    assert summary_of(out)["cube"]["renders"] == 4
+    assert summary_of(out)["cube"]["renders"] == 5
     one = tmp_path / "one"  # the same shot rendered inside its own process
     words = [w for k, v in {**SMALL, **render}.items() for w in (f"--{k}", v) if v is not True]
     done = subprocess.run(
@@ -265,11 +266,12 @@ def test_batch_on_a_dask_cluster(dask_cluster, shot_files, tmp_path):
     assert rows["cube"]["fragments"] == 27 and rows["cube"]["hits"] == 0
     assert (out / "cube" / "shot.blend").is_file() and (out / "crash" / "shot.log").is_file()
     assert sorted(p.name for p in (out / "frames" / "frames").iterdir()) == [
-        "frame_0001.png",
-        "frame_0013.png",
+        "frame_0000.png",
+        "frame_0012.png",
+        "frame_0024.png",
     ]
-    assert rows["frames"]["renders"] == 2
-    assert (out / "frames" / "render_0013-0013.log").is_file()
+    assert rows["frames"]["renders"] == 3
+    assert (out / "frames" / "render_0012-0012.log").is_file()
 
 
 # --- bad input: one line on stderr, exit code 2, nothing written --------------------------------

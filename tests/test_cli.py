@@ -56,8 +56,9 @@ def test_shot_writes_blend_and_metrics(paper_shot):
     assert (out / "shot.blend").is_file()
     assert METRIC_KEYS <= set(metrics)
     assert metrics["fragments"] == 27
-    assert metrics["frames"] == 24
-    assert len(metrics["candidates_per_frame"]) == 24
+    # --frames 1:24 with the blast on frame 1: the scene starts a frame before it, 0..24
+    assert metrics["frames"] == 25
+    assert len(metrics["candidates_per_frame"]) == 25
     # The paper's shot at this size: the plain bake hits the camera, the dodge clears it.
     assert metrics["hits_before"] > 0 and metrics["hits"] == 0
     assert metrics["clip_intrusions"] == 0
@@ -79,7 +80,7 @@ def test_reopened_blend_holds_the_baked_shot(paper_shot, scene):
     bpy.ops.wm.open_mainfile(filepath=str(out / "shot.blend"))
     scene = bpy.context.scene
     assert scene.rigidbody_world.point_cache.is_baked
-    assert (scene.frame_start, scene.frame_end) == (1, 24)
+    assert (scene.frame_start, scene.frame_end) == (0, 24)  # 0: the cache's first frame
     fragments = shot_fragments(scene)
     assert len(fragments) == 27
     positions, _ = api.read_transforms(fragments, [24], scene=scene)
@@ -99,7 +100,7 @@ def test_voronoi_on_another_scene_without_dodge(tmp_path):
     assert done.returncode == 0, done.stderr
     assert "shot:" not in done.stderr  # --quiet
     metrics = json.loads((out / "metrics.json").read_text())
-    assert metrics["fragments"] == 20 and metrics["frames"] == 24
+    assert metrics["fragments"] == 20 and metrics["frames"] == 25
     assert metrics["touched"] == 0 and metrics["effort_dv"] == 0
     assert metrics["control_seconds"] == 0.0 and metrics["rebake_max_deviation_m"] is None
     assert metrics["hits"] == metrics["hits_before"]
@@ -118,7 +119,7 @@ def test_batch_writes_each_shot_and_one_summary(tmp_path):
     summary = json.loads((out / "summary.json").read_text())
     assert [row["name"] for row in summary] == ["cube", "02_orbit_ico"]
     assert [row["fragments"] for row in summary] == [27, 12]
-    assert [row["frames"] for row in summary] == [24, 12]
+    assert [row["frames"] for row in summary] == [25, 13]  # from frame 0, before the blast
     for row in summary:
         metrics = json.loads((out / row["name"] / "metrics.json").read_text())
         assert (out / row["name"] / "shot.blend").is_file()
@@ -128,7 +129,7 @@ def test_batch_writes_each_shot_and_one_summary(tmp_path):
     assert summary[1]["hits"] == summary[1]["hits_before"]
     assert summary[1]["touched"] == 0
     table = (out / "summary.md").read_text().splitlines()
-    assert len(table) == 4 and table[2].startswith("| cube | 27 | 24 |")
+    assert len(table) == 4 and table[2].startswith("| cube | 27 | 25 |")
 
 
 def test_batch_json_list_is_read(tmp_path):
@@ -156,9 +157,9 @@ def test_render_writes_every_nth_frame(tmp_path):
     )  # fmt: skip
     assert done.returncode == 0, done.stderr
     frames = sorted((out / "frames").glob("*.png"))
-    assert [p.name for p in frames] == ["frame_0001.png", "frame_0013.png"]
+    assert [p.name for p in frames] == ["frame_0000.png", "frame_0012.png", "frame_0024.png"]
     assert all(_png_size(p) == (64, 36) for p in frames)
-    assert len(json.loads((out / "metrics.json").read_text())["renders"]) == 2
+    assert len(json.loads((out / "metrics.json").read_text())["renders"]) == 3
 
 
 BAD_INPUT = {
@@ -346,6 +347,6 @@ def test_blend_path_uses_the_files_own_object(scene, tmp_path):
     done = run_cli("--blend", blend, "--object", "Cube", "--frames", "1:24", "--out", out)
     assert done.returncode == 0, done.stderr
     metrics = json.loads((out / "metrics.json").read_text())
-    assert metrics["shot"] == "mine" and metrics["fragments"] == 8 and metrics["frames"] == 24
+    assert metrics["shot"] == "mine" and metrics["fragments"] == 8 and metrics["frames"] == 25
     # The file's own 8 fragments, dodged: none reaches the camera.
     assert metrics["hits"] == 0 and len(metrics["end_positions"]) == 8

@@ -36,7 +36,7 @@ def test_dodge_clears_the_camera_and_rebakes_exactly(shot):
     assert result.clip_after == 0
     assert result.rebake_max_deviation_m < 1e-3
     history = np.array(result.candidates_per_frame)
-    assert len(history) == FRAMES
+    assert len(history) == FRAMES + 1  # frames 0..FRAMES: the scene starts with the cache
     assert history.max() > 0 and history[-1] < history.max()  # candidates fall over time
     assert 0 < result.touched < len(fragments)  # only fragments in danger are nudged
     assert 0 < result.actuated < len(fragments)

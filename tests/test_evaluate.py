@@ -113,8 +113,9 @@ def test_every_method_reports_the_shot_cli_keys(scene_results):
     for method, metrics in results.items():
         assert keys <= set(metrics), f"{method} lacks {keys - set(metrics)}"
         assert metrics["fragments"] == TEST_COUNT
-        assert metrics["frames"] == 48
-        assert len(metrics["candidates_per_frame"]) == 48
+        # 1:48 with the blast on frame 1: the scene starts a frame before it, 0..48
+        assert metrics["frames"] == 49
+        assert len(metrics["candidates_per_frame"]) == 49
     # Same fractured shot for every method: the plain bake's own drift is nil.
     assert results["none"]["untouched_drift_max_m"] == 0.0
 

@@ -26,17 +26,27 @@ class BakeWatch:
     """Records, for each bake, whether it re-simulated (test-side, independent of the add-on).
 
     At the first frame of a true simulation, the cache start, the cache is still outdated
-    and empty; a playback finds it valid and full.
+    and empty; a playback finds it valid and full. Only a visit of the cache's first frame
+    that the next frame follows counts (a bake or a play stepping from there, not a look at
+    the camera there). Reading a baked shot frame by frame from there looks the same as a
+    bake that played back (a frame handler cannot tell them apart), so each bake expected
+    must have found the cache outdated: one that played back leaves one outdated start too
+    few.
     """
 
     def __init__(self, scene):
         self.scene = scene
-        self.starts = []  # is_outdated at each visit of the cache's first frame
+        self.starts = []  # is_outdated at each visit of the cache's first frame, stepped on
+        self._at_start = None  # is_outdated at the last visit of the cache's first frame
 
     def __call__(self, scene, *_args):
         cache = scene.rigidbody_world.point_cache if scene.rigidbody_world else None
-        if cache is not None and scene.frame_current == cache.frame_start:
-            self.starts.append(cache.is_outdated)
+        if cache is None:
+            return
+        frame, at_start = scene.frame_current, self._at_start
+        self._at_start = cache.is_outdated if frame == cache.frame_start else None
+        if at_start is not None and frame == cache.frame_start + 1:
+            self.starts.append(at_start)
 
     @contextlib.contextmanager
     def watching(self):
@@ -50,7 +60,7 @@ class BakeWatch:
 
     def assert_resimulated(self, bakes):
         assert len(self.starts) >= bakes, f"expected {bakes} bake(s), saw {len(self.starts)}"
-        assert all(self.starts), f"a bake played cached frames back: {self.starts}"
+        assert sum(self.starts) >= bakes, f"a bake played cached frames back: {self.starts}"
 
 
 def _positions(scene, fragments):
@@ -72,6 +82,27 @@ def true_resimulation(scene, fragments):
     with bpy.context.temp_override(scene=scene, point_cache=cache):
         bpy.ops.ptcache.bake(bake=True)
     return _positions(scene, fragments)
+
+
+def test_the_bake_watch_fires_on_a_played_back_cache(scene):
+    """The watch the bake tests lean on: Blender's Free Bake alone leaves the frames cached,
+    so the bake after it plays them back, and the watch says so; after a no-op edit the bake
+    simulates, and it says that too."""
+    import bpy
+
+    scene, fragments = build_paper_shot(count=27, frame_end=12)
+    cache = scene.rigidbody_world.point_cache
+    with BakeWatch(scene).watching() as watch:
+        with bpy.context.temp_override(scene=scene, point_cache=cache):
+            bpy.ops.ptcache.free_bake()
+            bpy.ops.ptcache.bake(bake=True)
+    assert watch.starts == [False]
+    with pytest.raises(AssertionError, match="played cached frames back"):
+        watch.assert_resimulated(1)
+    with BakeWatch(scene).watching() as watch:
+        true_resimulation(scene, fragments)  # a bake, then a read of it frame by frame
+    assert watch.starts == [True, False]
+    watch.assert_resimulated(1)
 
 
 def _max_deviation(a, b):
@@ -314,22 +345,22 @@ def test_live_mode_then_bake_keeps_what_played(shot):
     from camdodge_addon import api
 
     scene, fragments, plain = shot
-    api.start_live(scene, **PAPER_DODGE)
     cache = scene.rigidbody_world.point_cache
+    assert scene.frame_current == cache.frame_start + 1  # the blast frame, as Explode left it
     with BakeWatch(scene).watching() as watch:
-        played = []
-        for frame in range(cache.frame_start, cache.frame_end + 1):
-            scene.frame_set(frame)
-            if frame >= scene.frame_start:
-                played.append([tuple(f.matrix_world.translation) for f in fragments])
+        api.start_live(scene, **PAPER_DODGE)  # builds the world where Play will start
+        played = [[tuple(f.matrix_world.translation) for f in fragments]]
+        for frame in range(scene.frame_current + 1, cache.frame_end + 1):
+            scene.frame_set(frame)  # Play, pressed on the blast frame
+            played.append([tuple(f.matrix_world.translation) for f in fragments])
     watch.assert_resimulated(1)  # playing the timeline in live mode simulated
-    played = np.array(played)[: FRAMES - scene.frame_start + 1]
-    assert _max_deviation(played, plain) > 0.05  # live mode steered
+    played = np.array(played)  # frames 1..48 (the plain shot's and the bake's from index 1)
+    assert _max_deviation(played, plain[1:]) > 0.05  # live mode steered
     with BakeWatch(scene).watching() as watch:
         api.bake(scene, progress=False)
     watch.assert_resimulated(1)
     baked = _positions(scene, fragments)
-    assert _max_deviation(baked, played) < TOLERANCE_M
+    assert _max_deviation(baked[1:], played) < TOLERANCE_M
     assert _max_deviation(true_resimulation(scene, fragments), baked) < TOLERANCE_M
     assert api.evaluate(scene, **PAPER_DODGE)["hits"] == 0
     api.stop_live(scene)

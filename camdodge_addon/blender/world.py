@@ -62,7 +62,7 @@ def ensure_world(scene, journal=None):
     """The scene's rigid body world with a collection, made if missing (noted in ``journal``)."""
     world = scene.rigidbody_world
     if world is None:
-        _run_operator("RIGIDBODY_OT_world_add", {}, scene=scene)
+        run_operator("RIGIDBODY_OT_world_add", {}, scene=scene)
         world = scene.rigidbody_world
         if journal is not None:
             journal.add(lambda: remove_world(scene))
@@ -74,7 +74,7 @@ def ensure_world(scene, journal=None):
     return world
 
 
-def _run_operator(idname, properties, **context):
+def run_operator(idname, properties, **context):
     """Run an operator through the C entry behind ``bpy.ops``: the Python wrapper updates
     the view layer before and after, which with thousands of objects costs more than the
     operator itself (60 ms a call at 1,728 fragments and their motors; a bake evaluates
@@ -83,6 +83,17 @@ def _run_operator(idname, properties, **context):
 
     with bpy.context.temp_override(**context):
         return _bpy.ops.call(idname, properties, "EXEC_DEFAULT")
+
+
+def remove_bodies(scene, objects):
+    """Take ``objects`` out of the scene's rigid body world with their body settings
+    (unlinking them from its collection alone leaves each its ``rigid_body``)."""
+    objects = [o for o in objects if o.rigid_body is not None]
+    if objects:
+        run_operator(
+            "RIGIDBODY_OT_objects_remove", {}, scene=scene, selected_objects=objects,
+            selected_editable_objects=objects, object=objects[0], active_object=objects[0],
+        )  # fmt: skip
 
 
 def remove_world(scene):
@@ -161,7 +172,7 @@ def bake(scene=None, *, frame_start=None, frame_end=None, progress=True):
 
         bpy.app.handlers.frame_change_post.append(on_frame)
         try:
-            _run_operator("PTCACHE_OT_bake", {"bake": True}, scene=scene, point_cache=cache)
+            run_operator("PTCACHE_OT_bake", {"bake": True}, scene=scene, point_cache=cache)
         finally:
             bpy.app.handlers.frame_change_post.remove(on_frame)
     seconds = time.perf_counter() - began
@@ -194,10 +205,27 @@ def free_bake(scene=None):
         return
     cache = world.point_cache
     if cache.is_baked:
-        _run_operator("PTCACHE_OT_free_bake", {}, scene=scene, point_cache=cache)
+        run_operator("PTCACHE_OT_free_bake", {}, scene=scene, point_cache=cache)
     world.substeps_per_frame = world.substeps_per_frame  # marks the cache outdated
     if not cache.is_outdated:
         raise CamDodgeError("Could not mark the rigid body cache outdated; bake refused")
+
+
+def ready_to_play(scene):
+    """Build Bullet's world now when the scene stands on the frame after the cache's first,
+    so that Play from here simulates (an unbaked cache only).
+
+    Blender builds the world when it evaluates the cache's first frame and then the next one;
+    Play from that next frame never evaluates the first, and showed a frozen shot until the
+    timeline looped. Evaluating both now is what Play from the cache's first frame does.
+    """
+    world = scene.rigidbody_world
+    if world is None or not world.enabled or world.point_cache.is_baked:
+        return
+    start = world.point_cache.frame_start
+    if scene.frame_current == start + 1 and scene.frame_subframe == 0.0:
+        scene.frame_set(start)
+        scene.frame_set(start + 1)
 
 
 def read_transforms(objects, frames, scene=None):

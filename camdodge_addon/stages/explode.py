@@ -10,6 +10,14 @@ Blender facts and quirks met here (same on 4.2.23 and 5.0.1 unless noted):
 - The world is rebuilt from the objects' own transforms at ``point_cache.frame_start + 1``;
   an animated step ending at that frame is lost. So the cache starts at least one frame
   before the blast: ``frame_start = min(scene.frame_start, S - 1)`` (it may be 0 or less).
+- Blender builds that world only when it evaluates the cache's first frame and then the
+  next one (``BKE_rigidbody_rebuild_world``: ``ctime == startframe + 1`` and the last
+  simulated frame is ``startframe``). Play starts at the current frame and loops back to the
+  scene's first frame, so a cache starting before the scene was never built by Play: the
+  fragments turned dynamic showed the state Blender last stored, their rest, and stayed
+  there. So the scene's first frame is moved back to the cache's (``keep_scene_at_cache``),
+  and the world is built at once when the artist stands on the frame after it
+  (``world.ready_to_play``).
 - Linking an object into ``rigidbody_world.collection`` gives it ``rigid_body`` data at
   once (no depsgraph update needed): 512 objects take about 1 ms, against about 160 ms for
   ``bpy.ops.rigidbody.objects_add`` on a selection. There is no bulk ``foreach_set`` on
@@ -62,6 +70,8 @@ class ExplosionResult:
     frame_start: int = 1  # the point cache's range
     frame_end: int = 250
     seconds: float = 0.0
+    # The scene's first frame before Explode moved it back to the cache's, else None.
+    scene_start_was: int | None = None
 
 
 def _validate_fragments(fragments):
@@ -92,8 +102,19 @@ def _validate_fragments(fragments):
     return fragments
 
 
+def _default_blast_frame(scene):
+    """The scene's first frame, or the blast of the explosion already there when an earlier
+    Explode moved that first frame back to the frame before its blast."""
+    world = scene.rigidbody_world
+    if world is not None and hasattr(scene, "camdodge"):
+        blast = scene.camdodge.explosion.start_frame
+        if scene.frame_start == world.point_cache.frame_start == blast - 1:
+            return blast
+    return scene.frame_start
+
+
 def _validate_frames(scene, start_frame, frame_end):
-    start = scene.frame_start if start_frame is None else int(start_frame)
+    start = _default_blast_frame(scene) if start_frame is None else int(start_frame)
     end = scene.frame_end if frame_end is None else int(frame_end)
     # The hand-off needs S..S+2, and at least one frame of free flight after it.
     if end < start + 3:
@@ -223,18 +244,15 @@ def remove_helper(scene, kind):
             bpy.data.meshes.remove(data)
 
 
-def _unlink(collection, obj):
-    if obj.name in collection.objects:
-        collection.objects.unlink(obj)
-
-
-def _setup_bodies(fragments, world, masses, collision_shape, journal):
+def _setup_bodies(scene, fragments, world, masses, collision_shape, journal):
     collection = world.collection
     members = {o.as_pointer() for o in collection.objects}
+    added = [o for o in fragments if o.as_pointer() not in members]
+    for obj in added:
+        collection.objects.link(obj)
+    if added:
+        journal.add(lambda: rb_world.remove_bodies(scene, added))
     for obj, mass in zip(fragments, masses, strict=True):
-        if obj.as_pointer() not in members:
-            collection.objects.link(obj)
-            journal.add(lambda obj=obj: _unlink(collection, obj))
         body = obj.rigid_body
         body.enabled = True
         body.type = "ACTIVE"
@@ -301,6 +319,7 @@ def explode(
         world.substeps_per_frame = int(options.substeps)
         world.solver_iterations = int(options.iterations)
         rb_world.set_cache_range(world.point_cache, cache_start, end)
+        scene_start_was = keep_scene_at_cache(scene, cache_start, own)
         if abs(world.time_scale - 1.0) > 1e-6 and options.method == "FIELD":
             # Exact Velocity keys its hand-off per simulated second (simulation_fps); a
             # field's push over a frame did not scale with Speed (measured: 53% of the
@@ -309,7 +328,7 @@ def explode(
                 f"Rigid body world Speed is {world.time_scale:g}, not 1: a Force Field "
                 "launch's speeds are only right at Speed 1; use Exact Velocity"
             )
-        _setup_bodies(fragments, world, masses, options.collision_shape, own)
+        _setup_bodies(scene, fragments, world, masses, options.collision_shape, own)
         ground_z = _ground(scene, world, fragments, options.add_ground, ground_z, own, warnings)
         if _world_z_extents(fragments)[0].min() < ground_z - 1e-6:
             warnings.append(f"Some fragments start below the ground height {ground_z:g} m")
@@ -344,6 +363,7 @@ def explode(
             scene.camdodge.explosion.start_frame = start
     if journal is not None:  # the caller's run may still take it all back
         journal.add(own.rollback)
+    rb_world.ready_to_play(scene)
 
     return ExplosionResult(
         fragments=fragments,
@@ -358,7 +378,21 @@ def explode(
         frame_start=cache_start,
         frame_end=end,
         seconds=time.perf_counter() - began,
+        scene_start_was=scene_start_was,
     )
+
+
+def keep_scene_at_cache(scene, cache_start, journal):
+    """Start the scene at the cache's first frame when the cache starts before it (a blast
+    at the scene's first frame), so that Play and each loop of the timeline go through the
+    frame where Bullet builds the simulation (see the module's notes). Returns the scene's
+    first frame as it was when it moved, else None."""
+    if cache_start >= scene.frame_start:
+        return None
+    artist_start = scene.frame_start
+    journal.add(lambda: setattr(scene, "frame_start", artist_start))
+    scene.frame_start = cache_start
+    return artist_start
 
 
 def _ground(scene, world, fragments, add_ground, ground_z, journal, warnings):

@@ -55,6 +55,7 @@ def start_live(scene=None, *, camera=None, objects=None, **settings):
         controller.warnings.insert(0, unsteady_start)
     session.attach(scene, controller)
     scene.camdodge.dodge.live = True
+    world.ready_to_play(scene)  # Play from the blast frame steers from its first step
     return controller
 
 

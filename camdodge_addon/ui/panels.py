@@ -110,14 +110,21 @@ class CAMDODGE_PT_dodge(CamDodgePanel, bpy.types.Panel):
             box.label(text="Live Dodge stopped steering:", icon="ERROR")
             for line in textwrap.wrap(stopped, 44):
                 box.label(text=line)
-        world = context.scene.rigidbody_world
-        if (
-            settings.live
-            and world is not None
-            and world.point_cache.frame_start < context.scene.frame_start
-        ):
-            # Bullet simulates an unbaked cache only from its own first frame on.
-            layout.label(text=f"Play from frame {world.point_cache.frame_start}", icon="INFO")
+        first = play_from_frame(context.scene)
+        if first is not None:
+            layout.label(text=f"Play from frame {first}", icon="INFO")
+
+
+def play_from_frame(scene):
+    """Live mode on a cache that starts before the scene (an artist's shot; Explode starts the
+    scene with its cache): the frame to play from, since Bullet builds an unbaked world only
+    when the timeline passes the cache's first frame and Play loops to the scene's. Else None.
+    """
+    world = scene.rigidbody_world
+    if not scene.camdodge.dodge.live or world is None:
+        return None
+    start = world.point_cache.frame_start
+    return start if start < scene.frame_start else None
 
 
 class CAMDODGE_PT_results(CamDodgePanel, bpy.types.Panel):

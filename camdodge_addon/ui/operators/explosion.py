@@ -13,6 +13,18 @@ def _fragments(context):
     return [o for o in context.scene.objects if o.camdodge.role == "FRAGMENT"]
 
 
+def explode_report(result):
+    """The one line Explode reports (and the command line prints)."""
+    text = f"Exploded {len(result.fragments)} fragments at frame {result.start_frame}"
+    if result.scene_start_was is not None:
+        text += (
+            f"; the scene now starts at frame {result.frame_start} (was {result.scene_start_was}),"
+            " the cache's first frame, where Bullet builds the simulation: Play from there or "
+            "from the blast, or put the blast a frame later to keep your range"
+        )
+    return text
+
+
 class CAMDODGE_OT_explode(bpy.types.Operator):
     """Turn the fragments into a rigid-body explosion with exact launch velocities"""
 
@@ -35,10 +47,7 @@ class CAMDODGE_OT_explode(bpy.types.Operator):
         settings = panel_settings(scene)["explosion"]
         status, result = run_reported(self, explode, _fragments(context), scene=scene, **settings)
         if result is not None:
-            self.report(
-                {"INFO"},
-                f"Exploded {len(result.fragments)} fragments at frame {result.start_frame}",
-            )
+            self.report({"INFO"}, explode_report(result))
         return status
 
 
