@@ -16,6 +16,7 @@ _MODULE_NAMES = (
     "ui.operators.explosion",
     "ui.operators.dodge",
     "ui.operators.shot",
+    "ui.operators.handoff",
     "ui.panels",
 )
 

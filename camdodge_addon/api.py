@@ -10,6 +10,8 @@
     metrics = cd.evaluate(bpy.context.scene)                     # dict, as metrics.json
     cd.render(bpy.context.scene, "/tmp/frames", every=6)
     cd.clear_dodge(bpy.context.scene)                            # back to the plain bake
+    cd.export(bpy.context.scene, "/tmp/shot.abc")                # or .usd/.usdc/.usda
+    cd.bake_to_keyframes(bpy.context.scene)                      # plays without the world
 
 Or all steps at once with the scene's settings: ``cd.make_camera_safe(obj)``.
 
@@ -26,6 +28,7 @@ from .stages.dodge import DodgeResult, clear_dodge, dodge
 from .stages.evaluate import evaluate
 from .stages.explode import explode
 from .stages.fracture import fracture, restore_source
+from .stages.handoff import bake_to_keyframes, export
 from .stages.live import start_live, stop_live
 from .stages.pipeline import apply_settings, make_camera_safe, panel_settings
 from .stages.render import render
@@ -44,6 +47,8 @@ __all__ = [
     "stop_live",
     "evaluate",
     "render",
+    "export",
+    "bake_to_keyframes",
     "make_camera_safe",
     "apply_settings",
     "panel_settings",

@@ -35,6 +35,9 @@ MOTOR_DIRECTION = "camdodge_direction"  # world direction it pushes along
 FIELD = "field"
 FIELDS_COLLECTION = "fields"
 
+# On a scene whose camera-safe shot was turned into keyframes (stages/handoff.py).
+KEYFRAMED = "camdodge_keyframed"
+
 # On live mode's reading collection (stages/live.py): the session_uid of its scene.
 READING_POOL = "camdodge_reading_pool"
 

@@ -22,6 +22,7 @@ for a batch, 1 (with the count on stderr) when some of its shots failed.
 
 import dataclasses
 import json
+import os
 import sys
 import time
 from pathlib import Path
@@ -69,6 +70,7 @@ class Plan:
     samples: int = 8
     every: int = 1
     quiet: bool = False
+    export: Path = None  # the camera-safe shot as Alembic or USD (``--export``), or None
     entry_hash: str = ""  # written to OUT/entry.sha256 beside metrics.json (batches)
     options: dict = None  # the parsed options it was planned from (batches)
 
@@ -93,6 +95,7 @@ def plan_shot(options, out_dir):
         every=int(every),
         quiet=bool(options.get("quiet")),
         entry_hash=options.get("entry_hash") or "",
+        export=_export_path(options.get("export"), Path(out_dir)),
     )
     if options.get("as_is"):
         if not options.get("blend") or options.get("object"):
@@ -125,6 +128,26 @@ def plan_shot(options, out_dir):
     module = shotlib.load_shot(options.get("scene") or DEFAULT_SCENE)
     shot = shot_settings(module.SHOT, options)
     return Plan(name=Path(module.__file__).stem, shot=shot, module=module, **common)
+
+
+def _export_path(text, out_dir):
+    """``--export``'s file (relative to the output folder), checked before anything runs."""
+    if not text:
+        return None
+    from camdodge_addon.stages.handoff import EXPORT_FORMATS  # bpy-side, light to import
+
+    path = Path(text).expanduser()
+    path = path if path.is_absolute() else out_dir / path
+    if path.suffix.lower() not in EXPORT_FORMATS:
+        raise ShotError(
+            f"--export {text}: use a file ending in {', '.join(EXPORT_FORMATS)} (Alembic or USD)"
+        )
+    existing = path.resolve().parent
+    while not existing.exists():  # the output folder is made when the shot is written
+        existing = existing.parent
+    if not existing.is_dir() or not os.access(existing, os.W_OK):
+        raise ShotError(f"--export {text}: cannot write into {existing}")
+    return path
 
 
 def _check_blend_object(path, object_name):
@@ -161,7 +184,9 @@ def run_plan(plan):
     if plan.as_is:
         scene = shotlib.open_blend_as_is(plan.blend)
         _progress(plan.quiet, f"{plan.name}: the file's own shot: bake" + (", dodge" * plan.dodge))
+        began = time.perf_counter()
         metrics = shotlib.run_as_is(scene, plan.shot, dodge=plan.dodge, progress=not plan.quiet)
+        metrics["total_seconds"] = time.perf_counter() - began  # every form's row has it
         return _write_plan(plan, scene, metrics)
     if plan.module is not None:
         scene, obj = shotlib.build_shot(plan.module)
@@ -201,7 +226,12 @@ def _write_plan(plan, scene, metrics):
             progress=not plan.quiet,
         )
         metrics["renders"] = [str(p) for p in paths]
-    (plan.out_dir / "metrics.json").write_text(json.dumps(metrics, indent=2, default=float))
+    if plan.export is not None:
+        plan.export.parent.mkdir(parents=True, exist_ok=True)
+        exported = shotlib.api().export(scene, plan.export)
+        _progress(plan.quiet, f"{plan.name}: wrote {exported.path} ({exported.format})")
+        metrics["export"] = exported.path
+    _write_replacing(plan.out_dir / "metrics.json", json.dumps(metrics, indent=2, default=float))
     if plan.entry_hash:  # after metrics.json: a batch's --resume trusts the pair
         (plan.out_dir / "entry.sha256").write_text(plan.entry_hash + "\n")
     _progress(
@@ -211,6 +241,13 @@ def _write_plan(plan, scene, metrics):
         f"wrote {plan.out_dir}",
     )
     return metrics
+
+
+def _write_replacing(path, text):
+    """Write ``text`` to ``path`` whole or not at all: a temporary name, then a rename."""
+    partial = path.with_name(f".{path.name}.partial")
+    partial.write_text(text)
+    os.replace(partial, path)
 
 
 def run_one(options, out_dir):

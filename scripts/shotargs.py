@@ -168,6 +168,11 @@ def build_parser():
     parser.add_argument("--resolution", default="320x180", help="WxH for --render")
     parser.add_argument("--samples", type=int, default=8, help="Cycles samples for --render")
     parser.add_argument("--every", type=int, default=1, help="render every Nth frame")
+    parser.add_argument(
+        "--export",
+        help="also write the camera-safe shot as FILE.abc (Alembic) or FILE.usd/.usdc/.usda "
+        "(USD); a relative path is inside --out",
+    )
     parser.add_argument("--quiet", action="store_true", help="no progress lines")
     farm = parser.add_argument_group("batches (with --batch; see README, 'Farm batches')")
     farm.add_argument("--workers", type=int, help="shots at a time here (default: the cores)")

@@ -322,6 +322,11 @@ def _store_results(scene, result):
 def clear_dodge(scene=None, *, bake=True, progress=True):
     """Remove every actuator, key and handler effect; re-simulate the plain shot (``bake``)."""
     scene = scene or bpy.context.scene
+    if scene.get(tags.KEYFRAMED):
+        raise CamDodgeError(
+            "The shot is keyframes now (Bake to Keyframes): there is no simulation to clear "
+            "the dodge from; undo the bake to keyframes to get it back"
+        )
     stop_live(scene)
     removed = motors.remove_actuators(scene)
     scene.camdodge.results.valid = False

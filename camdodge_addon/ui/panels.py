@@ -162,6 +162,9 @@ class CAMDODGE_PT_results(CamDodgePanel, bpy.types.Panel):
             head, _, reasons = results.unavoided_why.partition(": ")
             for line in (head, *reasons.split("; ")):
                 box.label(text=line, icon="ERROR" if line is head else "DOT")
+        row = layout.row(align=True)  # hand the camera-safe shot on
+        row.operator("camdodge.export", icon="EXPORT")
+        row.operator("camdodge.bake_to_keyframes", icon="KEYINGSET")
 
 
 def _before(count):
