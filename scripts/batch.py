@@ -71,6 +71,8 @@ class Job:
     def command(self, chunked=False):
         words = [w for w in self.words if not (chunked and w == "--render")]
         out = ["--out", str(self.out), "--entry-hash", self.digest]
+        if not self.plan.render:  # pictures for the contact sheet (no effect on the result)
+            out += ["--stills", str(summary.SHEET_FRAMES)]
         return [*farm.launcher("shot.py"), *words, *out]
 
     def task(self, timeout, chunked=False):
@@ -160,4 +162,5 @@ def run(args, defaults=()):
     out = Path(args.out)
     _write_atomically(out / "summary.json", json.dumps(rows, indent=2, default=float))
     _write_atomically(out / "summary.md", summary.markdown(rows))
+    summary.contact_sheet(summary.sheet_rows(rows, jobs), out / "summary.png")
     return rows

@@ -27,10 +27,14 @@ import sys
 import time
 from pathlib import Path
 
+import numpy as np
+
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 from shotargs import DEFAULT_SCENE, build_parser, parse_resolution, shot_settings  # noqa: E402
 from shotlib import ShotError  # noqa: E402
+
+STILL_SIZE = (192, 108)  # the contact sheet's pictures, in pixels
 
 
 def _inside_blender():
@@ -71,6 +75,7 @@ class Plan:
     every: int = 1
     quiet: bool = False
     export: Path = None  # the camera-safe shot as Alembic or USD (``--export``), or None
+    stills: int = 0  # low-resolution stills for a batch's contact sheet (without --render)
     entry_hash: str = ""  # written to OUT/entry.sha256 beside metrics.json (batches)
     options: dict = None  # the parsed options it was planned from (batches)
 
@@ -96,6 +101,7 @@ def plan_shot(options, out_dir):
         quiet=bool(options.get("quiet")),
         entry_hash=options.get("entry_hash") or "",
         export=_export_path(options.get("export"), Path(out_dir)),
+        stills=max(int(options.get("stills") or 0), 0),
     )
     if options.get("as_is"):
         if not options.get("blend") or options.get("object"):
@@ -226,6 +232,13 @@ def _write_plan(plan, scene, metrics):
             progress=not plan.quiet,
         )
         metrics["renders"] = [str(p) for p in paths]
+    elif plan.stills:  # a quick look for the batch's contact sheet: Cycles, 4 samples
+        frames = np.linspace(scene.frame_start, scene.frame_end, plan.stills).round()
+        paths = shotlib.api().render(
+            scene, plan.out_dir / "stills", frames=sorted({int(f) for f in frames}),
+            resolution=STILL_SIZE, samples=4, progress=False,
+        )  # fmt: skip
+        metrics["stills"] = [str(p) for p in paths]
     if plan.export is not None:
         plan.export.parent.mkdir(parents=True, exist_ok=True)
         exported = shotlib.api().export(scene, plan.export)

@@ -182,6 +182,8 @@ def build_parser():
     farm.add_argument("--emit-commands", help="write one command per shot to FILE, run none")
     farm.add_argument("--render-chunk", type=int, help="with --render: N frames per task")
     parser.add_argument("--entry-hash", help=argparse.SUPPRESS)  # batch.py: entry.sha256
+    # batch.py: N low-resolution stills of the shot (without --render) for the contact sheet
+    parser.add_argument("--stills", type=int, default=0, help=argparse.SUPPRESS)
     add_setting_arguments(parser)
     return parser
 

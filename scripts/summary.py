@@ -1,4 +1,10 @@
-"""A batch's summary: summary.json (one row per shot) and summary.md (a table)."""
+"""A batch's summary: summary.json (one row per shot), summary.md (a table) and summary.png
+(a contact sheet: a row of pictures per shot, its hits before and after in the caption)."""
+
+import os
+from pathlib import Path
+
+import numpy as np
 
 SUMMARY_KEYS = (
     "shot",
@@ -78,3 +84,66 @@ def markdown(table):
         lines += ["", f"{len(failed)} of {len(table)} shots did not finish:", ""]
         lines += [f"- `{r['name']}` {r['status']}: {r['error']} (log: {r['log']})" for r in failed]
     return "\n".join(lines) + "\n"
+
+
+# --- the contact sheet: summary.png, one row per shot -------------------------------------------
+
+SHEET_FRAMES = 4  # pictures a row: the shot's first frame, its last, and evenly between
+
+
+def _pictures(job):
+    """A finished shot's pictures: its renders (or render chunks' frames), else its stills."""
+    metrics = (job.result or {}).get("metrics") or {}
+    found = [Path(p) for p in metrics.get("renders") or metrics.get("stills") or []]
+    if not found:
+        found = sorted((job.out / "frames").glob("frame_*.png"))
+    found = [p for p in found if p.is_file()]
+    if len(found) <= SHEET_FRAMES:
+        return found
+    picks = np.linspace(0, len(found) - 1, SHEET_FRAMES).round().astype(int)
+    return [found[i] for i in picks]
+
+
+def sheet_rows(table, jobs):
+    """(name, caption, picture paths) per shot, in the summary's order."""
+    rows = []
+    for row, job in zip(table, jobs, strict=True):
+        if row["status"] == "ok":
+            caption = (
+                f"{row['name']}: hits {row['hits_before']} -> {row['hits']}, clip intrusions "
+                f"{row['clip_intrusions_before']} -> {row['clip_intrusions']}, "
+                f"{row['fragments']} fragments"
+            )
+            rows.append((row["name"], caption, _pictures(job)))
+        else:
+            rows.append((row["name"], f"{row['name']}: {row['status']} ({row['error']})", []))
+    return rows
+
+
+def contact_sheet(rows, path, row_inches=1.6):
+    """Draw ``sheet_rows`` into ``path`` (PNG, written whole: a temporary name, then renamed):
+    a row per shot, its pictures left to right, the caption above them."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    path = Path(path)
+    figure, axes = plt.subplots(
+        len(rows), SHEET_FRAMES, figsize=(SHEET_FRAMES * 2.2, row_inches * len(rows)),
+        squeeze=False,
+    )  # fmt: skip
+    for (_, caption, pictures), line in zip(rows, axes, strict=True):
+        for k, ax in enumerate(line):
+            ax.set_axis_off()
+            if k < len(pictures):
+                ax.imshow(plt.imread(str(pictures[k])))
+            elif k == 0:
+                ax.text(0.0, 0.5, "no picture", transform=ax.transAxes, color="0.4")
+        line[0].set_title(caption, loc="left", fontsize=8, pad=3)
+    figure.tight_layout()
+    partial = path.with_name(f".{path.name}.partial.png")
+    figure.savefig(partial, dpi=100)
+    plt.close(figure)
+    os.replace(partial, path)
+    return path

@@ -4,12 +4,14 @@ object, an artist's own rigid-body shot as it is), and the camera-safe shot expo
 import json
 import sys
 from pathlib import Path
+from types import SimpleNamespace
 
 import bpy
 import pytest
 
 from tests.helpers_scene import build_paper_shot
 from tests.test_batch import run_cli, summary_of
+from tests.test_cli import _png_size
 
 ROOT = Path(__file__).resolve().parent.parent
 if str(ROOT / "scenes") not in sys.path:
@@ -59,6 +61,22 @@ def test_a_batch_of_every_form_writes_one_summary_row_each(artist_files, tmp_pat
         assert metrics["export"] == str((out / name / f"shot{suffix}").resolve())
         assert Path(metrics["export"]).stat().st_size > 1000
     assert not list(out.rglob(".*partial*"))
+    # The contact sheet: a row of four stills per shot (no --render), hits in each caption.
+    import summary
+
+    jobs = [SimpleNamespace(out=out / name, result={"metrics": row}) for name, row in rows.items()]
+    for name in rows:
+        stills = sorted(p.name for p in (out / name / "stills").iterdir())
+        assert stills == [f"frame_{f:04d}.png" for f in (0, 8, 16, 24)], name
+        assert json.loads((out / name / "metrics.json").read_text())["stills"]
+    sheet = summary.sheet_rows(list(rows.values()), jobs)
+    assert [caption for _, caption, _ in sheet] == [
+        f"{n}: hits {r['hits_before']} -> 0, clip intrusions {r['clip_intrusions_before']} -> "
+        f"{r['clip_intrusions']}, 27 fragments"
+        for n, r in rows.items()
+    ]
+    width, height = _png_size(out / "summary.png")
+    assert (width, height) == (880, 480)  # 4 pictures of 2.2 in, 3 rows of 1.6 in, 100 dpi
 
 
 @pytest.mark.parametrize("case", ["suffix", "folder"])
