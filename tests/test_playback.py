@@ -187,3 +187,26 @@ def test_an_artists_cache_before_the_scene_keeps_its_ranges(scene):
     finally:
         api.stop_live(scene)
     assert (scene.frame_start, scene.rigidbody_world.point_cache.frame_start) == (1, 0)
+
+
+def test_a_baked_shot_is_never_read_from_its_first_frame_straight_into_the_next(scene):
+    """Stepping a baked cache from its first frame to the next rebuilds Bullet's world when a
+    body was deleted since the bake, which crashed 4.2 with a motor that lost its anchor
+    (tests/test_reliability.py): reads take the second frame first; an unbaked cache keeps
+    its order, which is what simulates it."""
+    from camdodge_addon.blender.world import baked_read_order
+
+    fragments, _ = exploded_cube(scene, "HANDOFF")
+    frames = list(range(0, 6))
+    assert baked_read_order(scene, frames) == frames
+    api.bake(scene, progress=False)
+    assert baked_read_order(scene, frames) == [1, 0, 2, 3, 4, 5]
+    assert baked_read_order(scene, [3, 0, 1, 2]) == [0, 2, 1, 3]  # frames 3, 1, 0, 2
+    seen = []
+    bpy.app.handlers.frame_change_post.append(lambda s, *_: seen.append(s.frame_current))
+    try:
+        positions, _ = api.read_transforms(fragments, frames, scene=scene)
+    finally:
+        bpy.app.handlers.frame_change_post.pop()
+    assert seen[:6] == [1, 0, 2, 3, 4, 5]
+    np.testing.assert_allclose(positions, np.array(list(play(scene, fragments, 0).values()))[:6])

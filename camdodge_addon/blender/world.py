@@ -250,7 +250,27 @@ def read_matrices(objects, frames, scene=None):
     reader = recordings.MatrixReader(bpy.data.objects, objects)
     matrices = np.empty((len(frames), len(objects), 4, 4), dtype=np.float64)
     with kept_frame(scene):
-        for k, frame in enumerate(frames):
-            scene.frame_set(frame)
+        for k in baked_read_order(scene, frames):
+            scene.frame_set(frames[k])
             matrices[k] = reader.matrices()
     return matrices
+
+
+def baked_read_order(scene, frames):
+    """The order to set ``frames`` in: as given, except that a baked cache is never stepped
+    from its first frame to the next (the second is read first).
+
+    Stepping so rebuilds Bullet's world when the bodies changed since the bake (one deleted
+    by hand), and with a CamDodge motor that lost its anchor that rebuild crashed 4.2 in
+    half the runs. A baked cache reads the same in any order; an unbaked one simulates only
+    when stepped in order, so its frames keep theirs.
+    """
+    order = list(range(len(frames)))
+    world = scene.rigidbody_world
+    if world is None or not world.point_cache.is_baked:
+        return order
+    first = world.point_cache.frame_start
+    for k in range(len(frames) - 1):
+        if frames[order[k]] == first and frames[order[k + 1]] == first + 1:
+            order[k], order[k + 1] = order[k + 1], order[k]
+    return order
