@@ -17,6 +17,8 @@ _MODULE_NAMES = (
     "ui.operators.dodge",
     "ui.operators.shot",
     "ui.operators.handoff",
+    "ui.operators.inspect",
+    "ui.overlay",
     "ui.panels",
 )
 

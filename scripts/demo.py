@@ -6,9 +6,9 @@ A 1 m cube bursts into 512 boxes in front of a camera dollying toward it (72 fra
 run with no control, the invisible wall, the repelling field, the paper's settings and
 CamDodge (scripts/evaluate.py), and the camera's view is rendered with Cycles on the CPU at
 320x180 for the unsteered and the steered shot. Leaves in OUT: report.md and the figures,
-renders/, metrics.json and shot.blend (the CamDodge result, baked; open it in Blender and
-press play). Prints the table. --update-docs copies the figures to docs/figures/ for the
-README.
+renders/, overlay.png (the viewport overlay's geometry), metrics.json and shot.blend (the
+CamDodge result, baked; open it in Blender and press play). Prints the table.
+--update-docs copies the figures to docs/figures/ for the README.
 """
 
 import argparse
@@ -23,7 +23,9 @@ sys.path.insert(0, str(ROOT / "scripts"))
 
 import evaluate  # noqa: E402
 
-DOC_FIGURES = ("views.png", "candidates.png", "top_view.png", "bars.png", "pile_up.png")
+DOC_FIGURES = (
+    "views.png", "candidates.png", "top_view.png", "bars.png", "pile_up.png", "overlay.png",
+)  # fmt: skip
 
 
 def small_png(source, target):
@@ -68,6 +70,12 @@ def main(argv=None):
     code = evaluate.main(args)
     if code != 0:
         return code
+    # The viewport overlay's geometry for the dodged shot (it cannot draw in background mode).
+    import bpy
+    from overlay_figure import overlay_figure
+
+    bpy.ops.wm.open_mainfile(filepath=str((out / "shot.blend").resolve()))
+    overlay_figure(bpy.context.scene, out / "overlay.png")
     if options.update_docs:
         docs = ROOT / "docs" / "figures"
         docs.mkdir(parents=True, exist_ok=True)

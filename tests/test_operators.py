@@ -300,6 +300,7 @@ class RecordingLayout:
     def operator(self, idname, **_kwargs):
         assert _operator_exists(idname), idname
         self.log.append(("operator", idname))
+        return types.SimpleNamespace()  # the operator's properties, set by the panel
 
     def label(self, text="", **_kwargs):
         self.log.append(("label", text))

@@ -95,6 +95,7 @@ class Controller:
         # frame f -> (N,3) acceleration keyed at f, acting on the step from f-1 into f
         self.pushes = {}
         self.unactuated = np.zeros(n, dtype=bool)
+        self.ever_candidate = np.zeros(n, dtype=bool)  # for the overlay (stages/marks.py)
         self.bank.reset_keys()
 
     def on_frame_change_pre(self, scene):
@@ -186,6 +187,7 @@ class Controller:
         actuated = self.actuated
         accel[~actuated] = 0.0
         self.unactuated |= candidate & ~actuated
+        self.ever_candidate |= candidate
         self.floor_dv += float(np.linalg.norm(accel[self.step.floored], axis=1).sum()) * self.dt
         if self.bank_in_order:
             bank_forces = accel * self.masses[:, None]

@@ -27,6 +27,7 @@ from ..core import shortfall
 from ..core.danger import danger_set, launch_danger_set, push_axes
 from ..errors import CamDodgeError
 from ..settings import DodgeOptions
+from . import marks
 from .controller import Controller
 from .live import back_to_plain, launch_velocities, stop_live
 
@@ -234,6 +235,7 @@ def dodge_steps(scene=None, *, camera=None, objects=None, progress=True, **setti
             controlled, shot.radii, track, options.safety_radius
         )
         _note_unavoided(result, controller.unavoided(failed))
+        marks.store(shot.fragments, controller.ever_candidate, controller.pushes, failed)
         history = [controller.candidates_per_frame.get(int(f), 0) for f in shot.frames]
         result.candidates_per_frame = history
         result.effort_dv, result.touched = controller.effort()
@@ -328,6 +330,7 @@ def clear_dodge(scene=None, *, bake=True, progress=True):
             "the dodge from; undo the bake to keyframes to get it back"
         )
     stop_live(scene)
+    marks.clear(scene)
     removed = motors.remove_actuators(scene)
     scene.camdodge.results.valid = False
     scene.pop(tags.DANGER_SOURCE, None)

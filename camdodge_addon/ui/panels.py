@@ -162,6 +162,15 @@ class CAMDODGE_PT_results(CamDodgePanel, bpy.types.Panel):
             head, _, reasons = results.unavoided_why.partition(": ")
             for line in (head, *reasons.split("; ")):
                 box.label(text=line, icon="ERROR" if line is head else "DOT")
+        row = layout.row(align=True)  # see and pick out what the dodge did
+        row.operator("camdodge.toggle_overlay", icon="OVERLAY")
+        for which, label in (("THREATENED", "Threatened"), ("STEERED", "Steered")):
+            row.operator("camdodge.select_fragments", text=label).which = which
+        if results.unavoided:
+            box = layout.box() if not results.unavoided_why else layout
+            box.operator(
+                "camdodge.select_fragments", text="Select Unavoided", icon="RESTRICT_SELECT_OFF"
+            ).which = "UNAVOIDED"
         row = layout.row(align=True)  # hand the camera-safe shot on
         row.operator("camdodge.export", icon="EXPORT")
         row.operator("camdodge.bake_to_keyframes", icon="KEYINGSET")

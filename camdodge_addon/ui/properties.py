@@ -18,6 +18,7 @@ from bpy.props import (
 )
 
 from .. import tags
+from ..core.overlay import STATES
 from ..settings import DodgeOptions, ExplosionOptions, FractureOptions
 
 _LIMITS = ("min", "max", "soft_max", "unit", "subtype", "size")
@@ -91,6 +92,14 @@ class CAMDODGE_PG_object(bpy.types.PropertyGroup):
     source: PointerProperty(name="Source", type=bpy.types.Object)
     fragment_index: IntProperty(name="Fragment Index", default=-1)
     volume: FloatProperty(name="Volume", default=0.0)
+    # What the last dodge did to it (stages/marks.py): the overlay and Select Fragments
+    dodge_state: EnumProperty(
+        name="Dodge",
+        items=[(state, state.title(), "") for state in STATES],
+        default="NONE",
+    )
+    push_start: IntProperty(name="Push Starts", default=-1, description="Frame (-1: none)")
+    push_end: IntProperty(name="Push Ends", default=-1, description="Frame (-1: none)")
 
 
 classes = (
