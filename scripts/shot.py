@@ -108,8 +108,7 @@ def plan_shot(options, out_dir):
             raise ShotError(
                 "--as-is goes with --blend FILE (and no --object: nothing is destroyed)"
             )
-        if not Path(options["blend"]).is_file():
-            raise ShotError(f"no such .blend file: {options['blend']}")
+        _check_blend_object(options["blend"], None)  # a file Blender can read
         shot = shot_settings({}, options)
         name = Path(options["blend"]).stem
         return Plan(name=name, shot=shot, blend=options["blend"], as_is=True, **common)
@@ -157,7 +156,8 @@ def _export_path(text, out_dir):
 
 
 def _check_blend_object(path, object_name):
-    """The .blend exists and holds the object: read its object names without loading it."""
+    """The .blend exists, Blender can read it and it holds the object (unless
+    ``object_name`` is None): its object names read without loading it."""
     import bpy
 
     if not Path(path).is_file():
@@ -167,7 +167,7 @@ def _check_blend_object(path, object_name):
             names = list(data_from.objects)
     except OSError as exc:
         raise ShotError(f"cannot read {Path(path).name}: {exc}") from None
-    if object_name not in names:
+    if object_name is not None and object_name not in names:
         raise ShotError(f"no object named '{object_name}' in {Path(path).name}")
 
 

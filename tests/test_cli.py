@@ -167,6 +167,9 @@ BAD_INPUT = {
     "missing object": (["--blend", "{blend}", "--object", "Nope"], "no object named 'Nope'"),
     "missing blend": (["--blend", "missing.blend", "--object", "Cube"], "no such .blend"),
     "blend without object": (["--blend", "{blend}"], "needs --object"),
+    "unreadable blend": (["--blend", "{not_blend}", "--object", "Cube"], "cannot read not.blend"),
+    "unreadable blend as is": (["--blend", "{not_blend}", "--as-is"], "cannot read not.blend"),
+    "unreadable blend in batch": (["--batch", "{as_is}"], "shot 1 in as_is.toml: cannot read"),
     "backward frames": (["--scene", "paper_cube", "--frames", "24:1"], "bad frame range"),
     "garbled frames": (["--scene", "paper_cube", "--frames", "1-24"], "bad frame range"),
     "unknown mode": (["--scene", "paper_cube", "--mode", "WALL"], "'WALL' is not one of"),
@@ -192,7 +195,11 @@ def test_bad_input_exits_2_with_one_line_and_writes_nothing(case, tmp_path, pape
         "unknown_key": tmp_path / "unknown.toml",
         "bad_value": tmp_path / "bad.json",
         "bad_scene": tmp_path / "scene.toml",
+        "not_blend": tmp_path / "not.blend",
+        "as_is": tmp_path / "as_is.toml",
     }
+    files["not_blend"].write_text("not a .blend file")
+    files["as_is"].write_text(f'[[shot]]\nblend = "{files["not_blend"]}"\nas_is = true\n')
     files["garbled"].write_text("[[shot]\nscene = ")
     files["unknown_key"].write_text('[[shot]]\nscene = "paper_cube"\n[[shot]]\ncolour = "red"\n')
     files["bad_value"].write_text('[{"count": "many"}]')
