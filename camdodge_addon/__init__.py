@@ -19,6 +19,7 @@ _MODULE_NAMES = (
     "ui.operators.handoff",
     "ui.operators.inspect",
     "ui.overlay",
+    "ui.presets",
     "ui.panels",
 )
 

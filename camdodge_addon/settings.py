@@ -106,7 +106,10 @@ FRACTURE_METHODS = (
 class FractureOptions(_Options):
     STAGE = "fracture"
 
-    method: str = setting("VORONOI", "Method", items=FRACTURE_METHODS)
+    method: str = setting(
+        "VORONOI", "Method", "How the mesh breaks: into Voronoi cells or grid boxes",
+        items=FRACTURE_METHODS,
+    )  # fmt: skip
     count: int = setting(
         125,
         "Fragments",
@@ -174,7 +177,10 @@ LAUNCH_METHODS = (
     ("HANDOFF", "Exact Velocity", "Animated-to-dynamic hand-off: exact, mass-independent"),
     ("FIELD", "Force Field", "A classic one-frame force-field impulse"),
 )
-COLLISION_SHAPES = (("CONVEX_HULL", "Convex Hull", ""), ("BOX", "Box", ""))
+COLLISION_SHAPES = (
+    ("CONVEX_HULL", "Convex Hull", "Each fragment collides as its own convex shape (true to it)"),
+    ("BOX", "Box", "Each fragment collides as its bounding box (about 1.5x faster to bake)"),
+)
 
 
 @dataclasses.dataclass
@@ -215,8 +221,13 @@ class ExplosionOptions(_Options):
     )
     spin: float = setting(4.0, "Spin", "Random angular speed in rad/s", min=0.0, soft_max=50.0)
     start_frame: int = setting(1, "Blast Frame", "Frame of the blast")
-    method: str = setting("HANDOFF", "Launch", items=LAUNCH_METHODS)
-    collision_shape: str = setting("CONVEX_HULL", "Shape", items=COLLISION_SHAPES)
+    method: str = setting(
+        "HANDOFF", "Launch", "How the blast gives the fragments their speed", items=LAUNCH_METHODS
+    )
+    collision_shape: str = setting(
+        "CONVEX_HULL", "Shape", "The shape Bullet collides each fragment as",
+        items=COLLISION_SHAPES,
+    )  # fmt: skip
     add_ground: bool = setting(
         True,
         "Ground Plane",
@@ -225,8 +236,13 @@ class ExplosionOptions(_Options):
     ground_z: float = setting(
         0.0, "Ground Height", "Height of the ground, used by the prediction", unit="LENGTH"
     )
-    substeps: int = setting(10, "Substeps", min=1, max=100)
-    iterations: int = setting(10, "Solver Iterations", min=1, max=1000)
+    substeps: int = setting(
+        10, "Substeps", "Simulation steps per frame: more is steadier and slower", min=1, max=100
+    )
+    iterations: int = setting(
+        10, "Solver Iterations", "Contact solver passes per step: more is stiffer and slower",
+        min=1, max=1000,
+    )  # fmt: skip
     seed: int = setting(0, "Seed", "Same seed, same launch", panel=False, min=0)
 
     def check(self):
@@ -304,14 +320,22 @@ class DodgeOptions(_Options):
         soft_max=5.0,
         unit="LENGTH",
     )
-    mode: str = setting("CONE", "Prediction", items=PREDICTION_MODES)
+    mode: str = setting(
+        "CONE", "Prediction", "Where the camera may be when a fragment arrives",
+        items=PREDICTION_MODES,
+    )  # fmt: skip
     paper_bookkeeping: bool = setting(
         False,
         "Frozen Candidates",
         "The paper's option: after the first step re-test only earlier candidates",
     )
-    cap: float = setting(60.0, "Cap", "Largest push", min=0.0)
-    cap_mode: str = setting("ACCELERATION", "Cap Mode", items=CAP_MODES)
+    cap: float = setting(
+        60.0, "Cap", "Largest push: an acceleration in m/s^2 or a force in N (Cap Mode)", min=0.0
+    )
+    cap_mode: str = setting(
+        "ACCELERATION", "Cap Mode", "Whether the cap limits acceleration (m/s^2) or force (N)",
+        items=CAP_MODES,
+    )  # fmt: skip
     scale_by_mass: bool = setting(
         True, "Scale by Mass", "Push = mass x k / tau, so heavy and light fragments swerve alike"
     )
@@ -328,8 +352,16 @@ class DodgeOptions(_Options):
         min=0.0,
         soft_max=4.0,
     )
-    danger_from: str = setting("AUTO", "Danger Set", items=DANGER_SOURCES)
-    actuator: str = setting("MOTORS", "Actuator", items=ACTUATORS)
+    danger_from: str = setting(
+        "AUTO",
+        "Danger Set",
+        "Where the fragments that need steering are found",
+        items=DANGER_SOURCES,
+    )
+    actuator: str = setting(
+        "MOTORS", "Actuator", "What pushes the steered fragments in the simulation",
+        items=ACTUATORS,
+    )  # fmt: skip
     verify: bool = setting(
         False,
         "Verify by Re-simulation",

@@ -320,23 +320,31 @@ def test_panels_register_in_workflow_order_and_draw(scene):
     assert names == [
         "CAMDODGE_PT_main",
         "CAMDODGE_PT_fracture",
+        "CAMDODGE_PT_fracture_advanced",
         "CAMDODGE_PT_explosion",
+        "CAMDODGE_PT_explosion_advanced",
         "CAMDODGE_PT_dodge",
+        "CAMDODGE_PT_dodge_advanced",
         "CAMDODGE_PT_results",
     ]
     for cls in ui.classes:
         registered = getattr(bpy.types, cls.__name__)
         assert registered.bl_category == "CamDodge" and registered.bl_region_type == "UI"
-        assert getattr(registered, "bl_parent_id", "CAMDODGE_PT_main") == "CAMDODGE_PT_main"
-    labels = [cls.bl_label for cls in ui.classes[1:]]
+        parent = getattr(registered, "bl_parent_id", "CAMDODGE_PT_main")
+        if cls.__name__.endswith("_advanced"):  # under its stage, closed until opened
+            assert parent == cls.__name__.removesuffix("_advanced")
+            assert registered.bl_label == "Advanced" and "DEFAULT_CLOSED" in cls.bl_options
+        else:
+            assert parent == "CAMDODGE_PT_main"
+    labels = [cls.bl_label for cls in ui.classes[1:] if not cls.__name__.endswith("_advanced")]
     assert labels == ["Fracture", "Explosion", "Camera Dodge", "Results"]
 
     assert ("label", "Select a mesh to destroy") in draw("CAMDODGE_PT_main")
     assert ("operator", "camdodge.make_camera_safe") in draw("CAMDODGE_PT_main")
     scene.camdodge.fracture.method = "GRID"
-    assert ("prop", "cluster") not in draw("CAMDODGE_PT_fracture")
+    assert ("prop", "cluster") not in draw("CAMDODGE_PT_fracture_advanced")
     scene.camdodge.fracture.method = "VORONOI"
-    assert ("prop", "cluster") in draw("CAMDODGE_PT_fracture")
+    assert ("prop", "cluster") in draw("CAMDODGE_PT_fracture_advanced")
     assert ("operator", "camdodge.bake") in draw("CAMDODGE_PT_explosion")
     assert ("operator", "camdodge.live") in draw("CAMDODGE_PT_dodge")
     assert draw("CAMDODGE_PT_results") == [("label", "Dodge the shot to see results")]

@@ -26,25 +26,39 @@ class CAMDODGE_PT_main(CamDodgePanel, bpy.types.Panel):
             layout.label(text="Select a mesh to destroy", icon="INFO")
 
 
+def _form(layout):
+    """Labels left, fields right, no keyframe dots: how Blender's own property panels look."""
+    layout.use_property_split = True
+    layout.use_property_decorate = False
+    return layout
+
+
 class CAMDODGE_PT_fracture(CamDodgePanel, bpy.types.Panel):
     bl_label = "Fracture"
     bl_parent_id = "CAMDODGE_PT_main"
 
     def draw(self, context):
         settings = context.scene.camdodge.fracture
-        layout = self.layout
-        layout.use_property_split = True
-        layout.use_property_decorate = False
-        layout.prop(settings, "method")
-        layout.prop(settings, "count")
-        layout.prop(settings, "seed")
+        layout = _form(self.layout)
+        for name in ("method", "count", "seed"):
+            layout.prop(settings, name)
+        row = layout.row(align=True)
+        row.operator("camdodge.fracture", icon="MOD_EXPLODE")
+        row.operator("camdodge.restore_source", text="", icon="LOOP_BACK")
+
+
+class CAMDODGE_PT_fracture_advanced(CamDodgePanel, bpy.types.Panel):
+    bl_label = "Advanced"
+    bl_parent_id = "CAMDODGE_PT_fracture"
+    bl_options = {"DEFAULT_CLOSED"}
+
+    def draw(self, context):
+        settings = context.scene.camdodge.fracture
+        layout = _form(self.layout)
         if settings.method == "VORONOI":
             layout.prop(settings, "cluster")
         layout.prop(settings, "noise")
         layout.prop(settings, "density")
-        row = layout.row(align=True)
-        row.operator("camdodge.fracture", icon="MOD_EXPLODE")
-        row.operator("camdodge.restore_source", text="", icon="LOOP_BACK")
 
 
 class CAMDODGE_PT_explosion(CamDodgePanel, bpy.types.Panel):
@@ -53,51 +67,43 @@ class CAMDODGE_PT_explosion(CamDodgePanel, bpy.types.Panel):
 
     def draw(self, context):
         settings = context.scene.camdodge.explosion
-        layout = self.layout
-        layout.use_property_split = True
-        layout.use_property_decorate = False
-        layout.prop(settings, "use_cursor_center")
-        layout.prop(settings, "start_frame")
-        layout.prop(settings, "speed")
-        layout.prop(settings, "falloff")
-        layout.prop(settings, "randomness")
-        layout.prop(settings, "up_bias")
-        layout.prop(settings, "spin")
-        layout.prop(settings, "method")
-        layout.prop(settings, "collision_shape")
-        layout.prop(settings, "add_ground")
-        layout.prop(settings, "ground_z")
-        col = layout.column(align=True)
-        col.prop(settings, "substeps")
-        col.prop(settings, "iterations")
+        layout = _form(self.layout)
+        for name in ("speed", "start_frame", "up_bias"):
+            layout.prop(settings, name)
         row = layout.row(align=True)
         row.operator("camdodge.explode", icon="FORCE_FORCE")
         row.operator("camdodge.bake", icon="REC")
+
+
+class CAMDODGE_PT_explosion_advanced(CamDodgePanel, bpy.types.Panel):
+    bl_label = "Advanced"
+    bl_parent_id = "CAMDODGE_PT_explosion"
+    bl_options = {"DEFAULT_CLOSED"}
+
+    def draw(self, context):
+        settings = context.scene.camdodge.explosion
+        layout = _form(self.layout)
+        for name in ("use_cursor_center", "falloff", "randomness", "spin", "method"):
+            layout.prop(settings, name)
+        for name in ("collision_shape", "add_ground", "ground_z"):
+            layout.prop(settings, name)
+        col = layout.column(align=True)
+        col.prop(settings, "substeps")
+        col.prop(settings, "iterations")
 
 
 class CAMDODGE_PT_dodge(CamDodgePanel, bpy.types.Panel):
     bl_label = "Camera Dodge"
     bl_parent_id = "CAMDODGE_PT_main"
 
+    def draw_header_preset(self, _context):
+        self.layout.menu("CAMDODGE_MT_dodge_presets", text="Presets")
+
     def draw(self, context):
         settings = context.scene.camdodge.dodge
-        layout = self.layout
-        layout.use_property_split = True
-        layout.use_property_decorate = False
-        layout.prop(settings, "selected_only")
-        layout.prop(settings, "mode")
-        layout.prop(settings, "k")
-        layout.prop(settings, "camera_speed")
-        layout.prop(settings, "safety_radius")
-        layout.prop(settings, "paper_bookkeeping")
-        col = layout.column(align=True)
-        col.prop(settings, "cap")
-        col.prop(settings, "cap_mode")
-        layout.prop(settings, "scale_by_mass")
-        layout.prop(settings, "use_impact_point")
-        layout.prop(settings, "edge_weights", text="Right/Left/Top/Bottom")
-        layout.prop(settings, "danger_from")
-        layout.prop(settings, "verify")
+        layout = _form(self.layout)
+        for name in DODGE_MAIN:
+            layout.prop(settings, name)
         row = layout.row(align=True)
         row.operator("camdodge.dodge", icon="CON_CAMERASOLVER")
         row.operator("camdodge.clear_dodge", text="", icon="X")
@@ -113,6 +119,30 @@ class CAMDODGE_PT_dodge(CamDodgePanel, bpy.types.Panel):
         first = play_from_frame(context.scene)
         if first is not None:
             layout.label(text=f"Play from frame {first}", icon="INFO")
+
+
+#: The dodge settings an artist changes; the others are under Advanced.
+DODGE_MAIN = ("safety_radius", "camera_speed", "k")
+
+
+class CAMDODGE_PT_dodge_advanced(CamDodgePanel, bpy.types.Panel):
+    bl_label = "Advanced"
+    bl_parent_id = "CAMDODGE_PT_dodge"
+    bl_options = {"DEFAULT_CLOSED"}
+
+    def draw(self, context):
+        settings = context.scene.camdodge.dodge
+        layout = _form(self.layout)
+        for name in ("mode", "selected_only", "paper_bookkeeping"):
+            layout.prop(settings, name)
+        col = layout.column(align=True)
+        col.prop(settings, "cap")
+        col.prop(settings, "cap_mode")
+        for name in ("scale_by_mass", "use_impact_point"):
+            layout.prop(settings, name)
+        layout.prop(settings, "edge_weights", text="Right/Left/Top/Bottom")
+        for name in ("danger_from", "actuator", "verify"):
+            layout.prop(settings, name)
 
 
 def play_from_frame(scene):
@@ -183,8 +213,11 @@ def _before(count):
 classes = (
     CAMDODGE_PT_main,
     CAMDODGE_PT_fracture,
+    CAMDODGE_PT_fracture_advanced,
     CAMDODGE_PT_explosion,
+    CAMDODGE_PT_explosion_advanced,
     CAMDODGE_PT_dodge,
+    CAMDODGE_PT_dodge_advanced,
     CAMDODGE_PT_results,
 )
 
