@@ -101,7 +101,7 @@ def test_the_bake_watch_fires_on_a_played_back_cache(scene):
         watch.assert_resimulated(1)
     with BakeWatch(scene).watching() as watch:
         true_resimulation(scene, fragments)  # a bake, then a read of it frame by frame
-    assert watch.starts == [True, False]
+    assert watch.starts == [True]  # (a read of a baked shot never steps from its first frame)
     watch.assert_resimulated(1)
 
 
