@@ -39,6 +39,35 @@ def small_png(source, target):
         image.convert("RGB").quantize(colors=256).save(target, optimize=True)
 
 
+RESULTS = ROOT / "docs" / "RESULTS.md"
+TABLE_START, TABLE_END = "<!-- make demo: table -->", "<!-- /make demo: table -->"
+
+
+def demo_table(report_md):
+    """The method table of the demo's report.md (its first Markdown table)."""
+    lines = report_md.splitlines()
+    start = next(i for i, line in enumerate(lines) if line.startswith("| method |"))
+    end = next((i for i in range(start, len(lines)) if not lines[i].startswith("|")), len(lines))
+    return "\n".join(lines[start:end])
+
+
+def check_results(report_md, results_path=RESULTS, update=False):
+    """Hold docs/RESULTS.md's demo table against this run's: "same", "updated" (``update``)
+    or "differs". The table stands between TABLE_START and TABLE_END."""
+    text = results_path.read_text()
+    head, _, rest = text.partition(TABLE_START)
+    old, _, tail = rest.partition(TABLE_END)
+    if not rest or not tail and TABLE_END not in rest:
+        raise ValueError(f"{results_path} has no {TABLE_START} ... {TABLE_END} block")
+    table = demo_table(report_md)
+    if old.strip() == table.strip():
+        return "same"
+    if not update:
+        return "differs"
+    results_path.write_text(f"{head}{TABLE_START}\n{table}\n{TABLE_END}{tail}")
+    return "updated"
+
+
 def main(argv=None):
     parser = argparse.ArgumentParser(prog="demo.py", description=__doc__.split("\n")[0])
     parser.add_argument("--out", default=str(ROOT / "out" / "demo"))
@@ -76,6 +105,12 @@ def main(argv=None):
 
     bpy.ops.wm.open_mainfile(filepath=str((out / "shot.blend").resolve()))
     overlay_figure(bpy.context.scene, out / "overlay.png")
+    state = check_results((out / "report.md").read_text(), update=options.update_docs)
+    print(
+        f"demo: docs/RESULTS.md's table is {state}"
+        + (" (run scripts/demo.py --update-docs)" if state == "differs" else ""),
+        file=sys.stderr,
+    )
     if options.update_docs:
         docs = ROOT / "docs" / "figures"
         docs.mkdir(parents=True, exist_ok=True)
