@@ -4,6 +4,7 @@ import numpy as np
 import pytest
 
 from camdodge_addon.core import cells as core
+from camdodge_addon.core import neighbours, solid, surface_uv
 
 LOW = np.array([-1.0, -1.0, -1.0])
 HIGH = np.array([1.0, 1.0, 1.0])
@@ -12,7 +13,7 @@ EPS = 1e-10
 
 def cell_planes(cells, n_cells):
     """Per cell: (normals, offsets) of its polygons, for point-in-cell tests."""
-    normals, offsets, _, _ = core.polygon_planes(
+    normals, offsets, _, _ = solid.polygon_planes(
         cells.corners, np.arange(len(cells.corners)), cells.polygon_sizes
     )
     return [
@@ -160,7 +161,7 @@ def test_nearest_neighbours_match_brute_force(layout):
     if layout == "clustered":  # very uneven density: half the points in a tiny ball
         points[:350] = 0.9 + 0.01 * rng.normal(size=(350, 3))
     query = np.arange(700) if layout == "uniform" else rng.choice(700, 300, replace=False)
-    idx, dist = core.nearest_neighbours(points, query, 9, chunk=64)
+    idx, dist = neighbours.nearest_neighbours(points, query, 9, chunk=64)
     d = np.linalg.norm(points[query, None] - points[None], axis=-1)
     d[np.arange(len(query)), query] = np.inf
     assert np.array_equal(idx, np.argsort(d, axis=1)[:, :9])
@@ -175,26 +176,26 @@ def unit_cube_mesh():
 
 def test_mesh_helpers_on_a_cube():
     co, lv, sizes = unit_cube_mesh()
-    volume, centroid = core.mesh_volume_centroid(co * 2, lv, sizes)
+    volume, centroid = solid.mesh_volume_centroid(co * 2, lv, sizes)
     assert volume == pytest.approx(8.0) and np.allclose(centroid, 1.0)
-    normals, offsets, _, areas = core.polygon_planes(co, lv, sizes)
+    normals, offsets, _, areas = solid.polygon_planes(co, lv, sizes)
     assert np.allclose(areas, 1.0) and np.allclose(np.abs(normals).sum(1), 1.0)
-    assert core.is_convex(co, normals, offsets, 1e-9)
-    assert core.supporting_planes(co, normals, offsets, 1e-9).all()
-    triangles = co[core.fan_triangles(lv, sizes)]
+    assert solid.is_convex(co, normals, offsets, 1e-9)
+    assert solid.supporting_planes(co, normals, offsets, 1e-9).all()
+    triangles = co[solid.fan_triangles(lv, sizes)]
     points = np.array([[0.5, 0.5, 0.5], [0.1, 0.9, 0.2], [1.5, 0.5, 0.5], [0.5, -0.1, 0.5]])
-    assert core.inside_closed_mesh(points, triangles).tolist() == [True, True, False, False]
+    assert solid.inside_closed_mesh(points, triangles).tolist() == [True, True, False, False]
 
 
 def test_seed_sampling_is_reproducible_and_clusters():
     def inside(points):
         return np.linalg.norm(points, axis=1) <= 1.0
 
-    a = core.sample_seeds(500, np.random.default_rng(2), LOW, HIGH, inside)
-    b = core.sample_seeds(500, np.random.default_rng(2), LOW, HIGH, inside)
+    a = solid.sample_seeds(500, np.random.default_rng(2), LOW, HIGH, inside)
+    b = solid.sample_seeds(500, np.random.default_rng(2), LOW, HIGH, inside)
     assert a.shape == (500, 3) and np.array_equal(a, b) and inside(a).all()
     centre = np.array([0.5, 0.0, 0.0])
-    c = core.sample_seeds(500, np.random.default_rng(2), LOW, HIGH, inside, centre, 1.0)
+    c = solid.sample_seeds(500, np.random.default_rng(2), LOW, HIGH, inside, centre, 1.0)
     assert inside(c).all()
     near_uniform = np.linalg.norm(a - centre, axis=1).mean()
     near_cluster = np.linalg.norm(c - centre, axis=1).mean()
@@ -203,21 +204,23 @@ def test_seed_sampling_is_reproducible_and_clusters():
 
 def test_affine_uv_maps_are_exact_for_affine_uvs():
     co, lv, sizes = unit_cube_mesh()
-    normals = core.polygon_planes(co, lv, sizes)[0]
+    normals = solid.polygon_planes(co, lv, sizes)[0]
 
     # UV = (x + 2y, 3z - y) restricted to each face: affine everywhere.
     def uv_of(p):
         return np.stack([p[:, 0] + 2 * p[:, 1], 3 * p[:, 2] - p[:, 1]], axis=1)
 
-    maps = core.fit_uv_maps(co, lv, sizes, uv_of(co[lv]), normals)
+    maps = surface_uv.fit_uv_maps(co, lv, sizes, uv_of(co[lv]), normals)
     points = np.array([[0.3, 0.0, 0.7], [1.0, 0.25, 0.5], [0.6, 0.2, 1.0]])
     faces = np.array([2, 5, 1])
-    assert np.allclose(core.evaluate_uv(points, faces, maps), uv_of(points))
+    assert np.allclose(surface_uv.evaluate_uv(points, faces, maps), uv_of(points))
 
 
 def test_nearest_polygon_on_plane():
     centroids = np.array([[0.25, 0, 0], [0.75, 0, 0], [0, 0, 5.0]])
     plane_of_polygon = np.array([0, 0, 1])
     points = np.array([[0.7, 0, 0], [0.1, 0, 0], [0, 0, 5.0]])
-    found = core.nearest_polygon_on_plane(points, np.array([0, 0, 1]), plane_of_polygon, centroids)
+    found = surface_uv.nearest_polygon_on_plane(
+        points, np.array([0, 0, 1]), plane_of_polygon, centroids
+    )
     assert found.tolist() == [1, 0, 2]

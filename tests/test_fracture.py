@@ -8,7 +8,7 @@ import pytest
 
 from camdodge_addon import api
 from camdodge_addon.blender.mesh import INTERIOR_MATERIAL_NAME
-from camdodge_addon.core import cells as core
+from camdodge_addon.core import solid
 from camdodge_addon.errors import CamDodgeError
 from camdodge_addon.tags import MASS as MASS_PROPERTY
 
@@ -34,7 +34,7 @@ def mesh_arrays(obj, world=True):
 
 
 def blender_volume(obj):
-    return core.mesh_volume(*mesh_arrays(obj))
+    return solid.mesh_volume(*mesh_arrays(obj))
 
 
 def is_closed_manifold(obj):
@@ -75,7 +75,7 @@ def test_voronoi_cube_fragments_are_exact(scene):
         assert o[MASS_PROPERTY] == pytest.approx(500.0 * o.camdodge.volume)
         assert blender_volume(o) == pytest.approx(o.camdodge.volume, rel=1e-5)
         # Origin at the centre of mass, identity rotation and scale.
-        volume, centre = core.mesh_volume_centroid(*mesh_arrays(o, world=False))
+        volume, centre = solid.mesh_volume_centroid(*mesh_arrays(o, world=False))
         assert np.abs(centre).max() < 1e-5
         assert tuple(o.rotation_euler) == (0, 0, 0) and tuple(o.scale) == (1, 1, 1)
     # No overlap: every sample point lies strictly inside at most one fragment.
@@ -83,7 +83,7 @@ def test_voronoi_cube_fragments_are_exact(scene):
     strict = np.zeros(len(points), int)
     loose = np.zeros(len(points), int)
     for o in fragments:
-        normals, offsets, _, _ = core.polygon_planes(*mesh_arrays(o))
+        normals, offsets, _, _ = solid.polygon_planes(*mesh_arrays(o))
         d = points @ normals.T - offsets
         strict += np.all(d < -1e-6, axis=1)
         loose += np.all(d <= 1e-6, axis=1)
@@ -104,7 +104,7 @@ def test_scene_bookkeeping_and_materials(scene):
         assert [m.name for m in o.data.materials] == ["Red", INTERIOR_MATERIAL_NAME]
         index = np.empty(len(o.data.polygons), np.int32)
         o.data.polygons.foreach_get("material_index", index)
-        normals, offsets, _, _ = core.polygon_planes(*mesh_arrays(o))
+        normals, offsets, _, _ = solid.polygon_planes(*mesh_arrays(o))
         on_surface = np.isclose(np.abs(normals).max(axis=1), 1.0) & np.isclose(offsets, 1.0)
         assert np.array_equal(index == 0, on_surface), o.name
 
@@ -193,7 +193,7 @@ def test_uvs_are_carried_over(scene):
         uv = np.empty(len(o.data.loops) * 2, np.float32)
         o.data.uv_layers[cube.data.uv_layers.active.name].data.foreach_get("uv", uv)
         uv = uv.reshape(-1, 2)
-        normals = np.repeat(core.polygon_planes(co, lv, sizes)[0], sizes, axis=0)
+        normals = np.repeat(solid.polygon_planes(co, lv, sizes)[0], sizes, axis=0)
         for k in range(len(source_lv)):
             same = np.all(np.isclose(co[lv], source_co[source_lv[k]], atol=1e-6), axis=1)
             same &= np.isclose(normals @ source_normals[source_poly[k]], 1.0)
@@ -247,14 +247,14 @@ def test_non_convex_source_is_cut_to_its_shape(scene):
         # Nothing of the notch [1, 2] x [1, 2] survives.
         assert not np.any((co[:, 0] > 1 + 1e-4) & (co[:, 1] > 1 + 1e-4))
         # Faces on the L's surface keep its material, the cut faces get the interior one.
-        _, _, centres, _ = core.polygon_planes(*mesh_arrays(o))
+        _, _, centres, _ = solid.polygon_planes(*mesh_arrays(o))
         x, y, z = centres.T
         on_surface = np.isclose(z, 0) | np.isclose(z, 1) | np.isclose(x, 0) | np.isclose(y, 0)
         on_surface |= np.isclose(x, 2) | np.isclose(y, 2)
         on_surface |= (np.isclose(x, 1) & (y > 1)) | (np.isclose(y, 1) & (x > 1))
         index = np.array([p.material_index for p in o.data.polygons])
         assert np.array_equal(index == 0, on_surface), o.name
-        assert np.abs(core.mesh_volume_centroid(*mesh_arrays(o, world=False))[1]).max() < 1e-4
+        assert np.abs(solid.mesh_volume_centroid(*mesh_arrays(o, world=False))[1]).max() < 1e-4
     assert len(bpy.data.meshes) == 21
 
 

@@ -11,6 +11,7 @@ import numpy as np
 from mathutils import Matrix
 
 from ..core import cells as core
+from ..core import solid, surface_uv
 from . import compat
 
 INTERIOR_MATERIAL_NAME = "CamDodge Interior"
@@ -87,7 +88,7 @@ def polygon_uv_and_materials(welded, source, planes, n_source_materials, interio
     outer = np.flatnonzero(tags >= 0)
     source_polygon = np.full(len(sizes), -1, np.int64)
     if len(outer):
-        source_polygon[outer] = core.nearest_polygon_on_plane(
+        source_polygon[outer] = surface_uv.nearest_polygon_on_plane(
             poly_centre[outer], tags[outer], plane_of_polygon, source_centroids
         )
     material = np.full(len(sizes), interior_index, np.int32)
@@ -115,11 +116,11 @@ def polygon_uv_and_materials(welded, source, planes, n_source_materials, interio
         uv[inner_loops] = np.stack([np.einsum("ij,ij->i", p, u), np.einsum("ij,ij->i", p, v)], 1)
     outer_loops = np.flatnonzero(~inner[poly])
     if len(outer_loops):
-        source_normals = core.polygon_planes(source.co, source.loop_vertices, source.sizes)[0]
-        maps = core.fit_uv_maps(
+        source_normals = solid.polygon_planes(source.co, source.loop_vertices, source.sizes)[0]
+        maps = surface_uv.fit_uv_maps(
             source.co, source.loop_vertices, source.sizes, source.loop_uv, source_normals
         )
-        uv[outer_loops] = core.evaluate_uv(
+        uv[outer_loops] = surface_uv.evaluate_uv(
             loop_xyz[outer_loops], source_polygon[poly[outer_loops]], maps
         )
     return material, uv
@@ -227,7 +228,7 @@ def cut_with_mesh(objects, source_obj):
         mesh.polygons.foreach_get("loop_total", sizes)
         lv = np.empty(len(mesh.loops), np.int32)
         mesh.loops.foreach_get("vertex_index", lv)
-        volume, centre = core.mesh_volume_centroid(co, lv, sizes)
+        volume, centre = solid.mesh_volume_centroid(co, lv, sizes)
         if volume > 0:
             # Move the origin to the piece's own centre of mass.
             mesh.vertices.foreach_set("co", (co - centre).astype(np.float32).ravel())

@@ -21,6 +21,7 @@ from ..blender import mesh
 from ..blender.journal import Journal
 from ..blender.progress import Progress
 from ..core import cells as core
+from ..core import solid
 from ..errors import CamDodgeError
 from ..settings import FractureOptions
 
@@ -80,7 +81,7 @@ def _validate_mesh(obj, source):
             f"'{obj.name}' is not manifold ({crowded_edges} edges shared by more than two "
             "faces): fracture needs a clean solid"
         )
-    volume = core.mesh_volume(source.co, source.loop_vertices, source.sizes)
+    volume = solid.mesh_volume(source.co, source.loop_vertices, source.sizes)
     if not volume > 1e-9 * max(source.scale, 1e-9) ** 3:
         raise CamDodgeError(
             f"'{obj.name}' encloses no volume or its normals point inward: recalculate "
@@ -95,19 +96,19 @@ def _validate_mesh(obj, source):
 def _compute(source, method, count, grid, seed, cluster, center, noise, progress):
     """Cells of the source: (cells, n_cells, volume, centroid, plane data, convex)."""
     eps = 1e-9 * source.scale
-    normals, offsets, centroids, areas = core.polygon_planes(
+    normals, offsets, centroids, areas = solid.polygon_planes(
         source.co, source.loop_vertices, source.sizes
     )
     usable = areas > 1e-12 * source.scale**2
-    first, plane_of_polygon = core.coplanar_groups(normals, offsets, source.scale)
+    first, plane_of_polygon = solid.coplanar_groups(normals, offsets, source.scale)
     plane_n, plane_h = normals[first], offsets[first]
     plane_ok = np.zeros(len(first), bool)
     np.logical_or.at(plane_ok, plane_of_polygon, usable)
-    convex = core.is_convex(source.co, plane_n[plane_ok], plane_h[plane_ok], 1e-6 * source.scale)
+    convex = solid.is_convex(source.co, plane_n[plane_ok], plane_h[plane_ok], 1e-6 * source.scale)
     if convex:
         cut_planes = plane_ok
     else:
-        cut_planes = plane_ok & core.supporting_planes(
+        cut_planes = plane_ok & solid.supporting_planes(
             source.co, plane_n, plane_h, 1e-6 * source.scale
         )
 
@@ -141,12 +142,12 @@ def _compute(source, method, count, grid, seed, cluster, center, noise, progress
             def inside(points):
                 return np.all(points @ sel_n.T <= sel_h, axis=1)
         else:
-            triangles = source.co[core.fan_triangles(source.loop_vertices, source.sizes)]
+            triangles = source.co[solid.fan_triangles(source.loop_vertices, source.sizes)]
 
             def inside(points):
-                return core.inside_closed_mesh(points, triangles)
+                return solid.inside_closed_mesh(points, triangles)
 
-        seeds = core.sample_seeds(count, rng, source.low, source.high, inside, center, cluster)
+        seeds = solid.sample_seeds(count, rng, source.low, source.high, inside, center, cluster)
         seeds = np.unique(seeds, axis=0) if len(seeds) else seeds  # sorted by x, y, z
         n_cells = len(seeds)
         if n_cells < 2:

@@ -1,0 +1,140 @@
+"""The source solid in numpy: polygon planes, volume, convexity, inside test, seed points."""
+
+import numpy as np
+
+from .cells import _BOX_CORNER_BITS
+
+
+def polygon_planes(co, loop_vertices, polygon_sizes):
+    """Unit normal (Newell), plane offset and centroid of each polygon of a mesh."""
+    co = np.asarray(co, float)
+    starts = np.cumsum(polygon_sizes) - polygon_sizes
+    poly = np.repeat(np.arange(len(polygon_sizes)), polygon_sizes)
+    following = np.arange(1, len(loop_vertices) + 1)
+    following[starts + polygon_sizes - 1] = starts
+    p = co[loop_vertices]
+    q = co[loop_vertices[following]]
+    newell = np.cross(p, q)
+    normals = np.stack([np.bincount(poly, newell[:, k], len(starts)) for k in range(3)], axis=1)
+    area2 = np.linalg.norm(normals, axis=1)
+    normals /= np.where(area2 > 0, area2, 1.0)[:, None]
+    centroids = np.stack([np.bincount(poly, p[:, k], len(starts)) for k in range(3)], axis=1)
+    centroids /= np.asarray(polygon_sizes)[:, None]
+    offsets = np.einsum("ij,ij->i", normals, centroids)
+    return normals, offsets, centroids, area2 * 0.5
+
+
+def mesh_volume_centroid(co, loop_vertices, polygon_sizes):
+    """Signed volume and centre of mass of a closed polygon mesh (divergence theorem)."""
+    co = np.asarray(co, float)
+    if not len(co) or not len(polygon_sizes):
+        return 0.0, np.zeros(3)
+    tri = fan_triangles(np.asarray(loop_vertices), polygon_sizes)
+    ref = co.mean(axis=0)
+    a, b, c = co[tri[:, 0]] - ref, co[tri[:, 1]] - ref, co[tri[:, 2]] - ref
+    six_vol = np.einsum("ij,ij->i", a, np.cross(b, c))
+    volume = six_vol.sum() / 6.0
+    if volume == 0:
+        return 0.0, ref
+    centroid = (six_vol[:, None] * (a + b + c)).sum(axis=0) / (24.0 * volume) + ref
+    return float(volume), centroid
+
+
+def mesh_volume(co, loop_vertices, polygon_sizes):
+    """Signed volume of a closed polygon mesh (divergence theorem)."""
+    return mesh_volume_centroid(co, loop_vertices, polygon_sizes)[0]
+
+
+def is_convex(co, normals, offsets, eps):
+    """True when every vertex lies on the inner side of every polygon's plane."""
+    co = np.asarray(co, float)
+    for begin in range(0, len(normals), 256):
+        d = co @ normals[begin : begin + 256].T - offsets[begin : begin + 256]
+        if (d > eps).any():
+            return False
+    return True
+
+
+def supporting_planes(co, normals, offsets, eps):
+    """Mask of the polygon planes that have the whole mesh on their inner side."""
+    co = np.asarray(co, float)
+    mask = np.empty(len(normals), bool)
+    for begin in range(0, len(normals), 256):
+        d = co @ normals[begin : begin + 256].T - offsets[begin : begin + 256]
+        mask[begin : begin + 256] = (d <= eps).all(axis=0)
+    return mask
+
+
+def coplanar_groups(normals, offsets, scale):
+    """Plane id per polygon: polygons in the same plane (to 1e-6 relative) share one."""
+    key = np.round(np.concatenate([normals, (offsets / scale)[:, None]], axis=1) * 1e6)
+    _, first, plane_of_polygon = np.unique(key, axis=0, return_index=True, return_inverse=True)
+    return first, plane_of_polygon.ravel()
+
+
+def fan_triangles(loop_vertices, polygon_sizes):
+    """(T, 3) vertex indices of fan triangles of each polygon."""
+    sizes = np.asarray(polygon_sizes)
+    starts = np.cumsum(sizes) - sizes
+    poly = np.repeat(np.arange(len(sizes)), sizes)
+    local = np.arange(len(loop_vertices)) - starts[poly]
+    tri = np.flatnonzero((local >= 1) & (local <= sizes[poly] - 2))
+    return np.stack(
+        [loop_vertices[starts[poly[tri]]], loop_vertices[tri], loop_vertices[tri + 1]], axis=1
+    )
+
+
+def inside_closed_mesh(points, triangles_xyz, chunk=2048):
+    """Point-in-mesh test by ray parity along a fixed, non-axis-aligned direction."""
+    points = np.asarray(points, float)
+    direction = np.array([0.8301, 0.4702, 0.2998])  # no two components equal
+    direction /= np.linalg.norm(direction)
+    a = triangles_xyz[:, 0]
+    e1 = triangles_xyz[:, 1] - a
+    e2 = triangles_xyz[:, 2] - a
+    pvec = np.cross(direction, e2)
+    det = np.einsum("ij,ij->i", e1, pvec)
+    ok = np.abs(det) > 1e-14
+    a, e1, e2, pvec, det = a[ok], e1[ok], e2[ok], pvec[ok], det[ok]
+    inv = 1.0 / det
+    inside = np.zeros(len(points), bool)
+    for begin in range(0, len(points), chunk):
+        tvec = points[begin : begin + chunk, None, :] - a[None]
+        u = np.einsum("ptk,tk->pt", tvec, pvec) * inv
+        qvec = np.cross(tvec, e1[None])
+        v = (qvec @ direction) * inv
+        t = np.einsum("ptk,tk->pt", qvec, e2) * inv
+        hits = (u >= 0) & (v >= 0) & (u + v <= 1) & (t > 0)
+        inside[begin : begin + chunk] = hits.sum(axis=1) % 2 == 1
+    return inside
+
+
+def sample_seeds(count, rng, low, high, inside, center=None, cluster=0.0, max_tries=200):
+    """``count`` points inside a solid: uniform, or pulled toward ``center`` by ``cluster``.
+
+    ``inside(points) -> bool mask``. Clustering maps a uniform point at distance r from the
+    centre to distance R (r/R)^(1 + 2*cluster) (R: farthest box corner), then keeps it only
+    if it is still inside, so the density grows toward the centre.
+    """
+    low, high = np.asarray(low, float), np.asarray(high, float)
+    center = (low + high) / 2 if center is None else np.asarray(center, float)
+    corners = np.where(_BOX_CORNER_BITS == 1, high, low)
+    reach = np.linalg.norm(corners - center, axis=1).max()
+    exponent = 1.0 + 2.0 * float(cluster)
+    found = []
+    total = 0
+    for _ in range(max_tries):
+        batch = rng.uniform(low, high, size=(max(2 * (count - total), 64), 3))
+        batch = batch[inside(batch)]
+        if cluster > 0 and len(batch):
+            offset = batch - center
+            r = np.linalg.norm(offset, axis=1)
+            scale = np.where(r > 0, (r / reach) ** (exponent - 1.0), 0.0)
+            batch = center + offset * scale[:, None]
+            batch = batch[inside(batch)]
+        found.append(batch)
+        total += len(batch)
+        if total >= count:
+            break
+    points = np.concatenate(found)[:count] if found else np.zeros((0, 3))
+    return points

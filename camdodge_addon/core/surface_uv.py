@@ -1,0 +1,57 @@
+"""Outer faces of fragments take the source's UVs: affine UV map per source polygon."""
+
+import numpy as np
+
+from .cells import plane_basis
+
+
+def fit_uv_maps(co, loop_vertices, polygon_sizes, loop_uv, normals):
+    """Affine UV map of each source polygon: ``uv = [(p-o).u, (p-o).v, 1] @ W``.
+
+    Returns (origin, u, v, W) per polygon; exact for polygons whose UVs are affine.
+    """
+    co = np.asarray(co, float)
+    sizes = np.asarray(polygon_sizes)
+    starts = np.cumsum(sizes) - sizes
+    poly = np.repeat(np.arange(len(sizes)), sizes)
+    origin = co[loop_vertices[starts]]
+    u, v = plane_basis(normals)
+    rel = co[loop_vertices] - origin[poly]
+    design = np.stack(
+        [np.einsum("ij,ij->i", rel, u[poly]), np.einsum("ij,ij->i", rel, v[poly]),
+         np.ones(len(rel))], axis=1
+    )  # fmt: skip
+    gram = np.zeros((len(sizes), 3, 3))
+    np.add.at(gram, poly, design[:, :, None] * design[:, None, :])
+    rhs = np.zeros((len(sizes), 3, 2))
+    np.add.at(rhs, poly, design[:, :, None] * np.asarray(loop_uv, float)[:, None, :])
+    gram += np.eye(3) * 1e-12
+    weights = np.linalg.solve(gram, rhs)
+    return origin, u, v, weights
+
+
+def evaluate_uv(points, polygon, uv_maps):
+    origin, u, v, weights = uv_maps
+    rel = points - origin[polygon]
+    design = np.stack(
+        [np.einsum("ij,ij->i", rel, u[polygon]), np.einsum("ij,ij->i", rel, v[polygon]),
+         np.ones(len(rel))], axis=1
+    )  # fmt: skip
+    return np.einsum("ij,ijk->ik", design, weights[polygon])
+
+
+def nearest_polygon_on_plane(points, plane_of_point, plane_of_polygon, polygon_centroids):
+    """For points on source planes: the source polygon of that plane nearest to each point."""
+    result = np.empty(len(points), np.int64)
+    order = np.argsort(plane_of_polygon, kind="stable")
+    sorted_planes = plane_of_polygon[order]
+    bounds = np.searchsorted(sorted_planes, np.arange(sorted_planes.max() + 2))
+    counts = np.diff(bounds)
+    single = counts[plane_of_point] == 1
+    result[single] = order[bounds[plane_of_point[single]]]
+    for plane in np.unique(plane_of_point[~single]):
+        pts = np.flatnonzero(plane_of_point == plane)
+        candidates = order[bounds[plane] : bounds[plane + 1]]
+        d2 = ((points[pts, None, :] - polygon_centroids[None, candidates, :]) ** 2).sum(-1)
+        result[pts] = candidates[np.argmin(d2, axis=1)]
+    return result
