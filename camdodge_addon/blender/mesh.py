@@ -17,30 +17,37 @@ from . import compat
 INTERIOR_MATERIAL_NAME = "CamDodge Interior"
 
 
-def world_matrix(obj):
-    """The object's world matrix, also when it is disabled in the viewport.
-
-    A hidden source (``hide_viewport``) is not evaluated, so after a file is reopened its
-    ``matrix_world`` is the identity: rebuild it from the parent chain and the object's own
-    transform (constraints do not apply to a disabled object anyway).
-    """
-    if not obj.hide_viewport:
-        return np.array(obj.matrix_world, dtype=float)
-    basis = np.array(obj.matrix_basis, dtype=float)
-    if obj.parent is None:
-        return basis
-    return world_matrix(obj.parent) @ np.array(obj.matrix_parent_inverse, dtype=float) @ basis
-
-
 class SourceMesh:
-    """World-space arrays of the source mesh (float64), read in bulk."""
+    """World-space arrays (float64) of the mesh the artist sees, read in bulk.
+
+    That is the evaluated mesh (modifiers applied, as in the viewport); the object, its mesh
+    and its modifier stack are only read. A source disabled in the viewport (an earlier
+    fracture's) is not evaluated by the depsgraph, so it is enabled for the read and
+    disabled again.
+    """
 
     def __init__(self, obj):
-        mesh = obj.data
+        disabled = obj.hide_viewport
+        if disabled:
+            obj.hide_viewport = False
+            bpy.context.view_layer.update()
+        try:
+            evaluated = obj.evaluated_get(bpy.context.evaluated_depsgraph_get())
+            matrix = np.array(evaluated.matrix_world, dtype=float)
+            mesh = evaluated.to_mesh()
+            try:
+                self._read(mesh, matrix)
+            finally:
+                evaluated.to_mesh_clear()
+        finally:
+            if disabled:
+                obj.hide_viewport = True
+                bpy.context.view_layer.update()
+
+    def _read(self, mesh, matrix):
         n_vertices, n_loops, n_polygons = len(mesh.vertices), len(mesh.loops), len(mesh.polygons)
         co = np.empty(n_vertices * 3, np.float32)
         mesh.vertices.foreach_get("co", co)
-        matrix = world_matrix(obj)
         self.co = co.reshape(-1, 3).astype(float) @ matrix[:3, :3].T + matrix[:3, 3]
         self.sizes = np.empty(n_polygons, np.int32)
         mesh.polygons.foreach_get("loop_total", self.sizes)
@@ -198,16 +205,39 @@ def build_objects(
     return objects
 
 
-def cut_with_mesh(objects, source_obj):
+def operand_object(source, collection, journal):
+    """A mesh object of the source's evaluated, world-space mesh (identity transform)."""
+    data = bpy.data.meshes.new("CamDodge Operand")
+    data.vertices.add(len(source.co))
+    data.vertices.foreach_set("co", source.co.astype(np.float32).ravel())
+    data.loops.add(len(source.loop_vertices))
+    data.loops.foreach_set("vertex_index", source.loop_vertices.astype(np.int32))
+    data.polygons.add(len(source.sizes))
+    data.polygons.foreach_set(
+        "loop_start", (np.cumsum(source.sizes) - source.sizes).astype(np.int32)
+    )
+    data.update(calc_edges=True)
+    operand = bpy.data.objects.new("CamDodge Operand", data)
+    collection.objects.link(operand)
+    operand.hide_render = True
+    journal.created(data)
+    journal.created(operand)
+    return operand
+
+
+def cut_with_mesh(objects, source, collection, journal):
     """Intersect each (convex) cell object with the source mesh; returns their volumes.
 
-    The cell meshes are replaced by the cut ones (removed; the journal skips them).
+    The operand is the mesh the artist sees (``source``, modifiers applied), in a temporary
+    object removed afterwards. The cell meshes are replaced by the cut ones (removed; the
+    journal skips them).
     """
+    operand = operand_object(source, collection, journal)
     for ob in objects:
         mod = ob.modifiers.new("CamDodge Cut", "BOOLEAN")
         mod.operation = "INTERSECT"
         mod.solver = "EXACT"
-        mod.object = source_obj
+        mod.object = operand
         mod.material_mode = "TRANSFER"
     depsgraph = bpy.context.evaluated_depsgraph_get()
     old_meshes = []
@@ -218,6 +248,11 @@ def cut_with_mesh(objects, source_obj):
         cut.name = ob.data.name
         ob.data = cut
     bpy.data.batch_remove(old_meshes)
+    operand_mesh = operand.data
+    journal.forget(operand)
+    journal.forget(operand_mesh)
+    bpy.data.batch_remove([operand])
+    bpy.data.batch_remove([operand_mesh])
     volumes, centroids = [], []
     for ob in objects:
         mesh = ob.data

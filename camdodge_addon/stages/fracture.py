@@ -3,11 +3,12 @@
 ``fracture(obj, ...)`` validates everything first (bad input raises ``CamDodgeError`` and
 changes nothing), computes the cells in numpy, then builds one mesh per fragment with
 ``foreach_set`` and links the objects into a new collection ``"<source> fragments"``.
+The source is the mesh the artist sees (modifiers applied); the object is only read.
 
 Convex sources are cut exactly: each cell is the source's face half-spaces intersected
 with its Voronoi (or grid) walls. Non-convex closed sources are cut in two steps: cells of
 the source's bounding box clipped by the faces that support the whole mesh, then each cell
-intersected with the mesh by an EXACT Boolean modifier (evaluated for all cells in one
+intersected with the mesh (a temporary copy of it) by an EXACT Boolean modifier (evaluated for all cells in one
 depsgraph update). That costs roughly 10-40 ms per fragment on top of the convex path, so
 a non-convex source into 512 fragments takes seconds rather than a fraction of one, and a
 cell that straddles a hole or a notch can come out as two pieces in one fragment.
@@ -276,7 +277,7 @@ def fracture(obj, *, center=None, interior_material=None, progress=True, journal
             )  # fmt: skip
             volumes = volume[kept]
             if not convex:
-                volumes = mesh.cut_with_mesh(objects, obj)
+                volumes = mesh.cut_with_mesh(objects, source, collection, own)
                 empty = [o for o, v in zip(objects, volumes, strict=True) if not v > 0]
                 if empty:
                     meshes = [o.data for o in empty]

@@ -1,0 +1,71 @@
+"""Fracture of the mesh the artist sees: modifiers applied, source left untouched."""
+
+import bpy
+import numpy as np
+import pytest
+
+from camdodge_addon import api
+from camdodge_addon.blender.mesh import SourceMesh
+from camdodge_addon.core import solid
+from tests.test_fracture import blender_volume, is_closed_manifold
+
+
+def evaluated_volume(obj):
+    source = SourceMesh(obj)
+    return solid.mesh_volume(source.co, source.loop_vertices, source.sizes)
+
+
+def base_mesh_state(obj):
+    mesh = obj.data
+    co = np.empty(len(mesh.vertices) * 3, np.float32)
+    mesh.vertices.foreach_get("co", co)
+    modifiers = [(m.name, m.type, m.show_viewport, m.show_render) for m in obj.modifiers]
+    return mesh.name, co.tobytes(), len(mesh.polygons), modifiers, np.array(obj.matrix_world)
+
+
+def test_subdivision_cube_is_fractured_as_seen(scene):
+    bpy.ops.mesh.primitive_cube_add(size=2.0, location=(1.0, 0.5, 0.0))
+    cube = bpy.context.active_object
+    subdivision = cube.modifiers.new("Subdivision", "SUBSURF")
+    subdivision.levels = 2
+    before = base_mesh_state(cube)
+    seen = evaluated_volume(cube)
+    assert 2.3 < seen < 2.6  # the rounded cube, well below the base cube's 8 m^3
+    fragments = api.fracture(cube, count=27, seed=1, progress=False)
+    assert len(fragments) == 27
+    total = sum(blender_volume(o) for o in fragments)
+    assert total == pytest.approx(seen, rel=1e-3)
+    assert sum(o.camdodge.volume for o in fragments) == pytest.approx(seen, rel=1e-3)
+    assert all(is_closed_manifold(o) for o in fragments)
+    # The base mesh and its modifier stack are as they were; Restore Source shows them again.
+    assert base_mesh_state(cube)[:4] == before[:4]
+    api.restore_source(cube)
+    after = base_mesh_state(cube)
+    assert after[:4] == before[:4] and np.array_equal(after[4], before[4])
+    assert evaluated_volume(cube) == seen
+    assert [o.name for o in bpy.data.objects] == ["Cube"]
+
+
+def test_solidify_plane_is_a_wall(scene):
+    bpy.ops.mesh.primitive_plane_add(size=2.0)
+    plane = bpy.context.active_object
+    plane.modifiers.new("Solidify", "SOLIDIFY").thickness = 0.2
+    fragments = api.fracture(plane, count=20, seed=2, progress=False)
+    assert len(fragments) == 20 and fragments.warnings == []
+    assert sum(blender_volume(o) for o in fragments) == pytest.approx(0.8, rel=1e-6)
+    assert all(is_closed_manifold(o) for o in fragments)
+    # Solidify's default offset -1 puts the wall below the plane.
+    lowest = min(min((o.matrix_world @ v.co).z for v in o.data.vertices) for o in fragments)
+    assert lowest == pytest.approx(-0.2, abs=1e-6)
+    assert [m.type for m in plane.modifiers] == ["SOLIDIFY"] and len(plane.data.polygons) == 1
+
+
+def test_refracture_of_a_hidden_source_reads_its_modifiers(scene):
+    bpy.ops.mesh.primitive_plane_add(size=2.0)
+    plane = bpy.context.active_object
+    plane.modifiers.new("Solidify", "SOLIDIFY").thickness = 0.2
+    api.fracture(plane, count=8, seed=1, progress=False)
+    assert plane.hide_viewport
+    again = api.fracture(plane, count=8, seed=1, progress=False)
+    assert sum(blender_volume(o) for o in again) == pytest.approx(0.8, rel=1e-6)
+    assert plane.hide_viewport and plane.camdodge.role == "SOURCE"
