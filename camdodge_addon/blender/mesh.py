@@ -82,8 +82,12 @@ class SourceMesh:
 
 
 def polygon_uv_and_materials(welded, source, planes, n_source_materials, interior_index):
-    """Material index per fragment polygon and UV per loop (or None without a UV map)."""
-    plane_n, plane_h, plane_of_polygon, source_centroids = planes
+    """Material index per fragment polygon and UV per loop (or None without a UV map).
+
+    ``planes`` (normals, offsets, plane of each source polygon, their centroids): outer faces
+    are tagged with their source plane. ``planes`` None: they are tagged with the source's
+    fan triangle (``solid.fan_triangles``) they were cut from.
+    """
     tags = welded["polygon_tags"]
     sizes = welded["polygon_sizes"]
     loop_xyz = welded["loop_xyz"]
@@ -94,7 +98,11 @@ def polygon_uv_and_materials(welded, source, planes, n_source_materials, interio
     )
     outer = np.flatnonzero(tags >= 0)
     source_polygon = np.full(len(sizes), -1, np.int64)
-    if len(outer):
+    if planes is None:
+        fan_loops = solid.fan_triangles(np.arange(len(source.loop_vertices)), source.sizes)
+        source_polygon[outer] = solid.fan_triangle_polygons(source.sizes)[tags[outer]]
+    elif len(outer):
+        plane_of_polygon, source_centroids = planes[2:]
         source_polygon[outer] = surface_uv.nearest_polygon_on_plane(
             poly_centre[outer], tags[outer], plane_of_polygon, source_centroids
         )
@@ -122,7 +130,14 @@ def polygon_uv_and_materials(welded, source, planes, n_source_materials, interio
         p = loop_xyz[inner_loops]
         uv[inner_loops] = np.stack([np.einsum("ij,ij->i", p, u), np.einsum("ij,ij->i", p, v)], 1)
     outer_loops = np.flatnonzero(~inner[poly])
-    if len(outer_loops):
+    if len(outer_loops) and planes is None:
+        corner_loops = fan_loops[tags[poly[outer_loops]]]
+        uv[outer_loops] = surface_uv.barycentric_uv(
+            loop_xyz[outer_loops],
+            source.co[source.loop_vertices[corner_loops]],
+            source.loop_uv[corner_loops],
+        )
+    elif len(outer_loops):
         source_normals = solid.polygon_planes(source.co, source.loop_vertices, source.sizes)[0]
         maps = surface_uv.fit_uv_maps(
             source.co, source.loop_vertices, source.sizes, source.loop_uv, source_normals

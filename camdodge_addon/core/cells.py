@@ -118,11 +118,12 @@ def plane_basis(normals):
     return u, v
 
 
-def clip_cells(cells, normals, offsets, tags, active, eps):
+def clip_cells(cells, normals, offsets, tags, active, eps, with_caps=True):
     """Cut each cell c with ``active[c]`` by the half-space ``normals[c] . x <= offsets[c]``.
 
     ``normals``/``offsets``/``tags``/``active`` are indexed by global cell index; the new
     cap polygon of cell c gets ``tags[c]``. Cells cut away entirely lose all polygons.
+    ``with_caps=False`` clips open polygons (surface pieces): no cap is made.
     """
     if not len(cells.polygon_sizes):
         return cells
@@ -183,6 +184,8 @@ def clip_cells(cells, normals, offsets, tags, active, eps):
     out[position[ci] + keep[ci]] = points
 
     clipped = Cells(out, new_sizes, poly_cell[poly_valid], poly_tag[poly_valid])
+    if not with_caps:
+        return Cells.concatenate([untouched, clipped])
 
     # Cap polygon: crossing points plus on-plane corners next to an outside corner.
     on_plane = (np.abs(d) <= eps) & ((d_next > eps) | (d[preceding] > eps))
@@ -232,11 +235,13 @@ def voronoi_cells(seeds, low, high, box_tags, eps, first_k=24, on_round=None, bo
     ``box_tags`` (6,) tags the box faces (-x, +x, -y, +y, -z, +z). ``bounds``: optional
     (normals, offsets) of a convex solid inside the box; the cells still open after
     ``first_k`` rounds (those reaching far into the box's corners) are clipped to it then,
-    which shrinks their security radius a lot (clipping order does not change the result).
+    which shrinks their security radius a lot (clipping order does not change the result);
+    the caps take the tags ``bounds[2]`` when given, else the plane index.
     Returns ``Cells``.
     """
     seeds = np.asarray(seeds, float)
     n = len(seeds)
+    bound_tags = bounds[2] if bounds is not None and len(bounds) > 2 else None
     working = box_cells(np.tile(low, (n, 1)), np.tile(high, (n, 1)), np.tile(box_tags, (n, 1)))
     if n == 1:
         return working
@@ -251,7 +256,7 @@ def voronoi_cells(seeds, low, high, box_tags, eps, first_k=24, on_round=None, bo
             if round_index >= n - 1:
                 break  # every other seed has been used
             if bounds is not None and round_index == first_k:
-                working = clip_to_planes(working, bounds[0], bounds[1], n, eps)
+                working = clip_to_planes(working, *bounds[:2], n, eps, plane_tags=bound_tags)
             k = min(2 * k, n - 1)
             rows = np.flatnonzero(alive)
             more, more_distance = nearest_neighbours(seeds, rows, k)
@@ -278,12 +283,14 @@ def voronoi_cells(seeds, low, high, box_tags, eps, first_k=24, on_round=None, bo
     return Cells.concatenate(finished)
 
 
-def clip_to_planes(cells, plane_normals, plane_offsets, n_cells, eps, chunk=16):
+def clip_to_planes(cells, plane_normals, plane_offsets, n_cells, eps, chunk=16, plane_tags=None):
     """Intersect every cell with all half-spaces ``plane_normals[j] . x <= plane_offsets[j]``.
 
     Only the planes that cut a cell are applied to it, each in a batched round; the cap
-    polygon from plane j is tagged j.
+    polygon from plane j is tagged ``plane_tags[j]`` (default j).
     """
+    if plane_tags is None:
+        plane_tags = np.arange(len(plane_normals))
     plane_normals = np.asarray(plane_normals, float)
     plane_offsets = np.asarray(plane_offsets, float)
     if not len(cells.polygon_sizes) or not len(plane_normals):
@@ -306,7 +313,9 @@ def clip_to_planes(cells, plane_normals, plane_offsets, n_cells, eps, chunk=16):
         active = np.zeros(n_cells, bool)
         plane[present] = order[:, r]
         active[present] = has_cut[:, r]
-        cells = clip_cells(cells, plane_normals[plane], plane_offsets[plane], plane, active, eps)
+        cells = clip_cells(
+            cells, plane_normals[plane], plane_offsets[plane], plane_tags[plane], active, eps
+        )
     return cells
 
 

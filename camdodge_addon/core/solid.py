@@ -55,6 +55,39 @@ def is_convex(co, normals, offsets, eps):
     return True
 
 
+def is_convex_surface(co, loop_vertices, loop_edges, polygon_sizes, normals, offsets, eps):
+    """Convexity of a closed manifold mesh by local tests, in time ~ its loops.
+
+    Convex when every polygon is planar, every edge is convex (each polygon lies below the
+    plane of the polygon across each of its edges) and the surface is one shell (Euler
+    characteristic V - E + F = 2: a locally convex closed surface is a union of convex
+    spheres, each counting 2). ``normals``/``offsets``: each polygon's own plane.
+    """
+    co = np.asarray(co, float)
+    sizes = np.asarray(polygon_sizes)
+    starts = np.cumsum(sizes) - sizes
+    poly = np.repeat(np.arange(len(sizes)), sizes)
+    height = np.einsum("ij,ij->i", co[loop_vertices], normals[poly]) - offsets[poly]
+    if np.abs(height).max(initial=0.0) > eps:
+        return False
+    order = np.argsort(loop_edges, kind="stable")
+    first, second = order[0::2], order[1::2]
+    if len(first) != len(second) or np.any(loop_edges[first] != loop_edges[second]):
+        return False  # not every edge has exactly two polygons
+    n_vertices = len(np.unique(loop_vertices))
+    if n_vertices - len(first) + len(sizes) != 2:
+        return False
+    for below, above in ((poly[first], poly[second]), (poly[second], poly[first])):
+        count = sizes[below]
+        local = np.arange(int(count.sum())) - np.repeat(np.cumsum(count) - count, count)
+        loops = np.repeat(starts[below], count) + local
+        plane = np.repeat(above, count)
+        d = np.einsum("ij,ij->i", co[loop_vertices[loops]], normals[plane]) - offsets[plane]
+        if (d > eps).any():
+            return False
+    return True
+
+
 def supporting_planes(co, normals, offsets, eps):
     """Mask of the polygon planes that have the whole mesh on their inner side."""
     co = np.asarray(co, float)
@@ -82,6 +115,22 @@ def fan_triangles(loop_vertices, polygon_sizes):
     return np.stack(
         [loop_vertices[starts[poly[tri]]], loop_vertices[tri], loop_vertices[tri + 1]], axis=1
     )
+
+
+def fan_triangle_polygons(polygon_sizes):
+    """The polygon of each row of ``fan_triangles``."""
+    sizes = np.asarray(polygon_sizes)
+    return np.repeat(np.arange(len(sizes)), np.maximum(sizes - 2, 0))
+
+
+def inside_planes(points, normals, offsets, chunk=4096):
+    """Mask of the points inside every half-space ``normals[j] . x <= offsets[j]``."""
+    points = np.asarray(points, float)
+    inside = np.ones(len(points), bool)
+    for begin in range(0, len(normals), chunk):
+        sl = slice(begin, begin + chunk)
+        inside &= np.all(points @ normals[sl].T <= offsets[sl], axis=1)
+    return inside
 
 
 def inside_closed_mesh(points, triangles_xyz, chunk=2048):

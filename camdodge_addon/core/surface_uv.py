@@ -40,6 +40,22 @@ def evaluate_uv(points, polygon, uv_maps):
     return np.einsum("ij,ijk->ik", design, weights[polygon])
 
 
+def barycentric_uv(points, corners, corner_uv):
+    """UV of each point in its triangle: ``corners`` (n, 3, 3), ``corner_uv`` (n, 3, 2)."""
+    e1 = corners[:, 1] - corners[:, 0]
+    e2 = corners[:, 2] - corners[:, 0]
+    rel = points - corners[:, 0]
+    d11, d12, d22 = (e1 * e1).sum(1), (e1 * e2).sum(1), (e2 * e2).sum(1)
+    r1, r2 = (rel * e1).sum(1), (rel * e2).sum(1)
+    det = d11 * d22 - d12 * d12
+    det = np.where(det != 0, det, 1.0)
+    w1 = (d22 * r1 - d12 * r2) / det
+    w2 = (d11 * r2 - d12 * r1) / det
+    w0 = 1.0 - w1 - w2
+    return (w0[:, None] * corner_uv[:, 0] + w1[:, None] * corner_uv[:, 1]
+            + w2[:, None] * corner_uv[:, 2])  # fmt: skip
+
+
 def nearest_polygon_on_plane(points, plane_of_point, plane_of_polygon, polygon_centroids):
     """For points on source planes: the source polygon of that plane nearest to each point."""
     result = np.empty(len(points), np.int64)

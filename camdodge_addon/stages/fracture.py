@@ -5,13 +5,15 @@ changes nothing), computes the cells in numpy, then builds one mesh per fragment
 ``foreach_set`` and links the objects into a new collection ``"<source> fragments"``.
 The source is the mesh the artist sees (modifiers applied); the object is only read.
 
-Convex sources are cut exactly: each cell is the source's face half-spaces intersected
-with its Voronoi (or grid) walls. Non-convex closed sources are cut in two steps: cells of
-the source's bounding box clipped by the faces that support the whole mesh, then each cell
-intersected with the mesh (a temporary copy of it) by an EXACT Boolean modifier (evaluated for all cells in one
-depsgraph update). That costs roughly 10-40 ms per fragment on top of the convex path, so
-a non-convex source into 512 fragments takes seconds rather than a fraction of one, and a
-cell that straddles a hole or a notch can come out as two pieces in one fragment.
+Convex sources are cut exactly. With few face planes (boxes) each cell is clipped by the
+source's face half-spaces; with more (spheres, cylinders, subdivided convex shapes) each
+cell is cut to the source triangles near it (``core/surface_cut.py``), so the cost grows
+with faces plus cells, not their product. Non-convex closed sources are cut in two steps:
+cells of the source's bounding box clipped by the faces that support the whole mesh, then
+each cell intersected with (a temporary copy of) the mesh by an EXACT Boolean modifier
+(all cells in one depsgraph update). That costs roughly 10-40 ms per fragment, so a
+non-convex source into 512 fragments takes seconds, and a cell that straddles a hole or
+a notch can come out as two pieces in one fragment.
 """
 
 import bpy
@@ -22,9 +24,12 @@ from ..blender import mesh
 from ..blender.journal import Journal
 from ..blender.progress import Progress
 from ..core import cells as core
-from ..core import solid
+from ..core import solid, surface_cut
 from ..errors import CamDodgeError
 from ..settings import FractureOptions
+
+# Convex sources with more face planes than this are cut by their surface triangles.
+SURFACE_CUT_PLANES = 32
 
 
 class FragmentList(list):
@@ -105,7 +110,10 @@ def _compute(source, method, count, grid, seed, cluster, center, noise, progress
     plane_n, plane_h = normals[first], offsets[first]
     plane_ok = np.zeros(len(first), bool)
     np.logical_or.at(plane_ok, plane_of_polygon, usable)
-    convex = solid.is_convex(source.co, plane_n[plane_ok], plane_h[plane_ok], 1e-6 * source.scale)
+    convex = solid.is_convex_surface(
+        source.co, source.loop_vertices, source.loop_edges, source.sizes, normals, offsets,
+        1e-6 * source.scale,
+    )  # fmt: skip
     if convex:
         cut_planes = plane_ok
     else:
@@ -124,7 +132,16 @@ def _compute(source, method, count, grid, seed, cluster, center, noise, progress
             box_tags[face] = int(np.flatnonzero(match)[0])
 
     rng = np.random.default_rng(seed)
-    bounds = (np.where(cut_planes[:, None], plane_n, 0.0), np.where(cut_planes, plane_h, 1.0))
+    # Many faces: cut the cells to the surface triangles near them (cost ~ faces + cells);
+    # the early bounds are then a 26-sided box around the mesh, not its faces.
+    by_surface = convex and int(cut_planes.sum()) > SURFACE_CUT_PLANES
+    if by_surface:
+        bounds = surface_cut.kdop_bounds(source.co)
+    else:
+        bounds = (
+            np.where(cut_planes[:, None], plane_n, 0.0),
+            np.where(cut_planes, plane_h, 1.0),
+        )
     if method == "GRID":
         n = grid if grid is not None else core.grid_size(count)
         n_cells = n**3
@@ -141,7 +158,7 @@ def _compute(source, method, count, grid, seed, cluster, center, noise, progress
             sel_n, sel_h = plane_n[cut_planes], plane_h[cut_planes]
 
             def inside(points):
-                return np.all(points @ sel_n.T <= sel_h, axis=1)
+                return solid.inside_planes(points, sel_n, sel_h)
         else:
             triangles = source.co[solid.fan_triangles(source.loop_vertices, source.sizes)]
 
@@ -161,9 +178,23 @@ def _compute(source, method, count, grid, seed, cluster, center, noise, progress
             seeds, source.low, source.high, box_tags, eps, on_round=on_round, bounds=bounds
         )
         reference = seeds
-    cells = core.clip_to_planes(cells, bounds[0], bounds[1], n_cells, eps)
+    if by_surface:
+        polygon = solid.fan_triangle_polygons(source.sizes)
+        triangles = source.co[solid.fan_triangles(source.loop_vertices, source.sizes)]
+        triangle_index = np.flatnonzero(usable[polygon])  # outer faces are tagged with it
+        triangles, polygon = triangles[triangle_index], polygon[triangle_index]
+        sel_n, sel_h = plane_n[cut_planes], plane_h[cut_planes]
+
+        def inside_solid(points):
+            return solid.inside_planes(points, sel_n, sel_h + eps)
+
+        cells = surface_cut.cut_to_convex_solid(
+            cells, n_cells, triangles, triangle_index, plane_of_polygon[polygon], inside_solid, eps
+        )
+    else:
+        cells = core.clip_to_planes(cells, bounds[0], bounds[1], n_cells, eps)
     volume, centroid = core.volumes_centroids(cells, n_cells, reference)
-    planes = (plane_n, plane_h, plane_of_polygon, centroids)
+    planes = None if by_surface else (plane_n, plane_h, plane_of_polygon, centroids)
     return cells, n_cells, volume, centroid, planes, convex
 
 

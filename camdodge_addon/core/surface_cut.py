@@ -1,0 +1,225 @@
+"""Convex cells cut to a convex solid given by its surface: cost ~ faces + cells.
+
+Clipping each cell by every face plane of the source costs cells x faces (and a round per
+plane). Here each cell meets only the source triangles near it (``box_pairs``), and the
+fragment is assembled from two kinds of faces:
+
+- outer faces: those triangles clipped by the cell's walls (Sutherland-Hodgman, one
+  batched round per wall index, so about 20-40 rounds whatever the mesh size);
+- inner faces: each cell wall cut to the solid. For a convex solid the cut wall is convex:
+  the convex polygon of the wall's corners inside the solid and the clipped triangles'
+  corners lying on the wall, sorted by angle around their centre.
+
+A wall corner is inside the solid when it is inside the planes of the triangles that meet
+the cell (exact for a convex solid: leaving the solid inside the cell means crossing one of
+those); a cell no triangle meets is wholly inside or outside, decided by one point. Every
+corner a clipped triangle shares with a cut wall is the same float (walls take their corners
+from the clipped triangles), so welding by exact coordinates gives closed meshes.
+"""
+
+import numpy as np
+
+from .box_pairs import overlapping_pairs
+from .cells import INTERIOR, Cells, _cap_polygons, clip_cells, empty_cells
+
+
+def kdop_bounds(points):
+    """A 26-sided convex hull of ``points`` (faces, edges and corners of a box) as
+    (normals, offsets, tags): early bounds for Voronoi cells, tagged INTERIOR."""
+    directions = np.array(
+        [(x, y, z) for x in (-1, 0, 1) for y in (-1, 0, 1) for z in (-1, 0, 1) if x or y or z],
+        float,
+    )
+    directions /= np.linalg.norm(directions, axis=1, keepdims=True)
+    offsets = (np.asarray(points, float) @ directions.T).max(axis=0)
+    return directions, offsets, np.full(len(directions), INTERIOR, np.int64)
+
+
+def polygon_planes_of(cells):
+    """Unit normal (Newell) and offset of each polygon of ``cells``."""
+    sizes = cells.polygon_sizes
+    starts = cells.polygon_starts
+    poly = np.repeat(np.arange(len(sizes)), sizes)
+    following = np.arange(1, len(poly) + 1)
+    following[starts + sizes - 1] = starts
+    newell = np.cross(cells.corners, cells.corners[following])
+    normals = np.stack([np.bincount(poly, newell[:, k], len(sizes)) for k in range(3)], axis=1)
+    normals /= np.maximum(np.linalg.norm(normals, axis=1, keepdims=True), 1e-300)
+    dots = np.einsum("ij,ij->i", cells.corners, normals[poly])
+    return normals, np.bincount(poly, dots, len(sizes)) / sizes
+
+
+def triangle_planes(triangles):
+    normals = np.cross(triangles[:, 1] - triangles[:, 0], triangles[:, 2] - triangles[:, 0])
+    normals /= np.maximum(np.linalg.norm(normals, axis=1, keepdims=True), 1e-300)
+    return normals, np.einsum("ij,ij->i", normals, triangles[:, 0])
+
+
+def _unique_corners(xyz, cell):
+    """Distinct (cell, point) rows sorted by cell, and the row of each input corner."""
+    order = np.lexsort((xyz[:, 2], xyz[:, 1], xyz[:, 0], cell))
+    s_xyz, s_cell = xyz[order], cell[order]
+    new = np.ones(len(order), bool)
+    new[1:] = (s_cell[1:] != s_cell[:-1]) | np.any(s_xyz[1:] != s_xyz[:-1], axis=1)
+    row = np.empty(len(order), np.int64)
+    row[order] = np.cumsum(new) - 1
+    return s_xyz[new], s_cell[new], row
+
+
+def _outside_planes(xyz, cell, plane_cell, plane_n, plane_h, eps, budget=1 << 22):
+    """Per point: is it outside one of the planes of its own cell? Both sorted by cell.
+
+    Points whose cell has no plane get False. Work in chunks of ``budget`` point-plane pairs.
+    """
+    n = int(max(cell.max(initial=-1), plane_cell.max(initial=-1))) + 1
+    per_cell = np.bincount(plane_cell, minlength=n)
+    plane_start = np.cumsum(per_cell) - per_cell
+    count = per_cell[cell]
+    outside = np.zeros(len(xyz), bool)
+    points = np.flatnonzero(count)
+    cumulative = np.cumsum(count[points])
+    cuts = (
+        np.searchsorted(cumulative, np.arange(budget, cumulative[-1], budget))
+        if len(points)
+        else []
+    )
+    for chunk in np.split(points, cuts):
+        if not len(chunk):
+            continue
+        k = count[chunk]
+        point = np.repeat(chunk, k)
+        local = np.arange(int(k.sum())) - np.repeat(np.cumsum(k) - k, k)
+        plane = plane_start[cell[point]] + local
+        d = np.einsum("ij,ij->i", xyz[point], plane_n[plane]) - plane_h[plane]
+        outside[chunk] = np.maximum.reduceat(d, np.cumsum(k) - k) > eps
+    return outside
+
+
+def _wall_contacts(pair_xyz, pair_cell, table, wall_n, wall_h, eps):
+    """Per pair and wall slot: does the wall cut the triangle, does a corner lie on it; and
+    per pair: is the triangle wholly outside one wall. Pairs sorted by cell; ``table``
+    (n_cells, W) the wall ids of each cell, -1 for none. One matrix product per cell."""
+    n_pairs, n_slots = len(pair_cell), table.shape[1]
+    cutting = np.zeros((n_pairs, n_slots), bool)
+    near = np.zeros((n_pairs, n_slots), bool)
+    away = np.zeros(n_pairs, bool)
+    cells, begin, count = np.unique(pair_cell, return_index=True, return_counts=True)
+    for cell, b, k in zip(cells.tolist(), begin.tolist(), count.tolist(), strict=True):
+        slots = np.flatnonzero(table[cell] >= 0)
+        w = table[cell, slots]
+        d = (pair_xyz[b : b + k].reshape(-1, 3) @ wall_n[w].T - wall_h[w]).reshape(k, 3, -1)
+        cutting[b : b + k, slots] = d.max(axis=1) > eps
+        near[b : b + k, slots] = (np.abs(d) <= eps).any(axis=1)
+        away[b : b + k] = (d.min(axis=1) > eps).any(axis=1)
+    return cutting, near, away
+
+
+def cut_to_convex_solid(cells, n_cells, triangles, triangle_tags, triangle_plane, inside, eps):
+    """The convex ``cells`` intersected with the convex solid bounded by ``triangles``.
+
+    ``triangles`` (T, 3, 3): the solid's surface, counter-clockwise seen from outside;
+    ``triangle_tags`` (T,) become the tags of the outer faces cut from them;
+    ``triangle_plane`` (T,): the same id for triangles in one plane. Cell walls
+    tagged ``>= 0`` lie in a plane of the solid (bounding-box walls on its surface): the
+    solid is inside them, they do not cut and the triangles there give the faces.
+    ``inside(points) -> bool mask`` decides the cells that no triangle meets.
+    """
+    if not len(cells.polygon_sizes):
+        return cells
+    cells = cells.sorted_by_cell()
+    wall_cell, wall_tag = cells.polygon_cell, cells.polygon_tag
+    wall_n, wall_h = polygon_planes_of(cells)
+    first = np.searchsorted(wall_cell, np.arange(n_cells + 1))
+    rank = np.arange(len(wall_cell)) - first[wall_cell]
+    table = np.full((n_cells, int(np.diff(first).max())), -1, np.int64)
+    cuts = wall_tag < 0
+    table[wall_cell[cuts], rank[cuts]] = np.flatnonzero(cuts)
+
+    corner_cell = cells.corner_cell
+    corners, corner_owner, corner_row = _unique_corners(cells.corners, corner_cell)
+    present, start = np.unique(corner_owner, return_index=True)
+    cell_low = np.minimum.reduceat(corners, start, axis=0) - eps
+    cell_high = np.maximum.reduceat(corners, start, axis=0) + eps
+    a, pair_tri = overlapping_pairs(cell_low, cell_high, triangles.min(1), triangles.max(1))
+    pair_cell = present[a]
+
+    # Outer faces: the triangles near each cell clipped by its walls, all pairs at once.
+    # Only the walls that cut a pair's triangle can cut what is left of it, so a round
+    # applies each pair's next cutting wall: a few rounds, on the pairs that need them.
+    pair_xyz = triangles[pair_tri]
+    cutting, near, away = _wall_contacts(pair_xyz, pair_cell, table, wall_n, wall_h, eps)
+    keep = ~away
+    pair_cell, pair_tri, pair_xyz = pair_cell[keep], pair_tri[keep], pair_xyz[keep]
+    cutting, near = cutting[keep], near[keep]
+    walls = table[pair_cell]
+    n_pairs = len(pair_cell)
+    soup = Cells(
+        pair_xyz.reshape(-1, 3),
+        np.full(n_pairs, 3, np.int64),
+        np.arange(n_pairs, dtype=np.int64),
+        np.asarray(triangle_tags, np.int64)[pair_tri],
+    )
+    order = np.argsort(~cutting, axis=1, kind="stable")
+    n_cuts = cutting.sum(axis=1)
+    no_tags = np.zeros(n_pairs, np.int64)
+    for r in range(int(n_cuts.max(initial=0))):
+        wall = np.take_along_axis(walls, order[:, r : r + 1], axis=1)[:, 0]
+        active = n_cuts > r
+        w = np.maximum(wall, 0)
+        soup = clip_cells(soup, wall_n[w], wall_h[w], no_tags, active, eps, with_caps=False)
+    meeting = np.unique(soup.polygon_cell)  # pairs whose triangle reaches into the cell
+
+    # Which wall corners are inside the solid: test them against each plane meeting the cell.
+    plane_key = pair_cell[meeting] * (int(triangle_plane.max()) + 1)
+    plane_key += triangle_plane[pair_tri[meeting]]
+    _, one = np.unique(plane_key, return_index=True)  # one triangle per (cell, plane)
+    plane_n, plane_h = triangle_planes(triangles[pair_tri[meeting[one]]])
+    outside = _outside_planes(corners, corner_owner, pair_cell[meeting[one]], plane_n, plane_h, eps)
+    untouched = np.ones(n_cells, bool)
+    untouched[pair_cell[meeting]] = False
+    lonely = untouched[present]
+    if lonely.any():
+        centre = (
+            np.add.reduceat(corners, start, axis=0)
+            / np.diff(np.append(start, len(corners)))[:, None]
+        )
+        gone = np.zeros(n_cells, bool)
+        gone[present[lonely]] = ~inside(centre[lonely])
+        outside |= gone[corner_owner]
+    # Corners on a wall in the solid's plane are left to the clipped triangles there, which
+    # have them as (not bitwise equal) corners of their own.
+    on_surface = np.zeros(len(corners), bool)
+    on_surface[corner_row[np.repeat(~cuts, cells.polygon_sizes)]] = True
+    corner_inside = ~(outside | on_surface)[corner_row]  # per corner of ``cells``
+
+    # Clipped triangle corners on each wall of their cell (only cut or touching pairs have).
+    touching = (n_cuts > 0) | near.any(axis=1)
+    corner_pair = soup.corner_cell
+    look = np.flatnonzero(touching[corner_pair])
+    xyz = soup.corners[look]
+    around = walls[corner_pair[look]]
+    w = np.maximum(around, 0)
+    d = np.einsum("ik,iwk->iw", xyz, wall_n[w]) - wall_h[w]
+    hit_corner, hit_slot = np.nonzero((around >= 0) & (np.abs(d) <= eps))
+    on_wall = around[hit_corner, hit_slot]
+    on_xyz = [xyz[hit_corner]]
+
+    # Inner faces: whole walls inside the solid stay; partly inside ones are rebuilt.
+    wall_of_corner = np.repeat(np.arange(len(wall_cell)), cells.polygon_sizes)
+    starts = cells.polygon_starts
+    all_in = np.logical_and.reduceat(corner_inside, starts) & cuts
+    touched = np.zeros(len(wall_cell), bool)
+    touched[on_wall] = True
+    whole = all_in & ~touched
+    partial = cuts & ~whole
+    take = partial[wall_of_corner] & corner_inside
+    cap_xyz = np.concatenate([cells.corners[take], *on_xyz])
+    cap_wall = np.concatenate([wall_of_corner[take], on_wall])
+    caps = _cap_polygons(cap_xyz, cap_wall, wall_n, np.full(len(wall_cell), INTERIOR))
+    caps.polygon_cell = wall_cell[caps.polygon_cell]
+    surface = Cells(soup.corners, soup.polygon_sizes, pair_cell[soup.polygon_cell],
+                    soup.polygon_tag)  # fmt: skip
+    whole_walls = Cells(cells.corners[np.repeat(whole, cells.polygon_sizes)],
+                        cells.polygon_sizes[whole], wall_cell[whole], wall_tag[whole])  # fmt: skip
+    result = Cells.concatenate([surface, whole_walls, caps])
+    return result if len(result.polygon_sizes) else empty_cells()
