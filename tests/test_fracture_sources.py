@@ -69,3 +69,41 @@ def test_refracture_of_a_hidden_source_reads_its_modifiers(scene):
     again = api.fracture(plane, count=8, seed=1, progress=False)
     assert sum(blender_volume(o) for o in again) == pytest.approx(0.8, rel=1e-6)
     assert plane.hide_viewport and plane.camdodge.role == "SOURCE"
+
+
+def test_many_faced_sphere_keeps_uvs_and_materials(scene):
+    bpy.ops.mesh.primitive_uv_sphere_add(segments=32, ring_count=16, radius=1.0)
+    sphere = bpy.context.active_object
+    sphere.data.materials.append(bpy.data.materials.new("South"))
+    sphere.data.materials.append(bpy.data.materials.new("North"))
+    centres = np.array([p.center for p in sphere.data.polygons])
+    sphere.data.polygons.foreach_set("material_index", (centres[:, 2] > 0).astype(np.int32))
+    uv_name = sphere.data.uv_layers.active.name
+    source_uv = {}
+    for loop in sphere.data.loops:
+        key = tuple(np.round(sphere.data.vertices[loop.vertex_index].co, 5))
+        source_uv.setdefault(key, []).append(
+            np.array(sphere.data.uv_layers[uv_name].data[loop.index].uv)
+        )
+    seen = evaluated_volume(sphere)
+    fragments = api.fracture(sphere, count=24, seed=3, progress=False)
+    assert len(fragments) == 24 and fragments.warnings == []
+    assert sum(blender_volume(o) for o in fragments) == pytest.approx(seen, rel=1e-6)
+    assert all(is_closed_manifold(o) for o in fragments)
+    matched = 0
+    for o in fragments:
+        assert [m.name for m in o.data.materials][:2] == ["South", "North"]
+        uv = o.data.uv_layers[uv_name].data
+        for poly in o.data.polygons:
+            z = (o.matrix_world @ poly.center).z
+            corners = [o.matrix_world @ o.data.vertices[v].co for v in poly.vertices]
+            on_surface = all(abs(c.length - 1.0) < 0.02 for c in corners)
+            if poly.material_index == 2:
+                continue  # an inner wall
+            assert on_surface and poly.material_index == int(z > 0), (o.name, z)
+            for loop_index, corner in zip(poly.loop_indices, corners, strict=True):
+                candidates = source_uv.get(tuple(np.round(corner, 5)))
+                if candidates is not None:
+                    assert any(np.allclose(uv[loop_index].uv, c, atol=1e-4) for c in candidates)
+                    matched += 1
+    assert matched > 100
