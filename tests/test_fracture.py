@@ -359,6 +359,11 @@ def two_cubes_on_one_edge():
     return obj
 
 
+def flat_plane():
+    bpy.ops.mesh.primitive_plane_add(size=2.0)
+    return bpy.context.active_object
+
+
 def empty_mesh_object():
     obj = bpy.data.objects.new("Nothing", bpy.data.meshes.new("Nothing"))
     bpy.context.scene.collection.objects.link(obj)
@@ -376,8 +381,7 @@ def non_mesh_object():
     [
         (non_mesh_object, {}, "not a mesh"),
         (empty_mesh_object, {}, "has no faces"),
-        (open_box, {}, "not closed"),
-        (two_cubes_on_one_edge, {}, "not manifold"),
+        (flat_plane, {}, "is flat: it encloses no volume"),
         (add_cube, {"count": 1}, "from 2 to 20000"),
         (add_cube, {"count": 20001}, "from 2 to 20000"),
         (add_cube, {"method": "GRID", "grid": 30}, "Grid size"),
@@ -491,13 +495,12 @@ def test_fracture_operator_poll_explains_itself(scene):
 
 
 def test_operator_reports_bad_input_and_cancels(scene):
-    open_box()
-    obj = bpy.data.objects["Open"]
+    obj = flat_plane()
     obj.select_set(True)
     bpy.context.view_layer.objects.active = obj
     before = snapshot()
     # In background mode an operator's ERROR report surfaces as a RuntimeError.
-    with pytest.raises(RuntimeError, match="is not closed"):
+    with pytest.raises(RuntimeError, match="is flat"):
         bpy.ops.camdodge.fracture()
     assert snapshot() == before
 

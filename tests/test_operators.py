@@ -162,7 +162,7 @@ def test_make_camera_safe_on_an_open_mesh_cancels_and_changes_nothing(scene):
     select_only(sheet)
     before = scene_signature(scene)
     # In background mode an operator's ERROR report surfaces as a RuntimeError.
-    with pytest.raises(RuntimeError, match="Error: .*not closed"):
+    with pytest.raises(RuntimeError, match="Error: .*is flat"):
         bpy.ops.camdodge.make_camera_safe()
     assert scene_signature(scene) == before
 

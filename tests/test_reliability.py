@@ -97,7 +97,7 @@ def paper(scene):
         ("seed_negative", "seed"),
         ("edit_mode", "edit mode"),
         ("no_faces", "no faces"),
-        ("open_mesh", "not closed"),
+        ("open_mesh", "is flat"),
         ("fragment", "already a camdodge fragment"),
     ],
 )

@@ -27,6 +27,7 @@ class SourceMesh:
     """
 
     def __init__(self, obj):
+        self.name = obj.name
         disabled = obj.hide_viewport
         if disabled:
             obj.hide_viewport = False
@@ -220,8 +221,11 @@ def build_objects(
     return objects
 
 
-def operand_object(source, collection, journal):
-    """A mesh object of the source's evaluated, world-space mesh (identity transform)."""
+def operand_object(source, collection, journal, fill_holes=False):
+    """A mesh object of the source's evaluated, world-space mesh (identity transform).
+
+    ``fill_holes``: each boundary loop gets a face, so the cut pieces close over the holes.
+    """
     data = bpy.data.meshes.new("CamDodge Operand")
     data.vertices.add(len(source.co))
     data.vertices.foreach_set("co", source.co.astype(np.float32).ravel())
@@ -232,6 +236,14 @@ def operand_object(source, collection, journal):
         "loop_start", (np.cumsum(source.sizes) - source.sizes).astype(np.int32)
     )
     data.update(calc_edges=True)
+    if fill_holes:
+        import bmesh  # after bpy: the bpy wheel provides it only once bpy is imported
+
+        bm = bmesh.new()
+        bm.from_mesh(data)
+        bmesh.ops.holes_fill(bm, edges=bm.edges[:], sides=0)
+        bm.to_mesh(data)
+        bm.free()
     operand = bpy.data.objects.new("CamDodge Operand", data)
     collection.objects.link(operand)
     operand.hide_render = True
@@ -240,20 +252,25 @@ def operand_object(source, collection, journal):
     return operand
 
 
-def cut_with_mesh(objects, source, collection, journal):
+def cut_with_mesh(objects, source, collection, journal, solid_of_shells=False):
     """Intersect each (convex) cell object with the source mesh; returns their volumes.
 
     The operand is the mesh the artist sees (``source``, modifiers applied), in a temporary
     object removed afterwards. The cell meshes are replaced by the cut ones (removed; the
-    journal skips them).
+    journal skips them). ``solid_of_shells``: the source is open, non-manifold or several
+    shells: its holes are filled in the operand and the Exact solver resolves the shells'
+    intersections (Self Intersection) and open parts (Hole Tolerant), so overlapping shells
+    give their union.
     """
-    operand = operand_object(source, collection, journal)
+    operand = operand_object(source, collection, journal, fill_holes=solid_of_shells)
     for ob in objects:
         mod = ob.modifiers.new("CamDodge Cut", "BOOLEAN")
         mod.operation = "INTERSECT"
         mod.solver = "EXACT"
         mod.object = operand
         mod.material_mode = "TRANSFER"
+        mod.use_self = solid_of_shells
+        mod.use_hole_tolerant = solid_of_shells
     depsgraph = bpy.context.evaluated_depsgraph_get()
     old_meshes = []
     for ob in objects:

@@ -158,6 +158,57 @@ def inside_closed_mesh(points, triangles_xyz, chunk=2048):
     return inside
 
 
+def winding_numbers(points, triangles_xyz, budget=1 << 22):
+    """Generalized winding number of each point: the solid angle of the oriented triangles
+    seen from it over 4 pi (Van Oosterom-Strackee per triangle). 1 inside a closed shell,
+    0 outside, their sum where shells overlap, about 1/2 across a hole's opening."""
+    points = np.asarray(points, float)
+    total = np.zeros(len(points))
+    chunk = max(1, budget // max(len(triangles_xyz), 1))
+    for begin in range(0, len(points), chunk):
+        p = points[begin : begin + chunk, None, None, :]
+        rel = triangles_xyz[None] - p  # (P, T, 3 corners, 3)
+        a, b, c = rel[:, :, 0], rel[:, :, 1], rel[:, :, 2]
+        la, lb, lc = (np.linalg.norm(x, axis=2) for x in (a, b, c))
+        det = np.einsum("ptk,ptk->pt", a, np.cross(b, c))
+        dot_ab = np.einsum("ptk,ptk->pt", a, b)
+        dot_bc = np.einsum("ptk,ptk->pt", b, c)
+        dot_ca = np.einsum("ptk,ptk->pt", c, a)
+        denominator = la * lb * lc + dot_ab * lc + dot_bc * la + dot_ca * lb
+        total[begin : begin + chunk] = 2.0 * np.arctan2(det, denominator).sum(axis=1)
+    return total / (4.0 * np.pi)
+
+
+def inside_by_winding(points, triangles_xyz):
+    """Points inside the solid the artist sees: winding number at least 1/2 (robust to
+    holes, separate and overlapping shells; the union of overlapping shells is inside)."""
+    return winding_numbers(points, triangles_xyz) >= 0.5
+
+
+def shell_count(loop_vertices, polygon_sizes):
+    """Number of edge-connected pieces of a polygon mesh (label propagation, pointer jumps)."""
+    loop_vertices = np.asarray(loop_vertices)
+    if not len(loop_vertices):
+        return 0
+    sizes = np.asarray(polygon_sizes)
+    starts = np.cumsum(sizes) - sizes
+    following = np.arange(1, len(loop_vertices) + 1)
+    following[starts + sizes - 1] = starts
+    used, u = np.unique(loop_vertices, return_inverse=True)
+    u = u.ravel()
+    v = u[following]
+    label = np.arange(len(used))
+    while True:
+        low = np.minimum(label[u], label[v])
+        new = label.copy()
+        np.minimum.at(new, u, low)
+        np.minimum.at(new, v, low)
+        new = new[new]
+        if np.array_equal(new, label):
+            return len(np.unique(label))
+        label = new
+
+
 def sample_seeds(count, rng, low, high, inside, center=None, cluster=0.0, max_tries=200):
     """``count`` points inside a solid: uniform, or pulled toward ``center`` by ``cluster``.
 

@@ -72,28 +72,25 @@ def _validate_interior(interior_material):
 
 
 def _validate_mesh(obj, source):
+    """The source's volume when it is one closed, outward shell, else None (open, several
+    or overlapping shells: the solid is what its winding number encloses)."""
     if not len(source.sizes):
         raise CamDodgeError(f"'{obj.name}' has no faces: nothing to fracture")
+    if (source.high - source.low).min() <= 1e-6 * source.scale:
+        raise CamDodgeError(
+            f"'{obj.name}' is flat: it encloses no volume to fracture; give it thickness "
+            "(a Solidify modifier) or model a closed solid"
+        )
     uses = np.bincount(source.loop_edges, minlength=source.n_edges)
-    open_edges = int((uses == 1).sum())
-    crowded_edges = int((uses > 2).sum())
-    if open_edges:
-        raise CamDodgeError(
-            f"'{obj.name}' is not closed ({open_edges} open edges): fracture needs a solid; "
-            "fill the holes (Select > All by Trait > Non Manifold)"
-        )
-    if crowded_edges:
-        raise CamDodgeError(
-            f"'{obj.name}' is not manifold ({crowded_edges} edges shared by more than two "
-            "faces): fracture needs a clean solid"
-        )
+    closed = not (uses == 1).any() and not (uses > 2).any()
     volume = solid.mesh_volume(source.co, source.loop_vertices, source.sizes)
-    if not volume > 1e-9 * max(source.scale, 1e-9) ** 3:
+    if closed and not volume > 1e-9 * source.scale**3:
         raise CamDodgeError(
             f"'{obj.name}' encloses no volume or its normals point inward: recalculate "
             "normals (Mesh > Normals > Recalculate Outside)"
         )
-    return volume
+    one_shell = closed and solid.shell_count(source.loop_vertices, source.sizes) == 1
+    return volume if one_shell else None
 
 
 # --- Geometry ---------------------------------------------------------------------------
@@ -163,13 +160,16 @@ def _compute(source, method, count, grid, seed, cluster, center, noise, progress
             triangles = source.co[solid.fan_triangles(source.loop_vertices, source.sizes)]
 
             def inside(points):
-                return solid.inside_closed_mesh(points, triangles)
+                return solid.inside_by_winding(points, triangles)
 
         seeds = solid.sample_seeds(count, rng, source.low, source.high, inside, center, cluster)
         seeds = np.unique(seeds, axis=0) if len(seeds) else seeds  # sorted by x, y, z
         n_cells = len(seeds)
         if n_cells < 2:
-            raise CamDodgeError("Could not place seed points inside the mesh: is it too thin?")
+            raise CamDodgeError(
+                f"Could not place seed points inside '{source.name}': it encloses (almost) no "
+                "volume; close it or give it thickness (a Solidify modifier)"
+            )
 
         def on_round(done_rounds, alive):
             progress.update(min(done_rounds, 40))
@@ -308,7 +308,9 @@ def fracture(obj, *, center=None, interior_material=None, progress=True, journal
             )  # fmt: skip
             volumes = volume[kept]
             if not convex:
-                volumes = mesh.cut_with_mesh(objects, source, collection, own)
+                volumes = mesh.cut_with_mesh(
+                    objects, source, collection, own, solid_of_shells=source_volume is None
+                )
                 empty = [o for o, v in zip(objects, volumes, strict=True) if not v > 0]
                 if empty:
                     meshes = [o.data for o in empty]
@@ -334,7 +336,9 @@ def fracture(obj, *, center=None, interior_material=None, progress=True, journal
         obj.hide_render = True
         bar.update(100)
     total = float(np.sum(volumes))
-    if abs(total - source_volume) > (1e-3 if convex else 1e-2) * source_volume:
+    if source_volume is None:
+        pass  # open or overlapping shells: no reference volume to compare with
+    elif abs(total - source_volume) > (1e-3 if convex else 1e-2) * source_volume:
         warnings.append(
             f"Fragment volumes sum to {total:.6g} m^3, the source has {source_volume:.6g} m^3"
         )

@@ -1,0 +1,141 @@
+"""Open, multi-shell and overlapping meshes: fractured as the solid the artist sees."""
+
+import bpy
+import numpy as np
+import pytest
+
+from camdodge_addon import api
+from camdodge_addon.blender.mesh import SourceMesh
+from camdodge_addon.core import solid
+from camdodge_addon.errors import CamDodgeError
+from tests.test_fracture import blender_volume, is_closed_manifold, mesh_arrays, snapshot
+
+
+def world_triangles(obj):
+    co, lv, sizes = mesh_arrays(obj)
+    return co[solid.fan_triangles(lv, sizes)]
+
+
+def distance_to_triangles(points, triangles, chunk=64):
+    """Distance from each point to the nearest triangle (closest point on each triangle)."""
+    area2 = np.linalg.norm(np.cross(triangles[:, 1] - triangles[:, 0],
+                                    triangles[:, 2] - triangles[:, 0]), axis=1)  # fmt: skip
+    triangles = triangles[area2 > 1e-14]  # the Boolean leaves a few slivers
+    a, b, c = triangles[:, 0], triangles[:, 1], triangles[:, 2]
+    n = np.cross(b - a, c - a)
+    n /= np.maximum(np.linalg.norm(n, axis=1, keepdims=True), 1e-300)
+    best = np.full(len(points), np.inf)
+    for begin in range(0, len(points), chunk):
+        p = points[begin : begin + chunk, None, :]
+        height = np.einsum("ptk,tk->pt", p - a, n)
+        foot = p - height[..., None] * n
+        inside = np.ones(height.shape, bool)
+        for u, v in ((a, b), (b, c), (c, a)):
+            inside &= np.einsum("ptk,tk->pt", np.cross(v - u, foot - u), n) >= 0
+        d = np.where(inside, np.abs(height), np.inf)
+        for u, v in ((a, b), (b, c), (c, a)):
+            e = v - u
+            t = np.clip(np.einsum("ptk,tk->pt", p - u, e) / (e * e).sum(1), 0, 1)
+            d = np.minimum(d, np.linalg.norm(p - (u + t[..., None] * e), axis=2))
+        best[begin : begin + chunk] = d.min(axis=1)
+    return best
+
+
+def winding_volume(obj, samples=15_000, seed=0):
+    """Monte Carlo volume of {winding number >= 1/2} in the bounding box."""
+    source = SourceMesh(obj)
+    triangles = source.co[solid.fan_triangles(source.loop_vertices, source.sizes)]
+    points = np.random.default_rng(seed).uniform(source.low, source.high, (samples, 3))
+    inside = solid.inside_by_winding(points, triangles)
+    return inside.mean() * np.prod(source.high - source.low), inside.std() / np.sqrt(samples)
+
+
+def join(objects):
+    with bpy.context.temp_override(
+        active_object=objects[0], selected_editable_objects=list(objects)
+    ):
+        bpy.ops.object.join()
+    return objects[0]
+
+
+def test_suzanne_is_fractured_into_closed_pieces_covering_her_surface(scene):
+    bpy.ops.mesh.primitive_monkey_add()
+    suzanne = bpy.context.active_object
+    source = SourceMesh(suzanne)
+    assert (np.bincount(source.loop_edges) == 1).sum() > 0  # open: eyes and their holes
+    fragments = api.fracture(suzanne, count=8, seed=1, progress=False)
+    assert len(fragments) == 8
+    assert all(is_closed_manifold(o) for o in fragments)
+    total = sum(blender_volume(o) for o in fragments)
+    expected, error = winding_volume(suzanne)
+    assert total == pytest.approx(expected, rel=0.03)
+    # Every point of her visible surface lies on a fragment's surface. Points: the middle
+    # of each polygon edge (on the surface however a bent quad is triangulated); visible:
+    # 1 mm out along the polygon's normal is clearly outside the solid (winding < 0.1), so
+    # not the back of the eyeballs, buried in the head, nor the rims of the eye holes
+    # (fractional winding: there the face filling the hole, not the surface, bounds it).
+    normals = solid.polygon_planes(source.co, source.loop_vertices, source.sizes)[0]
+    starts = np.cumsum(source.sizes) - source.sizes
+    following = np.arange(1, len(source.loop_vertices) + 1)
+    following[starts + source.sizes - 1] = starts
+    middles = (source.co[source.loop_vertices] + source.co[source.loop_vertices[following]]) / 2
+    outward = np.repeat(normals, source.sizes, axis=0)
+    source_triangles = source.co[solid.fan_triangles(source.loop_vertices, source.sizes)]
+    visible = solid.winding_numbers(middles + 1e-3 * outward, source_triangles) < 0.1
+    assert visible.mean() > 0.8
+    triangles = np.concatenate([world_triangles(o) for o in fragments])
+    assert distance_to_triangles(middles[visible], triangles).max() < 1e-3
+
+
+def test_overlapping_cubes_give_their_union(scene):
+    bpy.ops.mesh.primitive_cube_add(size=1.0)
+    first = bpy.context.active_object
+    bpy.ops.mesh.primitive_cube_add(size=1.0, location=(0.3, 0.3, 0.3))
+    kitbash = join([first, bpy.context.active_object])
+    fragments = api.fracture(kitbash, count=12, seed=2, progress=False)
+    union = 2.0 - 0.7**3
+    assert sum(blender_volume(o) for o in fragments) == pytest.approx(union, rel=1e-5)
+    assert sum(o.camdodge.volume for o in fragments) == pytest.approx(union, rel=1e-5)
+    assert all(is_closed_manifold(o) for o in fragments)
+
+
+def test_separate_shells_and_an_open_box(scene):
+    bpy.ops.mesh.primitive_cube_add(size=1.0)
+    first = bpy.context.active_object
+    bpy.ops.mesh.primitive_cube_add(size=1.0, location=(3.0, 0, 0))
+    pair = join([first, bpy.context.active_object])
+    fragments = api.fracture(pair, count=10, seed=1, progress=False)
+    assert sum(blender_volume(o) for o in fragments) == pytest.approx(2.0, rel=1e-5)
+    assert all(is_closed_manifold(o) for o in fragments)
+
+    import bmesh
+
+    bm = bmesh.new()
+    bmesh.ops.create_cube(bm, size=2.0)
+    bm.faces.ensure_lookup_table()
+    bm.faces.remove(bm.faces[0])  # a box with its -x side open
+    mesh = bpy.data.meshes.new("Open")
+    bm.to_mesh(mesh)
+    bm.free()
+    box = bpy.data.objects.new("Open", mesh)
+    scene.collection.objects.link(box)
+    fragments = api.fracture(box, count=10, seed=1, progress=False)
+    assert sum(blender_volume(o) for o in fragments) == pytest.approx(8.0, rel=1e-5)
+    assert all(is_closed_manifold(o) for o in fragments)
+    assert len(mesh.polygons) == 5  # the source is not filled in
+
+
+def test_thin_wall_and_a_flat_plane(scene):
+    bpy.ops.mesh.primitive_plane_add(size=2.0)
+    wall = bpy.context.active_object
+    wall.modifiers.new("Solidify", "SOLIDIFY").thickness = 0.02
+    fragments = api.fracture(wall, count=12, seed=4, progress=False)
+    assert len(fragments) == 12
+    assert sum(blender_volume(o) for o in fragments) == pytest.approx(0.08, rel=1e-5)
+    assert all(is_closed_manifold(o) for o in fragments)
+    bpy.ops.mesh.primitive_plane_add(size=2.0, location=(5, 0, 0))
+    plane = bpy.context.active_object
+    before = snapshot()
+    with pytest.raises(CamDodgeError, match="is flat: it encloses no volume.*Solidify"):
+        api.fracture(plane, progress=False)
+    assert snapshot() == before
