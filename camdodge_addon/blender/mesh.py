@@ -93,10 +93,6 @@ def polygon_uv_and_materials(welded, source, planes, n_source_materials, interio
     sizes = welded["polygon_sizes"]
     loop_xyz = welded["loop_xyz"]
     poly = np.repeat(np.arange(len(sizes)), sizes)
-    poly_centre = (
-        np.stack([np.bincount(poly, loop_xyz[:, k], len(sizes)) for k in range(3)], axis=1)
-        / sizes[:, None]
-    )
     outer = np.flatnonzero(tags >= 0)
     source_polygon = np.full(len(sizes), -1, np.int64)
     if planes is None:
@@ -104,6 +100,10 @@ def polygon_uv_and_materials(welded, source, planes, n_source_materials, interio
         source_polygon[outer] = solid.fan_triangle_polygons(source.sizes)[tags[outer]]
     elif len(outer):
         plane_of_polygon, source_centroids = planes[2:]
+        poly_centre = (
+            np.stack([np.bincount(poly, loop_xyz[:, k], len(sizes)) for k in range(3)], axis=1)
+            / sizes[:, None]
+        )
         source_polygon[outer] = surface_uv.nearest_polygon_on_plane(
             poly_centre[outer], tags[outer], plane_of_polygon, source_centroids
         )

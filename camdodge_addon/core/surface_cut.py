@@ -66,32 +66,24 @@ def _unique_corners(xyz, cell):
     return s_xyz[new], s_cell[new], row
 
 
-def _outside_planes(xyz, cell, plane_cell, plane_n, plane_h, eps, budget=1 << 22):
+def _outside_planes(xyz, cell, plane_cell, plane_n, plane_h, eps):
     """Per point: is it outside one of the planes of its own cell? Both sorted by cell.
 
-    Points whose cell has no plane get False. Work in chunks of ``budget`` point-plane pairs.
+    Points whose cell has no plane get False. One matrix product per cell.
     """
-    n = int(max(cell.max(initial=-1), plane_cell.max(initial=-1))) + 1
-    per_cell = np.bincount(plane_cell, minlength=n)
-    plane_start = np.cumsum(per_cell) - per_cell
-    count = per_cell[cell]
     outside = np.zeros(len(xyz), bool)
-    points = np.flatnonzero(count)
-    cumulative = np.cumsum(count[points])
-    cuts = (
-        np.searchsorted(cumulative, np.arange(budget, cumulative[-1], budget))
-        if len(points)
-        else []
-    )
-    for chunk in np.split(points, cuts):
-        if not len(chunk):
-            continue
-        k = count[chunk]
-        point = np.repeat(chunk, k)
-        local = np.arange(int(k.sum())) - np.repeat(np.cumsum(k) - k, k)
-        plane = plane_start[cell[point]] + local
-        d = np.einsum("ij,ij->i", xyz[point], plane_n[plane]) - plane_h[plane]
-        outside[chunk] = np.maximum.reduceat(d, np.cumsum(k) - k) > eps
+    cells, plane_begin, plane_count = np.unique(plane_cell, return_index=True, return_counts=True)
+    point_begin = np.searchsorted(cell, cells, side="left")
+    point_end = np.searchsorted(cell, cells, side="right")
+    for p0, k, c0, c1 in zip(
+        plane_begin.tolist(),
+        plane_count.tolist(),
+        point_begin.tolist(),
+        point_end.tolist(),
+        strict=True,
+    ):
+        d = xyz[c0:c1] @ plane_n[p0 : p0 + k].T - plane_h[p0 : p0 + k]
+        outside[c0:c1] = d.max(axis=1) > eps
     return outside
 
 

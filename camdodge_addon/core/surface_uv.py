@@ -45,8 +45,8 @@ def barycentric_uv(points, corners, corner_uv):
     e1 = corners[:, 1] - corners[:, 0]
     e2 = corners[:, 2] - corners[:, 0]
     rel = points - corners[:, 0]
-    d11, d12, d22 = (e1 * e1).sum(1), (e1 * e2).sum(1), (e2 * e2).sum(1)
-    r1, r2 = (rel * e1).sum(1), (rel * e2).sum(1)
+    d11, d12, d22 = (np.einsum("ij,ij->i", x, y) for x, y in ((e1, e1), (e1, e2), (e2, e2)))
+    r1, r2 = np.einsum("ij,ij->i", rel, e1), np.einsum("ij,ij->i", rel, e2)
     det = d11 * d22 - d12 * d12
     det = np.where(det != 0, det, 1.0)
     w1 = (d22 * r1 - d12 * r2) / det
