@@ -16,15 +16,17 @@ def world_triangles(obj):
     return co[solid.fan_triangles(lv, sizes)]
 
 
-def distance_to_triangles(points, triangles, chunk=64):
-    """Distance from each point to the nearest triangle (closest point on each triangle)."""
+def distance_to_triangles(points, triangles, chunk=64, which=False):
+    """Distance from each point to the nearest triangle (and its index with ``which``)."""
     area2 = np.linalg.norm(np.cross(triangles[:, 1] - triangles[:, 0],
                                     triangles[:, 2] - triangles[:, 0]), axis=1)  # fmt: skip
-    triangles = triangles[area2 > 1e-14]  # the Boolean leaves a few slivers
+    kept = np.flatnonzero(area2 > 1e-14)  # the Boolean leaves a few slivers
+    triangles = triangles[kept]
     a, b, c = triangles[:, 0], triangles[:, 1], triangles[:, 2]
     n = np.cross(b - a, c - a)
     n /= np.maximum(np.linalg.norm(n, axis=1, keepdims=True), 1e-300)
     best = np.full(len(points), np.inf)
+    nearest = np.zeros(len(points), np.int64)
     for begin in range(0, len(points), chunk):
         p = points[begin : begin + chunk, None, :]
         height = np.einsum("ptk,tk->pt", p - a, n)
@@ -38,7 +40,8 @@ def distance_to_triangles(points, triangles, chunk=64):
             t = np.clip(np.einsum("ptk,tk->pt", p - u, e) / (e * e).sum(1), 0, 1)
             d = np.minimum(d, np.linalg.norm(p - (u + t[..., None] * e), axis=2))
         best[begin : begin + chunk] = d.min(axis=1)
-    return best
+        nearest[begin : begin + chunk] = kept[d.argmin(axis=1)]
+    return (best, nearest) if which else best
 
 
 def winding_volume(obj, samples=15_000, seed=0):
@@ -139,3 +142,55 @@ def test_thin_wall_and_a_flat_plane(scene):
     with pytest.raises(CamDodgeError, match="is flat: it encloses no volume.*Solidify"):
         api.fracture(plane, progress=False)
     assert snapshot() == before
+
+
+def test_suzanne_keeps_uvs_materials_and_shading_on_her_outer_faces(scene):
+    bpy.ops.mesh.primitive_monkey_add()
+    suzanne = bpy.context.active_object
+    mesh = suzanne.data
+    mesh.materials.append(bpy.data.materials.new("Left"))
+    mesh.materials.append(bpy.data.materials.new("Right"))
+    n = len(mesh.polygons)
+    centres = np.empty(3 * n)
+    mesh.polygons.foreach_get("center", centres)
+    centres = centres.reshape(-1, 3)
+    mesh.polygons.foreach_set("material_index", (centres[:, 0] > 0).astype(np.int32))
+    co, lv, sizes = mesh_arrays(suzanne)
+    lowest = np.minimum.reduceat(co[lv][:, 2], np.cumsum(sizes) - sizes)
+    mesh.polygons.foreach_set("use_smooth", lowest > 0)  # the upper half smooth
+    uv_name = mesh.uv_layers.active.name
+    uv = np.empty(2 * len(mesh.loops))
+    mesh.uv_layers.active.data.foreach_get("uv", uv)
+    uv = uv.reshape(-1, 2)
+    uv_at = {}
+    for loop, vertex in enumerate(lv):
+        uv_at.setdefault(tuple(np.round(co[vertex], 5)), []).append(uv[loop])
+    source_triangles = co[solid.fan_triangles(lv, sizes)]
+    triangle_polygon = solid.fan_triangle_polygons(sizes)
+    smooth = lowest > 0
+    material = (centres[:, 0] > 0).astype(int)
+    fragments = api.fracture(suzanne, count=6, seed=2, progress=False)
+    matched = outer_faces = checked = 0
+    for o in fragments:
+        assert [m.name for m in o.data.materials] == ["Left", "Right", "CamDodge Interior"]
+        frag_co, frag_lv, _ = mesh_arrays(o)
+        frag_uv = o.data.uv_layers[uv_name].data
+        for poly in o.data.polygons:
+            if poly.material_index == 2:
+                assert not poly.use_smooth  # inner faces are flat
+                continue
+            outer_faces += 1
+            corners = frag_co[list(poly.vertices)]
+            distance, nearest = distance_to_triangles(corners.mean(0, keepdims=True),
+                                                      source_triangles, which=True)  # fmt: skip
+            if distance[0] < 5e-3:  # not a face filling a hole (5 mm: bent quads)
+                source_polygon = triangle_polygon[nearest[0]]
+                assert poly.material_index == material[source_polygon]
+                assert poly.use_smooth == smooth[source_polygon]
+                checked += 1
+            for loop in poly.loop_indices:
+                known = uv_at.get(tuple(np.round(frag_co[frag_lv[loop]], 5)))
+                if known is not None:
+                    assert any(np.allclose(frag_uv[loop].uv, k, atol=1e-4) for k in known)
+                    matched += 1
+    assert outer_faces > 400 and checked > 0.8 * outer_faces and matched > 300

@@ -59,6 +59,8 @@ class SourceMesh:
         mesh.loops.foreach_get("edge_index", self.loop_edges)
         self.material_index = np.empty(n_polygons, np.int32)
         mesh.polygons.foreach_get("material_index", self.material_index)
+        self.smooth = np.empty(n_polygons, bool)
+        mesh.polygons.foreach_get("use_smooth", self.smooth)
         self.n_edges = len(mesh.edges)
         self.uv_name = None
         self.loop_uv = None
@@ -83,7 +85,8 @@ class SourceMesh:
 
 
 def polygon_uv_and_materials(welded, source, planes, n_source_materials, interior_index):
-    """Material index per fragment polygon and UV per loop (or None without a UV map).
+    """Material index and smooth flag per fragment polygon, UV per loop (None without a UV
+    map): outer faces take their source polygon's, inner faces the interior material, flat.
 
     ``planes`` (normals, offsets, plane of each source polygon, their centroids): outer faces
     are tagged with their source plane. ``planes`` None: they are tagged with the source's
@@ -112,8 +115,10 @@ def polygon_uv_and_materials(welded, source, planes, n_source_materials, interio
         material[outer] = np.minimum(
             source.material_index[source_polygon[outer]], max(n_source_materials - 1, 0)
         )
+    smooth = np.zeros(len(sizes), bool)
+    smooth[outer] = source.smooth[source_polygon[outer]]
     if source.loop_uv is None:
-        return material, None
+        return material, None, smooth
     # Interior faces: a planar projection in world units; outer faces: the source's UVs.
     normals = np.zeros((len(sizes), 3))
     inner = tags < 0
@@ -146,7 +151,7 @@ def polygon_uv_and_materials(welded, source, planes, n_source_materials, interio
         uv[outer_loops] = surface_uv.evaluate_uv(
             loop_xyz[outer_loops], source_polygon[poly[outer_loops]], maps
         )
-    return material, uv
+    return material, uv, smooth
 
 
 # --- Scene changes -----------------------------------------------------------------------
@@ -168,8 +173,9 @@ def interior_material(given):
 
 
 def build_objects(
-    names, welded, centroid, materials_list, material, uv, uv_name, collection, progress, journal
-):
+    names, welded, centroid, materials_list, material, uv, smooth, uv_name, collection, progress,
+    journal,
+):  # fmt: skip
     """One mesh and object per cell; everything made is noted in ``journal``."""
     vertex_offsets = welded["vertex_offsets"]
     loop_offsets = welded["loop_offsets"]
@@ -200,6 +206,7 @@ def build_objects(
         mesh.polygons.add(p1 - p0)
         mesh.polygons.foreach_set("loop_start", loop_start[p0:p1])
         mesh.polygons.foreach_set("material_index", material[p0:p1])
+        mesh.polygons.foreach_set("use_smooth", smooth[p0:p1])
         mesh.update(calc_edges=True)
         for mat in materials_list:
             mesh.materials.append(mat)
@@ -221,8 +228,9 @@ def build_objects(
     return objects
 
 
-def operand_object(source, collection, journal, fill_holes=False):
-    """A mesh object of the source's evaluated, world-space mesh (identity transform).
+def operand_object(source, materials, collection, journal, fill_holes=False):
+    """A mesh object of the source's evaluated, world-space mesh (identity transform), with
+    its materials, material indices, smooth flags and UVs (the Boolean transfers them).
 
     ``fill_holes``: each boundary loop gets a face, so the cut pieces close over the holes.
     """
@@ -235,6 +243,13 @@ def operand_object(source, collection, journal, fill_holes=False):
     data.polygons.foreach_set(
         "loop_start", (np.cumsum(source.sizes) - source.sizes).astype(np.int32)
     )
+    data.polygons.foreach_set("material_index", source.material_index)
+    data.polygons.foreach_set("use_smooth", source.smooth)
+    if source.loop_uv is not None:
+        layer = data.uv_layers.new(name=source.uv_name)
+        layer.data.foreach_set("uv", source.loop_uv.astype(np.float32).ravel())
+    for material in materials:
+        data.materials.append(material)
     data.update(calc_edges=True)
     if fill_holes:
         import bmesh  # after bpy: the bpy wheel provides it only once bpy is imported
@@ -252,7 +267,7 @@ def operand_object(source, collection, journal, fill_holes=False):
     return operand
 
 
-def cut_with_mesh(objects, source, collection, journal, solid_of_shells=False):
+def cut_with_mesh(objects, source, materials, collection, journal, solid_of_shells=False):
     """Intersect each (convex) cell object with the source mesh; returns their volumes.
 
     The operand is the mesh the artist sees (``source``, modifiers applied), in a temporary
@@ -262,7 +277,7 @@ def cut_with_mesh(objects, source, collection, journal, solid_of_shells=False):
     intersections (Self Intersection) and open parts (Hole Tolerant), so overlapping shells
     give their union.
     """
-    operand = operand_object(source, collection, journal, fill_holes=solid_of_shells)
+    operand = operand_object(source, materials, collection, journal, fill_holes=solid_of_shells)
     for ob in objects:
         mod = ob.modifiers.new("CamDodge Cut", "BOOLEAN")
         mod.operation = "INTERSECT"

@@ -287,7 +287,7 @@ def fracture(obj, *, center=None, interior_material=None, progress=True, journal
         had_interior = bpy.data.materials.get(mesh.INTERIOR_MATERIAL_NAME)
         interior = mesh.interior_material(interior_material)
         materials_list = [*source_materials, interior]
-        material, uv = mesh.polygon_uv_and_materials(
+        material, uv, smooth = mesh.polygon_uv_and_materials(
             welded, source, planes, len(source_materials), len(source_materials)
         )
 
@@ -303,14 +303,15 @@ def fracture(obj, *, center=None, interior_material=None, progress=True, journal
             prefix = f"{obj.name}_frag_" if convex else f"{obj.name}_cut_"
             names = [(int(c), f"{prefix}{i:04d}") for i, c in enumerate(kept)]
             objects = mesh.build_objects(
-                names, welded, centroid, materials_list, material, uv, source.uv_name,
+                names, welded, centroid, materials_list, material, uv, smooth, source.uv_name,
                 collection, bar, own,
             )  # fmt: skip
             volumes = volume[kept]
             if not convex:
                 volumes = mesh.cut_with_mesh(
-                    objects, source, collection, own, solid_of_shells=source_volume is None
-                )
+                    objects, source, source_materials, collection, own,
+                    solid_of_shells=source_volume is None,
+                )  # fmt: skip
                 empty = [o for o, v in zip(objects, volumes, strict=True) if not v > 0]
                 if empty:
                     meshes = [o.data for o in empty]
