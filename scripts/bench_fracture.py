@@ -141,6 +141,17 @@ def time_cell_fracture(obj, cells):
     return seconds, len(made)
 
 
+def peak_rss_mib():
+    """This process's peak resident memory (VmHWM: ru_maxrss would include the parent's)."""
+    try:
+        for line in Path("/proc/self/status").read_text().splitlines():
+            if line.startswith("VmHWM:"):
+                return int(line.split()[1]) / 1024
+    except OSError:
+        pass
+    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+
+
 def run_source_case(index, repeat, cell_fracture_max_faces, repo):
     label, kind, size, cells = SOURCE_CASES[index]
     camdodge_addon.register()
@@ -158,7 +169,7 @@ def run_source_case(index, repeat, cell_fracture_max_faces, repo):
         "case": label, "faces": faces, "cells": cells, "fragments": made,
         "camdodge_best_s": min(times), "camdodge_median_s": statistics.median(times),
         "camdodge_cpu_best_s": min(cpu), "volume": volume,
-        "peak_rss_mib": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024,
+        "peak_rss_mib": peak_rss_mib(),
     }  # fmt: skip
     if faces <= cell_fracture_max_faces and load_cell_fracture(repo) is not None:
         cf_times = []
