@@ -4,8 +4,9 @@ Clipping each cell by every face plane of the source costs cells x faces (and a 
 plane). Here each cell meets only the source triangles near it (``box_pairs``), and the
 fragment is assembled from two kinds of faces:
 
-- outer faces: those triangles clipped by the cell's walls (Sutherland-Hodgman, one
-  batched round per wall index, so about 20-40 rounds whatever the mesh size);
+- outer faces: those triangles clipped by the cell's walls (Sutherland-Hodgman, batched
+  over all pairs; a round applies each pair's next wall among those that cut its corners,
+  so 2-4 rounds whatever the mesh size);
 - inner faces: each cell wall cut to the solid. For a convex solid the cut wall is convex:
   the convex polygon of the wall's corners inside the solid and the clipped triangles'
   corners lying on the wall, sorted by angle around their centre.
