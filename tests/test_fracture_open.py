@@ -194,3 +194,16 @@ def test_suzanne_keeps_uvs_materials_and_shading_on_her_outer_faces(scene):
                     assert any(np.allclose(frag_uv[loop].uv, k, atol=1e-4) for k in known)
                     matched += 1
     assert outer_faces > 400 and checked > 0.8 * outer_faces and matched > 300
+
+
+def test_two_cubes_sharing_one_edge(scene):
+    from tests.test_fracture import two_cubes_on_one_edge
+
+    bowtie = two_cubes_on_one_edge()  # an edge with four faces: not manifold
+    fragments = api.fracture(bowtie, count=8, seed=3, progress=False)
+    assert sum(blender_volume(o) for o in fragments) == pytest.approx(2.0, rel=1e-5)
+    # Closed (no open edge); a piece holding the shared edge keeps its four faces there.
+    for o in fragments:
+        edges = np.empty(len(o.data.loops), np.int32)
+        o.data.loops.foreach_get("edge_index", edges)
+        assert np.bincount(edges).min() >= 2, o.name

@@ -176,3 +176,23 @@ def test_convexity_from_local_tests():
     two_edges = np.concatenate([edges, edges + edges.max() + 1])
     assert not convex(two_co, two_lv, np.concatenate([sizes, sizes]), two_edges)
     assert solid.is_convex(co, *solid.polygon_planes(co, lv, sizes)[:2], 1e-9)
+
+
+def test_an_edge_with_four_faces_is_not_convex():
+    # Two unit cubes sharing one edge: every polygon planar, every edge convex and
+    # V - E' + F = 2 when the shared edge is counted twice; still not one convex solid.
+    co = np.array([(x, y, z) for z in (0, 1) for y in (0, 1) for x in (0, 1)], float)
+    co = np.vstack([co, co + [1.0, 1.0, 0.0]])
+    quads = [[0, 2, 3, 1], [4, 5, 7, 6], [0, 1, 5, 4], [2, 6, 7, 3], [0, 4, 6, 2], [1, 3, 7, 5]]
+    remap = {8: 3, 12: 7}
+    faces = quads + [[remap.get(i + 8, i + 8) for i in q] for q in quads]
+    lv, sizes = polygons_arrays(faces)
+    starts = np.cumsum(sizes) - sizes
+    following = np.arange(1, len(lv) + 1)
+    following[starts + sizes - 1] = starts
+    _, edges = np.unique(np.sort(np.stack([lv, lv[following]], 1), axis=1), axis=0,
+                         return_inverse=True)  # fmt: skip
+    edges = edges.ravel()
+    assert np.bincount(edges).max() == 4
+    normals, offsets, _, _ = solid.polygon_planes(co, lv, sizes)
+    assert not solid.is_convex_surface(co, lv, edges, sizes, normals, offsets, 1e-9)

@@ -70,10 +70,10 @@ def is_convex_surface(co, loop_vertices, loop_edges, polygon_sizes, normals, off
     height = np.einsum("ij,ij->i", co[loop_vertices], normals[poly]) - offsets[poly]
     if np.abs(height).max(initial=0.0) > eps:
         return False
+    if np.any(np.bincount(loop_edges)[loop_edges] != 2):
+        return False  # not every edge has exactly two polygons
     order = np.argsort(loop_edges, kind="stable")
     first, second = order[0::2], order[1::2]
-    if len(first) != len(second) or np.any(loop_edges[first] != loop_edges[second]):
-        return False  # not every edge has exactly two polygons
     n_vertices = len(np.unique(loop_vertices))
     if n_vertices - len(first) + len(sizes) != 2:
         return False
