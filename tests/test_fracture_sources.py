@@ -33,9 +33,11 @@ def test_subdivision_cube_is_fractured_as_seen(scene):
     assert 2.3 < seen < 2.6  # the rounded cube, well below the base cube's 8 m^3
     fragments = api.fracture(cube, count=27, seed=1, progress=False)
     assert len(fragments) == 27
+    # Its quads are bent, so its volume depends on the diagonal each is split along: the
+    # Boolean's and the fan's differ by 4e-5 here.
     total = sum(blender_volume(o) for o in fragments)
-    assert total == pytest.approx(seen, rel=1e-3)
-    assert sum(o.camdodge.volume for o in fragments) == pytest.approx(seen, rel=1e-3)
+    assert total == pytest.approx(seen, rel=1e-4)
+    assert sum(o.camdodge.volume for o in fragments) == pytest.approx(seen, rel=1e-4)
     assert all(is_closed_manifold(o) for o in fragments)
     # The base mesh and its modifier stack are as they were; Restore Source shows them again.
     assert base_mesh_state(cube)[:4] == before[:4]
