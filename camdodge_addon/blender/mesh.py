@@ -11,35 +11,44 @@ import numpy as np
 from mathutils import Matrix
 
 from ..core import cells as core
+from ..core import solid, surface_uv
 from . import compat
 
 INTERIOR_MATERIAL_NAME = "CamDodge Interior"
 
 
-def world_matrix(obj):
-    """The object's world matrix, also when it is disabled in the viewport.
-
-    A hidden source (``hide_viewport``) is not evaluated, so after a file is reopened its
-    ``matrix_world`` is the identity: rebuild it from the parent chain and the object's own
-    transform (constraints do not apply to a disabled object anyway).
-    """
-    if not obj.hide_viewport:
-        return np.array(obj.matrix_world, dtype=float)
-    basis = np.array(obj.matrix_basis, dtype=float)
-    if obj.parent is None:
-        return basis
-    return world_matrix(obj.parent) @ np.array(obj.matrix_parent_inverse, dtype=float) @ basis
-
-
 class SourceMesh:
-    """World-space arrays of the source mesh (float64), read in bulk."""
+    """World-space arrays (float64) of the mesh the artist sees, read in bulk.
+
+    That is the evaluated mesh (modifiers applied, as in the viewport); the object, its mesh
+    and its modifier stack are only read. A source disabled in the viewport (an earlier
+    fracture's) is not evaluated by the depsgraph, so it is enabled for the read and
+    disabled again.
+    """
 
     def __init__(self, obj):
-        mesh = obj.data
+        self.name = obj.name
+        disabled = obj.hide_viewport
+        if disabled:
+            obj.hide_viewport = False
+            bpy.context.view_layer.update()
+        try:
+            evaluated = obj.evaluated_get(bpy.context.evaluated_depsgraph_get())
+            matrix = np.array(evaluated.matrix_world, dtype=float)
+            mesh = evaluated.to_mesh()
+            try:
+                self._read(mesh, matrix)
+            finally:
+                evaluated.to_mesh_clear()
+        finally:
+            if disabled:
+                obj.hide_viewport = True
+                bpy.context.view_layer.update()
+
+    def _read(self, mesh, matrix):
         n_vertices, n_loops, n_polygons = len(mesh.vertices), len(mesh.loops), len(mesh.polygons)
         co = np.empty(n_vertices * 3, np.float32)
         mesh.vertices.foreach_get("co", co)
-        matrix = world_matrix(obj)
         self.co = co.reshape(-1, 3).astype(float) @ matrix[:3, :3].T + matrix[:3, 3]
         self.sizes = np.empty(n_polygons, np.int32)
         mesh.polygons.foreach_get("loop_total", self.sizes)
@@ -50,6 +59,8 @@ class SourceMesh:
         mesh.loops.foreach_get("edge_index", self.loop_edges)
         self.material_index = np.empty(n_polygons, np.int32)
         mesh.polygons.foreach_get("material_index", self.material_index)
+        self.smooth = np.empty(n_polygons, bool)
+        mesh.polygons.foreach_get("use_smooth", self.smooth)
         self.n_edges = len(mesh.edges)
         self.uv_name = None
         self.loop_uv = None
@@ -74,20 +85,29 @@ class SourceMesh:
 
 
 def polygon_uv_and_materials(welded, source, planes, n_source_materials, interior_index):
-    """Material index per fragment polygon and UV per loop (or None without a UV map)."""
-    plane_n, plane_h, plane_of_polygon, source_centroids = planes
+    """Material index and smooth flag per fragment polygon, UV per loop (None without a UV
+    map): outer faces take their source polygon's, inner faces the interior material, flat.
+
+    ``planes`` (normals, offsets, plane of each source polygon, their centroids): outer faces
+    are tagged with their source plane. ``planes`` None: they are tagged with the source's
+    fan triangle (``solid.fan_triangles``) they were cut from.
+    """
     tags = welded["polygon_tags"]
     sizes = welded["polygon_sizes"]
     loop_xyz = welded["loop_xyz"]
     poly = np.repeat(np.arange(len(sizes)), sizes)
-    poly_centre = (
-        np.stack([np.bincount(poly, loop_xyz[:, k], len(sizes)) for k in range(3)], axis=1)
-        / sizes[:, None]
-    )
     outer = np.flatnonzero(tags >= 0)
     source_polygon = np.full(len(sizes), -1, np.int64)
-    if len(outer):
-        source_polygon[outer] = core.nearest_polygon_on_plane(
+    if planes is None:
+        fan_loops = solid.fan_triangles(np.arange(len(source.loop_vertices)), source.sizes)
+        source_polygon[outer] = solid.fan_triangle_polygons(source.sizes)[tags[outer]]
+    elif len(outer):
+        plane_of_polygon, source_centroids = planes[2:]
+        poly_centre = (
+            np.stack([np.bincount(poly, loop_xyz[:, k], len(sizes)) for k in range(3)], axis=1)
+            / sizes[:, None]
+        )
+        source_polygon[outer] = surface_uv.nearest_polygon_on_plane(
             poly_centre[outer], tags[outer], plane_of_polygon, source_centroids
         )
     material = np.full(len(sizes), interior_index, np.int32)
@@ -95,8 +115,10 @@ def polygon_uv_and_materials(welded, source, planes, n_source_materials, interio
         material[outer] = np.minimum(
             source.material_index[source_polygon[outer]], max(n_source_materials - 1, 0)
         )
+    smooth = np.zeros(len(sizes), bool)
+    smooth[outer] = source.smooth[source_polygon[outer]]
     if source.loop_uv is None:
-        return material, None
+        return material, None, smooth
     # Interior faces: a planar projection in world units; outer faces: the source's UVs.
     normals = np.zeros((len(sizes), 3))
     inner = tags < 0
@@ -114,15 +136,22 @@ def polygon_uv_and_materials(welded, source, planes, n_source_materials, interio
         p = loop_xyz[inner_loops]
         uv[inner_loops] = np.stack([np.einsum("ij,ij->i", p, u), np.einsum("ij,ij->i", p, v)], 1)
     outer_loops = np.flatnonzero(~inner[poly])
-    if len(outer_loops):
-        source_normals = core.polygon_planes(source.co, source.loop_vertices, source.sizes)[0]
-        maps = core.fit_uv_maps(
+    if len(outer_loops) and planes is None:
+        corner_loops = fan_loops[tags[poly[outer_loops]]]
+        uv[outer_loops] = surface_uv.barycentric_uv(
+            loop_xyz[outer_loops],
+            source.co[source.loop_vertices[corner_loops]],
+            source.loop_uv[corner_loops],
+        )
+    elif len(outer_loops):
+        source_normals = solid.polygon_planes(source.co, source.loop_vertices, source.sizes)[0]
+        maps = surface_uv.fit_uv_maps(
             source.co, source.loop_vertices, source.sizes, source.loop_uv, source_normals
         )
-        uv[outer_loops] = core.evaluate_uv(
+        uv[outer_loops] = surface_uv.evaluate_uv(
             loop_xyz[outer_loops], source_polygon[poly[outer_loops]], maps
         )
-    return material, uv
+    return material, uv, smooth
 
 
 # --- Scene changes -----------------------------------------------------------------------
@@ -144,8 +173,9 @@ def interior_material(given):
 
 
 def build_objects(
-    names, welded, centroid, materials_list, material, uv, uv_name, collection, progress, journal
-):
+    names, welded, centroid, materials_list, material, uv, smooth, uv_name, collection, progress,
+    journal,
+):  # fmt: skip
     """One mesh and object per cell; everything made is noted in ``journal``."""
     vertex_offsets = welded["vertex_offsets"]
     loop_offsets = welded["loop_offsets"]
@@ -176,6 +206,7 @@ def build_objects(
         mesh.polygons.add(p1 - p0)
         mesh.polygons.foreach_set("loop_start", loop_start[p0:p1])
         mesh.polygons.foreach_set("material_index", material[p0:p1])
+        mesh.polygons.foreach_set("use_smooth", smooth[p0:p1])
         mesh.update(calc_edges=True)
         for mat in materials_list:
             mesh.materials.append(mat)
@@ -197,17 +228,64 @@ def build_objects(
     return objects
 
 
-def cut_with_mesh(objects, source_obj):
+def operand_object(source, materials, collection, journal, fill_holes=False):
+    """A mesh object of the source's evaluated, world-space mesh (identity transform), with
+    its materials, material indices, smooth flags and UVs (the Boolean transfers them).
+
+    ``fill_holes``: each boundary loop gets a face, so the cut pieces close over the holes.
+    """
+    data = bpy.data.meshes.new("CamDodge Operand")
+    data.vertices.add(len(source.co))
+    data.vertices.foreach_set("co", source.co.astype(np.float32).ravel())
+    data.loops.add(len(source.loop_vertices))
+    data.loops.foreach_set("vertex_index", source.loop_vertices.astype(np.int32))
+    data.polygons.add(len(source.sizes))
+    data.polygons.foreach_set(
+        "loop_start", (np.cumsum(source.sizes) - source.sizes).astype(np.int32)
+    )
+    data.polygons.foreach_set("material_index", source.material_index)
+    data.polygons.foreach_set("use_smooth", source.smooth)
+    if source.loop_uv is not None:
+        layer = data.uv_layers.new(name=source.uv_name)
+        layer.data.foreach_set("uv", source.loop_uv.astype(np.float32).ravel())
+    for material in materials:
+        data.materials.append(material)
+    data.update(calc_edges=True)
+    if fill_holes:
+        import bmesh  # after bpy: the bpy wheel provides it only once bpy is imported
+
+        bm = bmesh.new()
+        bm.from_mesh(data)
+        bmesh.ops.holes_fill(bm, edges=bm.edges[:], sides=0)
+        bm.to_mesh(data)
+        bm.free()
+    operand = bpy.data.objects.new("CamDodge Operand", data)
+    collection.objects.link(operand)
+    operand.hide_render = True
+    journal.created(data)
+    journal.created(operand)
+    return operand
+
+
+def cut_with_mesh(objects, source, materials, collection, journal, solid_of_shells=False):
     """Intersect each (convex) cell object with the source mesh; returns their volumes.
 
-    The cell meshes are replaced by the cut ones (removed; the journal skips them).
+    The operand is the mesh the artist sees (``source``, modifiers applied), in a temporary
+    object removed afterwards. The cell meshes are replaced by the cut ones (removed; the
+    journal skips them). ``solid_of_shells``: the source is open, non-manifold or several
+    shells: its holes are filled in the operand and the Exact solver resolves the shells'
+    intersections (Self Intersection) and open parts (Hole Tolerant), so overlapping shells
+    give their union.
     """
+    operand = operand_object(source, materials, collection, journal, fill_holes=solid_of_shells)
     for ob in objects:
         mod = ob.modifiers.new("CamDodge Cut", "BOOLEAN")
         mod.operation = "INTERSECT"
         mod.solver = "EXACT"
-        mod.object = source_obj
+        mod.object = operand
         mod.material_mode = "TRANSFER"
+        mod.use_self = solid_of_shells
+        mod.use_hole_tolerant = solid_of_shells
     depsgraph = bpy.context.evaluated_depsgraph_get()
     old_meshes = []
     for ob in objects:
@@ -217,6 +295,11 @@ def cut_with_mesh(objects, source_obj):
         cut.name = ob.data.name
         ob.data = cut
     bpy.data.batch_remove(old_meshes)
+    operand_mesh = operand.data
+    journal.forget(operand)
+    journal.forget(operand_mesh)
+    bpy.data.batch_remove([operand])
+    bpy.data.batch_remove([operand_mesh])
     volumes, centroids = [], []
     for ob in objects:
         mesh = ob.data
@@ -227,7 +310,7 @@ def cut_with_mesh(objects, source_obj):
         mesh.polygons.foreach_get("loop_total", sizes)
         lv = np.empty(len(mesh.loops), np.int32)
         mesh.loops.foreach_get("vertex_index", lv)
-        volume, centre = core.mesh_volume_centroid(co, lv, sizes)
+        volume, centre = solid.mesh_volume_centroid(co, lv, sizes)
         if volume > 0:
             # Move the origin to the piece's own centre of mass.
             mesh.vertices.foreach_set("co", (co - centre).astype(np.float32).ravel())

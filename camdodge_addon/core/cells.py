@@ -21,6 +21,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .neighbours import nearest_neighbours
+
 INTERIOR = -1
 
 # Box corner i has x = bit 0, y = bit 1, z = bit 2; faces counter-clockwise seen from
@@ -116,11 +118,12 @@ def plane_basis(normals):
     return u, v
 
 
-def clip_cells(cells, normals, offsets, tags, active, eps):
+def clip_cells(cells, normals, offsets, tags, active, eps, with_caps=True):
     """Cut each cell c with ``active[c]`` by the half-space ``normals[c] . x <= offsets[c]``.
 
     ``normals``/``offsets``/``tags``/``active`` are indexed by global cell index; the new
     cap polygon of cell c gets ``tags[c]``. Cells cut away entirely lose all polygons.
+    ``with_caps=False`` clips open polygons (surface pieces): no cap is made.
     """
     if not len(cells.polygon_sizes):
         return cells
@@ -181,6 +184,8 @@ def clip_cells(cells, normals, offsets, tags, active, eps):
     out[position[ci] + keep[ci]] = points
 
     clipped = Cells(out, new_sizes, poly_cell[poly_valid], poly_tag[poly_valid])
+    if not with_caps:
+        return Cells.concatenate([untouched, clipped])
 
     # Cap polygon: crossing points plus on-plane corners next to an outside corner.
     on_plane = (np.abs(d) <= eps) & ((d_next > eps) | (d[preceding] > eps))
@@ -216,73 +221,6 @@ def _cap_polygons(xyz, cell, normals, tags):
     return Cells(xyz[order], cap_count.astype(np.int64), cap_cells, tags[cap_cells])
 
 
-def _morton_code(cell):
-    """Interleave the bits of three 10-bit integer coordinates (Z-order)."""
-    codes = np.zeros(len(cell), np.int64)
-    for axis in range(3):
-        x = cell[:, axis].astype(np.int64) & 0x3FF
-        x = (x | (x << 16)) & 0x030000FF
-        x = (x | (x << 8)) & 0x0300F00F
-        x = (x | (x << 4)) & 0x030C30C3
-        x = (x | (x << 2)) & 0x09249249
-        codes |= x << axis
-    return codes
-
-
-def nearest_neighbours(points, query, k, chunk=256):
-    """Indices and distances of the ``k`` nearest other points for each ``query`` index.
-
-    No scipy k-d tree: queries are taken in Z-order chunks that are compact in space; each
-    chunk is compared only with the points inside its bounding box grown by a margin, and a
-    result counts only when its k-th distance fits inside that box (else the margin
-    doubles), so the answer is exact while the work stays near O(n k).
-    """
-    points = np.asarray(points, float)
-    query = np.asarray(query, np.int64)
-    n = len(points)
-    k = min(k, n - 1)
-    indices = np.empty((len(query), k), np.int64)
-    distances = np.empty((len(query), k))
-    if not len(query) or k <= 0:
-        return indices, distances
-    low, high = points.min(axis=0), points.max(axis=0)
-    extent = float((high - low).max()) or 1.0
-    cell = np.clip((points[query] - low) / extent * 1023, 0, 1023).astype(np.int64)
-    order = np.argsort(_morton_code(cell), kind="stable")
-    first_margin = extent * (2.0 * k / n) ** (1.0 / 3.0)
-    for begin in range(0, len(query), chunk):
-        slots = order[begin : begin + chunk]
-        margin = first_margin
-        while len(slots):
-            q_index = query[slots]
-            q = points[q_index]
-            box_low, box_high = q.min(axis=0) - margin, q.max(axis=0) + margin
-            candidates = np.flatnonzero(np.all((points >= box_low) & (points <= box_high), 1))
-            everything = len(candidates) == n
-            if len(candidates) <= k and not everything:
-                margin *= 2.0
-                continue
-            c = points[candidates]
-            d2 = ((q[:, None, :] - c[None, :, :]) ** 2).sum(axis=2)
-            d2[q_index[:, None] == candidates[None, :]] = np.inf
-            if k < len(candidates) - 1:
-                part = np.argpartition(d2, k - 1, axis=1)[:, :k]
-            else:
-                part = np.argsort(d2, axis=1)[:, :k]
-            part_d2 = np.take_along_axis(d2, part, axis=1)
-            by_distance = np.argsort(part_d2, axis=1, kind="stable")
-            part = np.take_along_axis(part, by_distance, axis=1)
-            kth = np.sqrt(part_d2.max(axis=1))
-            room = np.minimum((q - box_low).min(axis=1), (box_high - q).min(axis=1))
-            exact = everything | (kth <= room)
-            done = slots[exact]
-            indices[done] = candidates[part[exact]]
-            distances[done] = np.sqrt(np.take_along_axis(part_d2, by_distance, axis=1)[exact])
-            slots = slots[~exact]
-            margin *= 2.0
-    return indices, distances
-
-
 def _farthest_corner_distance(cells, seeds, n_cells):
     corner_cell = cells.corner_cell
     dist = np.linalg.norm(cells.corners - seeds[corner_cell], axis=1)
@@ -297,11 +235,13 @@ def voronoi_cells(seeds, low, high, box_tags, eps, first_k=24, on_round=None, bo
     ``box_tags`` (6,) tags the box faces (-x, +x, -y, +y, -z, +z). ``bounds``: optional
     (normals, offsets) of a convex solid inside the box; the cells still open after
     ``first_k`` rounds (those reaching far into the box's corners) are clipped to it then,
-    which shrinks their security radius a lot (clipping order does not change the result).
+    which shrinks their security radius a lot (clipping order does not change the result);
+    the caps take the tags ``bounds[2]`` when given, else the plane index.
     Returns ``Cells``.
     """
     seeds = np.asarray(seeds, float)
     n = len(seeds)
+    bound_tags = bounds[2] if bounds is not None and len(bounds) > 2 else None
     working = box_cells(np.tile(low, (n, 1)), np.tile(high, (n, 1)), np.tile(box_tags, (n, 1)))
     if n == 1:
         return working
@@ -316,7 +256,7 @@ def voronoi_cells(seeds, low, high, box_tags, eps, first_k=24, on_round=None, bo
             if round_index >= n - 1:
                 break  # every other seed has been used
             if bounds is not None and round_index == first_k:
-                working = clip_to_planes(working, bounds[0], bounds[1], n, eps)
+                working = clip_to_planes(working, *bounds[:2], n, eps, plane_tags=bound_tags)
             k = min(2 * k, n - 1)
             rows = np.flatnonzero(alive)
             more, more_distance = nearest_neighbours(seeds, rows, k)
@@ -343,12 +283,14 @@ def voronoi_cells(seeds, low, high, box_tags, eps, first_k=24, on_round=None, bo
     return Cells.concatenate(finished)
 
 
-def clip_to_planes(cells, plane_normals, plane_offsets, n_cells, eps, chunk=16):
+def clip_to_planes(cells, plane_normals, plane_offsets, n_cells, eps, chunk=16, plane_tags=None):
     """Intersect every cell with all half-spaces ``plane_normals[j] . x <= plane_offsets[j]``.
 
     Only the planes that cut a cell are applied to it, each in a batched round; the cap
-    polygon from plane j is tagged j.
+    polygon from plane j is tagged ``plane_tags[j]`` (default j).
     """
+    if plane_tags is None:
+        plane_tags = np.arange(len(plane_normals))
     plane_normals = np.asarray(plane_normals, float)
     plane_offsets = np.asarray(plane_offsets, float)
     if not len(cells.polygon_sizes) or not len(plane_normals):
@@ -371,7 +313,9 @@ def clip_to_planes(cells, plane_normals, plane_offsets, n_cells, eps, chunk=16):
         active = np.zeros(n_cells, bool)
         plane[present] = order[:, r]
         active[present] = has_cut[:, r]
-        cells = clip_cells(cells, plane_normals[plane], plane_offsets[plane], plane, active, eps)
+        cells = clip_cells(
+            cells, plane_normals[plane], plane_offsets[plane], plane_tags[plane], active, eps
+        )
     return cells
 
 
@@ -477,193 +421,3 @@ def weld(cells, n_cells):
         "polygon_offsets": polygon_offsets,
         "loop_xyz": xyz,
     }
-
-
-# --- Source mesh helpers ------------------------------------------------------------
-
-
-def polygon_planes(co, loop_vertices, polygon_sizes):
-    """Unit normal (Newell), plane offset and centroid of each polygon of a mesh."""
-    co = np.asarray(co, float)
-    starts = np.cumsum(polygon_sizes) - polygon_sizes
-    poly = np.repeat(np.arange(len(polygon_sizes)), polygon_sizes)
-    following = np.arange(1, len(loop_vertices) + 1)
-    following[starts + polygon_sizes - 1] = starts
-    p = co[loop_vertices]
-    q = co[loop_vertices[following]]
-    newell = np.cross(p, q)
-    normals = np.stack([np.bincount(poly, newell[:, k], len(starts)) for k in range(3)], axis=1)
-    area2 = np.linalg.norm(normals, axis=1)
-    normals /= np.where(area2 > 0, area2, 1.0)[:, None]
-    centroids = np.stack([np.bincount(poly, p[:, k], len(starts)) for k in range(3)], axis=1)
-    centroids /= np.asarray(polygon_sizes)[:, None]
-    offsets = np.einsum("ij,ij->i", normals, centroids)
-    return normals, offsets, centroids, area2 * 0.5
-
-
-def mesh_volume_centroid(co, loop_vertices, polygon_sizes):
-    """Signed volume and centre of mass of a closed polygon mesh (divergence theorem)."""
-    co = np.asarray(co, float)
-    if not len(co) or not len(polygon_sizes):
-        return 0.0, np.zeros(3)
-    tri = fan_triangles(np.asarray(loop_vertices), polygon_sizes)
-    ref = co.mean(axis=0)
-    a, b, c = co[tri[:, 0]] - ref, co[tri[:, 1]] - ref, co[tri[:, 2]] - ref
-    six_vol = np.einsum("ij,ij->i", a, np.cross(b, c))
-    volume = six_vol.sum() / 6.0
-    if volume == 0:
-        return 0.0, ref
-    centroid = (six_vol[:, None] * (a + b + c)).sum(axis=0) / (24.0 * volume) + ref
-    return float(volume), centroid
-
-
-def mesh_volume(co, loop_vertices, polygon_sizes):
-    """Signed volume of a closed polygon mesh (divergence theorem)."""
-    return mesh_volume_centroid(co, loop_vertices, polygon_sizes)[0]
-
-
-def is_convex(co, normals, offsets, eps):
-    """True when every vertex lies on the inner side of every polygon's plane."""
-    co = np.asarray(co, float)
-    for begin in range(0, len(normals), 256):
-        d = co @ normals[begin : begin + 256].T - offsets[begin : begin + 256]
-        if (d > eps).any():
-            return False
-    return True
-
-
-def supporting_planes(co, normals, offsets, eps):
-    """Mask of the polygon planes that have the whole mesh on their inner side."""
-    co = np.asarray(co, float)
-    mask = np.empty(len(normals), bool)
-    for begin in range(0, len(normals), 256):
-        d = co @ normals[begin : begin + 256].T - offsets[begin : begin + 256]
-        mask[begin : begin + 256] = (d <= eps).all(axis=0)
-    return mask
-
-
-def coplanar_groups(normals, offsets, scale):
-    """Plane id per polygon: polygons in the same plane (to 1e-6 relative) share one."""
-    key = np.round(np.concatenate([normals, (offsets / scale)[:, None]], axis=1) * 1e6)
-    _, first, plane_of_polygon = np.unique(key, axis=0, return_index=True, return_inverse=True)
-    return first, plane_of_polygon.ravel()
-
-
-def fan_triangles(loop_vertices, polygon_sizes):
-    """(T, 3) vertex indices of fan triangles of each polygon."""
-    sizes = np.asarray(polygon_sizes)
-    starts = np.cumsum(sizes) - sizes
-    poly = np.repeat(np.arange(len(sizes)), sizes)
-    local = np.arange(len(loop_vertices)) - starts[poly]
-    tri = np.flatnonzero((local >= 1) & (local <= sizes[poly] - 2))
-    return np.stack(
-        [loop_vertices[starts[poly[tri]]], loop_vertices[tri], loop_vertices[tri + 1]], axis=1
-    )
-
-
-def inside_closed_mesh(points, triangles_xyz, chunk=2048):
-    """Point-in-mesh test by ray parity along a fixed, non-axis-aligned direction."""
-    points = np.asarray(points, float)
-    direction = np.array([0.8301, 0.4702, 0.2998])  # no two components equal
-    direction /= np.linalg.norm(direction)
-    a = triangles_xyz[:, 0]
-    e1 = triangles_xyz[:, 1] - a
-    e2 = triangles_xyz[:, 2] - a
-    pvec = np.cross(direction, e2)
-    det = np.einsum("ij,ij->i", e1, pvec)
-    ok = np.abs(det) > 1e-14
-    a, e1, e2, pvec, det = a[ok], e1[ok], e2[ok], pvec[ok], det[ok]
-    inv = 1.0 / det
-    inside = np.zeros(len(points), bool)
-    for begin in range(0, len(points), chunk):
-        tvec = points[begin : begin + chunk, None, :] - a[None]
-        u = np.einsum("ptk,tk->pt", tvec, pvec) * inv
-        qvec = np.cross(tvec, e1[None])
-        v = (qvec @ direction) * inv
-        t = np.einsum("ptk,tk->pt", qvec, e2) * inv
-        hits = (u >= 0) & (v >= 0) & (u + v <= 1) & (t > 0)
-        inside[begin : begin + chunk] = hits.sum(axis=1) % 2 == 1
-    return inside
-
-
-def sample_seeds(count, rng, low, high, inside, center=None, cluster=0.0, max_tries=200):
-    """``count`` points inside a solid: uniform, or pulled toward ``center`` by ``cluster``.
-
-    ``inside(points) -> bool mask``. Clustering maps a uniform point at distance r from the
-    centre to distance R (r/R)^(1 + 2*cluster) (R: farthest box corner), then keeps it only
-    if it is still inside, so the density grows toward the centre.
-    """
-    low, high = np.asarray(low, float), np.asarray(high, float)
-    center = (low + high) / 2 if center is None else np.asarray(center, float)
-    corners = np.where(_BOX_CORNER_BITS == 1, high, low)
-    reach = np.linalg.norm(corners - center, axis=1).max()
-    exponent = 1.0 + 2.0 * float(cluster)
-    found = []
-    total = 0
-    for _ in range(max_tries):
-        batch = rng.uniform(low, high, size=(max(2 * (count - total), 64), 3))
-        batch = batch[inside(batch)]
-        if cluster > 0 and len(batch):
-            offset = batch - center
-            r = np.linalg.norm(offset, axis=1)
-            scale = np.where(r > 0, (r / reach) ** (exponent - 1.0), 0.0)
-            batch = center + offset * scale[:, None]
-            batch = batch[inside(batch)]
-        found.append(batch)
-        total += len(batch)
-        if total >= count:
-            break
-    points = np.concatenate(found)[:count] if found else np.zeros((0, 3))
-    return points
-
-
-def fit_uv_maps(co, loop_vertices, polygon_sizes, loop_uv, normals):
-    """Affine UV map of each source polygon: ``uv = [(p-o).u, (p-o).v, 1] @ W``.
-
-    Returns (origin, u, v, W) per polygon; exact for polygons whose UVs are affine.
-    """
-    co = np.asarray(co, float)
-    sizes = np.asarray(polygon_sizes)
-    starts = np.cumsum(sizes) - sizes
-    poly = np.repeat(np.arange(len(sizes)), sizes)
-    origin = co[loop_vertices[starts]]
-    u, v = plane_basis(normals)
-    rel = co[loop_vertices] - origin[poly]
-    design = np.stack(
-        [np.einsum("ij,ij->i", rel, u[poly]), np.einsum("ij,ij->i", rel, v[poly]),
-         np.ones(len(rel))], axis=1
-    )  # fmt: skip
-    gram = np.zeros((len(sizes), 3, 3))
-    np.add.at(gram, poly, design[:, :, None] * design[:, None, :])
-    rhs = np.zeros((len(sizes), 3, 2))
-    np.add.at(rhs, poly, design[:, :, None] * np.asarray(loop_uv, float)[:, None, :])
-    gram += np.eye(3) * 1e-12
-    weights = np.linalg.solve(gram, rhs)
-    return origin, u, v, weights
-
-
-def evaluate_uv(points, polygon, uv_maps):
-    origin, u, v, weights = uv_maps
-    rel = points - origin[polygon]
-    design = np.stack(
-        [np.einsum("ij,ij->i", rel, u[polygon]), np.einsum("ij,ij->i", rel, v[polygon]),
-         np.ones(len(rel))], axis=1
-    )  # fmt: skip
-    return np.einsum("ij,ijk->ik", design, weights[polygon])
-
-
-def nearest_polygon_on_plane(points, plane_of_point, plane_of_polygon, polygon_centroids):
-    """For points on source planes: the source polygon of that plane nearest to each point."""
-    result = np.empty(len(points), np.int64)
-    order = np.argsort(plane_of_polygon, kind="stable")
-    sorted_planes = plane_of_polygon[order]
-    bounds = np.searchsorted(sorted_planes, np.arange(sorted_planes.max() + 2))
-    counts = np.diff(bounds)
-    single = counts[plane_of_point] == 1
-    result[single] = order[bounds[plane_of_point[single]]]
-    for plane in np.unique(plane_of_point[~single]):
-        pts = np.flatnonzero(plane_of_point == plane)
-        candidates = order[bounds[plane] : bounds[plane + 1]]
-        d2 = ((points[pts, None, :] - polygon_centroids[None, candidates, :]) ** 2).sum(-1)
-        result[pts] = candidates[np.argmin(d2, axis=1)]
-    return result

@@ -3,14 +3,17 @@
 ``fracture(obj, ...)`` validates everything first (bad input raises ``CamDodgeError`` and
 changes nothing), computes the cells in numpy, then builds one mesh per fragment with
 ``foreach_set`` and links the objects into a new collection ``"<source> fragments"``.
+The source is the mesh the artist sees (modifiers applied); the object is only read.
 
-Convex sources are cut exactly: each cell is the source's face half-spaces intersected
-with its Voronoi (or grid) walls. Non-convex closed sources are cut in two steps: cells of
-the source's bounding box clipped by the faces that support the whole mesh, then each cell
-intersected with the mesh by an EXACT Boolean modifier (evaluated for all cells in one
-depsgraph update). That costs roughly 10-40 ms per fragment on top of the convex path, so
-a non-convex source into 512 fragments takes seconds rather than a fraction of one, and a
-cell that straddles a hole or a notch can come out as two pieces in one fragment.
+Convex sources are cut exactly. With few face planes (boxes) each cell is clipped by the
+source's face half-spaces; with more (spheres, cylinders, subdivided convex shapes) each
+cell is cut to the source triangles near it (``core/surface_cut.py``), so the cost grows
+with faces plus cells, not their product. Non-convex closed sources are cut in two steps:
+cells of the source's bounding box clipped by the faces that support the whole mesh, then
+each cell intersected with (a temporary copy of) the mesh by an EXACT Boolean modifier
+(all cells in one depsgraph update). That costs roughly 10-40 ms per fragment, so a
+non-convex source into 512 fragments takes seconds, and a cell that straddles a hole or
+a notch can come out as two pieces in one fragment.
 """
 
 import bpy
@@ -21,8 +24,12 @@ from ..blender import mesh
 from ..blender.journal import Journal
 from ..blender.progress import Progress
 from ..core import cells as core
+from ..core import solid, surface_cut
 from ..errors import CamDodgeError
 from ..settings import FractureOptions
+
+# Convex sources with more face planes than this are cut by their surface triangles.
+SURFACE_CUT_PLANES = 32
 
 
 class FragmentList(list):
@@ -65,28 +72,25 @@ def _validate_interior(interior_material):
 
 
 def _validate_mesh(obj, source):
+    """The source's volume when it is one closed, outward shell, else None (open, several
+    or overlapping shells: the solid is what its winding number encloses)."""
     if not len(source.sizes):
         raise CamDodgeError(f"'{obj.name}' has no faces: nothing to fracture")
+    if (source.high - source.low).min() <= 1e-6 * source.scale:
+        raise CamDodgeError(
+            f"'{obj.name}' is flat: it encloses no volume to fracture; give it thickness "
+            "(a Solidify modifier) or model a closed solid"
+        )
     uses = np.bincount(source.loop_edges, minlength=source.n_edges)
-    open_edges = int((uses == 1).sum())
-    crowded_edges = int((uses > 2).sum())
-    if open_edges:
-        raise CamDodgeError(
-            f"'{obj.name}' is not closed ({open_edges} open edges): fracture needs a solid; "
-            "fill the holes (Select > All by Trait > Non Manifold)"
-        )
-    if crowded_edges:
-        raise CamDodgeError(
-            f"'{obj.name}' is not manifold ({crowded_edges} edges shared by more than two "
-            "faces): fracture needs a clean solid"
-        )
-    volume = core.mesh_volume(source.co, source.loop_vertices, source.sizes)
-    if not volume > 1e-9 * max(source.scale, 1e-9) ** 3:
+    closed = not (uses == 1).any() and not (uses > 2).any()
+    volume = solid.mesh_volume(source.co, source.loop_vertices, source.sizes)
+    if closed and not volume > 1e-9 * source.scale**3:
         raise CamDodgeError(
             f"'{obj.name}' encloses no volume or its normals point inward: recalculate "
             "normals (Mesh > Normals > Recalculate Outside)"
         )
-    return volume
+    one_shell = closed and solid.shell_count(source.loop_vertices, source.sizes) == 1
+    return volume if one_shell else None
 
 
 # --- Geometry ---------------------------------------------------------------------------
@@ -95,19 +99,22 @@ def _validate_mesh(obj, source):
 def _compute(source, method, count, grid, seed, cluster, center, noise, progress):
     """Cells of the source: (cells, n_cells, volume, centroid, plane data, convex)."""
     eps = 1e-9 * source.scale
-    normals, offsets, centroids, areas = core.polygon_planes(
+    normals, offsets, centroids, areas = solid.polygon_planes(
         source.co, source.loop_vertices, source.sizes
     )
     usable = areas > 1e-12 * source.scale**2
-    first, plane_of_polygon = core.coplanar_groups(normals, offsets, source.scale)
+    first, plane_of_polygon = solid.coplanar_groups(normals, offsets, source.scale)
     plane_n, plane_h = normals[first], offsets[first]
     plane_ok = np.zeros(len(first), bool)
     np.logical_or.at(plane_ok, plane_of_polygon, usable)
-    convex = core.is_convex(source.co, plane_n[plane_ok], plane_h[plane_ok], 1e-6 * source.scale)
+    convex = solid.is_convex_surface(
+        source.co, source.loop_vertices, source.loop_edges, source.sizes, normals, offsets,
+        1e-6 * source.scale,
+    )  # fmt: skip
     if convex:
         cut_planes = plane_ok
     else:
-        cut_planes = plane_ok & core.supporting_planes(
+        cut_planes = plane_ok & solid.supporting_planes(
             source.co, plane_n, plane_h, 1e-6 * source.scale
         )
 
@@ -122,7 +129,16 @@ def _compute(source, method, count, grid, seed, cluster, center, noise, progress
             box_tags[face] = int(np.flatnonzero(match)[0])
 
     rng = np.random.default_rng(seed)
-    bounds = (np.where(cut_planes[:, None], plane_n, 0.0), np.where(cut_planes, plane_h, 1.0))
+    # Many faces: cut the cells to the surface triangles near them (cost ~ faces + cells);
+    # the early bounds are then a 26-sided box around the mesh, not its faces.
+    by_surface = convex and int(cut_planes.sum()) > SURFACE_CUT_PLANES
+    if by_surface:
+        bounds = surface_cut.kdop_bounds(source.co)
+    else:
+        bounds = (
+            np.where(cut_planes[:, None], plane_n, 0.0),
+            np.where(cut_planes, plane_h, 1.0),
+        )
     if method == "GRID":
         n = grid if grid is not None else core.grid_size(count)
         n_cells = n**3
@@ -139,18 +155,21 @@ def _compute(source, method, count, grid, seed, cluster, center, noise, progress
             sel_n, sel_h = plane_n[cut_planes], plane_h[cut_planes]
 
             def inside(points):
-                return np.all(points @ sel_n.T <= sel_h, axis=1)
+                return solid.inside_planes(points, sel_n, sel_h)
         else:
-            triangles = source.co[core.fan_triangles(source.loop_vertices, source.sizes)]
+            triangles = source.co[solid.fan_triangles(source.loop_vertices, source.sizes)]
 
             def inside(points):
-                return core.inside_closed_mesh(points, triangles)
+                return solid.inside_by_winding(points, triangles)
 
-        seeds = core.sample_seeds(count, rng, source.low, source.high, inside, center, cluster)
+        seeds = solid.sample_seeds(count, rng, source.low, source.high, inside, center, cluster)
         seeds = np.unique(seeds, axis=0) if len(seeds) else seeds  # sorted by x, y, z
         n_cells = len(seeds)
         if n_cells < 2:
-            raise CamDodgeError("Could not place seed points inside the mesh: is it too thin?")
+            raise CamDodgeError(
+                f"Could not place seed points inside '{source.name}': it encloses (almost) no "
+                "volume; close it or give it thickness (a Solidify modifier)"
+            )
 
         def on_round(done_rounds, alive):
             progress.update(min(done_rounds, 40))
@@ -159,9 +178,23 @@ def _compute(source, method, count, grid, seed, cluster, center, noise, progress
             seeds, source.low, source.high, box_tags, eps, on_round=on_round, bounds=bounds
         )
         reference = seeds
-    cells = core.clip_to_planes(cells, bounds[0], bounds[1], n_cells, eps)
+    if by_surface:
+        polygon = solid.fan_triangle_polygons(source.sizes)
+        triangles = source.co[solid.fan_triangles(source.loop_vertices, source.sizes)]
+        triangle_index = np.flatnonzero(usable[polygon])  # outer faces are tagged with it
+        triangles, polygon = triangles[triangle_index], polygon[triangle_index]
+        sel_n, sel_h = plane_n[cut_planes], plane_h[cut_planes]
+
+        def inside_solid(points):
+            return solid.inside_planes(points, sel_n, sel_h + eps)
+
+        cells = surface_cut.cut_to_convex_solid(
+            cells, n_cells, triangles, triangle_index, plane_of_polygon[polygon], inside_solid, eps
+        )
+    else:
+        cells = core.clip_to_planes(cells, bounds[0], bounds[1], n_cells, eps)
     volume, centroid = core.volumes_centroids(cells, n_cells, reference)
-    planes = (plane_n, plane_h, plane_of_polygon, centroids)
+    planes = None if by_surface else (plane_n, plane_h, plane_of_polygon, centroids)
     return cells, n_cells, volume, centroid, planes, convex
 
 
@@ -254,7 +287,7 @@ def fracture(obj, *, center=None, interior_material=None, progress=True, journal
         had_interior = bpy.data.materials.get(mesh.INTERIOR_MATERIAL_NAME)
         interior = mesh.interior_material(interior_material)
         materials_list = [*source_materials, interior]
-        material, uv = mesh.polygon_uv_and_materials(
+        material, uv, smooth = mesh.polygon_uv_and_materials(
             welded, source, planes, len(source_materials), len(source_materials)
         )
 
@@ -270,12 +303,15 @@ def fracture(obj, *, center=None, interior_material=None, progress=True, journal
             prefix = f"{obj.name}_frag_" if convex else f"{obj.name}_cut_"
             names = [(int(c), f"{prefix}{i:04d}") for i, c in enumerate(kept)]
             objects = mesh.build_objects(
-                names, welded, centroid, materials_list, material, uv, source.uv_name,
+                names, welded, centroid, materials_list, material, uv, smooth, source.uv_name,
                 collection, bar, own,
             )  # fmt: skip
             volumes = volume[kept]
             if not convex:
-                volumes = mesh.cut_with_mesh(objects, obj)
+                volumes = mesh.cut_with_mesh(
+                    objects, source, source_materials, collection, own,
+                    solid_of_shells=source_volume is None,
+                )  # fmt: skip
                 empty = [o for o, v in zip(objects, volumes, strict=True) if not v > 0]
                 if empty:
                     meshes = [o.data for o in empty]
@@ -301,7 +337,9 @@ def fracture(obj, *, center=None, interior_material=None, progress=True, journal
         obj.hide_render = True
         bar.update(100)
     total = float(np.sum(volumes))
-    if abs(total - source_volume) > (1e-3 if convex else 1e-2) * source_volume:
+    if source_volume is None:
+        pass  # open or overlapping shells: no reference volume to compare with
+    elif abs(total - source_volume) > (1e-3 if convex else 1e-2) * source_volume:
         warnings.append(
             f"Fragment volumes sum to {total:.6g} m^3, the source has {source_volume:.6g} m^3"
         )
