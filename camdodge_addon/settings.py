@@ -258,6 +258,18 @@ PREDICTION_MODES = (
     ("PATH", "Camera Path", "The camera's own animation plus a growing margin"),
 )
 CAP_MODES = (("ACCELERATION", "Acceleration", "Cap in m/s^2"), ("FORCE", "Force", "Cap in newtons"))
+ESCAPE_RULES = (
+    ("LEAST_PUSH", "Least Push", "Out by the frame edge whose escape needs the least added "
+     "velocity, predicted as the candidates are; kept until it no longer clears"),
+    ("NEAREST_EDGE", "Nearest Edge", "The paper's rule: out by the frame edge nearest to "
+     "the fragment in the image"),
+)  # fmt: skip
+# The hard ceiling of CAP_POLICIES' NEVER_HIT is core.escape.RESCUE_CEILING_MPS2 (50 g).
+CAP_POLICIES = (
+    ("NEVER_HIT", "Never Hit", "A fragment no escape within the cap clears is pushed past "
+     "it, as hard as it needs up to 50 g (490 m/s^2), and reported"),
+    ("STRICT", "Strict Cap", "Never past the cap: a hit rather than a jolt"),
+)  # fmt: skip
 ACTUATE = (("DANGER", "In Danger", "Fragments a plain bake shows near the camera"),
            ("ALL", "All", "Every fragment"))  # fmt: skip
 ACTUATORS = (
@@ -312,6 +324,20 @@ class DodgeOptions(_Options):
     )
     cap: float = setting(60.0, "Cap", "Largest push", min=0.0)
     cap_mode: str = setting("ACCELERATION", "Cap Mode", items=CAP_MODES)
+    escape: str = setting(
+        "LEAST_PUSH",
+        "Escape",
+        "Which frame edge a fragment in danger leaves by: the one whose escape needs the least "
+        "added velocity, or the nearest one in the image (the paper)",
+        items=ESCAPE_RULES,
+    )
+    cap_policy: str = setting(
+        "NEVER_HIT",
+        "Over the Cap",
+        "NEVER_HIT: past the cap, up to 50 g, for a fragment nothing within it clears (reported); "
+        "STRICT: the cap holds, and such a fragment hits",
+        items=CAP_POLICIES,
+    )
     scale_by_mass: bool = setting(
         True, "Scale by Mass", "Push = mass x k / tau, so heavy and light fragments swerve alike"
     )
@@ -379,6 +405,7 @@ class DodgeOptions(_Options):
     )
 
     def check(self):
+        super().check()  # every enum (escape, cap_policy, ...)
         if self.mode not in enum_ids(PREDICTION_MODES):
             raise CamDodgeError(
                 f"Unknown mode '{self.mode}'; use one of {', '.join(enum_ids(PREDICTION_MODES))}"

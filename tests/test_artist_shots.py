@@ -15,12 +15,12 @@ sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "scripts"))
 
 # Each launch (Explode, a hand-off, a field) on each ground (floor, wall, platform, steps);
 # 13 and 16: debris thrown from under 2 m, cubes pushed into the cubes on top of them
-# (core.control.carry_contacts: each had a steerable hit before); 77: a cube come to rest
+# (core.carry.carry_contacts: each had a steerable hit before); 77: a cube come to rest
 # in the way of a low camera that dollies into it (core.resting: it hit before); 38: a low
 # orthographic slab whose bottom edge the floor closes (its escape need is by an open side,
 # core.nearclip.escape_acceleration: 2 near-clip intrusions before); 99 and 195: Voronoi
 # pieces pushed at a third to a half of the cap down into their clump (carried from 0.3 of
-# the cap, core.control.CARRY_SHARE_OF_CAP: each had a steerable hit from 0.5); 257 and
+# the cap, core.carry.CARRY_SHARE_OF_CAP: each had a steerable hit from 0.5); 257 and
 # 263: debris the artist's field still speeds up when it is first predicted (its push
 # folded into the prediction, core.effectors: 7 near-clip intrusions and 1 hit before).
 SEEDS = (*range(12), 13, 16, 38, 77, 99, 195, 257, 263)

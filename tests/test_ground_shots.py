@@ -24,15 +24,15 @@ from test_adopt import _dodge_and_check
 
 def _plane_dodge(scene, monkeypatch):
     """The dodge as it was with one ground height (shot.plane_ground), and without the
-    carry of neighbours in contact (core.control.CARRY_SHARE_OF_CAP), which pushes debris
+    carry of neighbours in contact (core.carry.CARRY_SHARE_OF_CAP), which pushes debris
     the plane's prediction missed when it sits ahead of debris it did not miss."""
     from camdodge_addon import api
     from camdodge_addon.blender import shot
-    from camdodge_addon.core import control
+    from camdodge_addon.core import carry
 
     with monkeypatch.context() as patch:
         patch.setattr(shot, "shot_ground", shot.plane_ground)
-        patch.setattr(control, "CARRY_SHARE_OF_CAP", np.inf)
+        patch.setattr(carry, "CARRY_SHARE_OF_CAP", np.inf)
         result = api.dodge(scene, progress=False)
     api.clear_dodge(scene, progress=False)
     return result

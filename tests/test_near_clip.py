@@ -10,6 +10,8 @@ import numpy as np
 from helpers_adopt import build_user_shot
 from test_adopt import SimulationWatch, _dodge_and_check, _positions
 
+from camdodge_addon.core.escape import RESCUE_CEILING_MPS2
+
 ORTHO_CLOSE_UP = {"ortho_scale": 2.0, "clip_start": 0.1}  # a 2 m wide frame
 FAR_CLIP = {"clip_start": 1.0}  # perspective, the near clip well past the protected sphere
 
@@ -48,8 +50,11 @@ def test_a_perspective_near_clip_beyond_the_protected_sphere_is_dodged(scene):
 
 def test_what_the_cap_makes_impossible_is_counted_with_its_reason(scene):
     """27 cubes handed off at 6.2 m/s at an orthographic close-up: with the default cap
-    (60 m/s^2) all are kept clear; with a cap of 5 m/s^2 those that needed more still hit
-    or cross the slab, and the dodge, evaluate and the Results panel say how many and why."""
+    (60 m/s^2) all are kept clear; with a strict cap of 5 m/s^2 those that needed more
+    still hit or cross the slab, and the dodge, evaluate and the Results panel say how many
+    and why. By default (cap_policy NEVER_HIT) the same 5 m/s^2 cap is passed where nothing
+    within it clears: no hit, no intrusion, and the fragments pushed past it are reported
+    with their peak, their frames and where they were in the frame."""
     from camdodge_addon import api
     from camdodge_addon.core import metrics
 
@@ -59,7 +64,7 @@ def test_what_the_cap_makes_impossible_is_counted_with_its_reason(scene):
     assert plain["hits"] > 0 and plain["clip_intrusions"] > 0
     assert plain["unavoided"] is None  # nothing was dodged: nothing failed to be avoided
     with SimulationWatch(scene).watching() as watch:
-        result = api.dodge(scene, progress=False, cap=5.0)
+        result = api.dodge(scene, progress=False, cap=5.0, cap_policy="STRICT")
     watch.assert_resimulated(1)  # the steered pass
     positions = _positions(scene, debris)
     from camdodge_addon.blender.shot import Shot
@@ -77,7 +82,8 @@ def test_what_the_cap_makes_impossible_is_counted_with_its_reason(scene):
     why = f"{failed} fragment(s) could not be avoided: {failed} needed up to"
     assert any(w.startswith(why) and "above the cap of 5 m/s^2" in w for w in result.warnings)
     # Evaluate replays the prediction on the dodged shot and finds the same.
-    measured = api.evaluate(scene, cap=5.0)
+    assert result.rescued == []  # the strict cap holds
+    measured = api.evaluate(scene, cap=5.0, cap_policy="STRICT")
     assert measured["unavoided"] == failed
     assert measured["unavoided_reasons"] == {"above_cap": failed}
     assert measured["unavoided_why"].startswith(why)
@@ -95,6 +101,21 @@ def test_what_the_cap_makes_impossible_is_counted_with_its_reason(scene):
     result = api.dodge(scene, progress=False)
     assert (result.hits_after, result.clip_after) == (0, 0)
     _check_nothing_unavoided(scene, result)
+    assert result.rescued == []  # within 60 m/s^2 all along
+    # Never hit: past the 5 m/s^2 cap, as far as each needs (under the 50 g ceiling).
+    result = api.dodge(scene, progress=False, cap=5.0)
+    assert (result.hits_after, result.clip_after) == (0, 0)
+    assert result.unavoided == 0 and result.rescued
+    peaks = [r["peak_mps2"] for r in result.rescued]
+    assert peaks == sorted(peaks, reverse=True) and 5.0 < peaks[0] <= RESCUE_CEILING_MPS2
+    names = {o.name for o in debris}
+    for rescue in result.rescued:
+        first, last = rescue["frames"]
+        assert rescue["name"] in names and scene.frame_start < first <= last
+        assert all(-3.0 < v < 3.0 for v in rescue["frame_xy"])
+    assert any(w.startswith(f"{len(result.rescued)} fragment(s) pushed past the cap of 5")
+               for w in result.warnings)  # fmt: skip
+    print(f"cap 5, never hit: {len(result.rescued)} pushed past it, up to {peaks[0]:.3g} m/s^2")
     api.clear_dodge(scene, progress=False)
 
 

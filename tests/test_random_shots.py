@@ -13,7 +13,7 @@ import pytest
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "scripts"))
 
 # The first five, and seed 8: a fragment riding in contact with a neighbour that took half
-# of its push hit before core.control.carry_contacts (scripts/bench_random_shots.py over 20:
+# of its push hit before core.carry.carry_contacts (scripts/bench_random_shots.py over 20:
 # no steerable hit now).
 SEEDS = (*range(5), 8)
 # Where CamDodge loses among these shots. Strict: the day one passes, this list must shrink.

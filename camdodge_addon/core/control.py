@@ -23,8 +23,11 @@ import numpy as np
 
 from . import cuts, effectors
 from .camera import camera_axes
+from .carry import carry_contacts
+from .escape import RESCUE_CEILING_MPS2
 from .extent import REST_TOLERANCE_M, at_rest, component_rows, lowest_depths
 from .ground import HeightField
+from .least_push import LeastPush
 from .nearclip import (
     NearClipBox,
     clip_box_prospect,
@@ -34,7 +37,6 @@ from .nearclip import (
 )
 from .prospect import ground_time
 from .resting import rest_escape, rest_prospect
-from .shortfall import cap_acceleration
 from .steering import Arcs, checked_edge_weights, ground_blocked, impact_points, steer_rows
 from .tracker import ProspectTracker
 
@@ -43,16 +45,6 @@ GROUND_TOLERANCE_M = REST_TOLERANCE_M
 # A near-clip box candidate is pushed at least this many times the sideways acceleration
 # that would just clear the box (k / tau_c alone comes too late for a frame-wide slab).
 CLIP_ESCAPE_FACTOR = 2.0
-# A push above this share of its cap leaves no room for the neighbours in contact ahead that
-# take part of it: that neighbour (and the chain ahead of it) gets the same push. One
-# neighbour halves what the pusher gains, two or more in a clump leave it a third or less,
-# which the next steps make up only under a third of the cap. Over 200 artists' shots
-# (docs/METHOD.md, section 2) 0.5 left 2 steerable hits, 0.4 one, 0.3 and below none; 0.3
-# touches the fewest more fragments of those.
-CARRY_SHARE_OF_CAP = 0.3
-CARRY_AHEAD_COS = 0.8  # ahead: within about 37 degrees of the push
-CARRY_TOGETHER_MPS = 1.0  # moving with it
-CARRY_DEPTH = 4
 UNKNOWN = object()  # an argument not given (None has a meaning of its own)
 
 
@@ -118,6 +110,8 @@ class StepSettings:
     paper_bookkeeping: bool = False
     cap: float = 60.0
     cap_mode: str = "ACCELERATION"
+    escape: str = "LEAST_PUSH"  # or the paper's NEAREST_EDGE (core.escape)
+    cap_policy: str = "NEVER_HIT"  # past the cap up to core.escape's ceiling, or STRICT
     scale_by_mass: bool = True
     use_impact_point: bool = False
     edge_weights: tuple = (1.0, 1.0, 1.0, 1.0)
@@ -145,7 +139,8 @@ class StepSettings:
     def from_options(cls, options, **shot):
         """From settings.DodgeOptions and the shot's values (camera_speed, gravity, ...)."""
         names = (
-            "k", "mode", "paper_bookkeeping", "cap", "cap_mode", "scale_by_mass",
+            "k", "mode", "paper_bookkeeping", "cap", "cap_mode", "escape", "cap_policy",
+            "scale_by_mass",
             "use_impact_point", "edge_weights", "path_margin_rate", "tau_floor_frames",
             "escape_floor", "rest_in_way",
         )  # fmt: skip
@@ -170,9 +165,10 @@ class StepSettings:
         return box if box.reach > self.protected_radius else None
 
 
-def clip_candidates(settings, box, positions, velocities, depths, horizon, tested):
+def clip_candidates(settings, box, positions, velocities, depths, horizon, tested, fragments=None):
     """(candidate, tau_c), each (N,), for the near-clip box ``box`` (None: none at all);
-    only the ``tested`` (N,) fragments are predicted, the others are not candidates."""
+    only the ``tested`` (N,) fragments are predicted, the others are not candidates.
+    ``fragments`` (N,) or None: the fragment of each row (its radius and friction)."""
     count = len(positions)
     candidate = np.zeros(count, dtype=bool)
     tau_c = np.full(count, np.inf)
@@ -180,11 +176,12 @@ def clip_candidates(settings, box, positions, velocities, depths, horizon, teste
     if box is None or not idx.size:
         return candidate, tau_c
     depths = np.broadcast_to(depths, (count,))[idx]
+    of = idx if fragments is None else np.asarray(fragments)[idx]
     tau_ground = ground_time(
         positions[idx], velocities[idx], gravity=settings.gravity, ground_z=settings.ground_z,
         fragment_radius=depths, horizon=horizon,
     )  # fmt: skip
-    radius = settings.radii[idx] + settings.clip_margin
+    radius = settings.radii[of] + settings.clip_margin
     candidate[idx], tau_c[idx] = clip_box_prospect(
         positions[idx], velocities[idx], box, gravity=settings.gravity, tau_ground=tau_ground,
         radius=radius, speed=settings.camera_speed,
@@ -195,7 +192,7 @@ def clip_candidates(settings, box, positions, velocities, depths, horizon, teste
         slid, tau_slide = clip_slide_prospect(
             positions[idx[rest]], velocities[idx[rest]], box, gravity=settings.gravity,
             tau_ground=tau_ground[rest], horizon=horizon, radius=radius[rest],
-            deceleration=settings.slide_deceleration[idx[rest]], speed=settings.camera_speed,
+            deceleration=settings.slide_deceleration[of[rest]], speed=settings.camera_speed,
         )  # fmt: skip
         candidate[idx[rest]], tau_c[idx[rest]] = slid, tau_slide
     return candidate, tau_c
@@ -235,6 +232,11 @@ class ControlStep:
         #: and the least push each needs (m/s^2)
         self.resting = np.zeros(self.count, dtype=bool)
         self.rest_floor = np.zeros(self.count)
+        #: the escape's choice and memory (core.least_push); (N,) bool: this step's pushes
+        #: past the cap (never hit), and their accelerations (m/s^2)
+        self.escape = LeastPush(self.settings, self.count)
+        self.rescued = np.zeros(self.count, dtype=bool)
+        self.rescue_accel = np.zeros(self.count)
 
     def candidates(
         self, positions, velocities, camera_position, horizon, camera_path=None, *,
@@ -266,6 +268,7 @@ class ControlStep:
         )
         box = s.clip_box(camera)
         self.clip_boxes = (camera, box, None)  # this step's, for its push (``room_below``)
+        self.escape.view.update(depths=depths, box=box, horizon=horizon)
         in_box, tau_box = clip_candidates(s, box, positions, velocities, depths, horizon, tested)
         if box is not None:
             self.tracker.include(in_box, tau_box)
@@ -348,28 +351,24 @@ class ControlStep:
         mode = s.mode
         if mode == "PATH" and camera_path is None and windows is None:
             mode = "CONE"  # the future of a camera in a user's hands is unknown
-        return self.tracker.update(
-            positions,
-            velocities,
-            camera_position,
-            grounded=self.grounded,
-            skip=None if free is None else ~free,
-            camera_speed=s.camera_speed,
-            gravity=s.gravity,
-            ground_z=s.ground_z,
-            safety_radius=s.safety_radius,
-            fragment_radius=s.radii,
-            fragment_extent=depths,
-            mode=mode,
-            horizon=horizon,
-            camera_path=camera_path,
+        prospect = dict(
+            camera_speed=s.camera_speed, gravity=s.gravity, ground_z=s.ground_z,
+            safety_radius=s.safety_radius, mode=mode, horizon=horizon, camera_path=camera_path,
             path_margin_rate=s.path_margin_rate,
-            windows=windows,
-            slide_deceleration=sliding(s, camera_position),
-        )
+        )  # fmt: skip
+        slide = sliding(s, camera_position)
+        # the same prediction for the escape's costs (core.least_push)
+        self.escape.view = dict(prospect=prospect, slide=slide, views=windows or [
+            {"camera_position": camera_position}])  # fmt: skip
+        return self.tracker.update(
+            positions, velocities, camera_position, grounded=self.grounded,
+            skip=None if free is None else ~free, fragment_radius=s.radii,
+            fragment_extent=depths, windows=windows, slide_deceleration=slide, **prospect,
+        )  # fmt: skip
 
     def push(self, positions, velocities, candidate, tau_c, camera, which=None):
-        """(N,3) accelerations (m/s^2) steering the candidates toward the nearest edge.
+        """(N,3) accelerations (m/s^2) steering the candidates out by their escape's edge
+        (``settings.escape``: the least push, core.least_push, or the nearest edge).
 
         ``camera``: a CameraModel, or (camera cuts) a list of them with ``which`` (N,) the
         one each candidate would hit: it is pushed toward that camera's nearest edge."""
@@ -386,6 +385,9 @@ class ControlStep:
         keep_edge = self.clip_escape > 0.0
         at_least = CLIP_ESCAPE_FACTOR * self.clip_escape
         masses = np.asarray(s.masses, dtype=float)
+        least = s.escape == "LEAST_PUSH" and velocities is not None
+        ceiling = RESCUE_CEILING_MPS2 if s.cap_policy == "NEVER_HIT" else None
+        self.rescued = np.zeros(self.count, dtype=bool)
         # Debris at rest in the camera's way slides out over the floor: no arc to clear,
         # its own least push (core.resting), no push up off the floor or down into it.
         any_rest = bool(self.resting.any())
@@ -411,15 +413,23 @@ class ControlStep:
                 points = positions[idx]
                 if s.use_impact_point and not rest:
                     points = impact_points(points, velocities[idx], s.gravity, tau)
-                _, directions, force = steer_rows(
+                blocked = np.broadcast_to(blocked, (idx.size, 4))
+                edges = None
+                if least and not rest:
+                    edges = self.escape.choose(idx, positions, velocities, model, arcs, blocked,
+                                               keep_edge[idx], masses[idx])  # fmt: skip
+                chosen, directions, force, over = steer_rows(
                     points, tau, model, k=s.k, weights=self._edge_weights, min_tau=floor,
-                    mass=masses[idx], floor=at_least[idx],
-                    blocked=np.broadcast_to(blocked, (idx.size, 4)), arcs=arcs,
+                    mass=masses[idx], floor=at_least[idx], blocked=blocked, arcs=arcs,
                     keep_edge=keep_edge[idx], cap=s.cap, cap_mode=s.cap_mode,
-                    scale_by_mass=s.scale_by_mass,
+                    scale_by_mass=s.scale_by_mass, edges=edges, ceiling=ceiling,
                 )  # fmt: skip
                 forces[idx] += directions * force[:, None]
-        return carry_contacts(s, positions, velocities, forces / masses[:, None])
+                self.escape.memory.note(idx, chosen)
+                self.rescued[idx] = over
+        accel = carry_contacts(s, positions, velocities, forces / masses[:, None])
+        self.rescue_accel = np.where(self.rescued, np.linalg.norm(accel, axis=1), 0.0)
+        return accel
 
     def _ground_blocked(self, camera):
         """``ground_blocked`` for ``camera`` under its protected sphere or near-clip box:
@@ -441,60 +451,6 @@ def off_the_floor(camera):
     than along the floor (over 30 degrees from it), which cannot slide debris at rest."""
     right, up, _ = camera_axes(camera)
     return np.abs(np.array((right[2], -right[2], up[2], -up[2]))) > 0.5
-
-
-def carry_contacts(settings, positions, velocities, accel):
-    """``accel`` (N,3) with the neighbours in contact ahead of a push above
-    CARRY_SHARE_OF_CAP of its cap pushed the same, and the chain ahead of them: a cube pushed
-    into the one above it lifts both and gains half its push alone, which a push near its
-    cap cannot make up (artists' shots thrown from under 2 m). A neighbour is in contact
-    when the two bounding spheres overlap, ahead within CARRY_AHEAD_COS of the push, moving
-    with it (CARRY_TOGETHER_MPS), and not pushed itself. ``velocities`` None: as it is."""
-    if velocities is None or settings.cap is None:
-        return accel
-    magnitude = np.linalg.norm(accel, axis=1)
-    limit = np.broadcast_to(
-        cap_acceleration(settings.cap, settings.cap_mode, settings.masses), magnitude.shape
-    )
-    front = np.flatnonzero(magnitude > CARRY_SHARE_OF_CAP * limit)
-    radii = np.broadcast_to(np.asarray(settings.radii, dtype=float), magnitude.shape)
-    for _ in range(CARRY_DEPTH):
-        pairs = [
-            _contacts_ahead(positions, velocities, accel, magnitude, radii, front[i : i + 128])
-            for i in range(0, front.size, 128)  # (128,N,3) at most: 12 MB at 4,096
-        ]
-        if not pairs:
-            break
-        pusher = np.concatenate([p for p, _ in pairs])
-        neighbour = np.concatenate([n for _, n in pairs])
-        if not neighbour.size:
-            break
-        # the same acceleration, within the neighbour's own cap (FORCE caps differ by mass)
-        share = np.minimum(1.0, limit[neighbour] / magnitude[pusher])
-        accel[neighbour] = accel[pusher] * share[:, None]
-        magnitude[neighbour] = magnitude[pusher] * share
-        front = np.unique(neighbour)
-    return accel
-
-
-def _contacts_ahead(positions, velocities, accel, magnitude, radii, front):
-    """(pusher, neighbour) index pairs of ``carry_contacts``'s rule for the pushes ``front``."""
-    # Only fragments without a push inside the pushers' bounding box, grown by the longest
-    # contact distance, can be in contact: the pair test runs on those alone (a few pushers
-    # in a clump of a 4,096-piece shot took 1-2 ms against all of them).
-    reach = radii[front].max() + radii.max()
-    low = positions[front].min(axis=0) - reach
-    high = positions[front].max(axis=0) + reach
-    inside = ((positions >= low) & (positions <= high)).all(axis=1)
-    pool = np.flatnonzero(inside & (magnitude == 0))
-    offsets = positions[None, pool, :] - positions[front, None, :]  # (T,M,3)
-    distance = np.linalg.norm(offsets, axis=2)
-    heading = accel[front] / magnitude[front, None]
-    ahead = np.einsum("tnk,tk->tn", offsets, heading) > CARRY_AHEAD_COS * distance
-    near = distance < radii[front, None] + radii[None, pool]
-    apart = np.linalg.norm(velocities[None, pool] - velocities[front, None], axis=2)
-    rows, columns = np.nonzero(near & ahead & (apart < CARRY_TOGETHER_MPS))
-    return front[rows], pool[columns]
 
 
 def room_below(settings, camera, box=UNKNOWN):

@@ -9,8 +9,9 @@ Reasons, in the order they are given (a fragment gets the first that applies):
 - ``no_motor``: it became a candidate without a motor (knocked into danger by others);
 - ``not_predicted``: never a candidate (knocked in by a collision the prediction did not
   see coming, or the camera moved faster than its assumed speed);
-- ``above_cap``: even its best chance needed a sideways acceleration above the cap
-  (``ControlStep.needed``: 2 d / tau^2 to clear by the predicted entry);
+- ``above_cap``: even its best chance needed a sideways acceleration above the cap, or with
+  the NEVER_HIT cap policy above the rescue's ceiling (``ControlStep.needed``: 2 d / tau^2
+  to clear by the predicted entry);
 - ``at_cap``: pushed at its cap from its first push on: the need was within the cap, too
   close to it for what gravity and the neighbours in contact take (a higher cap helps);
 - ``other``: a push within the cap would have done at its best step, but the pushes
@@ -43,6 +44,15 @@ def cap_acceleration(cap, cap_mode, masses):
     masses = np.asarray(masses, dtype=np.float64)
     cap = np.inf if cap is None else float(cap)
     return np.broadcast_to(cap if cap_mode == "ACCELERATION" else cap / masses, masses.shape)
+
+
+def reach_acceleration(cap_accel, cap_policy):
+    """(N,) the largest acceleration a push may reach (m/s^2): the cap, or past it up to
+    ``core.escape.RESCUE_CEILING_MPS2`` (at least the cap) with cap_policy NEVER_HIT."""
+    from .escape import RESCUE_CEILING_MPS2
+
+    cap_accel = np.asarray(cap_accel, dtype=np.float64)
+    return np.maximum(cap_accel, RESCUE_CEILING_MPS2) if cap_policy == "NEVER_HIT" else cap_accel
 
 
 def first_push_at_cap(pushes, cap_accel):

@@ -330,7 +330,7 @@ def steering_forces(
             positions[idx] - lens, np.asarray(velocities, dtype=np.float64)[idx],
             np.asarray(gravity, dtype=np.float64), radius, tau_candidate, min_tau,
         )  # fmt: skip
-    chosen, directions, force_mag = steer_rows(
+    chosen, directions, force_mag, _ = steer_rows(
         points, tau_candidate, camera, k=k, weights=weights, min_tau=min_tau, mass=mass_c,
         floor=np.broadcast_to(np.asarray(at_least, dtype=np.float64), (n,))[idx],
         blocked=blocked, arcs=arcs, cap=cap, cap_mode=cap_mode, scale_by_mass=scale_by_mass,
@@ -351,7 +351,7 @@ def impact_points(points, velocities, gravity, tau_c):
 
 def steer_rows(
     points, tau, camera, *, k, weights, min_tau, mass, floor, blocked, arcs, keep_edge, cap,
-    cap_mode, scale_by_mass,
+    cap_mode, scale_by_mass, edges=None, ceiling=None,
 ):  # fmt: skip
     """``steering_forces`` for its candidates alone, with checked arguments (the control
     step's hot path calls it directly: a frame handler's cost is its count of numpy calls).
@@ -360,28 +360,45 @@ def steer_rows(
     a scalar or (C,), ``floor`` (C,) the least push, ``blocked`` (C,4) bool or None,
     ``arcs`` the candidates' ``Arcs`` (the escape floor) or None, ``keep_edge`` (C,) bool
     or None; ``weights`` checked by ``checked_edge_weights``; the rest as ``steering_forces``.
-    Returns (edge (C,) int8, direction (C,3) unit, force magnitude (C,)).
+    ``edges`` (C,) int8 or None: edges already chosen (``core.escape``, the least push; -1:
+    the nearest edge's rule for that row); ``ceiling`` m/s^2 or None: a fragment whose
+    edge needs more than the cap to clear the sphere (or its ``floor``, the near-clip
+    box's) is pushed past it, as hard as it needs up to the ceiling (None: the cap holds).
+    Returns (edge (C,) int8, direction (C,3) unit, force magnitude (C,), rescued (C,) bool:
+    pushed past the cap).
     """
     right, up, _ = camera_axes(camera)
-    x, y, depth = project_to_frame(points, camera)
-    chosen = _nearest_open_edge(x, y, frame_aspect(camera), weights, blocked)
-    behind = depth <= 0.0 if camera.type == "PERSP" else np.zeros(depth.shape, dtype=bool)
-    if behind.any():
-        local = world_to_camera_local(points[behind], camera)
-        chosen[behind] = _edge_behind(local, weights, None if blocked is None else blocked[behind])
+    preset = None if edges is None else np.asarray(edges) >= 0
+    if preset is not None and preset.all():
+        chosen = np.asarray(edges, dtype=np.int8).copy()
+    else:
+        x, y, depth = project_to_frame(points, camera)
+        chosen = _nearest_open_edge(x, y, frame_aspect(camera), weights, blocked)
+        behind = depth <= 0.0 if camera.type == "PERSP" else np.zeros(depth.shape, dtype=bool)
+        if behind.any():
+            local = world_to_camera_local(points[behind], camera)
+            chosen[behind] = _edge_behind(
+                local, weights, None if blocked is None else blocked[behind]
+            )
+        if preset is not None:
+            chosen = np.where(preset, edges, chosen).astype(np.int8)
 
-    edges = np.stack((right, -right, up, -up))  # (4,3) unit vectors
+    axes = np.stack((right, -right, up, -up))  # (4,3) unit vectors, one per edge
     magnitude = k / np.maximum(tau, min_tau)  # acceleration or force, see below
+    rescued = np.zeros(tau.shape, dtype=bool)
     if arcs is not None:
         limit = np.broadcast_to(cap_acceleration(cap, cap_mode, mass), tau.shape)
-        need = arcs.needs_each(edges[chosen])
-        # Too much for the cap through the nearest edge: the open edge that needs least.
+        need = arcs.needs_each(axes[chosen])
+        # Too much for the cap through the nearest edge: the open edge that needs least
+        # (an edge chosen beforehand has been chosen so already).
         over = need > limit
         if keep_edge is not None:
             over &= ~keep_edge
+        if preset is not None:
+            over &= ~preset
         if over.any():
             rows = np.flatnonzero(over)
-            needs = arcs.take(rows).needs(edges)  # (R,4)
+            needs = arcs.take(rows).needs(axes)  # (R,4)
             closed = (needs > limit[rows, None]) | (weights == 0.0)
             if blocked is not None:
                 closed |= blocked[rows]
@@ -391,7 +408,9 @@ def steer_rows(
             chosen[rows[some]] = best[some]
             need[rows[some]] = needs[some, best[some]]
         floor = np.maximum(floor, need)
-    directions = edges[chosen]  # (C,3)
+        if ceiling is not None:  # the need of the sphere, or of the near-clip box's floor
+            rescued = floor > limit
+    directions = axes[chosen]  # (C,3)
     magnitude = np.maximum(magnitude, floor if scale_by_mass else floor * mass)
     if scale_by_mass:
         accel_mag = magnitude
@@ -406,4 +425,8 @@ def steer_rows(
             force_mag = np.minimum(force_mag, cap)
         if cap is not None and cap_mode == "ACCELERATION":
             force_mag = np.minimum(force_mag, cap * mass)
-    return chosen, directions, np.broadcast_to(force_mag, tau.shape)
+    force_mag = np.broadcast_to(force_mag, tau.shape)
+    if rescued.any():  # past the cap, as hard as the escape needs, up to the ceiling
+        rescue = np.minimum(floor, ceiling) * mass
+        force_mag = np.where(rescued, np.maximum(force_mag, rescue), force_mag)
+    return chosen, directions, force_mag, rescued

@@ -95,6 +95,11 @@ class Controller:
         # frame f -> (N,3) acceleration keyed at f, acting on the step from f-1 into f
         self.pushes = {}
         self.unactuated = np.zeros(n, dtype=bool)
+        # pushes past the cap (cap_policy NEVER_HIT): each fragment's peak (m/s^2), its
+        # first and last frame so pushed (-1: never) and where it was at the first
+        self.rescue_peak = np.zeros(n)
+        self.rescue_frames = np.full((n, 2), -1, dtype=int)
+        self.rescue_where = np.zeros((n, 3))
         self.bank.reset_keys()
 
     def on_frame_change_pre(self, scene):
@@ -194,7 +199,35 @@ class Controller:
             bank_forces[self.bank_rows[actuated]] = accel[actuated] * self.masses[actuated, None]
         self.bank.write(frame, bank_forces)
         self.pushes[frame] = accel
+        self._note_rescue(frame, positions)
         return accel
+
+    def _note_rescue(self, frame, positions):
+        """Keep the pushes past the cap of this step (``ControlStep.rescued``)."""
+        rows = np.flatnonzero(self.step.rescued & self.actuated)
+        if not rows.size:
+            return
+        first = rows[self.rescue_frames[rows, 0] < 0]
+        self.rescue_frames[first, 0] = frame
+        self.rescue_where[first] = positions[first]
+        self.rescue_frames[rows, 1] = frame
+        self.rescue_peak[rows] = np.maximum(self.rescue_peak[rows], self.step.rescue_accel[rows])
+
+    def rescues(self):
+        """[dict(index, peak_mps2, frames=(first, last), position)] of the fragments pushed
+        past the cap, the hardest first."""
+        rows = np.flatnonzero(self.rescue_frames[:, 0] >= 0)
+        rows = rows[np.argsort(-self.rescue_peak[rows], kind="stable")]
+        return [
+            {"index": int(i), "peak_mps2": float(self.rescue_peak[i]),
+             "frames": tuple(int(f) for f in self.rescue_frames[i]),
+             "position": tuple(float(x) for x in self.rescue_where[i])}
+            for i in rows
+        ]  # fmt: skip
+
+    def escape_changes(self):
+        """How many times a push went out by another edge than the one before it."""
+        return self.step.escape.memory.total_changes
 
     def _rest_path(self, frame, camera=None, shown=None):
         """The camera's path from the state of frame-1 on, for debris at rest in its way
@@ -233,7 +266,7 @@ class Controller:
         return shortfall.unavoided(
             failed,
             needed=self.step.needed,
-            cap_accel=cap_accel,
+            cap_accel=shortfall.reach_acceleration(cap_accel, s.cap_policy),
             at_cap=shortfall.first_push_at_cap(
                 np.stack(pushes) if pushes else np.zeros((0, len(failed), 3)), cap_accel
             ),

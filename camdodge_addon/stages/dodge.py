@@ -24,6 +24,7 @@ from ..blender.shot import (
     shot_fragments,
 )
 from ..core import shortfall
+from ..core.camera import project_to_frame
 from ..core.danger import danger_set, launch_danger_set, push_axes
 from ..errors import CamDodgeError
 from ..settings import DodgeOptions
@@ -68,6 +69,11 @@ class DodgeResult:
     unavoided_reasons: dict = dataclasses.field(default_factory=dict)
     unavoided_needed_max_mps2: float | None = None  # the largest need above the cap
     unavoided_cap_mps2: float | None = None  # and that cap
+    # the escape (settings.DodgeOptions.escape): how often a fragment's push changed edge
+    escape_changes: int = 0
+    # pushed past the cap to clear the camera (cap_policy NEVER_HIT), hardest first:
+    # [dict(name, peak_mps2, frames=(first, last), frame_xy=(x, y) at the first, -1..1)]
+    rescued: list = dataclasses.field(default_factory=list)
     cameras: int = 1  # cameras followed (timeline markers' camera cuts)
     cuts: int = 0  # camera cuts in the frame range
     warnings: list = dataclasses.field(default_factory=list)
@@ -237,6 +243,8 @@ def dodge_steps(scene=None, *, camera=None, objects=None, progress=True, **setti
         history = [controller.candidates_per_frame.get(int(f), 0) for f in shot.frames]
         result.candidates_per_frame = history
         result.effort_dv, result.touched = controller.effort()
+        result.escape_changes = controller.escape_changes()
+        _note_rescued(result, shot, controller, options)
         result.effort_at_floor_dv = controller.floor_dv
         if options.actuator == "FIELDS":  # their spill onto neighbours counts too
             result.effort_dv, result.touched = fields.effort(shot, controlled)
@@ -246,6 +254,27 @@ def dodge_steps(scene=None, *, camera=None, objects=None, progress=True, **setti
     scene[tags.DANGER_SOURCE] = "PLAIN" if launch is None else "LAUNCH"
     _store_results(scene, result)
     return result
+
+
+def _note_rescued(result, shot, controller, options):
+    """The fragments pushed past the cap, where they were in the frame, and a warning."""
+    rescues = controller.rescues()
+    for rescue in rescues:
+        first, _ = rescue["frames"]
+        index = int(np.clip(first - 1 - shot.frames[0], 0, len(shot.frames) - 1))
+        x, y, _ = project_to_frame(np.array([rescue["position"]]), shot.track.models[index])
+        rescue["name"] = shot.fragments[rescue.pop("index")].name
+        rescue["frame_xy"] = (round(float(x[0]), 3), round(float(y[0]), 3))
+        del rescue["position"]
+    result.rescued = rescues
+    if rescues:
+        peak = rescues[0]["peak_mps2"]
+        frames = [r["frames"] for r in rescues]
+        result.warnings.append(
+            f"{len(rescues)} fragment(s) pushed past the cap of {options.cap:g} to clear the "
+            f"camera (cap_policy NEVER_HIT): up to {peak:.3g} m/s^2 ({peak / 9.80665:.2g} g), "
+            f"frames {min(f[0] for f in frames)}-{max(f[1] for f in frames)}"
+        )
 
 
 def _note_unavoided(result, summary):

@@ -80,7 +80,7 @@ def _unavoided(scene, shot, positions, options, step_settings, replay, delta_v):
     summary = shortfall.unavoided(
         hits | clip,
         needed=replay.needed,
-        cap_accel=cap_accel,
+        cap_accel=shortfall.reach_acceleration(cap_accel, s.cap_policy),
         at_cap=shortfall.first_push_at_cap(delta_v * shot.fps, cap_accel),
         unactuated=np.isfinite(replay.needed) & ~has_motor,
         inside_at_start=replay.inside_at_start,

@@ -1,0 +1,147 @@
+"""Least-push escape: out through the frame edge whose escape costs least (METHOD.md section 4).
+
+The paper asks to push each candidate out of frame "with the minimum force" and takes the
+nearest frame edge as its heuristic for that minimum. On a wide frame the nearest edge of
+debris near the centre is nearly always the top one, and lifting it over the lens costs
+several times the cheapest escape. Here the cost of each edge is a prediction: the least
+velocity added now along the edge's outward direction (the camera's right, left, up or down
+axis) after which the controller's own prospect (same gravity, ground, camera reach or path,
+near-clip box) no longer sees the fragment enter. The controller pushes a candidate until its
+prediction clears, so that velocity is what the push adds, give or take its delivery.
+
+``escape_costs`` finds it for every candidate and edge at once (a doubling scan, then a
+bisection); ``least_push_edges`` picks the edge; ``EscapeMemory`` keeps each fragment's edge
+from step to step and counts the changes (an edge is kept while a push within the cap along
+it still clears the protected sphere, so debris does not flip-flop between edges).
+
+Never hit by default: a candidate that no escape within the cap clears is pushed past it, as
+hard as its least escape needs, up to ``RESCUE_CEILING_MPS2`` (50 g); the ``STRICT`` cap
+policy keeps the cap whatever it costs. Only numpy is imported.
+"""
+
+import numpy as np
+
+ESCAPES = ("LEAST_PUSH", "NEAREST_EDGE")
+CAP_POLICIES = ("NEVER_HIT", "STRICT")
+STANDARD_GRAVITY_MPS2 = 9.80665
+#: The hard ceiling of a rescue past the cap (m/s^2): 50 g, a jolt an artist may see in one
+#: fragment for a frame or two; past it, a hit is reported as unavoidable (above the cap).
+RESCUE_CEILING_MPS2 = 50.0 * STANDARD_GRAVITY_MPS2
+#: The escape costs are searched up to this added velocity (m/s); above it an edge costs inf.
+DV_MAX_MPS = 64.0
+#: The doubling scan's levels (DV_MAX_MPS / 2^12 = 0.016 m/s the smallest) and the
+#: bisection's rounds inside the first clearing level (0.8% of its bracket).
+DV_LEVELS = 13
+DV_ROUNDS = 7
+#: A kept edge already past the cap (no edge within it) stays while its need is within this
+#: factor of the least need: two edges needing nearly the same do not trade every step.
+KEEP_OVER_CAP_FACTOR = 1.25
+
+
+def escape_costs(enters, velocities, directions, *, dv_max=DV_MAX_MPS):
+    """(C,D) the least velocity (m/s) added now along each of ``directions`` (D,3 unit, or
+    (C,D,3) per candidate) after which the prediction no longer sees each candidate enter;
+    inf where even ``dv_max`` does not clear it (inside already, or out of reach).
+
+    ``enters(rows, velocities)``: the controller's prospect, (R,) bool for the candidates
+    ``rows`` (R,) (indices into the C) flying on with ``velocities`` (R,3) from where they
+    are now. ``velocities`` (C,3): the candidates' velocities now.
+
+    A doubling scan of the added velocity (DV_LEVELS levels up to ``dv_max``) finds the
+    first level that clears, a bisection between it and the level before refines it: the
+    least clearing velocity to DV_ROUNDS halvings of that bracket (the scan finds the first
+    clearing interval, so a prospect that clears, enters and clears again as the push grows
+    gives its least).
+    """
+    velocities = np.asarray(velocities, dtype=np.float64)
+    count = len(velocities)
+    directions = np.asarray(directions, dtype=np.float64)
+    if directions.ndim == 2:
+        directions = np.broadcast_to(directions, (count,) + directions.shape)
+    edges = directions.shape[1]
+    if not count:
+        return np.zeros((0, edges))
+    levels = dv_max * 2.0 ** -np.arange(DV_LEVELS - 1, -1, -1, dtype=np.float64)  # ascending
+    rows = np.repeat(np.arange(count), edges * len(levels))
+    tried = velocities[:, None, None, :] + levels[None, None, :, None] * directions[:, :, None, :]
+    clear = ~enters(rows, tried.reshape(-1, 3)).reshape(count, edges, len(levels))
+    found = clear.any(axis=2)
+    first = np.argmax(clear, axis=2)
+    high = levels[first]
+    low = np.where(first > 0, levels[np.maximum(first - 1, 0)], 0.0)
+    rows = np.repeat(np.arange(count), edges)
+    for _ in range(DV_ROUNDS):
+        middle = 0.5 * (low + high)
+        pushed = velocities[:, None, :] + middle[..., None] * directions
+        ok = ~enters(rows, pushed.reshape(-1, 3)).reshape(count, edges)
+        high = np.where(ok, middle, high)
+        low = np.where(ok, low, middle)
+    return np.where(found, high, np.inf)
+
+
+def least_push_edges(costs, needs, limit, closed, weights):
+    """(C,) int8 the edge (0 right, 1 left, 2 top, 3 bottom) each candidate leaves by, and
+    (C,) bool: no open edge clears it within ``limit``.
+
+    ``costs`` (C,4) the escape costs (m/s, ``escape_costs``), divided by the edge
+    ``weights`` (4,) (0: never); ``needs`` (C,4) the steady acceleration each edge's escape
+    needs to clear the protected sphere (``core.steering.Arcs``; None: not known, every edge
+    within the limit); ``limit`` (C,) m/s^2 the cap; ``closed`` (C,4) bool edges it may not
+    leave by (the floor in the way). The least weighted cost among the open edges within
+    the limit; when none of those clears the prospect at all, the least need among them;
+    when no open edge is within the limit, the least need among the open ones (the rescue's
+    or the strict cap's best); with every edge closed, the least need of all.
+    """
+    costs = np.asarray(costs, dtype=np.float64)
+    weights = np.asarray(weights, dtype=np.float64)
+    closed = np.asarray(closed, dtype=bool) | (weights == 0.0)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        weighted = np.where(weights > 0.0, costs / weights, np.inf)
+    needs = np.zeros_like(costs) if needs is None else np.asarray(needs, dtype=np.float64)
+    within = ~closed & (needs <= np.asarray(limit, dtype=np.float64)[:, None])
+    some_within = within.any(axis=1)
+    cheapest = np.where(within, weighted, np.inf)
+    by_cost = np.isfinite(cheapest).any(axis=1)
+    choice = np.argmin(cheapest, axis=1)
+    open_needs = np.where(within | (~some_within[:, None] & ~closed), needs, np.inf)
+    usable = np.isfinite(open_needs).any(axis=1)
+    by_need = np.where(usable, np.argmin(open_needs, axis=1), np.argmin(needs, axis=1))
+    return np.where(by_cost, choice, by_need).astype(np.int8), ~some_within
+
+
+class EscapeMemory:
+    """Each fragment's edge from step to step, and how often it changed.
+
+    ``edge`` (N,) int8: the edge of its last push (-1: never pushed); ``changes`` (N,) int:
+    how many times a push went out by another edge than the one before it."""
+
+    def __init__(self, count):
+        self.edge = np.full(count, -1, dtype=np.int8)
+        self.changes = np.zeros(count, dtype=np.int64)
+
+    def kept(self, idx, needs, limit, closed):
+        """(C,) bool: the candidates ``idx`` (C,) whose last edge still clears: open, and
+        its need (``needs`` (C,4) m/s^2) within ``limit`` (C,), or, when no open edge is
+        within it, within KEEP_OVER_CAP_FACTOR of the least open need."""
+        previous = self.edge[idx].astype(np.int64)
+        had = previous >= 0
+        pick = np.maximum(previous, 0)
+        rows = np.arange(len(idx))
+        limit = np.asarray(limit, dtype=np.float64)
+        open_prev = ~np.asarray(closed, dtype=bool)[rows, pick]
+        need_prev = needs[rows, pick]
+        open_needs = np.where(closed, np.inf, needs)
+        none_within = ~(open_needs <= limit[:, None]).any(axis=1)
+        close_to_best = need_prev <= KEEP_OVER_CAP_FACTOR * open_needs.min(axis=1)
+        return had & open_prev & ((need_prev <= limit) | (none_within & close_to_best))
+
+    def note(self, idx, edges):
+        """Record the edges (C,) of this step's pushes on the fragments ``idx`` (C,)."""
+        edges = np.asarray(edges, dtype=np.int8)
+        previous = self.edge[idx]
+        self.changes[idx] += (previous >= 0) & (previous != edges)
+        self.edge[idx] = edges
+
+    @property
+    def total_changes(self):
+        return int(self.changes.sum())
