@@ -331,6 +331,15 @@ class DodgeOptions(_Options):
         "added velocity, or the nearest one in the image (the paper)",
         items=ESCAPE_RULES,
     )
+    exit_shares: tuple = setting(
+        (0.0, 0.0, 0.0, 0.0),
+        "Exit Shares",
+        "Share of the steered debris leaving through the right, left, top and bottom edges, "
+        "at the least push that gives it (least push escape; all 0: the least push alone)",
+        size=4,
+        min=0.0,
+        soft_max=1.0,
+    )
     cap_policy: str = setting(
         "NEVER_HIT",
         "Over the Cap",
@@ -437,6 +446,11 @@ class DodgeOptions(_Options):
             raise CamDodgeError("Edge weights must be four numbers >= 0 (right, left, top, bottom)")
         if not any(w > 0 for w in weights):
             raise CamDodgeError("At least one edge weight must be greater than 0")
+        shares = tuple(self.exit_shares)
+        if len(shares) != 4 or not all(math.isfinite(v) and v >= 0 for v in shares):
+            raise CamDodgeError("Exit shares must be four numbers >= 0 (right, left, top, bottom)")
+        if any(v > 0 for v in shares) and self.escape != "LEAST_PUSH":
+            raise CamDodgeError("Exit shares need the least push escape (escape='LEAST_PUSH')")
 
     def resolve_camera_speed(self, measured_mps, *, live=False):
         """The top camera speed the prediction assumes: the setting, else the measured one.

@@ -204,6 +204,8 @@ def _add_dodge_metrics(metrics, result):
     metrics["clip_intrusions_before"] = result.clip_before if result else metrics["clip_intrusions"]
     metrics["actuated"] = result.actuated if result else 0
     metrics["reruns"] = result.reruns if result else 0
+    metrics["escape_changes"] = result.escape_changes if result else 0
+    metrics["rescued"] = list(result.rescued) if result else []
 
 
 def end_positions(scene, fragments):

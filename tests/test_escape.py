@@ -188,3 +188,26 @@ def test_past_the_cap_only_when_nothing_within_it_clears_up_to_the_ceiling():
     # the last step pushed is past the cap no more, but the rescue was noted while it was
     _, _, _, step = _fly("LEAST_PUSH", frames=3, **fast)
     assert step.rescued[0] and 10.0 < step.rescue_accel[0] <= RESCUE_CEILING_MPS2
+
+
+def test_shared_edges_meet_the_quotas_at_the_least_added_cost():
+    """Ten new candidates, all cheapest to the right, asked 40/40/20/0 with two already
+    out by the left: quotas 5 right, 3 left, 2 top (the counts of all twelve nearest the
+    shares); those moved off the right are the ones it costs least to move, and an edge
+    a candidate may not take is never given to it."""
+    from camdodge_addon.core.escape import checked_exit_shares, shared_edges
+
+    base = np.array([1.0, 2.0, 3.0, 4.0])
+    extra = np.linspace(0.0, 0.9, 10)[:, None] * np.array([0.0, 1.0, 1.0, 1.0])
+    costs = base + extra  # the later rows lose more by moving
+    allowed = np.ones((10, 4), bool)
+    allowed[0, 1:] = False  # row 0 may only go right
+    shares = checked_exit_shares((0.4, 0.4, 0.2, 0.0))
+    edges = shared_edges(costs, allowed, shares, np.array([0, 2, 0, 0]))
+    assert np.bincount(edges, minlength=4).tolist() == [5, 3, 2, 0]
+    assert edges[0] == 0
+    moved = np.flatnonzero(edges != 0)
+    assert moved.tolist() == [1, 2, 3, 4, 5]  # the cheapest five to move
+    assert checked_exit_shares((0, 0, 0, 0)) is None
+    with pytest.raises(ValueError, match="exit_shares"):
+        checked_exit_shares((1, 0, -1, 0))

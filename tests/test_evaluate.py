@@ -41,7 +41,7 @@ def scene_results(request, tmp_path_factory):
         "--frames",
         TEST_FRAMES,
         "--methods",
-        "none,repel,paper,camdodge",
+        "none,repel,paper,camdodge_nearest,camdodge",
         "--json",
         str(out),
     )
@@ -68,15 +68,20 @@ def test_camdodge_needs_less_effort_than_the_repelling_field(scene_results):
     assert camdodge["touched"] < repel["touched"], name
 
 
-def test_steered_fragments_leave_through_the_nearest_edge(scene_results):
+def test_the_paper_escape_leaves_through_the_nearest_edge(scene_results):
+    """escape NEAREST_EDGE reproduces the paper's rule: the steered fragments leave the frame
+    through the edge nearest to them; the least push (the default) leaves by edges of its
+    own choosing, as clear of the camera and with no more push."""
     name, results = scene_results
-    camdodge = results["camdodge"]
-    in_frame = sum(
-        camdodge["steered_exits"][k] for k in ("right", "left", "top", "bottom", "near", "stayed")
-    )
-    assert in_frame > 0, f"{name}: no steered fragment was ever in the frame"
-    assert camdodge["nearest_edge_share"] >= 0.9, f"{name}: {camdodge['steered_exits']}"
-    assert camdodge["steered_exits"]["near"] == 0
+    for method in ("camdodge_nearest", "camdodge"):
+        exits = results[method]["steered_exits"]
+        in_frame = sum(exits[k] for k in ("right", "left", "top", "bottom", "near", "stayed"))
+        assert in_frame > 0, f"{name}: no steered fragment was ever in the frame"
+        assert exits["near"] == 0, f"{name} {method}: {exits}"
+    nearest, least = results["camdodge_nearest"], results["camdodge"]
+    assert nearest["nearest_edge_share"] >= 0.9, f"{name}: {nearest['steered_exits']}"
+    assert (nearest["hits"], nearest["clip_intrusions"]) == (0, 0), name
+    assert least["effort_dv"] <= nearest["effort_dv"], name
 
 
 def test_the_cone_touches_fewer_fragments_than_the_paper(scene_results, request):

@@ -25,7 +25,9 @@ from test_adopt import _dodge_and_check
 def _plane_dodge(scene, monkeypatch):
     """The dodge as it was with one ground height (shot.plane_ground), and without the
     carry of neighbours in contact (core.carry.CARRY_SHARE_OF_CAP), which pushes debris
-    the plane's prediction missed when it sits ahead of debris it did not miss."""
+    the plane's prediction missed when it sits ahead of debris it did not miss; with the
+    escape and the cap of then (the nearest edge, a strict cap: the least push and the
+    push past the cap clear the stairs and the ledge even on the plane)."""
     from camdodge_addon import api
     from camdodge_addon.blender import shot
     from camdodge_addon.core import carry
@@ -33,7 +35,7 @@ def _plane_dodge(scene, monkeypatch):
     with monkeypatch.context() as patch:
         patch.setattr(shot, "shot_ground", shot.plane_ground)
         patch.setattr(carry, "CARRY_SHARE_OF_CAP", np.inf)
-        result = api.dodge(scene, progress=False)
+        result = api.dodge(scene, progress=False, escape="NEAREST_EDGE", cap_policy="STRICT")
     api.clear_dodge(scene, progress=False)
     return result
 

@@ -112,6 +112,7 @@ class StepSettings:
     cap_mode: str = "ACCELERATION"
     escape: str = "LEAST_PUSH"  # or the paper's NEAREST_EDGE (core.escape)
     cap_policy: str = "NEVER_HIT"  # past the cap up to core.escape's ceiling, or STRICT
+    exit_shares: tuple | None = None  # the exit mix (right, left, top, bottom), or None
     scale_by_mass: bool = True
     use_impact_point: bool = False
     edge_weights: tuple = (1.0, 1.0, 1.0, 1.0)
@@ -140,7 +141,7 @@ class StepSettings:
         """From settings.DodgeOptions and the shot's values (camera_speed, gravity, ...)."""
         names = (
             "k", "mode", "paper_bookkeeping", "cap", "cap_mode", "escape", "cap_policy",
-            "scale_by_mass",
+            "exit_shares", "scale_by_mass",
             "use_impact_point", "edge_weights", "path_margin_rate", "tau_floor_frames",
             "escape_floor", "rest_in_way",
         )  # fmt: skip

@@ -10,7 +10,8 @@ near-clip box) no longer sees the fragment enter. The controller pushes a candid
 prediction clears, so that velocity is what the push adds, give or take its delivery.
 
 ``escape_costs`` finds it for every candidate and edge at once (a doubling scan, then a
-bisection); ``least_push_edges`` picks the edge; ``EscapeMemory`` keeps each fragment's edge
+bisection); ``least_push_edges`` picks the edge (``shared_edges`` when the artist asks for
+a share of the exits per edge, ``exit_shares``); ``EscapeMemory`` keeps each fragment's edge
 from step to step and counts the changes (an edge is kept while a push within the cap along
 it still clears the protected sphere, so debris does not flip-flop between edges).
 
@@ -107,6 +108,69 @@ def least_push_edges(costs, needs, limit, closed, weights):
     usable = np.isfinite(open_needs).any(axis=1)
     by_need = np.where(usable, np.argmin(open_needs, axis=1), np.argmin(needs, axis=1))
     return np.where(by_cost, choice, by_need).astype(np.int8), ~some_within
+
+
+def checked_exit_shares(shares):
+    """(4,) the exit mix (right, left, top, bottom) scaled to sum 1, or None for none asked
+    (None or all 0). Raises CamDodgeError for anything but four finite numbers >= 0."""
+    from ..errors import CamDodgeError
+
+    if shares is None:
+        return None
+    values = np.asarray(shares, dtype=np.float64)
+    if values.shape != (4,) or not np.isfinite(values).all() or (values < 0).any():
+        raise CamDodgeError(
+            "exit_shares must be four finite numbers >= 0 (right, left, top, bottom)"
+        )
+    return values / values.sum() if values.sum() > 0 else None
+
+
+def shared_edges(costs, allowed, shares, assigned):
+    """(C,) int8 edges for C new candidates that bring the exits toward ``shares`` (4,)
+    (right, left, top, bottom, summing to 1) at the least added cost.
+
+    ``costs`` (C,4) m/s, ``allowed`` (C,4) bool the edges each may take (open, clearing
+    within the cap, a finite cost); ``assigned`` (4,) how many fragments already leave by
+    each edge. The new candidates' quota per edge is what brings the counts of all
+    (assigned and new) nearest to the shares (largest remainders); each starts at its
+    cheapest allowed edge, then while an edge is over its quota the move from it to an
+    edge under its quota that adds the least cost is made (a greedy transport: a few
+    candidates a step). A candidate with no allowed edge keeps its cheapest.
+    """
+    costs = np.asarray(costs, dtype=np.float64)
+    count = len(costs)
+    allowed = np.asarray(allowed, dtype=bool) & np.isfinite(costs)
+    quota = _quotas(np.asarray(shares, dtype=np.float64), np.asarray(assigned), count)
+    usable = allowed.any(axis=1)
+    edges = np.argmin(np.where(allowed, costs, np.inf), axis=1)
+    edges[~usable] = np.argmin(costs[~usable], axis=1) if (~usable).any() else 0
+    movable = usable.copy()
+    for _ in range(count * 4):
+        load = np.bincount(edges, minlength=4)
+        over, under = load > quota, load < quota
+        if not over.any() or not under.any():
+            break
+        rows = np.flatnonzero(movable & over[edges])
+        now = costs[rows, edges[rows]][:, None]
+        extra = np.where(allowed[rows] & under, costs[rows], np.inf) - now
+        if not rows.size or not np.isfinite(extra).any():
+            break
+        row, edge = np.unravel_index(np.argmin(extra), extra.shape)
+        edges[rows[row]] = edge
+    return edges.astype(np.int8)
+
+
+def _quotas(shares, assigned, count):
+    """(4,) how many of ``count`` new exits each edge takes so that, with ``assigned``,
+    the counts come nearest to ``shares`` (largest remainders, never below 0)."""
+    total = assigned.sum() + count
+    wanted = np.maximum(shares * total - assigned, 0.0)
+    if wanted.sum() > 0:
+        wanted *= count / wanted.sum()
+    quota = np.floor(wanted).astype(int)
+    order = np.argsort(-(wanted - quota), kind="stable")
+    quota[order[: count - quota.sum()]] += 1
+    return quota
 
 
 class EscapeMemory:

@@ -10,7 +10,13 @@ within the cap. Only numpy is imported.
 import numpy as np
 
 from .camera import camera_axes
-from .escape import EscapeMemory, escape_costs, least_push_edges
+from .escape import (
+    EscapeMemory,
+    checked_exit_shares,
+    escape_costs,
+    least_push_edges,
+    shared_edges,
+)
 from .prospect import checked_prospect
 from .shortfall import cap_acceleration
 from .steering import checked_edge_weights
@@ -23,6 +29,8 @@ class LeastPush:
         self.settings = settings
         self.weights = checked_edge_weights(settings.edge_weights)
         self.memory = EscapeMemory(count)
+        #: (4,) the exit mix asked (right, left, top, bottom; summing to 1), or None
+        self.shares = checked_exit_shares(settings.exit_shares)
         #: this step's prediction (ControlStep.candidates): prospect arguments, slide
         #: friction, camera windows, lowest-point depths, near-clip box, horizon
         self.view = {}
@@ -62,7 +70,9 @@ class LeastPush:
         """(C,) int8 the edge each candidate ``idx`` (C,) leaves by, -1 for the nearest
         edge's rule (a near-clip box candidate, ``keep_edge``: the slab is left by its
         nearest side or not at all). Kept from the last step while it still clears
-        (``EscapeMemory.kept``), else the least push (``least_push_edges``).
+        (``EscapeMemory.kept``), else the least push (``least_push_edges``); with an exit
+        mix asked (``exit_shares``), a candidate pushed for the first time takes the edge
+        ``shared_edges`` gives it.
         ``arcs``: the candidates' ``core.steering.Arcs`` or None (no escape floor: every
         edge counts as within the cap); ``blocked`` (C,4) edges into the floor."""
         edges = np.full(len(idx), -1, dtype=np.int8)
@@ -83,4 +93,13 @@ class LeastPush:
             edges[todo], _ = least_push_edges(
                 costs, needs[todo], limit[todo], closed[todo], self.weights
             )
+            new = self.memory.edge[idx[todo]] < 0
+            if self.shares is not None and new.any():
+                # the artist's exit mix, for the candidates pushed for the first time
+                rows = todo[new]
+                allowed = ~closed[rows] & (needs[rows] <= limit[rows, None])
+                pushed = self.memory.edge[self.memory.edge >= 0]
+                edges[rows] = shared_edges(
+                    costs[new], allowed, self.shares, np.bincount(pushed, minlength=4)
+                )
         return edges

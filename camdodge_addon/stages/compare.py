@@ -19,7 +19,10 @@ removed), the method is set up, the shot is baked and measured. Methods:
   k / max(tau_c, one frame): inside the reach sphere tau_c is 0, so much of it is that
   floor (``floor_share`` says how much).
 - ``paper_floor2``: the same with the floor at two frames, to show how much it matters.
-- ``camdodge``: ``dodge()`` with our defaults (reach cone) plus the shot's dodge settings.
+- ``camdodge_nearest``: CamDodge with the paper's escape, out by the nearest frame edge
+  (``escape="NEAREST_EDGE"``), everything else as ``camdodge``.
+- ``camdodge``: ``dodge()`` with our defaults (reach cone, least push) plus the shot's dodge
+  settings.
 
 One rule for every method (``metrics.effort_by_rule``): effort and fragments touched count
 pushes on fragments in the air (``effort_dv``, ``touched``), not on debris that has landed
@@ -45,8 +48,8 @@ from . import baselines, dodge, pipeline
 from . import evaluate as evaluation
 from .report import markdown_table, reading, report_markdown  # noqa: F401 (the report text)
 
-METHODS = ("none", "wall", "repel", "paper", "paper_floor2", "camdodge")
-DODGED = ("paper", "paper_floor2", "camdodge")
+METHODS = ("none", "wall", "repel", "paper", "paper_floor2", "camdodge_nearest", "camdodge")
+DODGED = ("paper", "paper_floor2", "camdodge_nearest", "camdodge")
 # Our default steering strength, m/s^2 per unit of 1/tau (DodgeOptions.k).
 CAMDODGE_K = 3.0
 # The wall stands this far in front of the lens (m), well beyond the near clip.
@@ -283,8 +286,12 @@ def run_method(method, comparison, plain, options, log):
                 tau_floor_frames=2.0 if method == "paper_floor2" else 1.0,
                 escape_floor=False,
                 rest_in_way=False,
+                escape="NEAREST_EDGE",
+                cap_policy="STRICT",
             )
             extra["paper_k_newtons"] = settings["k"]
+        elif method == "camdodge_nearest":
+            settings["escape"] = "NEAREST_EDGE"
         outcome = dodge.dodge(scene, verify=True, progress=False, **settings)
         extra.update(
             bake_seconds=outcome.control_seconds + outcome.verify_seconds,
@@ -293,6 +300,8 @@ def run_method(method, comparison, plain, options, log):
             actuated=outcome.actuated,
             warnings=list(outcome.warnings),
             tau_floor_frames=settings.get("tau_floor_frames", 1.0),
+            escape_changes=outcome.escape_changes,
+            rescued=len(outcome.rescued),
             floor_share=outcome.effort_at_floor_dv / outcome.effort_dv
             if outcome.effort_dv > 0
             else 0.0,

@@ -94,6 +94,34 @@ def _unavoided(scene, shot, positions, options, step_settings, replay, delta_v):
     }
 
 
+def peak_pushes(accelerations):
+    """Each pushed fragment's peak added acceleration (``accelerations`` (F,N,3) m/s^2):
+    keys peak_accel_median_mps2 and peak_accel_max_mps2 over the fragments pushed (None
+    when none is)."""
+    peaks = np.linalg.norm(accelerations, axis=2).max(axis=0) if len(accelerations) else []
+    peaks = np.asarray(peaks)[np.asarray(peaks) > 0.0]
+    return {
+        "peak_accel_median_mps2": float(np.median(peaks)) if peaks.size else None,
+        "peak_accel_max_mps2": float(peaks.max()) if peaks.size else None,
+    }
+
+
+def exit_mix(exits, asked):
+    """exit_shares_asked (the setting's shares summing to 1, None when none is asked) and
+    exit_shares_achieved: of the steered fragments leaving by an edge, the share by each
+    (right, left, top, bottom; None when none left by one)."""
+    from ..core.escape import checked_exit_shares
+
+    counts = np.array([exits.get(k, 0) for k in ("right", "left", "top", "bottom")], float)
+    shares = checked_exit_shares(asked)
+    return {
+        "exit_shares_asked": None if shares is None else [round(float(v), 4) for v in shares],
+        "exit_shares_achieved": [round(float(v), 4) for v in counts / counts.sum()]
+        if counts.sum()
+        else None,
+    }
+
+
 def _step_curve(fcurve, frames):
     """Values of a CONSTANT-interpolated F-curve at ``frames``, from its keys in bulk."""
     if fcurve is None or not len(fcurve.keyframe_points):
@@ -119,7 +147,9 @@ def evaluate(scene=None, *, camera=None, objects=None, plain_positions=None, **s
     frames, hits, clip_intrusions, candidates_per_frame, touched, effort_dv,
     nearest_edge_share, pile_up_max, untouched_drift_max_m, steered_exits, camera_speed,
     and on a dodged shot what could not be avoided and why (unavoided, unavoided_reasons,
-    unavoided_needed_max_mps2, unavoided_why; ``core.shortfall``), cameras and cuts
+    unavoided_needed_max_mps2, unavoided_why; ``core.shortfall``), each pushed fragment's
+    peak added acceleration (peak_accel_median_mps2, peak_accel_max_mps2), the exit mix
+    asked and achieved (exit_shares_asked, exit_shares_achieved), cameras and cuts
     (camera cuts followed from the timeline markers: hits and near-clip intrusions
     count against the camera active at each frame; ``camera=`` measures against that
     camera alone).
@@ -186,6 +216,8 @@ def evaluate(scene=None, *, camera=None, objects=None, plain_positions=None, **s
         field_fps=world.scene_fps(scene),
     )
     summary.update(_unavoided(scene, shot, positions, options, step_settings, replay, delta_v))
+    summary.update(peak_pushes(delta_v * shot.fps))
+    summary.update(exit_mix(summary["steered_exits"], options.exit_shares))
     summary["camera_speed"] = camera_speed
     summary["frame_start"] = int(shot.frames[0])
     return summary

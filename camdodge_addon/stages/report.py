@@ -14,6 +14,9 @@ TABLE_KEYS = (
     "effort_all_dv",
     "clearance_m",
     "nearest_edge_share",
+    "peak_accel_median_mps2",
+    "peak_accel_max_mps2",
+    "rescued",
     "pile_up_max",
     "untouched_drift_max_m",
     "bake_seconds",
@@ -31,8 +34,11 @@ COLUMNS = (
     "clearance_m: the largest protected radius the shot keeps clear (0 hits below it; "
     "negative when a fragment reaches the camera's centre). nearest_edge_share: of the "
     "fragments pushed, the share leaving the frame through the edge nearest to them when "
-    "first pushed; pile_up_max: most fragments lingering slowly in front of the lens in one "
-    "frame; untouched_drift_max_m: how far fragments never pushed moved from the plain bake. "
+    "first pushed; peak_accel_median_mps2, peak_accel_max_mps2: each pushed fragment's "
+    "peak added acceleration, the median and the largest; rescued: fragments pushed past "
+    "the cap to clear the camera (cap_policy NEVER_HIT, up to 50 g); pile_up_max: most "
+    "fragments lingering slowly in front of the lens in one frame; untouched_drift_max_m: "
+    "how far fragments never pushed moved from the plain bake. "
     "The paper's push is k / max(tau_C, floor) with the floor at one frame (paper_floor2: "
     "two frames); inside its reach sphere tau_C is 0, so the push is then the floor's."
 )
@@ -84,6 +90,14 @@ def reading(results, scene_name):
             f"{_share(cam['nearest_edge_share'])} of the steered fragments leave the frame "
             f"through the nearest edge; it keeps {cam['clearance_m']:.3g} m clear "
             f"(slack {cam['slack_m']:+.3g} m over its {cam['clearance_m'] - cam['slack_m']:.3g} m)."
+        )
+    nearest = results.get("camdodge_nearest")
+    if nearest:
+        ratio = _versus(nearest["effort_dv"], cam["effort_dv"] if cam else 0.0)
+        lines.append(
+            f"With the paper's escape (out by the nearest edge) instead of the least push: "
+            f"{nearest['hits']} hit(s), {nearest['clip_intrusions']} clip intrusion(s), "
+            f"{nearest['touched']} fragments pushed with {nearest['effort_dv']:.3g} m/s{ratio}."
         )
     wall = results.get("wall")
     if wall:
