@@ -165,15 +165,19 @@ def test_live_mode_steers_a_camera_moved_by_hand(scene):
     camera.animation_data_clear()  # the user drives it: no keys to peek at
     fps = scene.render.fps
 
+    live_controllers = []
+
     def run(live):
         rng = np.random.default_rng(5)
         world.free_bake(scene)
         camera.location = start
         if live:
-            start_live(
-                scene,
-                camera_speed=1.5,
-                **{k: v for k, v in _dodge_settings().items() if k != "camera_speed"},
+            live_controllers.append(
+                start_live(
+                    scene,
+                    camera_speed=1.5,
+                    **{k: v for k, v in _dodge_settings().items() if k != "camera_speed"},
+                )
             )
 
         def user_moves_camera(scene_, depsgraph=None):
@@ -198,6 +202,12 @@ def test_live_mode_steers_a_camera_moved_by_hand(scene):
 
     assert run(live=False) > 0
     assert run(live=True) == 0
+    # Live mode takes the same escape as the dodge: the least push, out by more edges than
+    # the top one the nearest-edge rule sends nearly all of this shot's debris through.
+    (controller,) = live_controllers
+    assert controller.step.settings.escape == "LEAST_PUSH"
+    edges = controller.step.escape.memory.edge
+    assert len(set(edges[edges >= 0].tolist())) > 1
     assert scene.camdodge.dodge.live
     assert stop_live(scene)
     assert not scene.camdodge.dodge.live

@@ -211,3 +211,28 @@ def test_shared_edges_meet_the_quotas_at_the_least_added_cost():
     assert checked_exit_shares((0, 0, 0, 0)) is None
     with pytest.raises(ValueError, match="exit_shares"):
         checked_exit_shares((1, 0, -1, 0))
+
+
+def test_predicted_exits_name_the_face_crossed_first():
+    """Sideways out by the right, dropping out by the bottom, lobbed out by the top, at
+    the lens inside the frame by the near clip, and one that lands in the frame: none. A
+    camera dollying in past a fragment hanging just left of the axis sees it leave left."""
+    from camdodge_addon.core.exits import EXIT_NEAR, EXIT_NONE, predicted_exits
+
+    camera = CameraModel(matrix_world=LOOK_ALONG_Y, resolution_x=1920, resolution_y=1080)
+    points = np.array([[0.0, 4.0, 0.0]] * 4 + [[0.0, 4.0, -0.5]])
+    velocities = np.array(
+        [[4.0, 0.0, 0.0], [0.0, 0.0, 0.0], [0.0, 0.0, 6.0], [0.0, -8.0, 0.0], [0.0, 0.0, 0.0]]
+    )
+    until = np.array([2.0, 2.0, 2.0, 2.0, 0.1])
+    edges, when = predicted_exits(points, velocities, GRAVITY, camera, until)
+    assert edges.tolist() == [0, 3, 2, 3, EXIT_NONE]  # (the lens' one drops out first)
+    assert np.isfinite(when[:4]).all() and np.isinf(when[4])
+    # the frame's half width at 4 m: 4 m x 18 mm / 50 mm (a 50 mm lens, 36 mm sensor)
+    assert when[0] == pytest.approx(4.0 * 18.0 / 50.0 / 4.0, abs=2.0 / 47)
+    near, _ = predicted_exits(points[3:4], velocities[3:4], np.zeros(3), camera, [2.0])
+    assert near.tolist() == [EXIT_NEAR]
+    still = np.array([[-0.05, 3.0, 0.0]])
+    track = (np.array([0.0, 4.0]), np.array([[0.0, 0.0, 0.0], [0.0, 4.0, 0.0]]))
+    moving, _ = predicted_exits(still, np.zeros((1, 3)), np.zeros(3), camera, [4.0], track=track)
+    assert moving.tolist() == [1]

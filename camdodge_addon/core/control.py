@@ -269,7 +269,7 @@ class ControlStep:
         )
         box = s.clip_box(camera)
         self.clip_boxes = (camera, box, None)  # this step's, for its push (``room_below``)
-        self.escape.view.update(depths=depths, box=box, horizon=horizon)
+        self.escape.view.update(depths=depths, box=box, horizon=horizon, track=rest_path)
         in_box, tau_box = clip_candidates(s, box, positions, velocities, depths, horizon, tested)
         if box is not None:
             self.tracker.include(in_box, tau_box)
@@ -428,6 +428,12 @@ class ControlStep:
                 forces[idx] += directions * force[:, None]
                 self.escape.memory.note(idx, chosen)
                 self.rescued[idx] = over
+        if least and which is None:  # the exit mix sees the debris it placed out of frame
+            exits = self.escape.exit_pushes(positions, velocities, camera, self.grounded)
+            size = np.linalg.norm(exits, axis=1)
+            along = np.einsum("ij,ij->i", forces, exits) / np.maximum(size, 1e-12)
+            extra = np.maximum(size * masses - along, 0.0) / np.maximum(size, 1e-12)
+            forces += exits * extra[:, None]
         accel = carry_contacts(s, positions, velocities, forces / masses[:, None])
         self.rescue_accel = np.where(self.rescued, np.linalg.norm(accel, axis=1), 0.0)
         return accel

@@ -39,14 +39,16 @@ DV_ROUNDS = 7
 KEEP_OVER_CAP_FACTOR = 1.25
 
 
-def escape_costs(enters, velocities, directions, *, dv_max=DV_MAX_MPS):
+def escape_costs(enters, velocities, directions, *, dv_max=DV_MAX_MPS, per_edge=False):
     """(C,D) the least velocity (m/s) added now along each of ``directions`` (D,3 unit, or
     (C,D,3) per candidate) after which the prediction no longer sees each candidate enter;
     inf where even ``dv_max`` does not clear it (inside already, or out of reach).
 
     ``enters(rows, velocities)``: the controller's prospect, (R,) bool for the candidates
     ``rows`` (R,) (indices into the C) flying on with ``velocities`` (R,3) from where they
-    are now. ``velocities`` (C,3): the candidates' velocities now.
+    are now; ``per_edge``: called ``enters(rows, velocities, edges)`` with the direction
+    index (R,) of each row too (the exit mix: clear, and out by that edge).
+    ``velocities`` (C,3): the candidates' velocities now.
 
     A doubling scan of the added velocity (DV_LEVELS levels up to ``dv_max``) finds the
     first level that clears, a bisection between it and the level before refines it: the
@@ -63,18 +65,20 @@ def escape_costs(enters, velocities, directions, *, dv_max=DV_MAX_MPS):
     if not count:
         return np.zeros((0, edges))
     levels = dv_max * 2.0 ** -np.arange(DV_LEVELS - 1, -1, -1, dtype=np.float64)  # ascending
-    rows = np.repeat(np.arange(count), edges * len(levels))
+    grid = np.indices((count, edges, len(levels))).reshape(3, -1)
     tried = velocities[:, None, None, :] + levels[None, None, :, None] * directions[:, :, None, :]
-    clear = ~enters(rows, tried.reshape(-1, 3)).reshape(count, edges, len(levels))
+    extra = (grid[1],) if per_edge else ()
+    clear = ~enters(grid[0], tried.reshape(-1, 3), *extra).reshape(count, edges, len(levels))
     found = clear.any(axis=2)
     first = np.argmax(clear, axis=2)
     high = levels[first]
     low = np.where(first > 0, levels[np.maximum(first - 1, 0)], 0.0)
-    rows = np.repeat(np.arange(count), edges)
+    rows, which = np.indices((count, edges)).reshape(2, -1)
+    extra = (which,) if per_edge else ()
     for _ in range(DV_ROUNDS):
         middle = 0.5 * (low + high)
         pushed = velocities[:, None, :] + middle[..., None] * directions
-        ok = ~enters(rows, pushed.reshape(-1, 3)).reshape(count, edges)
+        ok = ~enters(rows, pushed.reshape(-1, 3), *extra).reshape(count, edges)
         high = np.where(ok, middle, high)
         low = np.where(ok, low, middle)
     return np.where(found, high, np.inf)
@@ -125,7 +129,7 @@ def checked_exit_shares(shares):
     return values / values.sum() if values.sum() > 0 else None
 
 
-def shared_edges(costs, allowed, shares, assigned):
+def shared_edges(costs, allowed, shares, assigned, fallback=None):
     """(C,) int8 edges for C new candidates that bring the exits toward ``shares`` (4,)
     (right, left, top, bottom, summing to 1) at the least added cost.
 
@@ -135,18 +139,24 @@ def shared_edges(costs, allowed, shares, assigned):
     (assigned and new) nearest to the shares (largest remainders); each starts at its
     cheapest allowed edge, then while an edge is over its quota the move from it to an
     edge under its quota that adds the least cost is made (a greedy transport: a few
-    candidates a step). A candidate with no allowed edge keeps its cheapest.
+    candidates a step). A candidate with no allowed edge keeps ``fallback`` (C,) (None:
+    its cheapest edge) and takes no part in the quotas.
     """
     costs = np.asarray(costs, dtype=np.float64)
     count = len(costs)
     allowed = np.asarray(allowed, dtype=bool) & np.isfinite(costs)
-    quota = _quotas(np.asarray(shares, dtype=np.float64), np.asarray(assigned), count)
     usable = allowed.any(axis=1)
     edges = np.argmin(np.where(allowed, costs, np.inf), axis=1)
-    edges[~usable] = np.argmin(costs[~usable], axis=1) if (~usable).any() else 0
-    movable = usable.copy()
+    if fallback is None:
+        fallback = np.argmin(costs, axis=1)
+    edges[~usable] = np.asarray(fallback)[~usable]
+    shares = np.asarray(shares, dtype=np.float64)
+    # the candidates that cannot be placed leave by their fallback: counted as assigned
+    assigned = np.asarray(assigned) + np.bincount(edges[~usable], minlength=4)
+    quota = _quotas(shares, assigned, int(usable.sum()))
+    movable = usable
     for _ in range(count * 4):
-        load = np.bincount(edges, minlength=4)
+        load = np.bincount(edges[usable], minlength=4)
         over, under = load > quota, load < quota
         if not over.any() or not under.any():
             break

@@ -17,9 +17,15 @@ from .escape import (
     least_push_edges,
     shared_edges,
 )
-from .prospect import checked_prospect
+from .exits import predicted_exits
+from .prospect import checked_prospect, ground_time
 from .shortfall import cap_acceleration
 from .steering import checked_edge_weights
+
+
+def view_horizon(escape):
+    """The look-ahead of the step's prediction (s)."""
+    return escape.view["horizon"]
 
 
 class LeastPush:
@@ -29,16 +35,21 @@ class LeastPush:
         self.settings = settings
         self.weights = checked_edge_weights(settings.edge_weights)
         self.memory = EscapeMemory(count)
-        #: (4,) the exit mix asked (right, left, top, bottom; summing to 1), or None
+        #: (4,) the exit mix asked (right, left, top, bottom; summing to 1), or None; (N,)
+        #: bool the fragments whose edge the mix gave (``exit_pushes`` sees them out by it)
         self.shares = checked_exit_shares(settings.exit_shares)
+        self.shared = np.zeros(count, dtype=bool)
         #: this step's prediction (ControlStep.candidates): prospect arguments, slide
         #: friction, camera windows, lowest-point depths, near-clip box, horizon
         self.view = {}
 
-    def enters(self, positions, fragments):
+    def enters(self, positions, fragments, camera=None, edges=None):
         """``escape_costs``'s prediction for the candidates ``fragments`` (C,) at
         ``positions`` (N,3): (R,) bool, does row ``rows`` (R,) of them, flying on at
-        ``velocities`` (R,3), still enter the protected sphere's reach or the clip box?"""
+        ``velocities`` (R,3), still enter the protected sphere's reach or the clip box?
+        With a ``camera`` (the exit mix, ``per_edge``), also True where it would not leave
+        that camera's frame by the edge of the row (``edges`` (C,): one per candidate,
+        None: the direction's own)."""
         from .control import clip_candidates  # (control imports this module)
 
         s, view = self.settings, self.view
@@ -46,22 +57,26 @@ class LeastPush:
         slide = view["slide"]
         radii = np.asarray(s.radii, dtype=np.float64)
 
-        def enters(rows, velocities):
+        def enters(rows, velocities, which=None):
             of = fragments[rows]
             points = np.ascontiguousarray(positions[of], dtype=np.float64)
             velocities = np.ascontiguousarray(velocities, dtype=np.float64)
             hit = np.zeros(len(of), dtype=bool)
             friction = None if slide is None else np.broadcast_to(slide, radii.shape)[of]
-            for camera in view["views"]:
+            for lens in view["views"]:
                 found, _ = checked_prospect(
                     points, velocities, fragment_radius=radii[of], fragment_extent=depths[of],
-                    slide_deceleration=friction, **{**view["prospect"], **camera},
+                    slide_deceleration=friction, **{**view["prospect"], **lens},
                 )  # fmt: skip
                 hit |= found
             if view.get("box") is not None:
                 box_hit, _ = clip_candidates(s, view["box"], points, velocities, depths[of],
                                              view["horizon"], True, fragments=of)  # fmt: skip
                 hit |= box_hit
+            if camera is not None:
+                wanted = which if edges is None else np.asarray(edges)[rows]
+                exits, _ = self._exits(points, velocities, of, camera)
+                hit |= exits != wanted
             return hit
 
         return enters
@@ -95,11 +110,66 @@ class LeastPush:
             )
             new = self.memory.edge[idx[todo]] < 0
             if self.shares is not None and new.any():
-                # the artist's exit mix, for the candidates pushed for the first time
+                # the artist's exit mix, for the candidates pushed for the first time: the
+                # cost of an edge is then what clears the camera and leaves by that edge
                 rows = todo[new]
+                fragments = idx[rows]
+                exit_costs = escape_costs(
+                    self.enters(positions, fragments, camera), velocities[fragments], axes,
+                    per_edge=True,
+                )  # fmt: skip
                 allowed = ~closed[rows] & (needs[rows] <= limit[rows, None])
-                pushed = self.memory.edge[self.memory.edge >= 0]
+                # what a push within the cap can give before the debris leaves on its own
+                _, when = self._exits(positions[fragments], velocities[fragments], fragments,
+                                      camera)  # fmt: skip
+                reach = 0.5 * limit[rows] * np.where(np.isfinite(when), when, view_horizon(self))
+                allowed &= exit_costs <= reach[:, None]
+                counted = self.memory.edge >= 0
                 edges[rows] = shared_edges(
-                    costs[new], allowed, self.shares, np.bincount(pushed, minlength=4)
-                )
+                    exit_costs, allowed, self.shares,
+                    np.bincount(self.memory.edge[counted], minlength=4),
+                    fallback=edges[rows],
+                )  # fmt: skip
+                self.shared[fragments] = allowed.any(axis=1)
         return edges
+
+    def exit_pushes(self, positions, velocities, camera, grounded):
+        """(N,3) m/s^2: the exit mix's push on the fragments it gave an edge that, in the
+        frame, are predicted to leave it by another edge: along their edge, twice the
+        velocity that makes them leave by it over the time to their predicted exit (at
+        least a frame), within the cap (the least the push along that edge must be)."""
+        accel = np.zeros((len(positions), 3))
+        if self.shares is None or velocities is None or not self.view:
+            return accel
+        idx = np.flatnonzero(self.shared & ~grounded)
+        if not idx.size:
+            return accel
+        s = self.settings
+        edge = self.memory.edge[idx].astype(np.int64)
+        exits, when = self._exits(positions[idx], velocities[idx], idx, camera)
+        wrong = (exits != edge) & np.isfinite(when)
+        idx, edge, when = idx[wrong], edge[wrong], when[wrong]
+        if not idx.size:
+            return accel
+        right, up, _ = camera_axes(camera)
+        axes = np.stack((right, -right, up, -up))
+        costs = escape_costs(
+            self.enters(positions, idx, camera, edge), velocities[idx], axes[edge][:, None],
+            per_edge=True,
+        )[:, 0]  # fmt: skip
+        limit = cap_acceleration(s.cap, s.cap_mode, np.asarray(s.masses, dtype=float)[idx])
+        size = np.minimum(2.0 * costs / np.maximum(when, s.dt), limit)
+        accel[idx] = axes[edge] * np.where(np.isfinite(size), size, 0.0)[:, None]
+        return accel
+
+    def _exits(self, points, velocities, fragments, camera):
+        """``core.exits.predicted_exits`` of the arcs until they land (this step's view)."""
+        s, view = self.settings, self.view
+        depths = np.broadcast_to(view["depths"], (len(s.radii),))[fragments]
+        until = ground_time(
+            points, velocities, gravity=s.gravity, ground_z=s.ground_z,
+            fragment_radius=depths, horizon=view["horizon"],
+        )  # fmt: skip
+        track = view.get("track")
+        track = None if track is None else track[:2]
+        return predicted_exits(points, velocities, s.gravity, camera, until, track=track)

@@ -95,7 +95,6 @@ class CAMDODGE_PT_dodge(CamDodgePanel, bpy.types.Panel):
         col.prop(settings, "cap_mode")
         col.prop(settings, "cap_policy")
         layout.prop(settings, "escape")
-        layout.prop(settings, "exit_shares", text="Exits Right/Left/Top/Bottom")
         layout.prop(settings, "scale_by_mass")
         layout.prop(settings, "use_impact_point")
         layout.prop(settings, "edge_weights", text="Right/Left/Top/Bottom")
