@@ -140,7 +140,7 @@ def shared_edges(costs, allowed, shares, assigned, fallback=None):
     cheapest allowed edge, then while an edge is over its quota the move from it to an
     edge under its quota that adds the least cost is made (a greedy transport: a few
     candidates a step). A candidate with no allowed edge keeps ``fallback`` (C,) (None:
-    its cheapest edge) and takes no part in the quotas.
+    its cheapest edge), one with a single allowed edge takes it: both count as assigned.
     """
     costs = np.asarray(costs, dtype=np.float64)
     count = len(costs)
@@ -151,12 +151,13 @@ def shared_edges(costs, allowed, shares, assigned, fallback=None):
         fallback = np.argmin(costs, axis=1)
     edges[~usable] = np.asarray(fallback)[~usable]
     shares = np.asarray(shares, dtype=np.float64)
-    # the candidates that cannot be placed leave by their fallback: counted as assigned
-    assigned = np.asarray(assigned) + np.bincount(edges[~usable], minlength=4)
-    quota = _quotas(shares, assigned, int(usable.sum()))
-    movable = usable
+    # the candidates that cannot be placed, or by one edge only, leave by it: counted as
+    # assigned, the quotas are the others'
+    movable = allowed.sum(axis=1) > 1
+    assigned = np.asarray(assigned) + np.bincount(edges[~movable], minlength=4)
+    quota = _quotas(shares, assigned, int(movable.sum()))
     for _ in range(count * 4):
-        load = np.bincount(edges[usable], minlength=4)
+        load = np.bincount(edges[movable], minlength=4)
         over, under = load > quota, load < quota
         if not over.any() or not under.any():
             break
