@@ -22,10 +22,11 @@ from .prospect import checked_prospect, ground_time
 from .shortfall import cap_acceleration
 from .steering import checked_edge_weights
 
-
-def view_horizon(escape):
-    """The look-ahead of the step's prediction (s)."""
-    return escape.view["horizon"]
+#: The exit mix gives a candidate an edge only when the velocity that makes it leave by it is
+#: at most this share of the cap times the time before it leaves on its own (0.5: a steady
+#: push at the cap just makes it). On paper_cube, asking (0.4, 0.4, 0.2, 0): 0.5 gave 0.30,
+#: 0.30, 0.28, 0.13 at 190 m/s, 0.25 gave 0.22, 0.25, 0.35, 0.18 at 107 m/s.
+EXIT_REACH_SHARE = 0.5
 
 
 class LeastPush:
@@ -122,7 +123,8 @@ class LeastPush:
                 # what a push within the cap can give before the debris leaves on its own
                 _, when = self._exits(positions[fragments], velocities[fragments], fragments,
                                       camera)  # fmt: skip
-                reach = 0.5 * limit[rows] * np.where(np.isfinite(when), when, view_horizon(self))
+                left = np.where(np.isfinite(when), when, self.view["horizon"])
+                reach = EXIT_REACH_SHARE * limit[rows] * left
                 allowed &= exit_costs <= reach[:, None]
                 counted = self.memory.edge >= 0
                 edges[rows] = shared_edges(
