@@ -385,6 +385,7 @@ class ControlStep:
         clear = s.escape_floor and velocities is not None and s.k > 0
         keep_edge = self.clip_escape > 0.0
         at_least = CLIP_ESCAPE_FACTOR * self.clip_escape
+        just_clear = self.clip_escape  # past the cap, no more than clears the box
         masses = np.asarray(s.masses, dtype=float)
         least = s.escape == "LEAST_PUSH" and velocities is not None
         ceiling = RESCUE_CEILING_MPS2 if s.cap_policy == "NEVER_HIT" else None
@@ -394,6 +395,7 @@ class ControlStep:
         any_rest = bool(self.resting.any())
         if any_rest:
             at_least = np.where(self.resting, self.rest_floor, at_least)
+            just_clear = np.where(self.resting, self.rest_floor, just_clear)
         for number, model in enumerate(cameras):
             chosen = candidate if which is None else candidate & (which == number)
             groups = [(chosen & ~self.resting, False), (chosen & self.resting, True)]
@@ -424,6 +426,7 @@ class ControlStep:
                     mass=masses[idx], floor=at_least[idx], blocked=blocked, arcs=arcs,
                     keep_edge=keep_edge[idx], cap=s.cap, cap_mode=s.cap_mode,
                     scale_by_mass=s.scale_by_mass, edges=edges, ceiling=ceiling,
+                    rescue_floor=just_clear[idx],
                 )  # fmt: skip
                 forces[idx] += directions * force[:, None]
                 self.escape.memory.note(idx, chosen)

@@ -351,7 +351,7 @@ def impact_points(points, velocities, gravity, tau_c):
 
 def steer_rows(
     points, tau, camera, *, k, weights, min_tau, mass, floor, blocked, arcs, keep_edge, cap,
-    cap_mode, scale_by_mass, edges=None, ceiling=None,
+    cap_mode, scale_by_mass, edges=None, ceiling=None, rescue_floor=None,
 ):  # fmt: skip
     """``steering_forces`` for its candidates alone, with checked arguments (the control
     step's hot path calls it directly: a frame handler's cost is its count of numpy calls).
@@ -363,7 +363,9 @@ def steer_rows(
     ``edges`` (C,) int8 or None: edges already chosen (``core.escape``, the least push; -1:
     the nearest edge's rule for that row); ``ceiling`` m/s^2 or None: a fragment whose
     edge needs more than the cap to clear the sphere (or its ``floor``, the near-clip
-    box's) is pushed past it, as hard as it needs up to the ceiling (None: the cap holds).
+    box's) is pushed past it, as hard as it needs up to the ceiling (None: the cap holds);
+    ``rescue_floor`` (C,) or None: that floor past the cap (None: ``floor``; the near-clip
+    box's: what just clears it, not the margin of twice that).
     Returns (edge (C,) int8, direction (C,3) unit, force magnitude (C,), rescued (C,) bool:
     pushed past the cap).
     """
@@ -407,9 +409,10 @@ def steer_rows(
             best = open_needs.argmin(axis=1)
             chosen[rows[some]] = best[some]
             need[rows[some]] = needs[some, best[some]]
-        floor = np.maximum(floor, need)
+        least, floor = floor, np.maximum(floor, need)
         if ceiling is not None:  # the need of the sphere, or of the near-clip box's floor
-            rescued = floor > limit
+            least = np.maximum(least if rescue_floor is None else rescue_floor, need)
+            rescued = least > limit
     directions = axes[chosen]  # (C,3)
     magnitude = np.maximum(magnitude, floor if scale_by_mass else floor * mass)
     if scale_by_mass:
@@ -427,6 +430,6 @@ def steer_rows(
             force_mag = np.minimum(force_mag, cap * mass)
     force_mag = np.broadcast_to(force_mag, tau.shape)
     if rescued.any():  # past the cap, as hard as the escape needs, up to the ceiling
-        rescue = np.minimum(floor, ceiling) * mass
+        rescue = np.minimum(least, ceiling) * mass
         force_mag = np.where(rescued, np.maximum(force_mag, rescue), force_mag)
     return chosen, directions, force_mag, rescued
