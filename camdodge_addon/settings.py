@@ -274,6 +274,18 @@ PREDICTION_MODES = (
     ("PATH", "Camera Path", "The camera's own animation plus a growing margin"),
 )
 CAP_MODES = (("ACCELERATION", "Acceleration", "Cap in m/s^2"), ("FORCE", "Force", "Cap in newtons"))
+ESCAPE_RULES = (
+    ("LEAST_PUSH", "Least Push", "Out by the frame edge whose escape needs the least added "
+     "velocity, predicted as the candidates are; kept until it no longer clears"),
+    ("NEAREST_EDGE", "Nearest Edge", "The paper's rule: out by the frame edge nearest to "
+     "the fragment in the image"),
+)  # fmt: skip
+# The hard ceiling of CAP_POLICIES' NEVER_HIT is core.escape.RESCUE_CEILING_MPS2 (50 g).
+CAP_POLICIES = (
+    ("NEVER_HIT", "Never Hit", "A fragment no escape within the cap clears is pushed past "
+     "it, as hard as it needs up to 50 g (490 m/s^2), and reported"),
+    ("STRICT", "Strict Cap", "Never past the cap: a hit rather than a jolt"),
+)  # fmt: skip
 ACTUATE = (("DANGER", "In Danger", "Fragments a plain bake shows near the camera"),
            ("ALL", "All", "Every fragment"))  # fmt: skip
 ACTUATORS = (
@@ -336,6 +348,31 @@ class DodgeOptions(_Options):
         "ACCELERATION", "Cap Mode", "Whether the cap limits acceleration (m/s^2) or force (N)",
         items=CAP_MODES,
     )  # fmt: skip
+    escape: str = setting(
+        "LEAST_PUSH",
+        "Escape",
+        "Which frame edge a fragment in danger leaves by: the one whose escape needs the least "
+        "added velocity, or the nearest one in the image (the paper)",
+        items=ESCAPE_RULES,
+    )
+    exit_shares: tuple = setting(
+        (0.0, 0.0, 0.0, 0.0),
+        "Exit Shares",
+        "Share of the steered debris leaving through the right, left, top and bottom edges, "
+        "at the least push that gives it (least push escape; all 0: the least push alone). "
+        "Not yet the shares asked (README, Results): API, CLI and batch only",
+        panel=False,
+        size=4,
+        min=0.0,
+        soft_max=1.0,
+    )
+    cap_policy: str = setting(
+        "NEVER_HIT",
+        "Over the Cap",
+        "NEVER_HIT: past the cap, up to 50 g, for a fragment nothing within it clears (reported); "
+        "STRICT: the cap holds, and such a fragment hits",
+        items=CAP_POLICIES,
+    )
     scale_by_mass: bool = setting(
         True, "Scale by Mass", "Push = mass x k / tau, so heavy and light fragments swerve alike"
     )
@@ -411,6 +448,7 @@ class DodgeOptions(_Options):
     )
 
     def check(self):
+        super().check()  # every enum (escape, cap_policy, ...)
         if self.mode not in enum_ids(PREDICTION_MODES):
             raise CamDodgeError(
                 f"Unknown mode '{self.mode}'; use one of {', '.join(enum_ids(PREDICTION_MODES))}"
@@ -442,6 +480,11 @@ class DodgeOptions(_Options):
             raise CamDodgeError("Edge weights must be four numbers >= 0 (right, left, top, bottom)")
         if not any(w > 0 for w in weights):
             raise CamDodgeError("At least one edge weight must be greater than 0")
+        shares = tuple(self.exit_shares)
+        if len(shares) != 4 or not all(math.isfinite(v) and v >= 0 for v in shares):
+            raise CamDodgeError("Exit shares must be four numbers >= 0 (right, left, top, bottom)")
+        if any(v > 0 for v in shares) and self.escape != "LEAST_PUSH":
+            raise CamDodgeError("Exit shares need the least push escape (escape='LEAST_PUSH')")
 
     def resolve_camera_speed(self, measured_mps, *, live=False):
         """The top camera speed the prediction assumes: the setting, else the measured one.

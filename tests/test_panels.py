@@ -10,7 +10,7 @@ from tests.test_operators import draw
 STAGES = {
     "fracture": (FractureOptions, ("method", "count", "seed")),
     "explosion": (ExplosionOptions, ("speed", "start_frame", "up_bias")),
-    "dodge": (DodgeOptions, ("safety_radius", "camera_speed", "k")),
+    "dodge": (DodgeOptions, ("safety_radius", "camera_speed", "k", "escape")),
 }
 
 

@@ -122,7 +122,7 @@ class CAMDODGE_PT_dodge(CamDodgePanel, bpy.types.Panel):
 
 
 #: The dodge settings an artist changes; the others are under Advanced.
-DODGE_MAIN = ("safety_radius", "camera_speed", "k")
+DODGE_MAIN = ("safety_radius", "camera_speed", "k", "escape")
 
 
 class CAMDODGE_PT_dodge_advanced(CamDodgePanel, bpy.types.Panel):
@@ -138,6 +138,7 @@ class CAMDODGE_PT_dodge_advanced(CamDodgePanel, bpy.types.Panel):
         col = layout.column(align=True)
         col.prop(settings, "cap")
         col.prop(settings, "cap_mode")
+        col.prop(settings, "cap_policy")
         for name in ("scale_by_mass", "use_impact_point"):
             layout.prop(settings, name)
         layout.prop(settings, "edge_weights", text="Right/Left/Top/Bottom")
