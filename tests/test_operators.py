@@ -363,6 +363,14 @@ def test_results_section_shows_what_the_last_dodge_did(scene):
     assert pairs["Camera hits"] == f"{result.hits_before} -> 0"
     assert pairs["Clip intrusions"] == f"{result.clip_before} -> {result.clip_after}"
     assert pairs["Re-simulation deviation"] == "0.000 mm"
+    exits = [int(n) for n in pairs["Exits right/left/top/bottom"].split(" / ")]
+    measured = api.evaluate(scene)["steered_exits"]  # the same rule as Evaluate's
+    assert exits == [measured[e] for e in ("right", "left", "top", "bottom")]
+    assert result.exits == measured and sum(exits) <= result.touched
+    warnings = scene.camdodge.results.warnings.splitlines()
+    assert warnings == result.warnings
+    shown_text = " ".join(text for _, text in draw("CAMDODGE_PT_results"))
+    assert all(w.split()[0] in shown_text for w in warnings)
 
 
 def _fake_modal_operator(scene, source):

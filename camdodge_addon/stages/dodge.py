@@ -30,6 +30,7 @@ from ..errors import CamDodgeError
 from ..settings import DodgeOptions
 from . import marks
 from .controller import Controller
+from .evaluate import keyed_delta_v, shot_summary
 from .live import back_to_plain, launch_velocities, stop_live
 
 # How much the plain bake's danger set over-reaches (radius, camera speed): the steered run
@@ -77,6 +78,7 @@ class DodgeResult:
     rescued: list = dataclasses.field(default_factory=list)
     cameras: int = 1  # cameras followed (timeline markers' camera cuts)
     cuts: int = 0  # camera cuts in the frame range
+    exits: dict = dataclasses.field(default_factory=dict)  # steered fragments per frame edge
     warnings: list = dataclasses.field(default_factory=list)
 
     def to_dict(self):
@@ -250,6 +252,9 @@ def dodge_steps(scene=None, *, camera=None, objects=None, progress=True, **setti
         result.effort_at_floor_dv = controller.floor_dv
         if options.actuator == "FIELDS":  # their spill onto neighbours counts too
             result.effort_dv, result.touched = fields.effort(shot, controlled)
+        # Where the steered debris left the frame, measured as evaluate measures it.
+        keyed = keyed_delta_v(scene, shot.fragments, shot.frames, controlled)
+        result.exits = shot_summary(shot, controlled, keyed, options)["steered_exits"]
     except BaseException:
         journal.rollback()
         raise
@@ -325,6 +330,9 @@ def _arm(shot, danger, options, camera_speed, track):
     )
 
 
+EDGES = ("right", "left", "top", "bottom")  # the Results panel's exits, in this order
+
+
 def _store_results(scene, result):
     out = scene.camdodge.results
     out.valid = True
@@ -346,6 +354,8 @@ def _store_results(scene, result):
     })  # fmt: skip
     out.cameras, out.cuts = result.cameras, result.cuts
     out.effort_dv = result.effort_dv
+    out.exits = [result.exits.get(edge, 0) for edge in EDGES]
+    out.warnings = "\n".join(result.warnings)
     dev = result.rebake_max_deviation_m
     out.rebake_max_deviation_m = dev if np.isfinite(dev) else -1.0
 

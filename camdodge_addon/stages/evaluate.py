@@ -62,6 +62,19 @@ def keyed_delta_v(scene, fragments, frames, positions=None):
     return delta_v
 
 
+def shot_summary(shot, positions, delta_v, options, plain_positions=None):
+    """``core.metrics.summarize`` of ``positions`` (F,N,3) against the shot's camera track,
+    by the one rule every method is measured by (evaluate's; the dodge's exits per edge)."""
+    track = shot.track
+    return metrics.summarize(
+        positions, shot.radii, track.matrices, track.geometry, shot.fps,
+        options.safety_radius, delta_v=delta_v, plain_positions=plain_positions,
+        room_below=control.rooms_below(
+            shot.step_settings(options, 0.0), track.positions, track.models
+        ),
+    )  # fmt: skip
+
+
 def _unavoided(scene, shot, positions, options, step_settings, replay, delta_v):
     """What a dodged shot still could not avoid, and why (``core.shortfall``), from the
     prediction's replay: keys unavoided, unavoided_reasons, unavoided_needed_max_mps2,
@@ -177,19 +190,7 @@ def evaluate(scene=None, *, camera=None, objects=None, plain_positions=None, **s
     positions, linear = read_states(shot, recording=recording)
     track = shot.track
     delta_v = keyed_delta_v(scene, shot.fragments, shot.frames, positions)
-    summary = metrics.summarize(
-        positions,
-        shot.radii,
-        track.matrices,
-        track.geometry,
-        shot.fps,
-        options.safety_radius,
-        delta_v=delta_v,
-        plain_positions=plain_positions,
-        room_below=control.rooms_below(
-            shot.step_settings(options, 0.0), track.positions, track.models
-        ),
-    )
+    summary = shot_summary(shot, positions, delta_v, options, plain_positions)
     if track.active is not None:  # camera cuts: against the camera active at each frame
         hit, first_hit = track.hits(positions, shot.radii, options.safety_radius)
         summary["hits"] = int(hit.sum())

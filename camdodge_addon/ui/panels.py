@@ -183,7 +183,10 @@ class CAMDODGE_PT_results(CamDodgePanel, bpy.types.Panel):
             rows += (
                 ("Re-simulation deviation", f"{results.rebake_max_deviation_m * 1000:.3f} mm"),
             )
-        rows += (("Could not avoid", f"{results.unavoided}"),)
+        rows += (
+            ("Exits right/left/top/bottom", " / ".join(str(n) for n in results.exits)),
+            ("Could not avoid", f"{results.unavoided}"),
+        )
         for label, value in rows:
             grid.label(text=label)
             grid.label(text=value)
@@ -193,6 +196,11 @@ class CAMDODGE_PT_results(CamDodgePanel, bpy.types.Panel):
             head, _, reasons = results.unavoided_why.partition(": ")
             for line in (head, *reasons.split("; ")):
                 box.label(text=line, icon="ERROR" if line is head else "DOT")
+        if results.warnings:  # every warning in full, wrapped for the sidebar
+            box = layout.box()
+            for warning in results.warnings.splitlines():
+                for k, line in enumerate(textwrap.wrap(warning, 44)):
+                    box.label(text=line, icon="ERROR" if k == 0 else "BLANK1")
         row = layout.row(align=True)  # see and pick out what the dodge did
         row.operator("camdodge.toggle_overlay", icon="OVERLAY")
         for which, label in (("THREATENED", "Threatened"), ("STEERED", "Steered")):

@@ -13,6 +13,7 @@ from bpy.props import (
     FloatProperty,
     FloatVectorProperty,
     IntProperty,
+    IntVectorProperty,
     PointerProperty,
     StringProperty,
 )
@@ -78,6 +79,9 @@ class CAMDODGE_PG_results(bpy.types.PropertyGroup):
     rebake_max_deviation_m: FloatProperty(name="Re-simulation Deviation", unit="LENGTH")
     cameras: IntProperty(name="Cameras Followed", default=1)
     cuts: IntProperty(name="Camera Cuts Followed")
+    exits: IntVectorProperty(name="Exits", size=4, description="Steered fragments leaving "
+                             "through the right, left, top and bottom frame edges")  # fmt: skip
+    warnings: StringProperty(name="Warnings", description="The last dodge's warnings, a line each")
 
 
 class CAMDODGE_PG_scene(bpy.types.PropertyGroup):
