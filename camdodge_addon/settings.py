@@ -360,7 +360,7 @@ class DodgeOptions(_Options):
         "Exit Shares",
         "Share of the steered debris leaving through the right, left, top and bottom edges, "
         "at the least push that gives it (least push escape; all 0: the least push alone). "
-        "Not yet the shares asked (README, Results): API, CLI and batch only",
+        "Not yet the shares asked (docs/RESULTS.md): API, CLI and batch only",
         panel=False,
         size=4,
         min=0.0,

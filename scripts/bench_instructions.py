@@ -2,7 +2,7 @@
 
     .venv/bin/python scripts/bench_instructions.py [--grid 8] [--frames 72] [--cache-sim] [--out F]
 
-This machine's speed swings by up to 2x from one second to the next (README, Speed), more
+This machine's speed swings by up to 2x from one second to the next (docs/RESULTS.md, Speed), more
 than the margins of the speed targets; the instructions a stage executes do not: valgrind's
 callgrind counts every one. The paper's shot (scenes/paper_cube.py) fractured as a GRID of
 n^3 boxes and exploded, then in one process under callgrind, its counters dumped after each

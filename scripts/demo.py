@@ -8,7 +8,7 @@ CamDodge (scripts/evaluate.py), and the camera's view is rendered with Cycles on
 320x180 for the unsteered and the steered shot. Leaves in OUT: report.md and the figures,
 renders/, overlay.png (the viewport overlay's geometry), metrics.json and shot.blend (the
 CamDodge result, baked; open it in Blender and press play). Prints the table.
---update-docs copies the figures to docs/figures/ for the README.
+--update-docs copies the figures to docs/figures/ and the table to docs/RESULTS.md.
 """
 
 import argparse
@@ -44,11 +44,14 @@ TABLE_START, TABLE_END = "<!-- make demo: table -->", "<!-- /make demo: table --
 
 
 def demo_table(report_md):
-    """The method table of the demo's report.md (its first Markdown table)."""
+    """The method table of the demo's report.md (its first Markdown table) without its
+    seconds, which change from run to run where the shot does not."""
     lines = report_md.splitlines()
     start = next(i for i, line in enumerate(lines) if line.startswith("| method |"))
     end = next((i for i in range(start, len(lines)) if not lines[i].startswith("|")), len(lines))
-    return "\n".join(lines[start:end])
+    rows = [line.strip().strip("|").split("|") for line in lines[start:end]]
+    keep = [k for k, name in enumerate(rows[0]) if not name.strip().endswith("_seconds")]
+    return "\n".join("|" + "|".join(row[k] for k in keep) + "|" for row in rows)
 
 
 def check_results(report_md, results_path=RESULTS, update=False):

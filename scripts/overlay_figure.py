@@ -18,12 +18,13 @@ COLORS = {"threatened": "#e03030", "steered": "#2aa8e0", "unavoided": "#d000d0"}
 
 
 def busiest_frame(shown):
-    """The middle of the steered fragments' pushes (the middle of the shot if none)."""
+    """The frame a steered fragment passes closest to the lens: the swerve (the middle of
+    the shot when nothing was steered)."""
     steered = shown.states == "STEERED"
     if not steered.any():
         return int(shown.frames[len(shown.frames) // 2])
-    middles = (shown.push_start[steered] + shown.push_end[steered]) / 2.0
-    return int(np.median(middles).round())
+    gaps = np.linalg.norm(shown.positions[:, steered] - shown.camera_positions[:, None], axis=2)
+    return int(shown.frames[np.argmin(gaps.min(axis=1))])
 
 
 def overlay_figure(scene, path, frame=None):

@@ -3,7 +3,7 @@ first seeds' draws, Explode's debris and cubes handed off or thrown by the artis
 force field, each shot threatening the camera with at least 3 fragments the dodge could
 steer clear. No hit by such a fragment and no near-clip intrusion after the dodge; every
 exempted fragment is printed with its reason. The script runs 40 of them; where CamDodge
-loses among those is in the README (Results).
+loses among those is in docs/RESULTS.md.
 """
 
 import sys

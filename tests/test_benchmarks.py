@@ -1,7 +1,7 @@
 """The speed benchmarks (scripts/bench_pipeline.py, bench_live.py, bench_instructions.py) run
 end to end.
 
-Their figures are the README's Speed section; they run for minutes at full size and are
+Their figures are docs/RESULTS.md's Speed section; they run for minutes at full size and are
 not timed here. Each runs once on the paper's shot at 8 fragments in a subprocess, so a
 change that breaks a benchmark (its report, its printing) fails here, not after a
 20-minute run.

@@ -87,7 +87,7 @@ def test_the_paper_escape_leaves_through_the_nearest_edge(scene_results):
 def test_the_cone_touches_fewer_fragments_than_the_paper(scene_results, request):
     name, results = scene_results
     if name == "pillar_crane":
-        # A known loss, in the README: the paper's method has no margin, CamDodge's default
+        # A known loss, in docs/RESULTS.md: the paper's method has no margin, CamDodge's default
         # 0.1 m margin flags more of the debris fanning past the crane (36 against 31 here).
         request.applymarker(
             pytest.mark.xfail(

@@ -35,7 +35,7 @@ REACH_PATH = "field.distance_max"
 # The reach of a field: half the step its fragment's centre travels, times REACH_SLACK
 # (velocity-estimate error), plus the fragment's radius times RADIUS_FACTOR. Blender tests
 # the body's centre only, so the whole radius is not needed; a smaller reach spills less
-# onto neighbours (measured on the shipped shots, README).
+# onto neighbours (measured on the shipped shots, docs/RESULTS.md).
 RADIUS_FACTOR = 0.25
 REACH_SLACK = 1.1
 # Fields live on tiny passive bodies (as the motors do) so their keys act on time; plain
