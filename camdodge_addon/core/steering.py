@@ -5,8 +5,9 @@ The candidate is projected into the camera frame; the nearest of the four edges 
 equal units on both axes) picks the direction, the camera's world-space right, left, up or
 down axis; the magnitude is k / tau_c, raised to what clearing the protected sphere takes
 along that direction (``escape_along``, the escape floor) and then capped; a fragment the
-cap cannot clear through its nearest edge leaves by the open edge that needs least. Only
-numpy is imported.
+cap cannot clear through its nearest edge leaves by the open edge that needs least. That is
+the paper's escape (``NEAREST_EDGE``); the default least push chooses the edges beforehand
+(``core.least_push``) and ``steer_rows`` takes them. Only numpy is imported.
 """
 
 from dataclasses import dataclass

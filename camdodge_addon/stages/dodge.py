@@ -1,4 +1,4 @@
-"""Camera dodge: steer endangered fragments toward the nearest frame edge, then verify.
+"""Camera dodge: steer endangered fragments out of the frame (by the escape), then verify.
 
 The steered pass is an ordinary rigid-body bake with the controller (``controller.py``)
 active in ``frame_change_pre``: it keys the motors of the fragments in danger as the bake
