@@ -137,3 +137,47 @@ def test_the_overlay_needs_a_baked_shot(scene):
     build_paper_shot(count=8, frame_end=12, bake=False)
     with pytest.raises(RuntimeError, match="Bake or dodge the shot first"):
         bpy.ops.camdodge.toggle_overlay()
+
+
+def test_the_draw_handler_draws_the_geometry_with_gpu(dodged, monkeypatch):
+    """The viewport callback, run with stand-ins for ``gpu`` (it refuses to draw in background
+    mode): one batch per kind of line and point, with the geometry's own coordinates."""
+    import sys
+    import types
+
+    from camdodge_addon.stages.marks import ShotOverlay
+    from camdodge_addon.ui import overlay as ui_overlay
+
+    scene, fragments, result = dodged
+    drawn = []
+
+    class Shader:
+        def uniform_float(self, name, value):
+            drawn.append(("color", tuple(value)))
+
+    class Batch:
+        def __init__(self, kind, coords):
+            self.kind, self.coords = kind, coords
+
+        def draw(self, _shader):
+            drawn.append((self.kind, len(self.coords)))
+
+    gpu = types.SimpleNamespace(
+        shader=types.SimpleNamespace(from_builtin=lambda name: Shader()),
+        state=types.SimpleNamespace(blend_set=lambda mode: None, point_size_set=lambda s: None),
+    )
+    extras = types.ModuleType("gpu_extras.batch")
+    extras.batch_for_shader = lambda shader, kind, content: Batch(kind, content["pos"])
+    monkeypatch.setitem(sys.modules, "gpu", gpu)
+    monkeypatch.setitem(sys.modules, "gpu_extras", types.ModuleType("gpu_extras"))
+    monkeypatch.setitem(sys.modules, "gpu_extras.batch", extras)
+    shown = ShotOverlay(scene)
+    monkeypatch.setitem(ui_overlay._state, "overlay", shown)
+    scene.frame_set(12)
+    ui_overlay._draw()
+    geometry = shown.at(12)
+    lines = [(k, n) for k, n in drawn if k == "LINES"]
+    assert lines == [("LINES", 2 * len(geometry.sphere)), ("LINES", 2 * len(geometry.paths))]
+    points = [n for k, n in drawn if k == "POINTS"]
+    assert sum(points) == len(geometry.steered) + len(geometry.threatened) + 2 * result.touched
+    assert ("color", ui_overlay.COLORS["steered"]) in drawn
