@@ -109,3 +109,19 @@ def test_many_faced_sphere_keeps_uvs_and_materials(scene):
                     assert any(np.allclose(uv[loop_index].uv, c, atol=1e-4) for c in candidates)
                     matched += 1
     assert matched > 100
+
+
+@pytest.mark.parametrize("shape", ["ico", "uv"])
+def test_grid_planes_through_the_sphere_s_vertices(scene, shape):
+    # Grid walls at x, y, z = 0 and a box corner at the pole or the extreme vertex: the
+    # surface passes within float32 noise of cell edges and corners.
+    if shape == "ico":
+        bpy.ops.mesh.primitive_ico_sphere_add(subdivisions=3)
+    else:
+        bpy.ops.mesh.primitive_uv_sphere_add(segments=32, ring_count=16)
+    sphere = bpy.context.active_object
+    seen = evaluated_volume(sphere)
+    for n in (2, 4):
+        fragments = api.fracture(sphere, method="GRID", grid=n, progress=False)
+        assert sum(blender_volume(o) for o in fragments) == pytest.approx(seen, rel=1e-6)
+        assert all(is_closed_manifold(o) for o in fragments)

@@ -196,3 +196,21 @@ def test_an_edge_with_four_faces_is_not_convex():
     assert np.bincount(edges).max() == 4
     normals, offsets, _, _ = solid.polygon_planes(co, lv, sizes)
     assert not solid.is_convex_surface(co, lv, edges, sizes, normals, offsets, 1e-9)
+
+
+def test_corners_within_float_noise_are_merged():
+    box = core.box_cells([[0.0, 0, 0]], [[1.0, 1, 1]], [[core.INTERIOR] * 6])
+    noisy = core.Cells(box.corners.copy(), box.polygon_sizes, box.polygon_cell, box.polygon_tag)
+    corner = np.flatnonzero(np.all(noisy.corners == 1.0, axis=1))
+    noisy.corners[corner[0]] += [2e-9, -1e-9, 0]  # one face's copy of a corner is off
+    _, uses, _ = edge_use_and_euler(noisy, 1)
+    assert (uses == 1).any()  # welding by exact coordinates leaves it open
+    merged = surface_cut.merge_close_corners(noisy, 1e-8)
+    directed, uses, euler = edge_use_and_euler(merged, 1)
+    assert (uses == 2).all() and (directed == 1).all() and euler.tolist() == [2]
+    assert core.volumes_centroids(merged, 1, np.full((1, 3), 0.5))[0][0] == pytest.approx(1.0)
+    # A sliver polygon whose corners all merge disappears; far corners are left alone.
+    sliver = core.Cells(np.array([[2.0, 2, 2], [2.0, 2, 2 + 1e-9], [2.0, 2 + 1e-9, 2]]),
+                        np.array([3]), np.array([0]), np.array([core.INTERIOR]))  # fmt: skip
+    both = surface_cut.merge_close_corners(core.Cells.concatenate([box, sliver]), 1e-8)
+    assert len(both.polygon_sizes) == 6 and np.array_equal(both.corners, box.corners)

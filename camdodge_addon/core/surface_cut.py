@@ -67,12 +67,12 @@ def _unique_corners(xyz, cell):
     return s_xyz[new], s_cell[new], row
 
 
-def _outside_planes(xyz, cell, plane_cell, plane_n, plane_h, eps):
-    """Per point: is it outside one of the planes of its own cell? Both sorted by cell.
-
-    Points whose cell has no plane get False. One matrix product per cell.
+def _height_over_planes(xyz, cell, plane_cell, plane_n, plane_h):
+    """Per point: its largest signed distance over the planes of its own cell (> 0: outside
+    one). Both sorted by cell; points whose cell has no plane get -inf. One matrix product
+    per cell.
     """
-    outside = np.zeros(len(xyz), bool)
+    height = np.full(len(xyz), -np.inf)
     cells, plane_begin, plane_count = np.unique(plane_cell, return_index=True, return_counts=True)
     point_begin = np.searchsorted(cell, cells, side="left")
     point_end = np.searchsorted(cell, cells, side="right")
@@ -84,8 +84,8 @@ def _outside_planes(xyz, cell, plane_cell, plane_n, plane_h, eps):
         strict=True,
     ):
         d = xyz[c0:c1] @ plane_n[p0 : p0 + k].T - plane_h[p0 : p0 + k]
-        outside[c0:c1] = d.max(axis=1) > eps
-    return outside
+        height[c0:c1] = d.max(axis=1)
+    return height
 
 
 def _wall_contacts(pair_xyz, pair_cell, table, wall_n, wall_h, eps):
@@ -107,7 +107,84 @@ def _wall_contacts(pair_xyz, pair_cell, table, wall_n, wall_h, eps):
     return cutting, near, away
 
 
-def cut_to_convex_solid(cells, n_cells, triangles, triangle_tags, triangle_plane, inside, eps):
+def _snap_corners(corners, corner_cell, candidate, points, point_cell, snap):
+    """``corners`` with each ``candidate`` moved onto the nearest of its cell's ``points``
+    when that is within ``snap``; and which moved. Both sorted by cell."""
+    corners = corners.copy()
+    moved = np.zeros(len(corners), bool)
+    order = np.argsort(point_cell, kind="stable")
+    points, point_cell = points[order], point_cell[order]
+    cells, begin, count = np.unique(point_cell, return_index=True, return_counts=True)
+    first = np.searchsorted(corner_cell, cells, side="left")
+    last = np.searchsorted(corner_cell, cells, side="right")
+    for b, k, c0, c1 in zip(begin.tolist(), count.tolist(), first.tolist(), last.tolist(),
+                            strict=True):  # fmt: skip
+        rows = c0 + np.flatnonzero(candidate[c0:c1])
+        if not len(rows):
+            continue
+        d2 = ((corners[rows, None, :] - points[None, b : b + k, :]) ** 2).sum(axis=2)
+        nearest = d2.argmin(axis=1)
+        close = d2[np.arange(len(rows)), nearest] <= snap * snap
+        corners[rows[close]] = points[b + nearest[close]]
+        moved[rows[close]] = True
+    return corners, moved
+
+
+def merge_close_corners(cells, tolerance):
+    """Corners of one cell closer than ``tolerance`` become one (the surface passing within
+    float noise of a cell's edge or corner leaves such clusters); polygons left with fewer
+    than three corners are dropped, repeated corners removed.
+
+    Two points within ``tolerance`` share a box of edge 2 ``tolerance`` in at least one of
+    the 8 grids offset by 0 or ``tolerance`` along each axis; points sharing a box are
+    joined, and each takes its group's first point. Runs on the distinct points only.
+    """
+    xyz, cell = cells.corners, cells.corner_cell
+    if not len(xyz):
+        return cells
+    points, point_cell, row = _unique_corners(xyz, cell)
+    label = np.arange(len(points))
+    origin = points.min(axis=0)
+    for offset in np.array([[i & 1, (i >> 1) & 1, (i >> 2) & 1] for i in range(8)]):
+        box = np.floor((points - origin + offset * tolerance) / (2.0 * tolerance))
+        box = box.astype(np.int64)  # below 2^31 for tolerances above 1e-9 of the extent
+        first_key = (point_cell << 31) | box[:, 0]
+        second_key = (box[:, 1] << 31) | box[:, 2]
+        order = np.lexsort((second_key, first_key))
+        same = (first_key[order[1:]] == first_key[order[:-1]]) & (
+            second_key[order[1:]] == second_key[order[:-1]]
+        )
+        if not same.any():
+            continue
+        while True:  # a box's members all take its smallest label
+            pair = np.flatnonzero(same)
+            a, b = order[pair], order[pair + 1]
+            low = np.minimum(label[a], label[b])
+            new = label.copy()
+            np.minimum.at(new, a, low)
+            np.minimum.at(new, b, low)
+            new = new[new]
+            if np.array_equal(new, label):
+                break
+            label = new
+    if np.array_equal(label, np.arange(len(points))):
+        return cells
+    corner_label = label[row]
+    xyz = points[corner_label]
+    sizes = cells.polygon_sizes
+    starts = cells.polygon_starts
+    following = np.arange(1, len(xyz) + 1)
+    following[starts + sizes - 1] = starts
+    keep = corner_label != corner_label[following]  # drop a corner repeated by the next
+    new_sizes = np.add.reduceat(keep.astype(np.int64), starts)
+    valid = new_sizes >= 3
+    keep &= np.repeat(valid, sizes)
+    return Cells(xyz[keep], new_sizes[valid], cells.polygon_cell[valid], cells.polygon_tag[valid])
+
+
+def cut_to_convex_solid(
+    cells, n_cells, triangles, triangle_tags, triangle_plane, inside, eps, snap=None
+):
     """The convex ``cells`` intersected with the convex solid bounded by ``triangles``.
 
     ``triangles`` (T, 3, 3): the solid's surface, counter-clockwise seen from outside;
@@ -115,8 +192,10 @@ def cut_to_convex_solid(cells, n_cells, triangles, triangle_tags, triangle_plane
     ``triangle_plane`` (T,): the same id for triangles in one plane. Cell walls
     tagged ``>= 0`` lie in a plane of the solid (bounding-box walls on its surface): the
     solid is inside them, they do not cut and the triangles there give the faces.
-    ``inside(points) -> bool mask`` decides the cells that no triangle meets.
+    ``inside(points) -> bool mask`` decides the cells that no triangle meets. ``snap``
+    (default 30 eps, above float32 noise): how near two corners of a cell must be to merge.
     """
+    snap = 30.0 * eps if snap is None else snap
     if not len(cells.polygon_sizes):
         return cells
     cells = cells.sorted_by_cell()
@@ -167,7 +246,8 @@ def cut_to_convex_solid(cells, n_cells, triangles, triangle_tags, triangle_plane
     plane_key += triangle_plane[pair_tri[meeting]]
     _, one = np.unique(plane_key, return_index=True)  # one triangle per (cell, plane)
     plane_n, plane_h = triangle_planes(triangles[pair_tri[meeting[one]]])
-    outside = _outside_planes(corners, corner_owner, pair_cell[meeting[one]], plane_n, plane_h, eps)
+    height = _height_over_planes(corners, corner_owner, pair_cell[meeting[one]], plane_n, plane_h)
+    outside = height > eps
     untouched = np.ones(n_cells, bool)
     untouched[pair_cell[meeting]] = False
     lonely = untouched[present]
@@ -194,8 +274,24 @@ def cut_to_convex_solid(cells, n_cells, triangles, triangle_tags, triangle_plane
     w = np.maximum(around, 0)
     d = np.einsum("ik,iwk->iw", xyz, wall_n[w]) - wall_h[w]
     hit_corner, hit_slot = np.nonzero((around >= 0) & (np.abs(d) <= eps))
+    # Cells where the surface passes within float noise of an edge or a corner (not on it):
+    # the only ones that can hold corners too close to weld by exact coordinates.
+    near = (around >= 0) & (np.abs(d) <= snap)
+    noisy = np.zeros(n_cells, bool)
+    noisy[pair_cell[corner_pair[look[(near.sum(1) >= 2) & (near & (np.abs(d) > eps)).any(1)]]]] = (
+        True
+    )
+    noisy[corner_owner[np.abs(height) <= snap]] = True
     on_wall = around[hit_corner, hit_slot]
     on_xyz = [xyz[hit_corner]]
+
+    # A wall corner within ``snap`` of a clipped triangle's corner on a wall of its cell
+    # (the surface passing through the cell's corner, not bitwise) takes that point's
+    # coordinates, so the caps and the triangles meet there in one vertex.
+    corner_xyz, moved = _snap_corners(
+        corners, corner_owner, ~outside, on_xyz[0], wall_cell[on_wall], snap
+    )
+    wall_corners = corner_xyz[corner_row]
 
     # Inner faces: whole walls inside the solid stay; partly inside ones are rebuilt.
     wall_of_corner = np.repeat(np.arange(len(wall_cell)), cells.polygon_sizes)
@@ -203,10 +299,11 @@ def cut_to_convex_solid(cells, n_cells, triangles, triangle_tags, triangle_plane
     all_in = np.logical_and.reduceat(corner_inside, starts) & cuts
     touched = np.zeros(len(wall_cell), bool)
     touched[on_wall] = True
+    touched[wall_of_corner[moved[corner_row]]] = True
     whole = all_in & ~touched
     partial = cuts & ~whole
     take = partial[wall_of_corner] & corner_inside
-    cap_xyz = np.concatenate([cells.corners[take], *on_xyz])
+    cap_xyz = np.concatenate([wall_corners[take], *on_xyz])
     cap_wall = np.concatenate([wall_of_corner[take], on_wall])
     caps = _cap_polygons(cap_xyz, cap_wall, wall_n, np.full(len(wall_cell), INTERIOR))
     caps.polygon_cell = wall_cell[caps.polygon_cell]
@@ -215,4 +312,8 @@ def cut_to_convex_solid(cells, n_cells, triangles, triangle_tags, triangle_plane
     whole_walls = Cells(cells.corners[np.repeat(whole, cells.polygon_sizes)],
                         cells.polygon_sizes[whole], wall_cell[whole], wall_tag[whole])  # fmt: skip
     result = Cells.concatenate([surface, whole_walls, caps])
+    if noisy.any():
+        result = Cells.concatenate(
+            [result.select(~noisy), merge_close_corners(result.select(noisy), snap)]
+        )
     return result if len(result.polygon_sizes) else empty_cells()
