@@ -180,11 +180,11 @@ def test_mesh_helpers_on_a_cube():
     assert volume == pytest.approx(8.0) and np.allclose(centroid, 1.0)
     normals, offsets, _, areas = solid.polygon_planes(co, lv, sizes)
     assert np.allclose(areas, 1.0) and np.allclose(np.abs(normals).sum(1), 1.0)
-    assert solid.is_convex(co, normals, offsets, 1e-9)
     assert solid.supporting_planes(co, normals, offsets, 1e-9).all()
     triangles = co[solid.fan_triangles(lv, sizes)]
     points = np.array([[0.5, 0.5, 0.5], [0.1, 0.9, 0.2], [1.5, 0.5, 0.5], [0.5, -0.1, 0.5]])
-    assert solid.inside_closed_mesh(points, triangles).tolist() == [True, True, False, False]
+    assert solid.inside_by_winding(points, triangles).tolist() == [True, True, False, False]
+    np.testing.assert_allclose(solid.winding_numbers(points, triangles), [1, 1, 0, 0], atol=1e-12)
 
 
 def test_seed_sampling_is_reproducible_and_clusters():

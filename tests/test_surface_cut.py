@@ -175,7 +175,6 @@ def test_convexity_from_local_tests():
     two_lv = np.concatenate([lv, lv + len(co)])
     two_edges = np.concatenate([edges, edges + edges.max() + 1])
     assert not convex(two_co, two_lv, np.concatenate([sizes, sizes]), two_edges)
-    assert solid.is_convex(co, *solid.polygon_planes(co, lv, sizes)[:2], 1e-9)
 
 
 def test_an_edge_with_four_faces_is_not_convex():

@@ -45,16 +45,6 @@ def mesh_volume(co, loop_vertices, polygon_sizes):
     return mesh_volume_centroid(co, loop_vertices, polygon_sizes)[0]
 
 
-def is_convex(co, normals, offsets, eps):
-    """True when every vertex lies on the inner side of every polygon's plane."""
-    co = np.asarray(co, float)
-    for begin in range(0, len(normals), 256):
-        d = co @ normals[begin : begin + 256].T - offsets[begin : begin + 256]
-        if (d > eps).any():
-            return False
-    return True
-
-
 def is_convex_surface(co, loop_vertices, loop_edges, polygon_sizes, normals, offsets, eps):
     """Convexity of a closed manifold mesh by local tests, in time ~ its loops.
 
@@ -130,31 +120,6 @@ def inside_planes(points, normals, offsets, chunk=4096):
     for begin in range(0, len(normals), chunk):
         sl = slice(begin, begin + chunk)
         inside &= np.all(points @ normals[sl].T <= offsets[sl], axis=1)
-    return inside
-
-
-def inside_closed_mesh(points, triangles_xyz, chunk=2048):
-    """Point-in-mesh test by ray parity along a fixed, non-axis-aligned direction."""
-    points = np.asarray(points, float)
-    direction = np.array([0.8301, 0.4702, 0.2998])  # no two components equal
-    direction /= np.linalg.norm(direction)
-    a = triangles_xyz[:, 0]
-    e1 = triangles_xyz[:, 1] - a
-    e2 = triangles_xyz[:, 2] - a
-    pvec = np.cross(direction, e2)
-    det = np.einsum("ij,ij->i", e1, pvec)
-    ok = np.abs(det) > 1e-14
-    a, e1, e2, pvec, det = a[ok], e1[ok], e2[ok], pvec[ok], det[ok]
-    inv = 1.0 / det
-    inside = np.zeros(len(points), bool)
-    for begin in range(0, len(points), chunk):
-        tvec = points[begin : begin + chunk, None, :] - a[None]
-        u = np.einsum("ptk,tk->pt", tvec, pvec) * inv
-        qvec = np.cross(tvec, e1[None])
-        v = (qvec @ direction) * inv
-        t = np.einsum("ptk,tk->pt", qvec, e2) * inv
-        hits = (u >= 0) & (v >= 0) & (u + v <= 1) & (t > 0)
-        inside[begin : begin + chunk] = hits.sum(axis=1) % 2 == 1
     return inside
 
 
