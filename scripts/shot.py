@@ -162,11 +162,14 @@ def _check_blend_object(path, object_name):
 
     if not Path(path).is_file():
         raise ShotError(f"no such .blend file: {path}")
-    try:
-        with bpy.data.libraries.load(str(Path(path).resolve())) as (data_from, _):
-            names = list(data_from.objects)
-    except OSError as exc:
-        raise ShotError(f"cannot read {Path(path).name}: {exc}") from None
+    if bpy.data.filepath and Path(path).resolve() == Path(bpy.data.filepath).resolve():
+        names = list(bpy.data.objects.keys())  # the open file (which libraries.load refuses)
+    else:
+        try:
+            with bpy.data.libraries.load(str(Path(path).resolve())) as (data_from, _):
+                names = list(data_from.objects)
+        except OSError as exc:
+            raise ShotError(f"cannot read {Path(path).name}: {exc}") from None
     if object_name is not None and object_name not in names:
         raise ShotError(f"no object named '{object_name}' in {Path(path).name}")
 
