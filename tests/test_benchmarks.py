@@ -9,6 +9,7 @@ change that breaks a benchmark (its report, its printing) fails here, not after 
 
 import json
 import math
+import statistics
 import subprocess
 import sys
 from pathlib import Path
@@ -68,15 +69,17 @@ def test_bench_pipeline_reports_every_stage_against_its_plain_bake(tmp_path):
 
 def test_bench_live_reports_each_run_and_its_sections(tmp_path):
     out = tmp_path / "live.json"
-    done = run_script("bench_live.py", "--grid", 2, "--runs", 1, "--frames", 6,
+    done = run_script("bench_live.py", "--grid", 2, "--runs", 3, "--frames", 6,
                       "--allocator", "glibc", "--out", out)  # fmt: skip
     report = json.loads(out.read_text())
     assert report["fragments"] == 8
     summary = report["glibc"]
-    (figure,) = summary["controller_ms_per_run"]
-    assert figure > 0.0 and summary["median_of_runs_ms"] == figure
-    (without,) = summary["after_first_allocation_ms_per_run"]
-    assert 0.0 < without < figure and summary["median_after_first_allocation_ms"] == without
+    figures = summary["controller_ms_per_run"]
+    assert len(figures) == 3 and min(figures) > 0.0
+    assert summary["median_of_runs_ms"] == statistics.median(figures)
+    without = summary["after_first_allocation_ms_per_run"]
+    assert len(without) == 3 and all(0.0 < w < f for w, f in zip(without, figures, strict=True))
+    assert summary["median_after_first_allocation_ms"] == statistics.median(without)
     assert set(summary["sections_ms"]) == LIVE_PARTS
     assert "8 fragments, glibc" in done.stdout
 

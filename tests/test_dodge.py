@@ -34,7 +34,7 @@ def test_dodge_clears_the_camera_and_rebakes_exactly(shot):
     assert result.clip_before > 0
     assert result.hits_after == 0
     assert result.clip_after == 0
-    assert result.rebake_max_deviation_m < 1e-3
+    assert result.rebake_max_deviation_m == 0.0  # the keys reproduce the pass to the bit
     history = np.array(result.candidates_per_frame)
     assert len(history) == FRAMES + 1  # frames 0..FRAMES: the scene starts with the cache
     assert history.max() > 0 and history[-1] < history.max()  # candidates fall over time
@@ -268,9 +268,18 @@ def test_live_mode_that_fails_half_way_leaves_the_plain_shot(scene, monkeypatch)
     np.testing.assert_allclose(np.array(fragments[0].matrix_world.translation), plain, atol=1e-6)
 
 
-@pytest.mark.parametrize(
-    "case", ["no_world", "no_camera", "disabled_world", "bad_mode", "negative_k", "bad_range"]
-)
+BAD_DODGE = {  # each case's own message (what to do about it, for people)
+    "no_world": "The scene has no rigid body world: run Explode, or make your objects rigid "
+    "bodies (Object > Rigid Body > Add Active)",
+    "no_camera": "The scene has no camera: set Scene > Camera or pass camera=",
+    "disabled_world": "The rigid body world is disabled; enable it to dodge",
+    "bad_mode": "Unknown prediction 'TELEPORT': use one of CONE, SPHERE, PATH",
+    "negative_k": "Dodge setting k must be a finite number >= 0, not -1.0",
+    "bad_range": "Frame range 0-500 is outside the simulation cache 0-24",
+}
+
+
+@pytest.mark.parametrize("case", BAD_DODGE)
 def test_bad_input_is_refused_and_leaves_the_scene_as_it_was(scene, case):
     from camdodge_addon.errors import CamDodgeError
     from camdodge_addon.stages import dodge
@@ -295,7 +304,7 @@ def test_bad_input_is_refused_and_leaves_the_scene_as_it_was(scene, case):
     before = scene_signature(scene)
     with pytest.raises(CamDodgeError) as error:
         dodge.dodge(scene, progress=False, **settings)
-    assert str(error.value)  # a message for people
+    assert str(error.value) == BAD_DODGE[case]
     assert scene_signature(scene) == before
 
 

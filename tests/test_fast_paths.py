@@ -156,12 +156,23 @@ def baked(scene):
 def test_evaluate_from_the_recording_equals_reading_the_cache(baked, monkeypatch):
     from camdodge_addon import api
     from camdodge_addon.blender import recordings
+    from camdodge_addon.blender import shot as shot_module
 
     scene, _ = baked
     assert recordings.last_bake(scene) is not None
+    reads = []
+    read_matrices = shot_module.read_matrices
+
+    def counted(*args, **kwargs):
+        reads.append(args[1])
+        return read_matrices(*args, **kwargs)
+
+    monkeypatch.setattr(shot_module, "read_matrices", counted)
     recorded = api.evaluate(scene, **PAPER_DODGE)
+    assert reads == []  # from the recording: no frame read back
     monkeypatch.setattr(recordings, "last_bake", lambda scene: None)
     read_back = api.evaluate(scene, **PAPER_DODGE)
+    assert len(reads) == 1 and len(reads[0]) == scene.frame_end - scene.frame_start + 1
     assert recorded.keys() == read_back.keys()
     for key in recorded:
         np.testing.assert_equal(recorded[key], read_back[key], err_msg=key)

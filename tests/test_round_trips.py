@@ -200,7 +200,13 @@ def test_dodge_clear_dodge_with_other_settings(shot):
     with BakeWatch(scene).watching() as watch:
         second = api.dodge(scene, progress=False, verify=True, **OTHER_DODGE)
     watch.assert_resimulated(2)
-    assert second.hits_before == first.hits_before or second.hits_before > 0
+    # The other settings took effect: the same plain shot in a larger protected sphere hits
+    # at least as often, the reach sphere admits more candidates than the cone, and the
+    # stronger k pushes differently.
+    assert second.hits_before >= first.hits_before > 0
+    assert (first.camera_speed, second.camera_speed) == (1.0, 1.5)
+    assert max(second.candidates_per_frame) > max(first.candidates_per_frame)
+    assert second.effort_dv != pytest.approx(first.effort_dv, rel=1e-3)
     assert second.rebake_max_deviation_m < TOLERANCE_M
     dodged = _positions(scene, fragments)
     assert _max_deviation(dodged, plain) > 0.05

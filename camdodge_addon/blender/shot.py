@@ -15,10 +15,10 @@ from .. import tags
 from ..core import control, cuts, extent, metrics
 from ..core.camera import frame_geometry
 from ..errors import CamDodgeError
-from . import colliders, compat
+from . import colliders, compat, recordings
 from .camera import camera_tracks, measured_camera_speed, shot_cameras
 from .frames import world_paused
-from .recordings import MatrixReader, last_bake
+from .recordings import MatrixReader
 from .world import read_matrices, simulation_fps
 
 # What a body of the world is to the dodge when it is not one to steer (CamDodge's own).
@@ -312,7 +312,7 @@ def read_states(shot, frames=None, recording=None):
     From ``recording`` (a bake's) or this session's recording of the cached bake when the
     cache still holds it; else read back from the cache frame by frame."""
     frames = shot.frames if frames is None else frames
-    recording = recording or last_bake(shot.scene)
+    recording = recording or recordings.last_bake(shot.scene)  # (one place to look it up)
     matrices = None if recording is None else recording.matrices_of(shot.fragments, frames)
     if matrices is None:
         matrices = read_matrices(shot.fragments, frames, scene=shot.scene)
