@@ -33,6 +33,13 @@ def _form(layout):
     return layout
 
 
+class AdvancedPanel(CamDodgePanel):
+    """A stage's other settings, closed until the artist opens it."""
+
+    bl_label = "Advanced"
+    bl_options = {"DEFAULT_CLOSED"}
+
+
 class CAMDODGE_PT_fracture(CamDodgePanel, bpy.types.Panel):
     bl_label = "Fracture"
     bl_parent_id = "CAMDODGE_PT_main"
@@ -47,10 +54,8 @@ class CAMDODGE_PT_fracture(CamDodgePanel, bpy.types.Panel):
         row.operator("camdodge.restore_source", text="", icon="LOOP_BACK")
 
 
-class CAMDODGE_PT_fracture_advanced(CamDodgePanel, bpy.types.Panel):
-    bl_label = "Advanced"
+class CAMDODGE_PT_fracture_advanced(AdvancedPanel, bpy.types.Panel):
     bl_parent_id = "CAMDODGE_PT_fracture"
-    bl_options = {"DEFAULT_CLOSED"}
 
     def draw(self, context):
         settings = context.scene.camdodge.fracture
@@ -75,10 +80,8 @@ class CAMDODGE_PT_explosion(CamDodgePanel, bpy.types.Panel):
         row.operator("camdodge.bake", icon="REC")
 
 
-class CAMDODGE_PT_explosion_advanced(CamDodgePanel, bpy.types.Panel):
-    bl_label = "Advanced"
+class CAMDODGE_PT_explosion_advanced(AdvancedPanel, bpy.types.Panel):
     bl_parent_id = "CAMDODGE_PT_explosion"
-    bl_options = {"DEFAULT_CLOSED"}
 
     def draw(self, context):
         settings = context.scene.camdodge.explosion
@@ -125,10 +128,8 @@ class CAMDODGE_PT_dodge(CamDodgePanel, bpy.types.Panel):
 DODGE_MAIN = ("safety_radius", "camera_speed", "k", "escape")
 
 
-class CAMDODGE_PT_dodge_advanced(CamDodgePanel, bpy.types.Panel):
-    bl_label = "Advanced"
+class CAMDODGE_PT_dodge_advanced(AdvancedPanel, bpy.types.Panel):
     bl_parent_id = "CAMDODGE_PT_dodge"
-    bl_options = {"DEFAULT_CLOSED"}
 
     def draw(self, context):
         settings = context.scene.camdodge.dodge
