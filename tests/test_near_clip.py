@@ -94,7 +94,8 @@ def test_what_the_cap_makes_impossible_is_counted_with_its_reason(scene):
     shown = [text for kind, text in draw("CAMDODGE_PT_results") if kind == "label"]
     assert shown[shown.index("Could not avoid") + 1] == str(failed)
     assert f"{failed} fragment(s) could not be avoided" in shown  # then one line per reason
-    assert shown[-1].startswith(f"{failed} needed up to") and shown[-1].endswith("of 5 m/s^2")
+    reasons = [text for text in shown if text.startswith(f"{failed} needed up to")]
+    assert len(reasons) == 1 and reasons[0].endswith("of 5 m/s^2")  # (the warnings follow)
     print(f"cap 5: hits {result.hits_before} -> {result.hits_after}, clip "
           f"{result.clip_before} -> {result.clip_after}; {result.warnings[-1]}")  # fmt: skip
     # The cap was the reason: with the default cap the same shot is kept clear.
