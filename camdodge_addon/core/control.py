@@ -26,16 +26,15 @@ from .camera import camera_axes
 from .carry import carry_contacts
 from .escape import RESCUE_CEILING_MPS2
 from .extent import REST_TOLERANCE_M, at_rest, component_rows, lowest_depths
-from .ground import HeightField
 from .least_push import LeastPush
 from .nearclip import (
     NearClipBox,
-    clip_box_prospect,
-    clip_slide_prospect,
+    box_room_below,
+    clip_candidates,
     escape_acceleration,
+    ground_under,
     near_clip_box,
 )
-from .prospect import ground_time
 from .resting import rest_escape, rest_prospect
 from .steering import Arcs, checked_edge_weights, ground_blocked, impact_points, steer_rows
 from .tracker import ProspectTracker
@@ -164,39 +163,6 @@ class StepSettings:
             return None
         box = near_clip_box(camera)
         return box if box.reach > self.protected_radius else None
-
-
-def clip_candidates(settings, box, positions, velocities, depths, horizon, tested, fragments=None):
-    """(candidate, tau_c), each (N,), for the near-clip box ``box`` (None: none at all);
-    only the ``tested`` (N,) fragments are predicted, the others are not candidates.
-    ``fragments`` (N,) or None: the fragment of each row (its radius and friction)."""
-    count = len(positions)
-    candidate = np.zeros(count, dtype=bool)
-    tau_c = np.full(count, np.inf)
-    idx = np.flatnonzero(np.broadcast_to(tested, (count,)))
-    if box is None or not idx.size:
-        return candidate, tau_c
-    depths = np.broadcast_to(depths, (count,))[idx]
-    of = idx if fragments is None else np.asarray(fragments)[idx]
-    tau_ground = ground_time(
-        positions[idx], velocities[idx], gravity=settings.gravity, ground_z=settings.ground_z,
-        fragment_radius=depths, horizon=horizon,
-    )  # fmt: skip
-    radius = settings.radii[of] + settings.clip_margin
-    candidate[idx], tau_c[idx] = clip_box_prospect(
-        positions[idx], velocities[idx], box, gravity=settings.gravity, tau_ground=tau_ground,
-        radius=radius, speed=settings.camera_speed,
-    )  # fmt: skip
-    if settings.slide_deceleration is not None and box_room_below(settings, box) < 0.0:
-        # A slab down to the floor: what lands before it may slide on into it.
-        rest = np.flatnonzero(~candidate[idx])
-        slid, tau_slide = clip_slide_prospect(
-            positions[idx[rest]], velocities[idx[rest]], box, gravity=settings.gravity,
-            tau_ground=tau_ground[rest], horizon=horizon, radius=radius[rest],
-            deceleration=settings.slide_deceleration[of[rest]], speed=settings.camera_speed,
-        )  # fmt: skip
-        candidate[idx[rest]], tau_c[idx[rest]] = slid, tau_slide
-    return candidate, tau_c
 
 
 @dataclass
@@ -473,34 +439,10 @@ def room_below(settings, camera, box=UNKNOWN):
     when known."""
     matrix = getattr(camera, "matrix_world", None)
     lens = np.asarray(camera if matrix is None else np.asarray(matrix)[:3, 3], dtype=float)
-    room = lens[2] - settings.safety_radius - _ground_under(settings, lens)
+    room = lens[2] - settings.safety_radius - ground_under(settings, lens)
     if box is UNKNOWN:
         box = None if matrix is None else settings.clip_box(camera)
     return room if box is None else min(room, box_room_below(settings, box))
-
-
-def box_room_below(settings, box):
-    """Metres from the NearClipBox ``box``'s lowest corner, grown by the clip margin, down
-    to the ground under its lens, less the largest fragment's diameter: debris pushed out
-    under the slab must pass between it and the ground, and debris sliding on the ground
-    reaches that high."""
-    lowest = box.origin[2] - clip_box_depth(box) - settings.clip_margin
-    largest = float(np.max(settings.radii)) if np.size(settings.radii) else 0.0
-    return lowest - _ground_under(settings, box.origin) - 2.0 * largest
-
-
-def _ground_under(settings, lens):
-    ground = settings.ground_z
-    if isinstance(ground, HeightField):
-        lens = np.asarray(lens, dtype=float)
-        ground = float(ground.support_height(lens[None], np.array([lens[2]]))[0])
-    return ground
-
-
-def clip_box_depth(box):
-    """How far the NearClipBox ``box`` reaches below its lens (m)."""
-    right_z, up_z, forward_z = box.axes[:, 2]
-    return abs(right_z) * box.half_x + abs(up_z) * box.half_y - min(forward_z * box.clip_start, 0.0)
 
 
 def rooms_below(settings, cam_positions, models=None):

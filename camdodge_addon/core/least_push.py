@@ -18,6 +18,7 @@ from .escape import (
     shared_edges,
 )
 from .exits import predicted_exits
+from .nearclip import clip_candidates
 from .prospect import checked_prospect, ground_time
 from .shortfall import cap_acceleration
 from .steering import checked_edge_weights
@@ -51,8 +52,6 @@ class LeastPush:
         With a ``camera`` (the exit mix, ``per_edge``), also True where it would not leave
         that camera's frame by the edge of the row (``edges`` (C,): one per candidate,
         None: the direction's own)."""
-        from .control import clip_candidates  # (control imports this module)
-
         s, view = self.settings, self.view
         depths = np.broadcast_to(view["depths"], (len(s.radii),))
         slide = view["slide"]

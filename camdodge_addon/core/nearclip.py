@@ -4,7 +4,9 @@ Everything between the lens and the near-clip plane inside the frame is cut open
 perspective camera that slab is a small frustum near the lens, inside the protected sphere
 for the usual clip distances; for an orthographic camera it is as wide as the frame. This
 module predicts when a fragment's arc enters that slab (``clip_box_prospect``) and how hard
-a sideways push would have to be to keep it out (``escape_acceleration``).
+a sideways push would have to be to keep it out (``escape_acceleration``);
+``clip_candidates`` screens a step's fragments against it (the control step, the least
+push's check and the danger screening all call it).
 
 In camera space (x right, y up, depth in front) the box is ``|x| <= half_x``,
 ``|y| <= half_y``, ``0 <= depth <= clip_start`` (the metrics' clip box,
@@ -22,6 +24,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from .camera import camera_axes, frame_half_extents
+from .ground import HeightField
+from .prospect import ground_time
 from .slide import first_entry, slide_samples, track_distance
 
 # A time is inside when every side's value is at most this (m): roots are exact to rounding.
@@ -165,3 +169,61 @@ def clip_slide_prospect(
     inside &= (local[..., 2] >= -grow) & (local[..., 2] <= box.clip_start + grow)
     tau_c = first_entry(n, rows, inside, when)
     return np.isfinite(tau_c), tau_c
+
+
+def clip_candidates(settings, box, positions, velocities, depths, horizon, tested, fragments=None):
+    """(candidate, tau_c), each (N,), for the near-clip box ``box`` (None: none at all);
+    only the ``tested`` (N,) fragments are predicted, the others are not candidates.
+    ``fragments`` (N,) or None: the fragment of each row (its radius and friction)."""
+    count = len(positions)
+    candidate = np.zeros(count, dtype=bool)
+    tau_c = np.full(count, np.inf)
+    idx = np.flatnonzero(np.broadcast_to(tested, (count,)))
+    if box is None or not idx.size:
+        return candidate, tau_c
+    depths = np.broadcast_to(depths, (count,))[idx]
+    of = idx if fragments is None else np.asarray(fragments)[idx]
+    tau_ground = ground_time(
+        positions[idx], velocities[idx], gravity=settings.gravity, ground_z=settings.ground_z,
+        fragment_radius=depths, horizon=horizon,
+    )  # fmt: skip
+    radius = settings.radii[of] + settings.clip_margin
+    candidate[idx], tau_c[idx] = clip_box_prospect(
+        positions[idx], velocities[idx], box, gravity=settings.gravity, tau_ground=tau_ground,
+        radius=radius, speed=settings.camera_speed,
+    )  # fmt: skip
+    if settings.slide_deceleration is not None and box_room_below(settings, box) < 0.0:
+        # A slab down to the floor: what lands before it may slide on into it.
+        rest = np.flatnonzero(~candidate[idx])
+        slid, tau_slide = clip_slide_prospect(
+            positions[idx[rest]], velocities[idx[rest]], box, gravity=settings.gravity,
+            tau_ground=tau_ground[rest], horizon=horizon, radius=radius[rest],
+            deceleration=settings.slide_deceleration[of[rest]], speed=settings.camera_speed,
+        )  # fmt: skip
+        candidate[idx[rest]], tau_c[idx[rest]] = slid, tau_slide
+    return candidate, tau_c
+
+
+def box_room_below(settings, box):
+    """Metres from the NearClipBox ``box``'s lowest corner, grown by the clip margin, down
+    to the ground under its lens, less the largest fragment's diameter: debris pushed out
+    under the slab must pass between it and the ground, and debris sliding on the ground
+    reaches that high."""
+    lowest = box.origin[2] - clip_box_depth(box) - settings.clip_margin
+    largest = float(np.max(settings.radii)) if np.size(settings.radii) else 0.0
+    return lowest - ground_under(settings, box.origin) - 2.0 * largest
+
+
+def ground_under(settings, lens):
+    """The ground's height (m) under the point ``lens`` (3,), for ``settings.ground_z``."""
+    ground = settings.ground_z
+    if isinstance(ground, HeightField):
+        lens = np.asarray(lens, dtype=float)
+        ground = float(ground.support_height(lens[None], np.array([lens[2]]))[0])
+    return ground
+
+
+def clip_box_depth(box):
+    """How far the NearClipBox ``box`` reaches below its lens (m)."""
+    right_z, up_z, forward_z = box.axes[:, 2]
+    return abs(right_z) * box.half_x + abs(up_z) * box.half_y - min(forward_z * box.clip_start, 0.0)
