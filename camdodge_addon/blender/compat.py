@@ -6,6 +6,7 @@ that reads or writes keys goes through these helpers.
 """
 
 import bpy
+import numpy as np
 
 LAYERED_ACTIONS = bpy.app.version >= (4, 4, 0)
 ENSURE_FOR_DATABLOCK = "fcurve_ensure_for_datablock" in bpy.types.Action.bl_rna.functions
@@ -121,6 +122,19 @@ def set_keys(fcurve, frames, values, interpolation="LINEAR"):
     points.foreach_set("co", co)
     points.foreach_set("interpolation", [interp_id] * count)
     fcurve.update()
+
+
+def step_curve(fcurve, frames):
+    """Values of a CONSTANT-interpolated F-curve at ``frames``, from its keys in bulk."""
+    if fcurve is None or not len(fcurve.keyframe_points):
+        return np.zeros(len(frames))
+    co = np.empty(2 * len(fcurve.keyframe_points), dtype=np.float32)
+    fcurve.keyframe_points.foreach_get("co", co)
+    key_frames, key_values = co[0::2].astype(float), co[1::2].astype(float)
+    order = np.argsort(key_frames, kind="stable")
+    key_frames, key_values = key_frames[order], key_values[order]
+    index = np.searchsorted(key_frames, frames, side="right") - 1
+    return key_values[np.clip(index, 0, None)]
 
 
 def use_material_nodes(material):

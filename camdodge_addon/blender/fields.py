@@ -75,13 +75,6 @@ def _ensure_collection(scene):
     return collection
 
 
-def remove_empty_collections():
-    """Delete CamDodge's field collections that hold no object any more."""
-    for collection in list(bpy.data.collections):
-        if collection.get(tags.ACTUATOR) == tags.FIELDS_COLLECTION and not collection.all_objects:
-            bpy.data.collections.remove(collection)
-
-
 def _add_field_settings(obj):
     """Give ``obj`` force-field settings (a new object has none; the toggle creates them)."""
     import _bpy
@@ -298,15 +291,14 @@ class FieldBank:
 
     def keyed_fields(self, frames):
         """Per field, the keyed (strength (F,), centre (F,3), reach (F,), Z axis (F,3))."""
-        from ..stages.evaluate import _step_curve
-
         frames = np.asarray(frames, dtype=float)
+        step = compat.step_curve  # the keys read in bulk (CONSTANT interpolation)
         out = []
         for curves in self._curves:
-            strength = _step_curve(curves[STRENGTH_PATH, 0], frames)
-            reach_m = _step_curve(curves[REACH_PATH, 0], frames)
-            centre = np.stack([_step_curve(curves["location", a], frames) for a in range(3)], 1)
-            rotation = [_step_curve(curves["rotation_euler", a], frames) for a in range(3)]
+            strength = step(curves[STRENGTH_PATH, 0], frames)
+            reach_m = step(curves[REACH_PATH, 0], frames)
+            centre = np.stack([step(curves["location", a], frames) for a in range(3)], 1)
+            rotation = [step(curves["rotation_euler", a], frames) for a in range(3)]
             euler = np.stack(rotation, 1)
             out.append((strength, centre, reach_m, _z_axes(euler)))
         return out

@@ -365,15 +365,20 @@ def remove_actuators(scene):
     collection = bpy.data.collections.get(COLLECTION_NAME)
     if collection is not None and not collection.all_objects:
         bpy.data.collections.remove(collection)
-    from . import fields
-
-    fields.remove_empty_collections()
+    _remove_empty_field_collections()
     if world is not None and world.constraints is not None and not world.constraints.objects:
         constraints = world.constraints
         world.constraints = None
         if constraints.users == 0:
             bpy.data.collections.remove(constraints)
     return bool(objects)
+
+
+def _remove_empty_field_collections():
+    """Delete CamDodge's field collections (blender/fields.py) that hold no object any more."""
+    for collection in list(bpy.data.collections):
+        if collection.get(tags.ACTUATOR) == tags.FIELDS_COLLECTION and not collection.all_objects:
+            bpy.data.collections.remove(collection)
 
 
 def forget_session_motors():

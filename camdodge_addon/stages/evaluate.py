@@ -50,13 +50,13 @@ def keyed_delta_v(scene, fragments, frames, positions=None):
             continue
         mass = fragment.rigid_body.mass
         for empty in row:
-            size = _step_curve(compat.find_fcurve(empty, motors.IMPULSE_PATH), key_frames)
+            size = compat.step_curve(compat.find_fcurve(empty, motors.IMPULSE_PATH), key_frames)
             sign = -np.sign(
-                _step_curve(compat.find_fcurve(empty, motors.VELOCITY_PATH), key_frames)
+                compat.step_curve(compat.find_fcurve(empty, motors.VELOCITY_PATH), key_frames)
             )
             switch = compat.find_fcurve(empty, motors.ENABLED_PATH)  # None: older files
             if switch is not None and len(switch.keyframe_points):
-                size = size * (_step_curve(switch, key_frames) >= 0.5)
+                size = size * (compat.step_curve(switch, key_frames) >= 0.5)
             direction = motors.motor_direction(empty)
             delta_v[:, column[fragment.name]] += (size * sign / mass * dt)[:, None] * direction
     return delta_v
@@ -133,19 +133,6 @@ def exit_mix(exits, asked):
         if counts.sum()
         else None,
     }
-
-
-def _step_curve(fcurve, frames):
-    """Values of a CONSTANT-interpolated F-curve at ``frames``, from its keys in bulk."""
-    if fcurve is None or not len(fcurve.keyframe_points):
-        return np.zeros(len(frames))
-    co = np.empty(2 * len(fcurve.keyframe_points), dtype=np.float32)
-    fcurve.keyframe_points.foreach_get("co", co)
-    key_frames, key_values = co[0::2].astype(float), co[1::2].astype(float)
-    order = np.argsort(key_frames, kind="stable")
-    key_frames, key_values = key_frames[order], key_values[order]
-    index = np.searchsorted(key_frames, frames, side="right") - 1
-    return key_values[np.clip(index, 0, None)]
 
 
 def evaluate(scene=None, *, camera=None, objects=None, plain_positions=None, **settings):
