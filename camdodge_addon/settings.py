@@ -102,6 +102,11 @@ FRACTURE_METHODS = (
 )
 
 
+def grid_size(count):
+    """The n of the n x n x n grid nearest to ``count`` boxes (at least 2)."""
+    return max(2, int(round(count ** (1.0 / 3.0))))
+
+
 @dataclasses.dataclass
 class FractureOptions(_Options):
     STAGE = "fracture"
@@ -147,8 +152,6 @@ class FractureOptions(_Options):
     )
 
     def check(self):
-        from .core.cells import grid_size
-
         super().check()
         grid, count = self.grid, self.count
         if grid is not None:

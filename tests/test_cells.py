@@ -5,6 +5,7 @@ import pytest
 
 from camdodge_addon.core import cells as core
 from camdodge_addon.core import neighbours, solid, surface_uv
+from camdodge_addon.settings import grid_size
 
 LOW = np.array([-1.0, -1.0, -1.0])
 HIGH = np.array([1.0, 1.0, 1.0])
@@ -139,8 +140,8 @@ def test_voronoi_is_deterministic():
 
 
 def test_grid_cells():
-    assert core.grid_size(512) == 8 and core.grid_size(125) == 5 and core.grid_size(500) == 8
-    assert core.grid_size(1) == 2
+    assert grid_size(512) == 8 and grid_size(125) == 5 and grid_size(500) == 8
+    assert grid_size(1) == 2
     cells = core.grid_cells(LOW, HIGH, 3, np.arange(6))
     volume, _ = core.volumes_centroids(cells, 27, np.zeros((27, 3)))
     assert np.allclose(volume, 8 / 27)

@@ -356,11 +356,6 @@ def grid_seeds(low, high, n, noise=0.0, rng=None):
     return centres
 
 
-def grid_size(count):
-    """The n of the n x n x n grid nearest to ``count`` boxes (at least 2)."""
-    return max(2, int(round(count ** (1.0 / 3.0))))
-
-
 def volumes_centroids(cells, n_cells, reference):
     """Volume and centre of mass of each cell (divergence theorem, fan triangles).
 

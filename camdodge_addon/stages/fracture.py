@@ -26,7 +26,7 @@ from ..blender.progress import Progress
 from ..core import cells as core
 from ..core import solid, surface_cut
 from ..errors import CamDodgeError
-from ..settings import FractureOptions
+from ..settings import FractureOptions, grid_size
 
 # Convex sources with more face planes than this are cut by their surface triangles.
 SURFACE_CUT_PLANES = 32
@@ -140,7 +140,7 @@ def _compute(source, method, count, grid, seed, cluster, center, noise, progress
             np.where(cut_planes, plane_h, 1.0),
         )
     if method == "GRID":
-        n = grid if grid is not None else core.grid_size(count)
+        n = grid if grid is not None else grid_size(count)
         n_cells = n**3
         reference = core.grid_seeds(source.low, source.high, n, noise, rng)
         if noise > 0:
@@ -270,9 +270,7 @@ def fracture(obj, *, center=None, interior_material=None, progress=True, journal
         warnings = []
         kept = np.flatnonzero(volume > 1e-12 * source.scale**3)
         requested = (
-            (grid**3 if grid is not None else core.grid_size(count) ** 3)
-            if method == "GRID"
-            else count
+            (grid**3 if grid is not None else grid_size(count) ** 3) if method == "GRID" else count
         )
         if method == "GRID" and grid is None and requested != count:
             warnings.append(
