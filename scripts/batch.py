@@ -19,8 +19,8 @@ from pathlib import Path
 import batchfile
 import farm
 import farmtask
-import shot
 import shotargs
+import shotplan
 import summary
 from shotlib import ShotError
 
@@ -44,13 +44,13 @@ def shot_words(plan):
         flag = action.option_strings[0]
         words += [flag] if value is True and not switch else shotargs.entry_words(flag, value)
     if plan.module is None and not plan.blend:  # the file blender -b opened
-        words += ["--blend", str(Path(shot._open_file()).resolve())]
+        words += ["--blend", str(Path(shotplan.open_file()).resolve())]
     return words
 
 
 def entry_digest(plan, words):
     """sha256 of what makes the shot: its words, its settings, and its source file."""
-    source = Path(plan.module.__file__ if plan.module else plan.blend or shot._open_file())
+    source = Path(plan.module.__file__ if plan.module else plan.blend or shotplan.open_file())
     if source.suffix == ".py":
         stamp = hashlib.sha256(source.read_bytes()).hexdigest()
     else:

@@ -7,10 +7,9 @@ command line before the first shot runs (``plan_batch``). ``scripts/batch.py`` r
 
 import argparse
 import json
-import sys
 from pathlib import Path
 
-import shot
+import shotplan
 from shotargs import BATCH_OPTIONS, DEFAULT_SCENE, build_parser, entry_words
 from shotlib import ShotError
 
@@ -69,7 +68,7 @@ def plan_batch(path, out_dir, defaults=()):
             if label in names or not label or "/" in label or label.startswith("."):
                 raise ShotError(f"name '{label}' is used twice or is not a folder name")
             names.add(label)
-            plans.append(shot.plan_shot(vars(args), Path(out_dir) / label))
+            plans.append(shotplan.plan_shot(vars(args), Path(out_dir) / label))
             plans[-1].options = vars(args)
         except ShotError as exc:
             raise ShotError(f"{where}: {exc}") from None
@@ -95,16 +94,3 @@ def batch_only(args):
     for dest in BATCH_OPTIONS.keys() - {"batch", "out", "entry_hash"}:
         if getattr(args, dest) not in (None, False):
             raise ShotError(f"--{dest.replace('_', '-')} goes with --batch FILE")
-
-
-def run_batch(args, defaults=()):
-    """The batch of ``args``; returns the exit code: 0 all done, 1 when a shot failed."""
-    import batch
-
-    rows = batch.run(args, defaults)
-    failed = [row for row in rows if row["status"] != "ok"]
-    if failed:
-        where = Path(args.out) / "summary.md"
-        print(f"shot.py: {len(failed)} of {len(rows)} shots failed (see {where})", file=sys.stderr)
-        return 1
-    return 0

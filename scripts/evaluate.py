@@ -143,7 +143,7 @@ def write_report(folder, scene_name, results, arrays, views):
 
 def run(options):
     """Run the evaluation from parsed options; returns (results dict, report paths)."""
-    from shot import shot_settings
+    from shotargs import shot_settings
 
     quiet = options.quiet
     methods = parse_methods(options.methods)
