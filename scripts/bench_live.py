@@ -33,6 +33,8 @@ import subprocess
 import sys
 from pathlib import Path
 
+from bench_stats import median
+
 ROOT = Path(__file__).resolve().parent.parent
 
 
@@ -90,13 +92,6 @@ def _run(grid, frames, allocator, library):
     if run["allocator"] != allocator:
         raise SystemExit(f"bench_live: asked for {allocator}, the process ran {run['allocator']}")
     return run
-
-
-def median(values):
-    """The middle value (the upper of the two middle ones for an even count), 0.0 for none:
-    the figure of a run of frames, and of runs, in both live benchmarks."""
-    values = sorted(values)
-    return values[len(values) // 2] if values else 0.0
 
 
 def _summary(runs):

@@ -34,7 +34,7 @@ sys.path[:0] = [str(ROOT), str(ROOT / "scenes")]
 import bpy
 import numpy as np
 import paper_cube
-from bench_live import median
+from bench_stats import median
 
 import camdodge_addon
 from camdodge_addon import api
