@@ -12,7 +12,7 @@ Source cases (targets of issue 36: a 40,960-face UV sphere into 64 cells <= 1 s,
 4 GiB, >= 10x Cell Fracture) run each in a child process, so its peak memory is its own.
 Cell Fracture (blender-addons ``object_fracture_cell``) is timed in the same child on the
 same mesh with 64 seed points (``VERT_OWN``, its own vertices), when its source can be
-loaded from the blender-addons mirror (``--cell-fracture-repo``, a git directory); its
+loaded from a git directory of blender-addons (``--cell-fracture-repo`` or $CELL_FRACTURE_REPO); its
 code is read from there at run time, never copied into CamDodge.
 """
 
@@ -52,7 +52,8 @@ SOURCE_CASES = (
     ("ico sphere, 7 subdivisions", "ico", 7, 512),
     ("UV sphere 1000 x 500", "uv", (1000, 500), 512),
 )
-MIRROR = "/work/.mirror/blender+blender-addons/repo"
+# A git directory of blender-addons (its object_fracture_cell/ is read at run time).
+CELL_FRACTURE_REPO = os.environ.get("CELL_FRACTURE_REPO")
 
 
 def uv_sphere(segments, rings, name="Sphere"):
@@ -216,7 +217,7 @@ def source_cases(args):
     for index, (label, _, _, _) in enumerate(SOURCE_CASES):
         command = [sys.executable, __file__, "--child", str(index), "--repeat", str(args.repeat),
                    "--cell-fracture-max-faces", str(args.cell_fracture_max_faces),
-                   "--cell-fracture-repo", args.cell_fracture_repo]  # fmt: skip
+                   "--cell-fracture-repo", args.cell_fracture_repo or ""]  # fmt: skip
         child = subprocess.run(command, capture_output=True, text=True, check=False)
         lines = [ln for ln in child.stdout.splitlines() if ln.startswith("RESULT ")]
         if not lines:
@@ -246,7 +247,11 @@ def main():
     parser.add_argument("--repeat", type=int, default=3)
     parser.add_argument("--only", choices=("cube", "sources"))
     parser.add_argument("--cell-fracture-max-faces", type=int, default=41_000)
-    parser.add_argument("--cell-fracture-repo", default=MIRROR)
+    parser.add_argument(
+        "--cell-fracture-repo", default=CELL_FRACTURE_REPO,
+        help="a git directory of blender-addons (default: $CELL_FRACTURE_REPO); without it "
+        "Cell Fracture is not timed",
+    )  # fmt: skip
     parser.add_argument("--out", help="write the source cases' figures as JSON")
     parser.add_argument("--child", type=int, help=argparse.SUPPRESS)
     args = parser.parse_args()
