@@ -22,7 +22,7 @@ import farmtask
 import shotargs
 import shotplan
 import summary
-from shotlib import ShotError
+from shotlib import ShotError, write_atomically
 
 SCRIPTS = Path(__file__).resolve().parent
 ROOT = SCRIPTS.parent
@@ -125,18 +125,7 @@ def finished(job):
 def emit_commands(jobs, path):
     """One self-contained command line per shot (the form farm managers take) into ``path``."""
     lines = [shlex.join(job.command()) for job in jobs]
-    _write_atomically(Path(path), "\n".join(lines) + "\n")
-
-
-def _write_atomically(path, text):
-    try:
-        path.parent.mkdir(parents=True, exist_ok=True)
-        fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.")
-        with os.fdopen(fd, "w") as handle:
-            handle.write(text)
-        os.replace(tmp, path)
-    except OSError as exc:
-        raise ShotError(f"cannot write {path}: {exc.strerror or exc}") from None
+    write_atomically(Path(path), "\n".join(lines) + "\n")
 
 
 def run(args, defaults=()):
@@ -160,7 +149,7 @@ def run(args, defaults=()):
         pool.close()
     rows = summary.rows(jobs)
     out = Path(args.out)
-    _write_atomically(out / "summary.json", json.dumps(rows, indent=2, default=float))
-    _write_atomically(out / "summary.md", summary.markdown(rows))
+    write_atomically(out / "summary.json", json.dumps(rows, indent=2, default=float))
+    write_atomically(out / "summary.md", summary.markdown(rows))
     summary.contact_sheet(summary.sheet_rows(rows, jobs), out / "summary.png")
     return rows

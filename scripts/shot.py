@@ -124,7 +124,9 @@ def _write_plan(plan, scene, metrics):
         exported = shotlib.api().export(scene, plan.export)
         _progress(plan.quiet, f"{plan.name}: wrote {exported.path} ({exported.format})")
         metrics["export"] = exported.path
-    _write_replacing(plan.out_dir / "metrics.json", json.dumps(metrics, indent=2, default=float))
+    shotlib.write_atomically(
+        plan.out_dir / "metrics.json", json.dumps(metrics, indent=2, default=float)
+    )
     if plan.entry_hash:  # after metrics.json: a batch's --resume trusts the pair
         (plan.out_dir / "entry.sha256").write_text(plan.entry_hash + "\n")
     _progress(
@@ -134,13 +136,6 @@ def _write_plan(plan, scene, metrics):
         f"wrote {plan.out_dir}",
     )
     return metrics
-
-
-def _write_replacing(path, text):
-    """Write ``text`` to ``path`` whole or not at all: a temporary name, then a rename."""
-    partial = path.with_name(f".{path.name}.partial")
-    partial.write_text(text)
-    os.replace(partial, path)
 
 
 def run_one(options, out_dir):

@@ -108,6 +108,24 @@ def open_blend(path, object_name):
     return bpy.context.scene, obj
 
 
+def write_atomically(path, text):
+    """Write ``text`` to ``path`` whole or not at all (a temporary name in its folder, then a
+    rename); a ShotError with why when it cannot be written."""
+    import tempfile
+
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.")
+        with os.fdopen(fd, "w") as handle:
+            handle.write(text)
+        umask = os.umask(0)
+        os.umask(umask)
+        os.chmod(tmp, 0o666 & ~umask)  # as a plain open() would (mkstemp makes it private)
+        os.replace(tmp, path)
+    except OSError as exc:
+        raise ShotError(f"cannot write {path}: {exc.strerror or exc}") from None
+
+
 def is_camdodge_error(exc):
     """True for a CamDodgeError of this tree or of an installed copy of the add-on."""
     return any(cls.__name__ == "CamDodgeError" for cls in type(exc).__mro__)
