@@ -82,7 +82,7 @@ def main(argv=None):
     import bpy  # noqa: F401  (first: it brings mathutils)
 
     import camdodge_addon
-    from camdodge_addon.blender.shot import moving_at_cache_start
+    from camdodge_addon.blender.bodies import moving_at_cache_start
 
     camdodge_addon.register()
     rows = []

@@ -39,7 +39,7 @@ from bench_stats import median
 import camdodge_addon
 from camdodge_addon import api
 from camdodge_addon.blender.motors import MotorBank
-from camdodge_addon.blender.shot import StateReader
+from camdodge_addon.blender.states import StateReader
 from camdodge_addon.core.control import ControlStep
 from camdodge_addon.stages import controller as controller_module
 

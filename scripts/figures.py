@@ -220,9 +220,7 @@ def bar_table(path, table, metrics=None):
     if not isinstance(table, dict) or not table:
         raise ValueError("bar_table: give a non-empty dict of method -> {metric: value}")
     methods = [str(m) for m in table]
-    if metrics is None:
-        metrics = list(next(iter(table.values())))
-    metrics = list(metrics)
+    metrics = list(next(iter(table.values())) if metrics is None else metrics)
     if not metrics:
         raise ValueError("bar_table: no metrics to draw")
     values = np.empty((len(metrics), len(methods)))

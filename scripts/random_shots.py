@@ -18,7 +18,6 @@ began. ``judge`` names every exempted fragment with its reason.
 Used by tests/test_random_shots.py (5 shots) and scripts/bench_random_shots.py (20 or more).
 """
 
-import math
 import sys
 from pathlib import Path
 
@@ -31,117 +30,9 @@ for _path in (ROOT, ROOT / "scenes"):
 
 MIN_THREATENED = 3
 MAX_TRIES = 16
-# Below about 10 cm packed debris scatters at about 0.3 m/s (Bullet's 2 mm margins push
-# neighbours apart), more than the aim: no draw of a 5 cm rock threatened 3 fragments in 16.
-SMALLEST_M = 0.1
 FIRST_STEERED_INDEX = 2  # blast at frame 1: the first steered step ends at frame 3
 
-
-def draw(seed, attempt=0):
-    """One random shot (a dict), scaled as an artist would for an object of ``size`` m."""
-    rng = np.random.default_rng([1000 + seed, attempt])
-    size = float(np.exp(rng.uniform(np.log(SMALLEST_M), np.log(50.0))))
-    if seed == 0:
-        size = SMALLEST_M  # the ends of the range are always covered
-    elif seed == 1:
-        size = 50.0
-    gravity = [(0.0, 0.0, -9.81), (0.0, 0.0, 0.0), (4.0, 0.0, -2.0), (0.0, -3.0, 0.0)][seed % 4]
-    return {
-        "seed": seed,
-        "attempt": attempt,
-        "size": size,
-        "fps": int(rng.choice([24, 30, 60])),
-        "gravity": gravity,
-        "grid": int(rng.choice([3, 4])),
-        "frames": int(rng.integers(24, 37)),
-        # camera: 1.6-2.6 sizes away, a random direction in the upper half, looking at it
-        "distance": size * float(rng.uniform(1.6, 2.6)),
-        "azimuth": float(rng.uniform(0, 2 * math.pi)),
-        "elevation": float(rng.uniform(-0.2, 0.4)),
-        # dolly toward the object at up to 0.8 sizes per second
-        "camera_speed": size * float(rng.uniform(0.0, 0.8)),
-        # the debris reaches the camera this far into the shot (its share of the length)
-        "travel": float(rng.uniform(0.4, 0.75)),
-        # far behind the object: its debris leaves in a narrow fan, much of it at the lens
-        "blast_offset": size * float(rng.uniform(1.0, 2.0)),
-    }
-
-
-def aim(shot, direction):
-    """The blast's speed and the direction its debris leaves in, thrown as an artist aims
-    it: to meet the dollying camera ``travel`` into the shot, gravity's drop included."""
-    seconds = (shot["frames"] - 1) / shot["fps"]
-    flight = shot["travel"] * seconds
-    closing = shot["distance"] - shot["camera_speed"] * flight
-    velocity = direction * closing / flight - 0.5 * np.asarray(shot["gravity"]) * flight
-    speed = float(np.linalg.norm(velocity))
-    return speed, velocity / speed
-
-
-def build(shot):
-    """Build and bake ``shot`` in a new empty file; returns (scene, fragments)."""
-    import bpy
-    import paper_cube
-
-    from camdodge_addon import api
-
-    size = shot["size"]
-    bpy.ops.wm.read_homefile(use_empty=True)
-    scene = bpy.context.scene
-    scene.render.fps = shot["fps"]
-    scene.frame_start, scene.frame_end = 1, shot["frames"]
-    scene.gravity = shot["gravity"]
-    center = np.array([0.0, 0.0, 1.5 * size])
-    mesh = bpy.data.meshes.new("Rock")
-    h = size / 2
-    verts = [(x, y, z) for x in (-h, h) for y in (-h, h) for z in (-h, h)]
-    faces = [(0, 1, 3, 2), (4, 6, 7, 5), (0, 4, 5, 1), (2, 3, 7, 6), (0, 2, 6, 4), (1, 5, 7, 3)]
-    mesh.from_pydata(verts, [], faces)
-    rock = bpy.data.objects.new("Rock", mesh)
-    rock.location = center
-    scene.collection.objects.link(rock)
-
-    elevation, azimuth = shot["elevation"], shot["azimuth"]
-    direction = np.array(
-        [
-            math.cos(elevation) * math.sin(azimuth),
-            -math.cos(elevation) * math.cos(azimuth),
-            math.sin(elevation),
-        ]
-    )
-    cam_data = bpy.data.cameras.new("Camera")
-    cam_data.lens = 24.0
-    cam_data.clip_start = min(0.1, 0.1 * size)
-    cam_data.clip_end = 100 * size
-    camera = bpy.data.objects.new("Camera", cam_data)
-    scene.collection.objects.link(camera)
-    scene.camera = camera
-    track = camera.constraints.new("TRACK_TO")  # aim at the object throughout
-    track.target = rock
-    seconds = (shot["frames"] - 1) / shot["fps"]
-    with paper_cube.linear_keys(bpy.context):
-        for frame, travel in ((1, 0.0), (shot["frames"], shot["camera_speed"] * seconds)):
-            camera.location = center + direction * (shot["distance"] - travel)
-            camera.keyframe_insert("location", frame=frame)
-
-    fragments = api.fracture(rock, method="GRID", grid=shot["grid"], progress=False)
-    speed, heading = aim(shot, direction)
-    api.explode(
-        fragments,
-        scene=scene,
-        center=tuple(center - heading * shot["blast_offset"]),  # blast behind: debris at us
-        speed=speed,
-        falloff=0.5,  # every fragment at the aimed speed, along near-parallel rays
-        # aimed already: a lift, or noise on speeds that gravity dwarfs, would throw small
-        # shots' debris far past the lens
-        up_bias=0.0,
-        randomness=0.0,
-        spin=3.0,
-        start_frame=1,
-        frame_end=shot["frames"],
-    )
-    api.bake(scene, progress=False)
-    return scene, list(fragments)
+from random_scenes import build, draw  # noqa: E402
 
 
 def dodge_settings(shot):
@@ -159,8 +50,9 @@ def dodge_settings(shot):
 
 def _trajectories(scene):
     from camdodge_addon import api
+    from camdodge_addon.blender.bodies import shot_fragments
     from camdodge_addon.blender.camera import camera_track
-    from camdodge_addon.blender.shot import bounding_radii, shot_fragments
+    from camdodge_addon.blender.geometry import bounding_radii
 
     frames = np.arange(scene.frame_start, scene.frame_end + 1)
     fragments = shot_fragments(scene)
@@ -171,11 +63,11 @@ def _trajectories(scene):
 
 def threat(shot, plain, cameras, radii):
     """Which fragments the plain bake sends into the sphere, and the exemptions' reasons."""
-    from camdodge_addon.core import metrics
+    from camdodge_addon.core import intrusions
 
     settings = dodge_settings(shot)
     r_safe, first_index = settings["safety_radius"], FIRST_STEERED_INDEX
-    hit, first = metrics.camera_hits(plain, radii, cameras, r_safe)
+    hit, first = intrusions.camera_hits(plain, radii, cameras, r_safe)
     offsets = plain[first_index] - cameras[first_index]
     steerable, exempt = exemptions(
         hit, first, offsets, radii, r_safe, settings["cap"], shot["fps"], first_index
@@ -227,7 +119,7 @@ def make(seed):
 def run(seed):
     """Make the seed's shot, dodge it, judge it; returns a JSON-ready dict."""
     from camdodge_addon import api
-    from camdodge_addon.core import metrics
+    from camdodge_addon.core import intrusions
 
     shot, scene, tries = make(seed)
     fragments, plain, cameras, radii = _trajectories(scene)
@@ -236,7 +128,7 @@ def run(seed):
     frames = np.arange(scene.frame_start, scene.frame_end + 1)
     steered = api.read_transforms(fragments, frames, scene=scene)[0]
     hit_before, steerable, exempt = threat(shot, plain, cameras, radii)
-    hit, _ = metrics.camera_hits(steered, radii, cameras, settings["safety_radius"])
+    hit, _ = intrusions.camera_hits(steered, radii, cameras, settings["safety_radius"])
     return {
         "shot": shot,
         "tries": tries,
@@ -248,6 +140,6 @@ def run(seed):
         "unsteered_hits": [int(i) for i in np.flatnonzero(hit & steerable)],
         "exempted": {fragments[i].name: reason for i, reason in exempt.items()},
         "exempted_hits_after": int((hit & ~steerable).sum()),
-        "clearance_m": metrics.clearance(steered, radii, cameras),
+        "clearance_m": intrusions.clearance(steered, radii, cameras),
         "safety_radius": settings["safety_radius"],
     }

@@ -66,12 +66,13 @@ def run_plan(plan):
     """Build, run and write one planned shot; returns its metrics dict."""
     import bpy
     import shotlib
+    import shotrun
 
     if plan.as_is:
-        scene = shotlib.open_blend_as_is(plan.blend)
+        scene = shotrun.open_blend_as_is(plan.blend)
         _progress(plan.quiet, f"{plan.name}: the file's own shot: bake" + (", dodge" * plan.dodge))
         began = time.perf_counter()
-        metrics = shotlib.run_as_is(scene, plan.shot, dodge=plan.dodge, progress=not plan.quiet)
+        metrics = shotrun.run_as_is(scene, plan.shot, dodge=plan.dodge, progress=not plan.quiet)
         metrics["total_seconds"] = time.perf_counter() - began  # every form's row has it
         return _write_plan(plan, scene, metrics)
     if plan.module is not None:
@@ -85,7 +86,7 @@ def run_plan(plan):
     steps = "fracture, explode, bake" + (", dodge" if plan.dodge else "")
     _progress(plan.quiet, f"{plan.name}: {steps}")
     began = time.perf_counter()
-    metrics = shotlib.run_shot(scene, obj, plan.shot, dodge=plan.dodge, progress=not plan.quiet)
+    metrics = shotrun.run_shot(scene, obj, plan.shot, dodge=plan.dodge, progress=not plan.quiet)
     metrics["total_seconds"] = time.perf_counter() - began
     return _write_plan(plan, scene, metrics)
 

@@ -1,6 +1,6 @@
 """The shot CLI's setting flags, generated from the add-on's settings module.
 
-Every field of FractureOptions, ExplosionOptions and DodgeOptions (camdodge_addon/settings.py)
+Every field of FractureOptions, ExplosionOptions and DodgeOptions (camdodge_addon/settings/)
 becomes a flag with its unit, limits and default in ``--help``, so a new setting appears in
 the panel, the API, the CLI and the batch files at once. Names: dodge settings as they are
 (``--k``, ``--safety-radius``, ``--cap``), explosion settings with ``--blast-``
@@ -86,7 +86,7 @@ def add_setting_arguments(parser):
     """One argument group per stage, every setting a flag (default None: keep the shot's)."""
     fields = _fields()
     groups = {
-        stage: parser.add_argument_group(f"{stage} settings (camdodge_addon/settings.py)")
+        stage: parser.add_argument_group(f"{stage} settings (camdodge_addon/settings/)")
         for stage in settings.STAGES
     }
     for item in setting_flags():

@@ -171,7 +171,7 @@ def test_bodies_keyed_to_move_over_the_caches_first_step_are_named(scene):
     import bpy
 
     from camdodge_addon import api
-    from camdodge_addon.blender.shot import moving_at_cache_start
+    from camdodge_addon.blender.bodies import moving_at_cache_start
 
     for last_animated, warned in ((2, True), (3, False)):
         bpy.ops.wm.read_homefile(use_empty=True)

@@ -46,7 +46,7 @@ def _paper_cube():
 
 
 def _shot_state(scene):
-    from camdodge_addon.blender.shot import shot_fragments
+    from camdodge_addon.blender.bodies import shot_fragments
 
     fragments = shot_fragments(scene)
     positions, rotations = api.read_transforms(fragments, range(1, FRAMES + 1), scene=scene)

@@ -49,10 +49,10 @@ def _bake_positions(scene, fragments):
 
 
 def _camera_local(positions, camera):
-    from camdodge_addon.core import metrics
+    from camdodge_addon.core import frame_exits
 
     matrices = np.repeat(np.array(camera.matrix_world)[None], positions.shape[0], axis=0)
-    return metrics.camera_space(positions, matrices), matrices
+    return frame_exits.camera_space(positions, matrices), matrices
 
 
 # ---------------------------------------------------------------------------------------

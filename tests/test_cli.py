@@ -74,7 +74,7 @@ def test_reopened_blend_holds_the_baked_shot(paper_shot, scene):
     import bpy
 
     from camdodge_addon import api
-    from camdodge_addon.blender.shot import shot_fragments
+    from camdodge_addon.blender.bodies import shot_fragments
 
     out, metrics, _ = paper_shot
     bpy.ops.wm.open_mainfile(filepath=str(out / "shot.blend"))
@@ -289,7 +289,7 @@ def _set_panel_like_an_artist(scene, shot, count):
 
 def _trajectories(scene):
     from camdodge_addon import api
-    from camdodge_addon.blender.shot import shot_fragments
+    from camdodge_addon.blender.bodies import shot_fragments
 
     fragments = shot_fragments(scene)
     positions, rotations = api.read_transforms(fragments, range(1, 25), scene=scene)

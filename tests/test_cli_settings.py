@@ -1,6 +1,6 @@
 """Every setting of the panel is a flag of the shot CLI and a key of a batch entry.
 
-The flags are generated from camdodge_addon/settings.py (scripts/shotargs.py): these tests
+The flags are generated from camdodge_addon/settings/ (scripts/shotargs.py): these tests
 read the settings module, not a list of their own, so a new setting that does not reach the
 CLI fails them.
 """

@@ -5,7 +5,7 @@ push toward the camera a fragment would hit."""
 import numpy as np
 import pytest
 
-from camdodge_addon.core import control, cuts
+from camdodge_addon.core import control, cuts, step_settings
 from camdodge_addon.core.camera import CameraModel, frame_geometry
 from camdodge_addon.core.prospect import collision_prospect
 from camdodge_addon.core.steering import steering_forces
@@ -154,7 +154,7 @@ def test_clip_intrusions_use_the_active_cameras_own_clip():
 
 
 def test_the_push_goes_toward_the_edge_of_the_camera_it_would_hit():
-    settings = control.StepSettings(
+    settings = step_settings.StepSettings(
         k=1.0, safety_radius=0.5, camera_speed=0.0, gravity=NO_GRAVITY, ground_z=-100.0,
         radii=np.full(2, 0.1), masses=np.ones(2), dt=1 / 24,
     )  # fmt: skip

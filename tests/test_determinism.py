@@ -21,9 +21,9 @@ def run_shot(seed):
     import paper_cube
     from camdodge_addon import api
     from camdodge_addon.stages import dodge
-    from camdodge_addon.blender.shot import shot_fragments
-    from camdodge_addon.blender.shot import bounding_radii
-    from camdodge_addon.blender.shot import shot_gravity
+    from camdodge_addon.blender.bodies import shot_fragments
+    from camdodge_addon.blender.geometry import bounding_radii
+    from camdodge_addon.blender.colliders import shot_gravity
     from camdodge_addon.core import control
     from camdodge_addon.stages.controller import Controller
     from camdodge_addon.stages import live

@@ -104,8 +104,8 @@ def test_pushes_only_airborne_fragments_and_leaves_everything_else_alone(shot):
     import bpy
 
     from camdodge_addon.blender import world
-    from camdodge_addon.blender.shot import bounding_radii
-    from camdodge_addon.core import control
+    from camdodge_addon.blender.geometry import bounding_radii
+    from camdodge_addon.core import step_settings
     from camdodge_addon.stages import dodge
     from camdodge_addon.stages import evaluate as evaluation
 
@@ -141,7 +141,7 @@ def test_pushes_only_airborne_fragments_and_leaves_everything_else_alone(shot):
     delta_v = evaluation.keyed_delta_v(scene, fragments, frames)  # over the step into frame i
     radii = bounding_radii(fragments)
     ground = scene.camdodge.explosion.ground_z
-    touched_ground = positions[:, :, 2] - radii <= ground + control.GROUND_TOLERANCE_M
+    touched_ground = positions[:, :, 2] - radii <= ground + step_settings.GROUND_TOLERANCE_M
     landed_before = np.cumsum(touched_ground, axis=0) > 0  # landed at or before frame i
     pushed = np.linalg.norm(delta_v, axis=2) > 0
     assert pushed.any()
@@ -154,8 +154,8 @@ def test_live_mode_steers_a_camera_moved_by_hand(scene):
     import bpy
 
     from camdodge_addon.blender import world
-    from camdodge_addon.blender.shot import bounding_radii
-    from camdodge_addon.core import metrics
+    from camdodge_addon.blender.geometry import bounding_radii
+    from camdodge_addon.core import intrusions
     from camdodge_addon.stages.live import start_live, stop_live
 
     scene, fragments = build_paper_shot(count=125, frame_end=FRAMES, bake=False)
@@ -197,7 +197,7 @@ def test_live_mode_steers_a_camera_moved_by_hand(scene):
         finally:
             bpy.app.handlers.frame_change_pre.remove(user_moves_camera)
         radii = bounding_radii(fragments)
-        hits, _ = metrics.camera_hits(np.array(positions), radii, np.array(cameras), 0.35)
+        hits, _ = intrusions.camera_hits(np.array(positions), radii, np.array(cameras), 0.35)
         return int(hits.sum())
 
     assert run(live=False) > 0

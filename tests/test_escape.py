@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 from camdodge_addon.core.camera import CameraModel, project_to_frame
-from camdodge_addon.core.control import ControlStep, StepSettings
+from camdodge_addon.core.control import ControlStep
 from camdodge_addon.core.escape import (
     RESCUE_CEILING_MPS2,
     EscapeMemory,
@@ -13,6 +13,7 @@ from camdodge_addon.core.escape import (
     least_push_edges,
 )
 from camdodge_addon.core.prospect import collision_prospect
+from camdodge_addon.core.step_settings import StepSettings
 
 # Camera at the origin looking along world +Y: right = +X, up = +Z (a 16:9 frame).
 LOOK_ALONG_Y = np.array(

@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from camdodge_addon.core import control, extent
+from camdodge_addon.core import control, extent, step_settings
 from camdodge_addon.core.prospect import collision_prospect
 
 G = np.array([0.0, 0.0, -9.81])
@@ -60,7 +60,7 @@ def test_grounded_only_at_rest_on_the_ground():
     positions = np.array([[0, 0, 0.18], [0, 0, 0.18], [0, 0, 0.30], [0, 0, 0.18]])
     velocities = np.array([[0, 0, 0.0], [4.0, 0, 0], [0, 0, 0.0], [0.1, 0.1, 0]])
     depths = np.array([0.175, 0.175, 0.175, 0.175])
-    rest = control.landed(positions, velocities, depths, ground_z=0.0)
+    rest = step_settings.landed(positions, velocities, depths, ground_z=0.0)
     # at rest on it; skimming it fast; low but in the air; creeping to a stop
     assert rest.tolist() == [True, False, False, True]
 
@@ -68,7 +68,7 @@ def test_grounded_only_at_rest_on_the_ground():
 def test_the_control_step_keeps_low_debris_in_play():
     """The controller's step: a low fragment skimming at a low camera is a candidate, and
     it is dropped only once it has come to rest."""
-    settings = control.StepSettings(
+    settings = step_settings.StepSettings(
         k=3.0, safety_radius=0.45, camera_speed=0.0, gravity=G, ground_z=0.0,
         radii=np.array([0.303]), masses=np.array([1.0]), dt=1 / 24,
         support=extent.pack_points([CUBE]),
@@ -86,7 +86,7 @@ def test_the_control_step_keeps_low_debris_in_play():
 
 
 def test_fragments_not_yet_free_are_skipped_not_dropped():
-    settings = control.StepSettings(
+    settings = step_settings.StepSettings(
         k=3.0, safety_radius=0.45, camera_speed=0.0, gravity=G, ground_z=0.0,
         radii=np.array([0.1]), masses=np.array([1.0]), dt=1 / 24,
     )  # fmt: skip

@@ -156,7 +156,7 @@ def baked(scene):
 def test_evaluate_from_the_recording_equals_reading_the_cache(baked, monkeypatch):
     from camdodge_addon import api
     from camdodge_addon.blender import recordings
-    from camdodge_addon.blender import shot as shot_module
+    from camdodge_addon.blender import states as shot_module
 
     scene, _ = baked
     assert recordings.last_bake(scene) is not None
@@ -230,7 +230,7 @@ def test_a_private_pool_is_read_once_a_frame_and_still_notices_a_deleted_object(
 
     from camdodge_addon import tags
     from camdodge_addon.blender.recordings import MatrixReader
-    from camdodge_addon.blender.shot import is_reading_pool
+    from camdodge_addon.blender.states import is_reading_pool
     from camdodge_addon.errors import CamDodgeError
 
     objects = []
@@ -268,7 +268,8 @@ def test_a_private_pool_is_read_once_a_frame_and_still_notices_a_deleted_object(
 def test_the_state_reader_walks_the_fragments_own_collection(baked):
     """Not the rigid body world's, which also holds every motor's helper body."""
     from camdodge_addon import api
-    from camdodge_addon.blender.shot import Shot, StateReader
+    from camdodge_addon.blender.shot import Shot
+    from camdodge_addon.blender.states import StateReader
 
     scene, fragments = baked
     api.dodge(scene, progress=False, **PAPER_DODGE)
@@ -313,7 +314,7 @@ def test_the_last_animated_frame_read_from_the_keys_equals_reading_every_frame(
     import bpy
 
     from camdodge_addon.blender import compat
-    from camdodge_addon.blender.shot import _last_animated_frame
+    from camdodge_addon.blender.bodies import _last_animated_frame
 
     obj = bpy.data.objects.new("Switch", None)
     scene.collection.objects.link(obj)

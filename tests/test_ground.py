@@ -7,7 +7,7 @@ a drop from height h lands after sqrt(2 h / g), a level throw meets a wall at di
 import numpy as np
 import pytest
 
-from camdodge_addon.core import control, danger, ground
+from camdodge_addon.core import danger, ground, step_settings
 from camdodge_addon.core.prospect import collision_prospect
 from camdodge_addon.errors import CamDodgeError
 
@@ -153,8 +153,10 @@ def test_a_step_in_the_way_is_no_candidate_and_a_ledge_is_no_floor(room):
     on_plane, _ = collision_prospect(position, velocity, camera, ground_z=3.0, **kwargs)
     on_room, tau = collision_prospect(position, velocity, camera, ground_z=room, **kwargs)
     assert not on_plane[0] and on_room[0]
-    # It meets the protected sphere on the way down, well after leaving the platform.
-    assert 0.125 < tau[0] < 0.625
+    # It meets the protected sphere on the way down, well after leaving the platform: the
+    # first root of |P(t) - C| = 0.3 with P(t) = (0, 4.5 - 4t, 3.5 - 4.905 t^2), worked out
+    # by hand (a quartic in t): t = 0.58115 s (the second, leaving it, 0.66329 s).
+    assert tau[0] == pytest.approx(0.58115, abs=1e-5)
 
 
 def test_prospect_on_a_flat_field_equals_the_plane():
@@ -178,10 +180,10 @@ def test_at_rest_on_a_step_and_not_over_it(room):
     positions = np.array([[1.5, -3, 0.6], [1.5, -3, 0.9], [-3, -3, 0.1], [0, 0, 0.9]])
     velocities = np.zeros((4, 3))
     depths = np.full(4, 0.1)
-    rest = control.landed(positions, velocities, depths, room)
+    rest = step_settings.landed(positions, velocities, depths, room)
     # On the step; 0.3 m over it; on the floor; on the table top.
     assert rest.tolist() == [True, False, True, True]
-    grounded = control.landed_before_step(
+    grounded = step_settings.landed_before_step(
         np.stack([positions, positions, positions]), depths, room, 0, 24.0
     )
     assert grounded[2].tolist() == [True, False, True, True]
@@ -198,7 +200,7 @@ def test_resting_on_a_ledge_before_the_launch_is_not_landed(room):
     positions = np.zeros((frames, 1, 3))
     positions[:, 0, 1] = 4.05 - 4.0 * flight
     positions[:, 0, 2] = 3.01 - 0.5 * G * flight**2
-    settings = control.StepSettings(
+    settings = step_settings.StepSettings(
         k=3.0, safety_radius=0.3, camera_speed=0.0, gravity=GRAVITY, ground_z=room,
         radii=np.array([0.1]), masses=np.ones(1), dt=1 / fps, mode="CONE",
     )  # fmt: skip

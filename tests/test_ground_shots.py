@@ -23,17 +23,17 @@ from test_adopt import _dodge_and_check
 
 
 def _plane_dodge(scene, monkeypatch):
-    """The dodge as it was with one ground height (shot.plane_ground), and without the
+    """The dodge as it was with one ground height (colliders.plane_ground), and without the
     carry of neighbours in contact (core.carry.CARRY_SHARE_OF_CAP), which pushes debris
     the plane's prediction missed when it sits ahead of debris it did not miss; with the
     escape and the cap of then (the nearest edge, a strict cap: the least push and the
     push past the cap clear the stairs and the ledge even on the plane)."""
     from camdodge_addon import api
-    from camdodge_addon.blender import shot
+    from camdodge_addon.blender import colliders
     from camdodge_addon.core import carry
 
     with monkeypatch.context() as patch:
-        patch.setattr(shot, "shot_ground", shot.plane_ground)
+        patch.setattr(colliders, "shot_ground", colliders.plane_ground)
         patch.setattr(carry, "CARRY_SHARE_OF_CAP", np.inf)
         result = api.dodge(scene, progress=False, escape="NEAREST_EDGE", cap_policy="STRICT")
     api.clear_dodge(scene, progress=False)
@@ -62,7 +62,8 @@ def test_a_shot_on_its_colliders_is_dodged_and_cleared_exactly(scene, kind, monk
 
 
 def test_the_colliders_field_reads_the_steps_and_the_platform(scene):
-    from camdodge_addon.blender.shot import Shot, plane_ground
+    from camdodge_addon.blender.colliders import plane_ground
+    from camdodge_addon.blender.shot import Shot
 
     scene, debris = build_ground_shot("stairs")
     shot = Shot.open(scene)
@@ -79,7 +80,8 @@ def test_the_colliders_field_reads_the_steps_and_the_platform(scene):
 def test_a_fragment_bound_for_a_riser_is_no_candidate_one_over_the_steps_is(scene):
     """The prediction on Blender's own colliders (the stairs shot's): the same states on
     the plane of one height and on the field."""
-    from camdodge_addon.blender.shot import Shot, plane_ground
+    from camdodge_addon.blender.colliders import plane_ground
+    from camdodge_addon.blender.shot import Shot
     from camdodge_addon.core.prospect import collision_prospect
 
     scene, debris = build_ground_shot("stairs")
@@ -92,7 +94,8 @@ def test_a_fragment_bound_for_a_riser_is_no_candidate_one_over_the_steps_is(scen
     camera = np.array([0.0, 3.5, 1.9])
     state, velocity = np.array([[0.0, 0.5, 0.5]]), np.array([[0.0, 12.0, 6.83]])
     on_floor, tau = collision_prospect(state, velocity, camera, ground_z=0.0, **kwargs)
-    assert on_floor[0] and 0.2 < tau[0] < 0.25
+    # (|P(t) - C| = 0.3 with P(t) = (0, 0.5 + 12t, 0.5 + 6.83t - 4.905t^2): t = 0.22656 s)
+    assert on_floor[0] and tau[0] == pytest.approx(0.22656, abs=1e-5)
     on_field, _ = collision_prospect(state, velocity, camera, ground_z=shot.ground_z, **kwargs)
     assert not on_field[0]
     # Thrown off the landing down the stairs at a camera below it: on the platform's plane
@@ -104,7 +107,9 @@ def test_a_fragment_bound_for_a_riser_is_no_candidate_one_over_the_steps_is(scen
     on_ledge, _ = collision_prospect(state, velocity, camera, ground_z=ledge, **kwargs)
     assert not on_ledge[0]
     on_field, tau = collision_prospect(state, velocity, camera, ground_z=shot.ground_z, **kwargs)
-    assert on_field[0] and 0.3 < tau[0] < 0.5
+    # (|P(t) - C| = 0.3 with P(t) = (0, 3 - 5t, 1.75 + t - 4.905t^2): t = 0.45404 s, by when
+    # it has passed the steps: y = 0.73 m, over the floor, 1.19 m up)
+    assert on_field[0] and tau[0] == pytest.approx(0.45404, abs=1e-5)
 
 
 def test_a_floor_alone_keeps_one_height(scene):
@@ -121,7 +126,7 @@ def test_a_level_floor_is_known_without_building_its_field(scene):
     import bpy
 
     from camdodge_addon.blender import colliders
-    from camdodge_addon.blender.shot import shot_ground
+    from camdodge_addon.blender.colliders import shot_ground
     from camdodge_addon.core.ground import HeightField
 
     scene = setup_scene()

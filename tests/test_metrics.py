@@ -5,8 +5,8 @@ import json
 import numpy as np
 import pytest
 
-from camdodge_addon.core import metrics
-from camdodge_addon.core.metrics import FrameGeometry
+from camdodge_addon.core import frame_exits, intrusions, metrics
+from camdodge_addon.core.camera import FrameGeometry
 from camdodge_addon.errors import CamDodgeError
 
 FPS = 24.0
@@ -52,7 +52,7 @@ def test_frame_coordinates_under_yawed_scaled_camera():
     matrices[:, :3, :3] *= 2.0  # object scale must not change the view
     points = np.array([[[6.0, 1.0, 0.3], [0.0, 2.0, 0.0]]])  # 5 m ahead; 1 m behind
     geometry = FrameGeometry(half_width=0.5, half_height=0.3, clip_start=0.1)
-    x, y, depth = metrics.frame_coordinates(points, matrices, geometry)
+    x, y, depth = frame_exits.frame_coordinates(points, matrices, geometry)
     np.testing.assert_allclose([x[0, 0], y[0, 0], depth[0, 0]], [0.4, 0.2, 5.0])
     assert depth[0, 1] == pytest.approx(-1.0)
     assert np.isnan(x[0, 1]) and np.isnan(y[0, 1])
@@ -61,17 +61,17 @@ def test_frame_coordinates_under_yawed_scaled_camera():
 def test_nearest_edge_compares_distances_in_the_same_units():
     # Normalized (0.5, 0.5) is halfway to both edges, but the top edge is nearer in metres
     # on a wide frame.
-    edges = metrics.nearest_edge(
+    edges = frame_exits.nearest_edge(
         [0.9, 0.5, 0.0, -0.1, np.nan], [0.0, 0.5, -0.5, 0.0, 0.0], 1.0, 0.3
     )
     assert edges.tolist() == [
-        metrics.EDGE_RIGHT,
-        metrics.EDGE_TOP,
-        metrics.EDGE_BOTTOM,
-        metrics.EDGE_TOP,  # 0.3 m to top/bottom beats 0.9 m to the left edge
+        frame_exits.EDGE_RIGHT,
+        frame_exits.EDGE_TOP,
+        frame_exits.EDGE_BOTTOM,
+        frame_exits.EDGE_TOP,  # 0.3 m to top/bottom beats 0.9 m to the left edge
         -1,
     ]
-    assert metrics.nearest_edge([-0.95], [0.0], 1.0, 0.3).tolist() == [metrics.EDGE_LEFT]
+    assert frame_exits.nearest_edge([-0.95], [0.0], 1.0, 0.3).tolist() == [frame_exits.EDGE_LEFT]
 
 
 # --- hits -----------------------------------------------------------------------------
@@ -91,7 +91,7 @@ def test_camera_hits_straight_through_near_miss_and_jump_between_frames():
     gap = np.linalg.norm(positions - cam[:, None], axis=-1) - (protect + radii)
     assert gap[:, 2].min() > 0.15  # the jumper is clear of the sphere at every frame
 
-    hit, first = metrics.camera_hits(positions, radii, cam, protect)
+    hit, first = intrusions.camera_hits(positions, radii, cam, protect)
     assert hit.tolist() == [True, False, True]
     # |z| <= 0.35 first at frame 9 (z = -0.2); the jumper is inside between 10 and 11.
     assert first.tolist() == [9, -1, 11]
@@ -105,7 +105,7 @@ def test_camera_hits_follow_the_moving_camera_in_time():
     escort = cam + [1.0, 0.0, 0.0]
     # A fragment standing still while the camera sweeps through it between two frames.
     standing = np.tile([4.5, 0.1, 0.0], (frames, 1))
-    hit, first = metrics.camera_hits(stack(escort, standing), [0.1, 0.1], cam, 0.3)
+    hit, first = intrusions.camera_hits(stack(escort, standing), [0.1, 0.1], cam, 0.3)
     assert hit.tolist() == [False, True]
     assert first.tolist() == [-1, 5]
 
@@ -132,7 +132,7 @@ def test_clip_intrusion_inside_frame_versus_outside_frame():
     positions = stack(on_axis, beside, poking, parked, behind)
     radii = np.full(5, 0.01)
 
-    intrudes, first = metrics.clip_intrusions(positions, radii, matrices, PERSP)
+    intrudes, first = intrusions.clip_intrusions(positions, radii, matrices, PERSP)
     assert intrudes.tolist() == [True, False, True, False, False]
     assert first.tolist() == [4, -1, 0, -1, -1]
 
@@ -144,7 +144,9 @@ def test_clip_intrusion_under_yawed_moving_camera():
     standing = np.tile([1.8, 0.0, 1.0], (frames, 1))
     # Standing 0.2 m to the camera's right (world -Y): outside the 0.05 m slab.
     aside = np.tile([1.8, -0.2, 1.0], (frames, 1))
-    intrudes, first = metrics.clip_intrusions(stack(standing, aside), [0.01, 0.01], matrices, PERSP)
+    intrudes, first = intrusions.clip_intrusions(
+        stack(standing, aside), [0.01, 0.01], matrices, PERSP
+    )
     assert intrudes.tolist() == [True, False]
     assert first.tolist() == [4, -1]
 
@@ -155,9 +157,13 @@ def test_clip_intrusion_with_ortho_camera_uses_metric_half_extents():
     crossing = line(frames, (1.5, 0.0, -1.05), (0.0, 0.0, 0.3))
     radii = [0.01]
     ortho = FrameGeometry(half_width=2.0, half_height=1.5, clip_start=0.1, ortho=True)
-    assert metrics.clip_intrusions(crossing[:, None], radii, matrices, ortho)[0].tolist() == [True]
+    assert intrusions.clip_intrusions(crossing[:, None], radii, matrices, ortho)[0].tolist() == [
+        True
+    ]
     # The same path is far outside a perspective camera's slab.
-    assert metrics.clip_intrusions(crossing[:, None], radii, matrices, PERSP)[0].tolist() == [False]
+    assert intrusions.clip_intrusions(crossing[:, None], radii, matrices, PERSP)[0].tolist() == [
+        False
+    ]
 
 
 # --- effort, drift, camera speed ------------------------------------------------------
@@ -214,15 +220,15 @@ def test_exit_edges_under_yawed_camera():
     steered = np.array([True, True, True, False, True, True])
     start = np.array([0, 2, 0, 0, 0, 8])
     nearest = np.array([0, 2, 3, 0, 2, 1])
-    codes, share = metrics.exit_edges(positions, matrices, PERSP, steered, start, nearest)
+    codes, share = frame_exits.exit_edges(positions, matrices, PERSP, steered, start, nearest)
     assert codes.dtype == np.int8
     assert codes.tolist() == [
-        metrics.EDGE_RIGHT,
-        metrics.EDGE_TOP,
-        metrics.EXIT_NEAR,
-        metrics.EXIT_NOT_STEERED,
-        metrics.EXIT_STAYED,
-        metrics.EXIT_NEVER_IN_FRAME,
+        frame_exits.EDGE_RIGHT,
+        frame_exits.EDGE_TOP,
+        frame_exits.EXIT_NEAR,
+        frame_exits.EXIT_NOT_STEERED,
+        frame_exits.EXIT_STAYED,
+        frame_exits.EXIT_NEVER_IN_FRAME,
     ]
     # Three steered fragments left; two of them through their nearest edge.
     assert share == pytest.approx(2.0 / 3.0)
@@ -236,7 +242,7 @@ def test_exit_edge_is_the_face_crossed_first_not_the_largest_overshoot():
     corner = np.array([[0.95 * half_x, 0.0, -depth], [1.2 * half_x, 3.0 * half_y, -depth]])
     # Normalized (0, -0.9) -> (-3, -1.5): bottom at s = 1/6 before left at s = 1/3.
     other = np.array([[0.0, -0.9 * half_y, -depth], [-3.0 * half_x, -1.5 * half_y, -depth]])
-    codes, share = metrics.exit_edges(
+    codes, share = frame_exits.exit_edges(
         stack(corner, other),
         matrices,
         PERSP,
@@ -244,7 +250,7 @@ def test_exit_edge_is_the_face_crossed_first_not_the_largest_overshoot():
         np.array([0, 0]),
         np.array([0, 1]),
     )
-    assert codes.tolist() == [metrics.EDGE_RIGHT, metrics.EDGE_BOTTOM]
+    assert codes.tolist() == [frame_exits.EDGE_RIGHT, frame_exits.EDGE_BOTTOM]
     assert share == pytest.approx(0.5)
 
 
@@ -252,13 +258,13 @@ def test_exit_edges_with_ortho_camera():
     frames = 8
     matrices = camera_track(frames)
     sideways = line(frames, (0.0, 0.0, -10.0), (0.5, 0.0, 0.0))  # reaches x = 3.5 m
-    args = (np.array([True]), np.array([0]), np.array([metrics.EDGE_RIGHT]))
+    args = (np.array([True]), np.array([0]), np.array([frame_exits.EDGE_RIGHT]))
     ortho = FrameGeometry(half_width=2.0, half_height=1.0, clip_start=0.1, ortho=True)
-    codes, share = metrics.exit_edges(sideways[:, None], matrices, ortho, *args)
-    assert codes.tolist() == [metrics.EDGE_RIGHT] and share == 1.0
+    codes, share = frame_exits.exit_edges(sideways[:, None], matrices, ortho, *args)
+    assert codes.tolist() == [frame_exits.EDGE_RIGHT] and share == 1.0
     # Seen in perspective the right edge is 5 m out at that depth: still in the frame.
-    codes, share = metrics.exit_edges(sideways[:, None], matrices, PERSP, *args)
-    assert codes.tolist() == [metrics.EXIT_STAYED] and share is None
+    codes, share = frame_exits.exit_edges(sideways[:, None], matrices, PERSP, *args)
+    assert codes.tolist() == [frame_exits.EXIT_STAYED] and share is None
 
 
 # --- pile-up --------------------------------------------------------------------------
@@ -356,33 +362,33 @@ def test_bad_inputs_raise_clear_errors():
     cam = np.zeros((frames, 3))
     matrices = camera_track(frames)
     with pytest.raises(CamDodgeError, match=r"shape \(frames, fragments, 3\)"):
-        metrics.camera_hits(np.zeros((frames, 2)), [0.1, 0.1], cam, 0.3)
+        intrusions.camera_hits(np.zeros((frames, 2)), [0.1, 0.1], cam, 0.3)
     bad = positions.copy()
     bad[1, 0, 2] = np.nan
     with pytest.raises(ValueError, match="NaN"):
-        metrics.camera_hits(bad, [0.1, 0.1], cam, 0.3)
+        intrusions.camera_hits(bad, [0.1, 0.1], cam, 0.3)
     with pytest.raises(CamDodgeError, match=r"radii must have shape \(2,\)"):
-        metrics.camera_hits(positions, [0.1], cam, 0.3)
+        intrusions.camera_hits(positions, [0.1], cam, 0.3)
     with pytest.raises(CamDodgeError, match="negative"):
-        metrics.camera_hits(positions, [0.1, -0.1], cam, 0.3)
+        intrusions.camera_hits(positions, [0.1, -0.1], cam, 0.3)
     with pytest.raises(CamDodgeError, match="protect_radius"):
-        metrics.camera_hits(positions, [0.1, 0.1], cam, 0.0)
+        intrusions.camera_hits(positions, [0.1, 0.1], cam, 0.0)
     with pytest.raises(CamDodgeError, match=r"cam_positions must have shape \(3, 3\)"):
-        metrics.camera_hits(positions, [0.1, 0.1], cam[:2], 0.3)
+        intrusions.camera_hits(positions, [0.1, 0.1], cam[:2], 0.3)
     with pytest.raises(CamDodgeError, match=r"cam_matrices must have shape \(3, 4, 4\)"):
-        metrics.clip_intrusions(positions, [0.1, 0.1], matrices[:, :3], PERSP)
+        intrusions.clip_intrusions(positions, [0.1, 0.1], matrices[:, :3], PERSP)
     with pytest.raises(CamDodgeError, match=r"half_width must be a scalar or have shape \(3,\)"):
-        metrics.clip_intrusions(
+        intrusions.clip_intrusions(
             positions, [0.1, 0.1], matrices, FrameGeometry([0.5, 0.5], 0.3, 0.1)
         )
     with pytest.raises(CamDodgeError, match="half_height must be > 0"):
-        metrics.clip_intrusions(positions, [0.1, 0.1], matrices, FrameGeometry(0.5, 0.0, 0.1))
+        intrusions.clip_intrusions(positions, [0.1, 0.1], matrices, FrameGeometry(0.5, 0.0, 0.1))
     with pytest.raises(CamDodgeError, match="must be a FrameGeometry"):
-        metrics.clip_intrusions(positions, [0.1, 0.1], matrices, (0.5, 0.3, 0.1))
+        intrusions.clip_intrusions(positions, [0.1, 0.1], matrices, (0.5, 0.3, 0.1))
     with pytest.raises(CamDodgeError, match="boolean"):
-        metrics.exit_edges(positions, matrices, PERSP, [1, 0], [0, 0], [0, 0])
+        frame_exits.exit_edges(positions, matrices, PERSP, [1, 0], [0, 0], [0, 0])
     with pytest.raises(CamDodgeError, match="outside 0..2"):
-        metrics.exit_edges(
+        frame_exits.exit_edges(
             positions, matrices, PERSP, np.array([True, False]), np.array([3, 0]), [0, 0]
         )
     with pytest.raises(CamDodgeError, match="at least 2 frames"):
@@ -416,7 +422,7 @@ def test_effort_by_rule_splits_off_pushes_on_landed_debris():
 
 
 def test_landed_before_step_is_the_controllers_rule():
-    from camdodge_addon.core import control
+    from camdodge_addon.core import step_settings
 
     depths = np.array([0.1, 0.1])
     # Fragment 0 falls, touches down at frame 2 and lies still from frame 3 on; fragment 1
@@ -425,7 +431,7 @@ def test_landed_before_step_is_the_controllers_rule():
     positions = np.zeros((5, 2, 3))
     positions[..., 2] = z
     positions[:, 1, 1] = np.arange(5) * 0.5  # 12 m/s along y at 24 fps
-    landed = control.landed_before_step(positions, depths, 0.0, first_control=1, fps=24.0)
+    landed = step_settings.landed_before_step(positions, depths, 0.0, first_control=1, fps=24.0)
     # Touching down while still falling fast (frame 2) is not resting; at frame 3 it rests,
     # and the step into frame 4 is the first decided from a landed state.
     assert landed[:, 0].tolist() == [False, False, False, False, True]
@@ -433,18 +439,18 @@ def test_landed_before_step_is_the_controllers_rule():
 
 
 def test_clearance_is_the_largest_protected_radius_without_a_hit():
-    from camdodge_addon.core import metrics
+    from camdodge_addon.core import intrusions
 
     cam = np.zeros((3, 3))
     positions = np.array([[[2.0, 0.5, 0.0]], [[0.0, 0.5, 0.0]], [[-2.0, 0.5, 0.0]]])
     radii = np.array([0.1])
     # Its centre passes 0.5 m from the camera at frame 1; between frames 0 and 2 too.
-    assert metrics.clearance(positions, radii, cam) == pytest.approx(0.4)
+    assert intrusions.clearance(positions, radii, cam) == pytest.approx(0.4)
     # Jumping past the camera between frames counts: the segment comes within 0.3 m.
     jump = np.array([[[1.0, 0.3, 0.0]], [[-1.0, 0.3, 0.0]], [[-3.0, 0.3, 0.0]]])
-    value = metrics.clearance(jump, radii, cam)
+    value = intrusions.clearance(jump, radii, cam)
     assert value == pytest.approx(0.2)
     for positions_, gap in ((positions, 0.4), (jump, value)):
-        below, _ = metrics.camera_hits(positions_, radii, cam, gap - 1e-9)
-        at, _ = metrics.camera_hits(positions_, radii, cam, gap + 1e-9)
+        below, _ = intrusions.camera_hits(positions_, radii, cam, gap - 1e-9)
+        at, _ = intrusions.camera_hits(positions_, radii, cam, gap + 1e-9)
         assert not below.any() and at.all()

@@ -56,7 +56,7 @@ def test_what_the_cap_makes_impossible_is_counted_with_its_reason(scene):
     within it clears: no hit, no intrusion, and the fragments pushed past it are reported
     with their peak, their frames and where they were in the frame."""
     from camdodge_addon import api
-    from camdodge_addon.core import metrics
+    from camdodge_addon.core import intrusions
 
     scene, debris = build_user_shot("handoff", camera=ORTHO_CLOSE_UP, n=3)
     api.bake(scene, progress=False)
@@ -71,8 +71,8 @@ def test_what_the_cap_makes_impossible_is_counted_with_its_reason(scene):
 
     shot = Shot.open(scene)
     track = shot.track
-    hits, _ = metrics.camera_hits(positions, shot.radii, track.positions, 0.35)
-    clip, _ = metrics.clip_intrusions(positions, shot.radii, track.matrices, track.geometry)
+    hits, _ = intrusions.camera_hits(positions, shot.radii, track.positions, 0.35)
+    clip, _ = intrusions.clip_intrusions(positions, shot.radii, track.matrices, track.geometry)
     failed = int((hits | clip).sum())
     assert failed > 0 and (result.hits_after, result.clip_after) == (hits.sum(), clip.sum())
     # Every fragment the cap could not save is counted, and each needed more than the cap.

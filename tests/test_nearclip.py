@@ -5,7 +5,7 @@ acceleration, and the count of what could not be avoided."""
 import numpy as np
 import pytest
 
-from camdodge_addon.core import control, shortfall
+from camdodge_addon.core import control, nearclip, shortfall, step_settings
 from camdodge_addon.core.camera import CameraModel
 from camdodge_addon.core.nearclip import clip_box_prospect, escape_acceleration, near_clip_box
 from camdodge_addon.core.prospect import collision_prospect
@@ -164,7 +164,7 @@ def settings(**kwargs):
         gravity=NO_GRAVITY, ground_z=-10.0, radii=np.array([0.1, 0.1]),
         masses=np.array([1.0, 2.0]), dt=1 / 24,
     )  # fmt: skip
-    return control.StepSettings(**{**options, **kwargs})
+    return step_settings.StepSettings(**{**options, **kwargs})
 
 
 def test_the_box_is_tested_only_where_it_reaches_past_the_protected_sphere():
@@ -206,12 +206,12 @@ def test_what_slides_across_the_floor_into_a_slab_down_to_it_is_a_candidate():
     s = settings(gravity=G, ground_z=-0.3, radii=np.array([0.1]), masses=np.array([1.0]),
                  slide_deceleration=np.array([3.0]))  # fmt: skip
     # its lowest corner grown by the margin, less the fragment's 0.2 m diameter
-    assert control.box_room_below(s, BOX) == pytest.approx(-0.5625 - 0.1 + 0.3 - 0.2)
+    assert nearclip.box_room_below(s, BOX) == pytest.approx(-0.5625 - 0.1 + 0.3 - 0.2)
     positions, velocities = np.array([[0.3, 2.0, -0.25]]), np.array([[0.0, -6.0, 0.0]])
-    candidate, tau = control.clip_candidates(s, BOX, positions, velocities, 0.0, 2.0, True)
+    candidate, tau = nearclip.clip_candidates(s, BOX, positions, velocities, 0.0, 2.0, True)
     assert candidate[0] and 0.28 < tau[0] <= 0.2931
     unknown = settings(gravity=G, ground_z=-0.3, radii=np.array([0.1]), masses=np.array([1.0]))
-    assert not control.clip_candidates(unknown, BOX, positions, velocities, 0.0, 2.0, True)[0][0]
+    assert not nearclip.clip_candidates(unknown, BOX, positions, velocities, 0.0, 2.0, True)[0][0]
 
 
 def test_a_fragment_already_inside_is_noted_at_its_first_step():

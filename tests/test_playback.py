@@ -115,8 +115,8 @@ def test_a_failed_explode_puts_the_scene_start_back(scene, monkeypatch):
 def test_live_dodge_steers_from_the_blast_frame_and_through_each_loop(scene):
     """A camera walked by hand at up to 1.5 m/s, a new walk on every loop: the plain shot
     hits it on each, Live Dodge on none (the controller starts again with the simulation)."""
-    from camdodge_addon.blender.shot import bounding_radii
-    from camdodge_addon.core import metrics
+    from camdodge_addon.blender.geometry import bounding_radii
+    from camdodge_addon.core import intrusions
 
     scene, fragments = build_paper_shot(count=125, frame_end=36, bake=False)
     import paper_cube  # (scenes/ is on the path from here)
@@ -143,7 +143,7 @@ def test_live_dodge_steers_from_the_blast_frame_and_through_each_loop(scene):
             scene.frame_set(frame)
             positions.append([tuple(f.matrix_world.translation) for f in fragments])
             cameras.append(tuple(camera.matrix_world.translation))
-        hits, _ = metrics.camera_hits(np.array(positions), radii, np.array(cameras), 0.35)
+        hits, _ = intrusions.camera_hits(np.array(positions), radii, np.array(cameras), 0.35)
         return int(hits.sum()), np.array(positions)
 
     bpy.app.handlers.frame_change_pre.insert(0, hand_held)

@@ -396,15 +396,15 @@ def test_camera_inside_the_object_works_and_warns(paper):
     assert any("inside" in w for w in result.warnings), result.warnings
     # The rest kept clear: every fragment that hits after the dodge started inside.
     from camdodge_addon.blender.camera import camera_track
-    from camdodge_addon.blender.shot import bounding_radii
-    from camdodge_addon.core import metrics
+    from camdodge_addon.blender.geometry import bounding_radii
+    from camdodge_addon.core import intrusions
 
     eye = np.array([camera_track(scene, camera, [f])[0][0] for f in frames])
     radii = bounding_radii(fragments)
     radius = PAPER_DODGE.get("safety_radius", 0.35)
     started_inside = np.linalg.norm(plain[0] - eye[0], axis=1) < radius + radii
     steered = api.read_transforms(fragments, frames, scene=scene)[0]
-    hit, _ = metrics.camera_hits(steered, radii, eye, radius)
+    hit, _ = intrusions.camera_hits(steered, radii, eye, radius)
     assert started_inside.any() and result.hits_after == int(hit.sum())
     assert not (hit & ~started_inside).any(), np.flatnonzero(hit & ~started_inside)
     bpy.context.view_layer.update()
@@ -415,7 +415,7 @@ def test_fragments_deleted_by_hand_after_a_bake(shot):
     import bpy
 
     from camdodge_addon import api
-    from camdodge_addon.blender.shot import shot_fragments
+    from camdodge_addon.blender.bodies import shot_fragments
 
     scene, fragments = shot
     doomed = fragments[:3]
@@ -890,7 +890,7 @@ def test_dodged_shot_reopens_with_its_animation_motors_and_settings(shot, tmp_pa
 
     from camdodge_addon import api
     from camdodge_addon.blender import motors
-    from camdodge_addon.blender.shot import shot_fragments
+    from camdodge_addon.blender.bodies import shot_fragments
 
     scene, fragments = shot
     scene.camdodge.dodge.k = 4.5

@@ -6,7 +6,7 @@ holds still, in live mode (no known path) and when it was inside at first sight.
 import numpy as np
 import pytest
 
-from camdodge_addon.core import control
+from camdodge_addon.core import control, step_settings
 from camdodge_addon.core.camera import CameraModel
 from camdodge_addon.core.resting import rest_escape, rest_prospect
 
@@ -54,7 +54,7 @@ def test_the_push_that_slides_it_out_in_time_overcomes_friction_first():
 
 
 def _settings(count=1):
-    return control.StepSettings(
+    return step_settings.StepSettings(
         k=3.0, safety_radius=0.45, camera_speed=1.0, gravity=G, ground_z=0.0,
         radii=np.full(count, 0.1), masses=np.ones(count), dt=1 / 24,
         rest_friction=np.full(count, 2.45),

@@ -221,7 +221,7 @@ def test_dodge_save_reopen_edit_rebake(shot, tmp_path):
 
     from camdodge_addon import api
     from camdodge_addon.blender import compat
-    from camdodge_addon.blender.shot import shot_fragments
+    from camdodge_addon.blender.bodies import shot_fragments
 
     scene, fragments, _ = shot
     result = api.dodge(scene, progress=False, verify=False, **PAPER_DODGE)
@@ -407,15 +407,14 @@ def test_live_mode_steers_its_motors_fragments_alone_and_resumes_after_reopening
     bpy.ops.wm.open_mainfile(filepath=path)
     scene = bpy.context.scene
     assert scene.camdodge.dodge.live and session.controller_of(scene) is None
-    from camdodge_addon.blender.shot import Shot
+    from camdodge_addon.blender import shot as shot_module
 
     tracks_read = []
-    whole_track = Shot.track
-    monkeypatch.setattr(Shot, "track", property(
-        lambda self: tracks_read.append(self) or whole_track.fget(self), whole_track.fset
-    ))  # fmt: skip
+    read_camera_track = shot_module.read_camera_track
+    monkeypatch.setattr(shot_module, "read_camera_track", lambda *args: tracks_read.append(args)
+                        or read_camera_track(*args))  # fmt: skip
     _play_through(scene)  # the first frame's handler resumes live mode
-    assert tracks_read == []
+    assert tracks_read == []  # no camera track read (frames stepped) in the frame handler
     monkeypatch.undo()
     resumed = session.controller_of(scene)
     assert sorted(f.name for f in resumed.fragments) == steered

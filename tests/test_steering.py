@@ -240,7 +240,8 @@ def test_camera_model_validation():
 def test_control_step_floor_of_tau_and_what_was_pushed_at_it():
     """The push is k / max(tau_c, tau_floor_frames frames); the step marks the candidates
     pushed at that floor (the paper's row reports the share of its effort there)."""
-    from camdodge_addon.core.control import ControlStep, StepSettings
+    from camdodge_addon.core.control import ControlStep
+    from camdodge_addon.core.step_settings import StepSettings
 
     positions, candidate, tau = _fragments()  # tau: 0.5, 2.0, -, 0.01 s
     pushes = {}
@@ -285,26 +286,28 @@ def test_an_orthographic_slab_reaching_underground_blocks_the_edge_into_the_floo
     closed though the protected sphere has 65 cm of room under it (a slab whose bottom is
     less than a fragment's diameter over the floor too); a perspective lens at that height
     keeps every edge."""
-    from camdodge_addon.core import control
+    from camdodge_addon.core import control, step_settings
 
     level = LOOK_ALONG_Y.copy()
     level[2, 3] = 1.0
-    settings = control.StepSettings(
+    settings = step_settings.StepSettings(
         k=1.0, safety_radius=0.35, camera_speed=0.0, gravity=np.array([0.0, 0.0, -9.81]),
         ground_z=0.0, radii=np.array([0.1]), masses=np.array([1.0]), dt=1 / 24,
         clip_margin=0.1,
     )  # fmt: skip
     ortho = camera(matrix_world=level, type="ORTHO", ortho_scale=4.0, clip_start=0.16)
     perspective = camera(matrix_world=level)
-    assert control.room_below(settings, level[:3, 3]) == pytest.approx(0.65)
-    assert control.room_below(settings, perspective) == pytest.approx(0.65)
+    assert step_settings.room_below(settings, level[:3, 3]) == pytest.approx(0.65)
+    assert step_settings.room_below(settings, perspective) == pytest.approx(0.65)
     # the slab's bottom grown by the margin, less a fragment's diameter (0.2 m: debris
     # pushed under the slab must pass between it and the floor)
-    assert control.room_below(settings, ortho) == pytest.approx(1.0 - 2.0 * 9 / 16 - 0.1 - 0.2)
+    room = step_settings.room_below(settings, ortho)
+    assert room == pytest.approx(1.0 - 2.0 * 9 / 16 - 0.1 - 0.2)
     higher = level.copy()
     higher[2, 3] = 1.3  # the slab's bottom 17.5 cm over the floor: too little room still
     higher_ortho = camera(matrix_world=higher, type="ORTHO", ortho_scale=4.0, clip_start=0.16)
-    assert control.room_below(settings, higher_ortho) == pytest.approx(1.3 - 1.125 - 0.1 - 0.2)
+    room = step_settings.room_below(settings, higher_ortho)
+    assert room == pytest.approx(1.3 - 1.125 - 0.1 - 0.2)
     step = control.ControlStep(settings, 1)
     below_axis = np.array([[0.0, 3.0, 0.7]])  # nearest edge of both frames: the bottom one
     for model, down in ((perspective, True), (ortho, False)):
@@ -382,7 +385,7 @@ def test_a_push_near_its_cap_carries_the_chain_in_contact_ahead_of_it():
     shots): the neighbours in contact ahead of a push above 0.3 of its cap, moving with it,
     get the same push, and the chain ahead of them; beside, behind, moving apart or under a
     gentler push nothing is carried, and a neighbour with its own push keeps it."""
-    from camdodge_addon.core import control
+    from camdodge_addon.core import control, step_settings
 
     side = 0.135  # cubes of 13.5 cm: bounding radius 0.117 m, face neighbours 0.135 m apart
     positions = np.array([
@@ -398,7 +401,7 @@ def test_a_push_near_its_cap_carries_the_chain_in_contact_ahead_of_it():
     velocities = np.zeros((8, 3))
     velocities[:, 1] = -8.0  # all flying at the lens together
     velocities[5, 2] = 2.0
-    settings = control.StepSettings(
+    settings = step_settings.StepSettings(
         k=3.0, safety_radius=0.35, camera_speed=0.0, gravity=np.array([0.0, 0.0, -9.81]),
         ground_z=-10.0, radii=np.full(8, side * 3**0.5 / 2), masses=np.ones(8), dt=1 / 24,
     )  # fmt: skip
@@ -426,11 +429,11 @@ def test_a_push_near_its_cap_carries_the_chain_in_contact_ahead_of_it():
 def test_a_carried_neighbour_keeps_to_its_own_force_cap():
     """With the cap on the force, a neighbour four times as heavy is carried at the
     acceleration its own cap allows, not at the lighter pusher's."""
-    from camdodge_addon.core import control
+    from camdodge_addon.core import control, step_settings
 
     positions = np.array([[0.0, 0.0, 0.0], [0.0, 0.0, 0.135]])
     velocities = np.tile([0.0, -8.0, 0.0], (2, 1))
-    settings = control.StepSettings(
+    settings = step_settings.StepSettings(
         k=3.0, safety_radius=0.35, camera_speed=0.0, gravity=np.array([0.0, 0.0, -9.81]),
         ground_z=-10.0, radii=np.full(2, 0.117), masses=np.array([1.0, 4.0]), dt=1 / 24,
         cap=60.0, cap_mode="FORCE",

@@ -10,6 +10,7 @@ fragment fly on a little longer).
 
 import bpy
 import numpy as np
+from mathutils import Vector
 
 from .. import tags
 from ..core import ground
@@ -126,3 +127,83 @@ def ground_field(scene, fragments, debris_box, colliders=None):
     if (high < low).any():
         return None
     return ground.from_solids(solids, bounds=(low, high))
+
+
+def shot_gravity(scene):
+    """The gravity Bullet applies (m/s^2), as a 3-vector."""
+    if not scene.use_gravity:
+        return np.zeros(3)
+    weight = scene.rigidbody_world.effector_weights.gravity
+    return np.array(scene.gravity, dtype=float) * weight
+
+
+def _world_boxes_z(objects):
+    """(bottoms, tops) of the objects' world bounding boxes (m)."""
+    lows, highs = [], []
+    for obj in objects:
+        corners = np.array([obj.matrix_world @ Vector(c) for c in obj.bound_box])
+        lows.append(corners[:, 2].min())
+        highs.append(corners[:, 2].max())
+    return np.array(lows), np.array(highs)
+
+
+#: The share of Coulomb friction's deceleration a sliding fragment is predicted with.
+SLIDE_FRICTION_SHARE = 0.5
+
+NO_GROUND_Z = -1.0e6  # a shot with nothing under its debris: it never lands
+
+
+def shot_ground(scene, fragments):
+    """The prediction's ground: the passive colliders as a ``core.ground.HeightField``
+    (steps, a table, a wall, a ledge and the floor beyond it), or, when their tops all lie
+    at one height (a floor) or there are none, one height as before (``plane_ground``)."""
+    plane = plane_ground(scene, fragments)
+    if not fragments:
+        return plane
+    solids = passive_colliders(scene, fragments)
+    if not solids or level_height(solids) is not None:
+        return plane  # a floor: no field to build (a tenth of a second at the default grid)
+    corners = np.concatenate([
+        np.array([obj.matrix_world @ Vector(c) for c in obj.bound_box]) for obj in fragments
+    ])  # fmt: skip
+    box = (corners[:, :2].min(axis=0), corners[:, :2].max(axis=0))
+    field = ground_field(scene, fragments, box, solids)
+    if field is None or field.flat_height() is not None:
+        return plane
+    return field
+
+
+def plane_ground(scene, fragments):
+    """One ground height: the one Explode set for CamDodge's shots, else the top of the
+    highest passive collider below the debris (a floor), else none."""
+    if any(o.camdodge.role == "FRAGMENT" for o in fragments):
+        return float(scene.camdodge.explosion.ground_z)
+    world = scene.rigidbody_world
+    own = {o.as_pointer() for o in fragments}
+    passive = [
+        o
+        for o in world.collection.objects
+        if o.rigid_body is not None
+        and o.rigid_body.type == "PASSIVE"
+        and o.as_pointer() not in own
+        and not tags.is_actuator(o)
+        and o.get(tags.BASELINE) is None
+    ]
+    if not passive or not fragments:
+        return NO_GROUND_Z
+    tops = _world_boxes_z(passive)[1]
+    below = tops[tops <= _world_boxes_z(fragments)[0].min() + 1e-3]
+    return float(below.max()) if len(below) else NO_GROUND_Z
+
+
+def friction_decelerations(scene, fragments, gravity):
+    """(slide (N,), rest (N,)) m/s^2 from Bullet's combined friction (the product of the two
+    bodies') times gravity. slide: what slows each fragment while it slides on the ground,
+    against the slipperiest passive collider, halved for rolling and bouncing debris (the
+    safe side: it slides farther); rest: the whole of friction's hold on it at rest,
+    against the grippiest one (what a push sliding it aside must overcome)."""
+    own = np.array([o.rigid_body.friction for o in fragments], dtype=float)
+    passive = [o.rigid_body.friction for o in passive_colliders(scene, fragments)]
+    g = float(np.linalg.norm(gravity))
+    slide = SLIDE_FRICTION_SHARE * (own * min(passive, default=1.0) * g)
+    return slide, own * max(passive, default=1.0) * g

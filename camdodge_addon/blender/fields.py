@@ -141,7 +141,7 @@ class FieldBank:
     def create(cls, scene, fragments, axes=None):
         """One field per fragment in the shot's field collection; ``axes`` is not needed
         (a field pushes any way) and accepted for the MotorBank interface."""
-        from .shot import bounding_radii
+        from .geometry import bounding_radii
 
         bank = cls(scene, fragments)
         world = scene.rigidbody_world
@@ -186,7 +186,7 @@ class FieldBank:
     @classmethod
     def find(cls, scene):
         """The bank already in ``scene`` (from an earlier pass or a saved file), or None."""
-        from .shot import bounding_radii
+        from .geometry import bounding_radii
 
         found = []
         for obj in field_objects(scene):

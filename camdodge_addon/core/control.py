@@ -1,11 +1,14 @@
-"""One control step, bpy-free: velocity estimate, collision prospect and steering push.
+"""One control step, bpy-free: collision prospect and steering push (``ControlStep``); what
+a step knows of the shot is ``core.step_settings``, the replay of a baked shot
+``core.replay``.
 
 The controller of the steered pass and of live mode, the danger screening (``core.danger``)
 and the replay of a baked shot's candidates all call these, so they see the same thing:
 
-- ``end_velocities``: Bullet stores no velocities, so they come from the last two positions.
-  A finite difference is the mean velocity over the step; Bullet's n semi-implicit substeps
-  end it faster by a*dt*(n-1)/(2n) for the acceleration a of that step (gravity plus push).
+- ``step_settings.end_velocities``: Bullet stores no velocities, so they come from the last
+  two positions. A finite difference is the mean velocity over the step; Bullet's n
+  semi-implicit substeps end it faster by a*dt*(n-1)/(2n) for the acceleration a of that
+  step (gravity plus push).
 - ``ControlStep``: per step, which fragments have come to rest (``core.extent``), which
   are collision candidates (``core.prospect``; the near-clip box of ``core.nearclip`` too,
   where it reaches past the protected sphere) and the push each candidate gets
@@ -21,148 +24,23 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from . import cuts, effectors
 from .camera import camera_axes
 from .carry import carry_contacts
 from .escape import RESCUE_CEILING_MPS2
-from .extent import REST_TOLERANCE_M, at_rest, component_rows, lowest_depths
 from .least_push import LeastPush
 from .nearclip import (
     NearClipBox,
-    box_room_below,
     clip_candidates,
     escape_acceleration,
-    ground_under,
-    near_clip_box,
 )
 from .resting import rest_escape, rest_prospect
 from .steering import Arcs, checked_edge_weights, ground_blocked, impact_points, steer_rows
+from .step_settings import StepSettings, extents, landed, off_the_floor, room_below, sliding
 from .tracker import ProspectTracker
 
-# Fragments whose lowest point is this close to the ground touch it (metres).
-GROUND_TOLERANCE_M = REST_TOLERANCE_M
 # A near-clip box candidate is pushed at least this many times the sideways acceleration
 # that would just clear the box (k / tau_c alone comes too late for a frame-wide slab).
 CLIP_ESCAPE_FACTOR = 2.0
-UNKNOWN = object()  # an argument not given (None has a meaning of its own)
-
-
-def end_velocities(previous, positions, fps, *, gravity, substeps, pushes=0.0):
-    """(N,3) velocities at the end of a step from the positions before and after it.
-
-    ``pushes``: (N,3) accelerations (or 0) that acted over the step besides gravity.
-    """
-    dt = 1.0 / fps
-    factor = (substeps - 1) / (2 * substeps)
-    mean = (np.asarray(positions) - np.asarray(previous)) * fps
-    return mean + (np.asarray(gravity) + pushes) * dt * factor
-
-
-def extents(settings, linear):
-    """(N,) depth of each fragment's lowest point below its centre (0 without support points
-    or matrices: the centre stands for the fragment)."""
-    if settings.support is None or linear is None:
-        return np.zeros(len(settings.radii))
-    return np.maximum(lowest_depths(linear, settings.support, rows=settings.support_rows), 0.0)
-
-
-def landed(positions, velocities, depths, ground_z):
-    """(N,) bool: the fragment has come to rest on the ground (its real lowest point on it,
-    nearly still). Flying low is not landed."""
-    return at_rest(positions, velocities, depths, ground_z)
-
-
-def landed_before_step(positions, depths, ground_z, first_control, fps):
-    """(F,N) bool: had the fragment landed before the step into frame i was decided?
-
-    The controller's own rule (``ControlStep.candidates``, ``landed``): come to rest on the
-    ground, its lowest point ``depths`` (N,) below its centre, nearly still; from the state
-    it first steers from (frame index ``first_control``, the last kinematic frame) on, a
-    fragment once landed stays landed for good. The step into frame i is decided from the
-    state of frame i - 1, so row i holds whether it had landed by frame i - 1 (row 0 and
-    the rows up to ``first_control``: False, no step was decided yet).
-    """
-    positions = np.asarray(positions, dtype=float)
-    frames, count = positions.shape[:2]
-    result = np.zeros((frames, count), dtype=bool)
-    grounded = np.zeros(count, dtype=bool)
-    for i in range(max(first_control, 1), frames - 1):
-        velocities = (positions[i] - positions[i - 1]) * fps
-        grounded |= landed(positions[i], velocities, depths, ground_z)
-        result[i + 1] = grounded
-    return result
-
-
-@dataclass
-class StepSettings:
-    """What a control step needs of the dodge settings and of the shot (SI units)."""
-
-    k: float
-    safety_radius: float  # the protected sphere plus the prediction's margin
-    camera_speed: float
-    gravity: np.ndarray
-    ground_z: float  # the ground plane's height, or the shot's colliders (core.ground)
-    radii: np.ndarray
-    masses: np.ndarray
-    dt: float
-    mode: str = "CONE"
-    paper_bookkeeping: bool = False
-    cap: float = 60.0
-    cap_mode: str = "ACCELERATION"
-    escape: str = "LEAST_PUSH"  # or the paper's NEAREST_EDGE (core.escape)
-    cap_policy: str = "NEVER_HIT"  # past the cap up to core.escape's ceiling, or STRICT
-    exit_shares: tuple | None = None  # the exit mix (right, left, top, bottom), or None
-    scale_by_mass: bool = True
-    use_impact_point: bool = False
-    edge_weights: tuple = (1.0, 1.0, 1.0, 1.0)
-    path_margin_rate: float = 0.5
-    support: np.ndarray | None = None  # (N,K,3) support points about the centres, or None
-    tau_floor_frames: float = 1.0  # the push is k / max(tau_c, this many frames)
-    #: (N,) m/s^2 friction's slowing of a fragment sliding on after landing (core.slide);
-    #: None: a landed fragment is harmless
-    slide_deceleration: np.ndarray | None = None
-    protected_radius: float = 0.35  # the protected sphere itself (the metrics' hits)
-    clip_margin: float = 0.1  # the prediction's margin around the near-clip box
-    #: push candidates at least what clears the sphere along their push (core.steering)
-    escape_floor: bool = True
-    #: slide debris at rest out of the way of a camera that drives on (core.resting)
-    rest_in_way: bool = True
-    #: (N,) m/s^2 the whole of friction's hold on a fragment at rest on the ground (what a
-    #: push must overcome to slide it out of a moving camera's way, core.resting); None: 0
-    rest_friction: np.ndarray | None = None
-
-    def __post_init__(self):
-        # ``support`` by component, read every step (core.extent.component_rows)
-        self.support_rows = None if self.support is None else component_rows(self.support)
-
-    @classmethod
-    def from_options(cls, options, **shot):
-        """From settings.DodgeOptions and the shot's values (camera_speed, gravity, ...)."""
-        names = (
-            "k", "mode", "paper_bookkeeping", "cap", "cap_mode", "escape", "cap_policy",
-            "exit_shares", "scale_by_mass",
-            "use_impact_point", "edge_weights", "path_margin_rate", "tau_floor_frames",
-            "escape_floor", "rest_in_way",
-        )  # fmt: skip
-        values = {name: getattr(options, name) for name in names}
-        return cls(
-            safety_radius=options.safety_radius + options.margin,
-            protected_radius=options.safety_radius,
-            clip_margin=options.margin,
-            **values,
-            **shot,
-        )
-
-    def clip_box(self, camera):
-        """The camera's NearClipBox when it reaches past the protected sphere, else None.
-
-        A box inside the sphere needs no test of its own: grown by the same reach it stays
-        inside the sphere's region, so the candidates (and every shot whose near clip is
-        inside the sphere) stay as they were."""
-        if camera is None:
-            return None
-        box = near_clip_box(camera)
-        return box if box.reach > self.protected_radius else None
 
 
 @dataclass
@@ -420,107 +298,3 @@ class ControlStep:
         if camera is tested:
             self.clip_boxes = (tested, box, blocked)
         return blocked
-
-
-def off_the_floor(camera):
-    """(4,) bool: the frame edges (right, left, top, bottom) whose push is more up or down
-    than along the floor (over 30 degrees from it), which cannot slide debris at rest."""
-    right, up, _ = camera_axes(camera)
-    return np.abs(np.array((right[2], -right[2], up[2], -up[2]))) > 0.5
-
-
-def room_below(settings, camera, box=UNKNOWN):
-    """Metres from the bottom of what the camera protects down to the ground under the lens
-    (the ground plane, or the colliders' top below the lens; inf over nothing): its
-    protected sphere, or its near-clip box where that reaches past the sphere and lower (an
-    orthographic frame's slab, grown by the clip margin: debris pushed out under a slab
-    whose bottom edge is underground lands and slides into it). ``camera``: a CameraModel,
-    or the lens position (3,) for the sphere alone; ``box``: its ``StepSettings.clip_box``
-    when known."""
-    matrix = getattr(camera, "matrix_world", None)
-    lens = np.asarray(camera if matrix is None else np.asarray(matrix)[:3, 3], dtype=float)
-    room = lens[2] - settings.safety_radius - ground_under(settings, lens)
-    if box is UNKNOWN:
-        box = None if matrix is None else settings.clip_box(camera)
-    return room if box is None else min(room, box_room_below(settings, box))
-
-
-def rooms_below(settings, cam_positions, models=None):
-    """(F,) ``room_below`` of the lens at each of ``cam_positions`` (F,3), or of each of the
-    CameraModels ``models`` (F,) when given (their near-clip boxes too)."""
-    cameras = cam_positions if models is None else models
-    return np.array([room_below(settings, camera) for camera in cameras])
-
-
-def sliding(settings, camera_position):
-    """The friction each fragment slides with after landing (``core.slide``) when the
-    camera is so low that its protected sphere reaches into the ground (debris sliding on
-    the floor can enter it); None for a camera above that (landed debris is harmless)."""
-    if settings.slide_deceleration is None:
-        return None
-    if room_below(settings, camera_position) >= 0.0:
-        return None
-    return settings.slide_deceleration
-
-
-def replay_candidates(
-    positions, cam_positions, delta_v, settings, fps, substeps, first_free, linear=None,
-    cam_models=None, active=None, fields=(), frames=None, field_fps=None,
-):  # fmt: skip
-    """Candidates per frame as the controller's prediction sees the trajectories (F,N,3).
-
-    ``delta_v`` (F,N,3): the velocity the pushes added over the step into each frame.
-    ``first_free``: index of the first frame after a free step (the launch hand-off before
-    it is kinematic), one for all or (N,) per fragment. The count at frame i is the
-    controller's decision for the step into frame i + 1, made from the state of frame i.
-    ``linear`` (F,N,3,3): world matrices without translation (real lowest points).
-    ``cam_models``: the CameraModel per frame (the near-clip box). Returns the counts per
-    frame and the ControlStep (its ``needed`` and ``inside_at_start``).
-    Camera cuts: ``cam_positions`` (K,F,3) every camera's track and ``active`` (F,) the
-    active one, predicted per camera window as the controller does (``core.cuts``).
-    ``fields``: the artist's force fields (core.effectors.FieldTrack), followed as the
-    controller follows them, with ``frames`` (F,) the frame numbers and ``field_fps`` the
-    scene's frame rate.
-    """
-    frames_at = None if frames is None else np.asarray(frames, dtype=int)
-    frames = len(positions)
-    step = ControlStep(settings, positions.shape[1])
-    dt = 1.0 / fps
-    history = [0] * frames
-    first_free = np.broadcast_to(np.asarray(first_free), (positions.shape[1],))
-    velocities = None
-    for i in range(max(int(first_free.min()), 1), frames):
-        pushes = delta_v[i] / dt
-        if fields:  # the fields' push over the step into frame i, on the bodies free then
-            pushed = effectors.accelerations(
-                fields, frames_at[i], positions[i - 1], velocities, settings.masses, field_fps
-            )  # fmt: skip
-            pushes = pushes + np.where((first_free <= i)[:, None], pushed, 0.0)
-        velocities = end_velocities(
-            positions[i - 1],
-            positions[i],
-            fps,
-            gravity=settings.gravity,
-            substeps=substeps,
-            pushes=pushes,
-        )
-        state = positions[i], velocities
-        if fields:  # the push still to come, from the step into the next frame on
-            state = effectors.pending(
-                fields, frames_at[i] + 1, *state, settings.masses, field_fps, dt, substeps
-            )  # fmt: skip
-        windows = None
-        if active is not None:
-            camera = cam_positions[active[i], i]
-            path = settings.mode == "PATH"
-            windows = cuts.prospect_views(active, i, dt, cam_positions, path=path)[1]
-        else:
-            camera = cam_positions[i]
-        candidate, _ = step.candidates(
-            *state, camera, max((frames - 1 - i) * dt, dt),
-            linear=None if linear is None else linear[i], free=first_free <= i,
-            camera=None if cam_models is None else cam_models[i],
-            windows=windows,
-        )  # fmt: skip
-        history[i] = int(candidate.sum())
-    return history, step

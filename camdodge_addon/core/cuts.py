@@ -17,7 +17,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..errors import CamDodgeError
-from .metrics import camera_hits, camera_speeds, clip_intrusions
+from .intrusions import camera_hits, clip_intrusions
+from .metrics import camera_speeds
 
 
 def active_cameras(marker_frames, marker_cameras, frames):
@@ -139,7 +140,7 @@ def _per_run(active, test):
 
 
 def cut_camera_hits(positions, radii, cam_positions, active, protect_radius):
-    """``metrics.camera_hits`` against the active camera: (hit (N,), first frame (N,))."""
+    """``intrusions.camera_hits`` against the active camera: (hit (N,), first frame (N,))."""
 
     def test(camera, a, stop):
         return camera_hits(positions[a:stop], radii, cam_positions[camera, a:stop],
@@ -149,7 +150,7 @@ def cut_camera_hits(positions, radii, cam_positions, active, protect_radius):
 
 
 def cut_clip_intrusions(positions, radii, cam_matrices, geometries, active):
-    """``metrics.clip_intrusions`` against the active camera, each camera with its own
+    """``intrusions.clip_intrusions`` against the active camera, each camera with its own
     frame geometry (lens, clip start): (intrudes (N,), first frame (N,))."""
 
     def test(camera, a, stop):

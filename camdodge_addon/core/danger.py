@@ -12,9 +12,10 @@ from dataclasses import replace
 
 import numpy as np
 
-from .control import clip_candidates, end_velocities, extents, landed, sliding
+from .nearclip import clip_candidates
 from .prospect import collision_prospect
 from .resting import rest_prospect
+from .step_settings import end_velocities, extents, landed, sliding
 
 WORLD_AXES = ((1.0, 0.0, 0.0), (0.0, 1.0, 0.0), (0.0, 0.0, 1.0))
 

@@ -13,7 +13,7 @@ blast keyed on for a few frames) makes the debris arrive earlier than predicted.
 follow the fields here:
 
 - ``accelerations``: what the fields gave over the last step, for the velocity estimate
-  (``control.end_velocities``, like a push of our own);
+  (``step_settings.end_velocities``, like a push of our own);
 - ``pending``: the push still to come over the steps ahead (at most ``LOOKAHEAD_S``),
   folded into the state the prediction starts from: the velocity it will add, and the
   position moved back so that the ballistic path from the folded state is the true path

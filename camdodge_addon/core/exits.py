@@ -1,7 +1,7 @@
 """Which frame edge a fragment's predicted flight leaves the frame by, and when.
 
 The exit mix (``exit_shares``) asks for shares of the steered debris leaving through each
-edge, as ``core.metrics.exit_edges`` counts them in the baked shot: the first move from
+edge, as ``core.frame_exits.exit_edges`` counts them in the baked shot: the first move from
 inside the visible frustum (the frame's pyramid, or box, beyond the near clip) to outside
 it, named by the face crossed first. Here the same along the predicted free flight
 ``P + V t + g t^2 / 2`` from now until it lands or the horizon, against the camera as it is

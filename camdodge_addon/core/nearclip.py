@@ -10,7 +10,7 @@ push's check and the danger screening all call it).
 
 In camera space (x right, y up, depth in front) the box is ``|x| <= half_x``,
 ``|y| <= half_y``, ``0 <= depth <= clip_start`` (the metrics' clip box,
-``core.metrics.clip_intrusions``), here grown by a reach ``G(tau) = radius + speed * tau``
+``core.intrusions.clip_intrusions``), here grown by a reach ``G(tau) = radius + speed * tau``
 on every side: the fragment's bounding radius and margin, and how far a camera moving at
 ``speed`` could have come by then. The orientation is the camera's at this step. Each side
 is a quadratic inequality in tau along the fragment's parabola, so the earliest time inside

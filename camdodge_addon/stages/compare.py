@@ -40,9 +40,10 @@ show. ``scripts/evaluate.py`` adds the command line, figures and renders.
 import numpy as np
 
 from ..blender import world
-from ..blender.shot import Shot, bounding_radii
-from ..core import control, metrics
+from ..blender.shot import Shot
+from ..core import intrusions, metrics
 from ..core.camera import camera_space, frame_geometry
+from ..core.step_settings import landed_before_step, rooms_below
 from ..settings import DodgeOptions
 from . import baselines, dodge, pipeline
 from . import evaluate as evaluation
@@ -98,7 +99,7 @@ class Comparison:
         self.safety_radius = DodgeOptions.from_values(
             {k: v for k, v in self.dodge_options.items() if k in DodgeOptions.names()}
         ).safety_radius
-        self.radii = bounding_radii(self.fragments)
+        self.radii = self.shot.radii
         # Kinematic through blast+1 (the launch hand-off): the first free step ends here.
         self.first_dynamic = int(self.shot.blast_frame + 2 - self.frames[0])
 
@@ -108,7 +109,7 @@ class Comparison:
     def effort(self, positions, delta_v):
         """Effort and touched by the one rule (airborne pushes) and over every push."""
         # The bounding radius stands for the lowest point (no orientations are read here).
-        landed = control.landed_before_step(
+        landed = landed_before_step(
             positions, self.radii, self.shot.ground_z, self.first_dynamic - 1, self.fps
         )
         return metrics.effort_by_rule(delta_v, landed), landed
@@ -116,12 +117,14 @@ class Comparison:
     def clearance(self, positions):
         """The largest protected radius this run keeps clear (m), its slack over the shot's
         safety radius, and the sweep: hits at that radius and in steps of 2.5 cm beyond."""
-        value = metrics.clearance(positions, self.radii, self.cam_positions)
+        value = intrusions.clearance(positions, self.radii, self.cam_positions)
         sweep = [
             [
                 round(radius, 4),
                 int(
-                    metrics.camera_hits(positions, self.radii, self.cam_positions, radius)[0].sum()
+                    intrusions.camera_hits(positions, self.radii, self.cam_positions, radius)[
+                        0
+                    ].sum()
                 ),
             ]
             for radius in self.safety_radius + SWEEP_STEP_M * np.arange(SWEEP_STEPS + 1)
@@ -209,7 +212,7 @@ def repel_metrics(comparison, strength, plain):
         comparison.safety_radius,
         delta_v=np.where(landed[..., None], 0.0, delta_v),
         plain_positions=plain,
-        room_below=control.rooms_below(
+        room_below=rooms_below(
             comparison.shot.step_settings(
                 DodgeOptions.from_values(**comparison.dodge_options), 0.0
             ),

@@ -11,9 +11,10 @@ import numpy as np
 
 from ..blender.camera import active_camera_at, current_camera_model
 from ..blender.effectors import field_tracks, unpredicted_warning
-from ..blender.shot import StateReader
+from ..blender.states import StateReader
 from ..blender.world import cache_range, scene_fps
 from ..core import control, cuts, effectors, metrics, shortfall
+from ..core.step_settings import end_velocities
 
 #: Live mode: debris at rest is tested against where the camera gets to in this many
 #: seconds if it moves on as it moves now (its future is the artist's hand).
@@ -45,7 +46,7 @@ class Controller:
         # the known track; live mode takes the camera active now (``_camera_now``).
         self.shot = shot
         self.follows_cuts = shot.active is not None and len(shot.cameras) > 1
-        self.reader = StateReader(shot, pool)  # pool: blender.shot.smallest_pool by default
+        self.reader = StateReader(shot, pool)  # pool: blender.states.smallest_pool by default
         self.masses = shot.masses
         self.fps = shot.fps
         self.dt = 1.0 / self.fps
@@ -135,7 +136,7 @@ class Controller:
             )  # fmt: skip
         if not dynamic.all():  # still animated: no gravity, no push over that step
             gravity, pushes = np.where(dynamic, gravity, 0.0), np.where(dynamic, pushes, 0.0)
-        velocities = control.end_velocities(
+        velocities = end_velocities(
             self.last_positions, positions, self.fps, gravity=gravity, substeps=self.substeps,
             pushes=pushes,
         )  # fmt: skip

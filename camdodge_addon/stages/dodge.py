@@ -15,14 +15,10 @@ import numpy as np
 
 from .. import session, tags
 from ..blender import fields, motors, recordings, world
+from ..blender.bodies import chosen_objects, moving_at_cache_start_warning, shot_fragments
 from ..blender.journal import Journal
-from ..blender.shot import (
-    Shot,
-    chosen_objects,
-    moving_at_cache_start_warning,
-    read_states,
-    shot_fragments,
-)
+from ..blender.shot import Shot
+from ..blender.states import read_states
 from ..core import shortfall
 from ..core.camera import project_to_frame
 from ..core.danger import danger_set, launch_danger_set, push_axes
@@ -95,10 +91,9 @@ def shot_metrics(positions, radii, track, protect_radius):
 
 def _baked_states(shot, progress):
     """Bake (a true simulation); returns (seconds, centres (F,N,3), linear parts (F,N,3,3)
-    at the shot's frames); the shot's camera track is taken from the bake's recording."""
+    at the shot's frames)."""
     baked = world.bake(shot.scene, progress=progress)
     centres, linear = read_states(shot, recording=baked.recording)
-    shot.track_from(baked.recording)
     return baked.seconds, centres, linear
 
 
@@ -145,7 +140,10 @@ def dodge_steps(scene=None, *, camera=None, objects=None, progress=True, **setti
     scene = scene or bpy.context.scene
     options = DodgeOptions.from_group(scene.camdodge.dodge, **settings)
     objects = chosen_objects(scene, objects, options.selected_only)
-    shot = Shot.open(scene, camera, options.frame_start, options.frame_end, objects=objects)
+    shot = Shot.open(
+        scene, camera, options.frame_start, options.frame_end, objects=objects,
+        recording=recordings.last_bake(scene),  # (its camera track: no frame loop)
+    )  # fmt: skip
     stop_live(scene)
     result = DodgeResult(fragments=len(shot.fragments), frames=len(shot.frames))
     unsteady_start = moving_at_cache_start_warning(scene)
@@ -174,7 +172,6 @@ def dodge_steps(scene=None, *, camera=None, objects=None, progress=True, **setti
         if plain_cached:
             recording = recordings.last_bake(scene)
             plain, plain_linear = read_states(shot, recording=recording)
-            shot.track_from(recording)
         elif launch is None:
             result.plain_bake_seconds, plain, plain_linear = _baked_states(shot, progress)
         yield DODGE_STEPS[1]

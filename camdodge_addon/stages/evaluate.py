@@ -8,9 +8,13 @@ import bpy
 import numpy as np
 
 from ..blender import compat, fields, motors, recordings, world
+from ..blender.bodies import chosen_objects
 from ..blender.effectors import field_tracks
-from ..blender.shot import Shot, chosen_objects, read_states
-from ..core import control, metrics, shortfall
+from ..blender.shot import Shot
+from ..blender.states import read_states
+from ..core import metrics, shortfall
+from ..core.replay import replay_candidates
+from ..core.step_settings import rooms_below
 from ..errors import CamDodgeError
 from ..settings import DodgeOptions
 
@@ -69,7 +73,7 @@ def shot_summary(shot, positions, delta_v, options, plain_positions=None):
     return metrics.summarize(
         positions, shot.radii, track.matrices, track.geometry, shot.fps,
         options.safety_radius, delta_v=delta_v, plain_positions=plain_positions,
-        room_below=control.rooms_below(
+        room_below=rooms_below(
             shot.step_settings(options, 0.0), track.positions, track.models
         ),
     )  # fmt: skip
@@ -169,11 +173,10 @@ def evaluate(scene=None, *, camera=None, objects=None, plain_positions=None, **s
             f"cache {cache.frame_start}-{cache.frame_end}: bake the whole range first"
         )
     objects = chosen_objects(scene, objects, options.selected_only)
-    shot = Shot.open(scene, camera, objects=objects)
     # This session's recording of the cached bake, when the cache still holds it: the bodies
     # and the camera without reading the cache back frame by frame.
     recording = recordings.last_bake(scene)
-    shot.track_from(recording)
+    shot = Shot.open(scene, camera, objects=objects, recording=recording)
     positions, linear = read_states(shot, recording=recording)
     track = shot.track
     delta_v = keyed_delta_v(scene, shot.fragments, shot.frames, positions)
@@ -187,7 +190,7 @@ def evaluate(scene=None, *, camera=None, objects=None, plain_positions=None, **s
     summary["cameras"], summary["cuts"] = track.camera_count, track.cut_count
     camera_speed = options.resolve_camera_speed(summary["camera_max_speed_mps"])
     step_settings = shot.step_settings(options, camera_speed)
-    summary["candidates_per_frame"], replay = control.replay_candidates(
+    summary["candidates_per_frame"], replay = replay_candidates(
         positions,
         track.positions if track.active is None else track.stacked_positions(),
         delta_v,

@@ -23,7 +23,7 @@ import numpy as np
 from .. import tags
 from ..blender import compat, motors, recordings
 from ..blender import world as rb_world
-from ..blender.shot import shot_fragments
+from ..blender.bodies import shot_fragments
 from ..core.rotations import matrices_to_quaternions, quaternions_to_euler_xyz
 from ..errors import CamDodgeError
 

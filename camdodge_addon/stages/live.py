@@ -11,10 +11,11 @@ import numpy as np
 
 from .. import session, tags
 from ..blender import compat, fields, motors, world
-from ..blender.shot import Shot, chosen_objects, moving_at_cache_start_warning, shot_fragments
-from ..core import control
+from ..blender.bodies import chosen_objects, moving_at_cache_start_warning, shot_fragments
+from ..blender.shot import Shot
 from ..core.danger import live_axes
 from ..core.prospect import collision_prospect
+from ..core.step_settings import sliding
 from ..settings import DodgeOptions
 from .controller import Controller
 
@@ -26,7 +27,7 @@ def start_live(scene=None, *, camera=None, objects=None, **settings):
     the blast sends into the camera's reach sphere (``launch_danger``): with a top camera
     speed, that is every fragment the camera could possibly meet. Returns the controller;
     its ``warnings`` name bodies keyed to move over the cache's first step (each playback
-    of such a shot can differ: ``blender.shot.moving_at_cache_start``).
+    of such a shot can differ: ``blender.bodies.moving_at_cache_start``).
     """
     scene = scene or bpy.context.scene
     options = DodgeOptions.from_group(scene.camdodge.dodge, **settings)
@@ -122,7 +123,7 @@ def launch_danger(shot, options, camera_speed):
             fragment_radius=shot.radii,
             mode="SPHERE",
             horizon=max((end - start) / shot.fps, 1e-3),
-            slide_deceleration=control.sliding(step_settings, camera),
+            slide_deceleration=sliding(step_settings, camera),
         )
         danger |= candidate
     return danger
@@ -134,7 +135,8 @@ def resume_live(scene):
     if bank is None or scene.camera is None or not shot_fragments(scene):
         return None
     options = DodgeOptions.from_group(scene.camdodge.dodge)
-    shot = Shot.open(scene, None, *world.cache_range(scene))  # the markers' cuts too
+    # The markers' cuts too; no camera track (no frame may be stepped in a frame handler).
+    shot = Shot.open(scene, None, *world.cache_range(scene), with_track=False)
     steered = {f.as_pointer() for f in bank.fragments}
     shot = shot.subset([f.as_pointer() in steered for f in shot.fragments])
     # The camera's future is the user's: a measured speed would read it from its keys.

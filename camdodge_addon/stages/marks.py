@@ -7,8 +7,8 @@ import bpy
 import numpy as np
 
 from ..blender import world
+from ..blender.bodies import shot_fragments
 from ..blender.camera import camera_model
-from ..blender.shot import shot_fragments
 from ..core import overlay
 from ..errors import CamDodgeError
 

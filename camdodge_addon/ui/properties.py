@@ -1,6 +1,6 @@
 """The panel's settings (``Scene.camdodge``) and per-object roles (``Object.camdodge``).
 
-The settings groups are generated from ``settings.py``: each panel field of
+The settings groups are generated from ``settings/``: each panel field of
 FractureOptions, ExplosionOptions and DodgeOptions becomes a property with its label,
 description, default, limits, enum items and unit, so a setting is written once. Groups by
 workflow step: ``scene.camdodge.fracture``, ``.explosion``, ``.dodge`` and ``.results``.

@@ -7,7 +7,7 @@ from .common import StepModalMixin, run_reported
 
 
 def _dodge_poll(cls, context):
-    from ...blender.shot import world_bodies
+    from ...blender.bodies import world_bodies
 
     scene = context.scene
     if scene.rigidbody_world is None:
