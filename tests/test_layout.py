@@ -179,3 +179,24 @@ def test_no_import_circle():
 def test_no_import_from_a_lower_floor_to_a_higher_one():
     upward = upward_imports(import_graph())
     assert not upward, "upward imports:\n" + "\n".join(f"{a} -> {b}" for a, b in upward)
+
+
+# Every room at most this many lines: the add-on's modules, and the scripts outside the
+# benchmarks (``bench_*.py``, which lay out one measurement each from top to bottom).
+MODULE_LINES = 450
+SCRIPT_LINES = 250
+
+
+def _oversized():
+    modules = [(p, MODULE_LINES) for p in sorted((ROOT / PACKAGE).rglob("*.py"))]
+    scripts = [(p, SCRIPT_LINES) for p in sorted((ROOT / "scripts").glob("*.py"))]
+    scripts = [(p, limit) for p, limit in scripts if not p.name.startswith("bench_")]
+    sizes = [(p, len(p.read_text().splitlines()), limit) for p, limit in modules + scripts]
+    return [(str(p.relative_to(ROOT)), n, limit) for p, n, limit in sizes if n > limit]
+
+
+def test_every_module_and_script_fits_its_room():
+    oversized = _oversized()
+    assert not oversized, "\n".join(
+        f"{p}: {n} lines (at most {limit})" for p, n, limit in oversized
+    )
