@@ -89,6 +89,8 @@ def test_the_cone_touches_fewer_fragments_than_the_paper(scene_results, request)
     if name == "pillar_crane":
         # A known loss, in docs/RESULTS.md: the paper's method has no margin, CamDodge's default
         # 0.1 m margin flags more of the debris fanning past the crane (36 against 31 here).
+        # The margin is to blame (scripts/bench_margin.py): with it the paper's method pushes
+        # 35, without it CamDodge pushes 31, the paper's count, and lets 1 hit through.
         request.applymarker(
             pytest.mark.xfail(
                 strict=True, reason="CamDodge pushes more fragments than the paper on pillar_crane"
