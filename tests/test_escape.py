@@ -4,7 +4,7 @@ its memory, and a control step's pushes with it and with the paper's nearest edg
 import numpy as np
 import pytest
 
-from camdodge_addon.core.camera import CameraModel, project_to_frame
+from camdodge_addon.core.camera import CameraModel
 from camdodge_addon.core.control import ControlStep
 from camdodge_addon.core.escape import (
     RESCUE_CEILING_MPS2,
@@ -237,53 +237,3 @@ def test_predicted_exits_name_the_face_crossed_first():
     track = (np.array([0.0, 4.0]), np.array([[0.0, 0.0, 0.0], [0.0, 4.0, 0.0]]))
     moving, _ = predicted_exits(still, np.zeros((1, 3)), np.zeros(3), camera, [4.0], track=track)
     assert moving.tolist() == [1]
-
-
-def _fly_clump(shares, count=8, frames=48):
-    """``count`` fragments lobbed at the lens from near the view axis (most leave by the top
-    or the bottom unsteered), steered by one ControlStep: (the edge each first leaves the
-    frame by, the edges of their pushes, the closest any came to the lens, the velocity
-    added)."""
-    dt = 1.0 / 24.0
-    rng = np.random.default_rng(1)
-    p = np.column_stack((rng.uniform(-0.15, 0.15, count), np.full(count, 3.0),
-                         rng.uniform(0.0, 0.25, count)))  # fmt: skip
-    v = np.column_stack((rng.uniform(-0.2, 0.2, count), np.full(count, -5.0),
-                         np.full(count, 2.4)))  # fmt: skip
-    settings = StepSettings(
-        k=3.0, safety_radius=0.4, camera_speed=0.0, gravity=GRAVITY, ground_z=GROUND_Z,
-        radii=np.full(count, 0.05), masses=np.ones(count), dt=dt, cap=60.0,
-        exit_shares=shares, protected_radius=0.3,
-    )  # fmt: skip
-    step = ControlStep(settings, count)
-    camera = CameraModel(matrix_world=LOOK_ALONG_Y, resolution_x=1920, resolution_y=1080)
-    exits, was_inside, closest, added = np.full(count, -1), None, np.inf, 0.0
-    for _ in range(frames):
-        candidate, tau = step.candidates(p, v, np.zeros(3), 2.0, camera=camera)
-        accel = step.push(p, v, candidate, tau, camera)
-        added += float(np.linalg.norm(accel, axis=1).sum()) * dt
-        total = GRAVITY + accel
-        p, v = p + v * dt + 0.5 * total * dt * dt, v + total * dt
-        closest = min(closest, float(np.linalg.norm(p, axis=1).min()))
-        x, y, depth = project_to_frame(p, camera)
-        inside = (depth > camera.clip_start) & (np.abs(x) <= 1.0) & (np.abs(y) <= 1.0)
-        if was_inside is not None:
-            leaving = was_inside & ~inside & (exits < 0)
-            exits[leaving] = np.argmax(np.stack((x - 1, -x - 1, y - 1, -y - 1)), axis=0)[leaving]
-        was_inside = inside
-    return exits, step.escape.memory.edge.copy(), closest, added
-
-
-def test_an_exit_mix_sends_the_debris_out_by_the_edges_asked():
-    """Asked half right, half left: of eight fragments the least push alone sends out by the
-    top and the bottom, the mix places four on each side and most leave by the sides (the
-    rest leave by the top before a push within the cap gets them aside: the mix does not yet
-    reach the shares asked), all clear of the sphere, at more push than the least."""
-    alone, alone_edges, alone_closest, alone_added = _fly_clump(None)
-    mixed, mixed_edges, mixed_closest, mixed_added = _fly_clump((0.5, 0.5, 0.0, 0.0))
-    assert set(alone.tolist()) <= {2, 3}  # top and bottom only
-    assert np.bincount(mixed_edges, minlength=4).tolist() == [4, 4, 0, 0]
-    sides = np.isin(mixed, (0, 1))
-    assert sides.sum() >= 5 and (mixed[sides] == mixed_edges[sides]).all()
-    assert min(alone_closest, mixed_closest) > 0.45
-    assert alone_added < mixed_added

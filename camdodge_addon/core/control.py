@@ -82,6 +82,8 @@ class ControlStep:
         self.escape = LeastPush(self.settings, self.count)
         self.rescued = np.zeros(self.count, dtype=bool)
         self.rescue_accel = np.zeros(self.count)
+        #: (N,) bool the fragments a push moves (the actuated ones), None: all
+        self.actuated = None
 
     def candidates(
         self, positions, velocities, camera_position, horizon, camera_path=None, *,
@@ -275,13 +277,17 @@ class ControlStep:
                 forces[idx] += directions * force[:, None]
                 self.escape.memory.note(idx, chosen)
                 self.rescued[idx] = over
-        if least and which is None:  # the exit mix sees the debris it placed out of frame
-            exits = self.escape.exit_pushes(positions, velocities, camera, self.grounded)
+        if least and which is None and self.escape.mix is not None:  # the exit mix's push
+            exits = self.escape.exit_pushes(positions, velocities, camera, self.grounded,
+                                            self._ground_blocked(camera))  # fmt: skip
             size = np.linalg.norm(exits, axis=1)
             along = np.einsum("ij,ij->i", forces, exits) / np.maximum(size, 1e-12)
             extra = np.maximum(size * masses - along, 0.0) / np.maximum(size, 1e-12)
             forces += exits * extra[:, None]
         accel = carry_contacts(s, positions, velocities, forces / masses[:, None])
+        if self.escape.mix is not None:  # it counts every fragment pushed (with an actuator)
+            moved = accel if self.actuated is None else accel * self.actuated[:, None]
+            self.escape.note_pushed(moved)
         self.rescue_accel = np.where(self.rescued, np.linalg.norm(accel, axis=1), 0.0)
         return accel
 

@@ -129,24 +129,33 @@ def checked_exit_shares(shares):
     return values / values.sum() if values.sum() > 0 else None
 
 
-def shared_edges(costs, allowed, shares, assigned, fallback=None):
-    """(C,) int8 edges for C new candidates that bring the exits toward ``shares`` (4,)
+def shared_edges(costs, allowed, shares, assigned, fallback=None, start=None):
+    """(C,) int8 edges for C candidates that bring the exits toward ``shares`` (4,)
     (right, left, top, bottom, summing to 1) at the least added cost.
 
     ``costs`` (C,4) m/s, ``allowed`` (C,4) bool the edges each may take (open, clearing
     within the cap, a finite cost); ``assigned`` (4,) how many fragments already leave by
-    each edge. The new candidates' quota per edge is what brings the counts of all
-    (assigned and new) nearest to the shares (largest remainders); each starts at its
-    cheapest allowed edge, then while an edge is over its quota the move from it to an
-    edge under its quota that adds the least cost is made (a greedy transport: a few
-    candidates a step). A candidate with no allowed edge keeps ``fallback`` (C,) (None:
-    its cheapest edge), one with a single allowed edge takes it: both count as assigned.
+    each edge. A candidate with no allowed edge keeps ``fallback`` (C,) (None: its cheapest
+    edge), one with a single allowed edge takes it: both count as assigned.
+
+    New candidates (``start`` None): each starts at its cheapest allowed edge; their quota
+    per edge is what brings the counts of all (assigned and new) nearest to the shares
+    (largest remainders), and while an edge is over its quota the move from it to an edge
+    under its quota that adds the least cost is made (a greedy transport). When the quotas
+    cannot be met (too many candidates can leave by few edges only), ``_balanced`` then
+    moves them while that brings the counts nearer the shares (their squared distance).
+    Candidates already placed (``start`` (C,) their edges, kept where still allowed):
+    ``_balanced`` only, so an edge changes only when the mix gains by it.
     """
     costs = np.asarray(costs, dtype=np.float64)
     count = len(costs)
     allowed = np.asarray(allowed, dtype=bool) & np.isfinite(costs)
     usable = allowed.any(axis=1)
     edges = np.argmin(np.where(allowed, costs, np.inf), axis=1)
+    if start is not None:
+        start = np.asarray(start, dtype=np.int64)
+        keep = (start >= 0) & allowed[np.arange(count), np.maximum(start, 0)]
+        edges = np.where(keep, start, edges)
     if fallback is None:
         fallback = np.argmin(costs, axis=1)
     edges[~usable] = np.asarray(fallback)[~usable]
@@ -155,20 +164,72 @@ def shared_edges(costs, allowed, shares, assigned, fallback=None):
     # assigned, the quotas are the others'
     movable = allowed.sum(axis=1) > 1
     assigned = np.asarray(assigned) + np.bincount(edges[~movable], minlength=4)
-    quota = _quotas(shares, assigned, int(movable.sum()))
-    for _ in range(count * 4):
-        load = np.bincount(edges[movable], minlength=4)
-        over, under = load > quota, load < quota
-        if not over.any() or not under.any():
-            break
-        rows = np.flatnonzero(movable & over[edges])
-        now = costs[rows, edges[rows]][:, None]
-        extra = np.where(allowed[rows] & under, costs[rows], np.inf) - now
-        if not rows.size or not np.isfinite(extra).any():
-            break
-        row, edge = np.unravel_index(np.argmin(extra), extra.shape)
-        edges[rows[row]] = edge
+    if start is None:
+        quota = _quotas(shares, assigned, int(movable.sum()))
+        for _ in range(count * 4):
+            load = np.bincount(edges[movable], minlength=4)
+            over, under = load > quota, load < quota
+            if not over.any() or not under.any():
+                break
+            rows = np.flatnonzero(movable & over[edges])
+            now = costs[rows, edges[rows]][:, None]
+            extra = np.where(allowed[rows] & under, costs[rows], np.inf) - now
+            if not rows.size or not np.isfinite(extra).any():
+                break
+            row, edge = np.unravel_index(np.argmin(extra), extra.shape)
+            edges[rows[row]] = edge
+    _balanced(edges, movable, costs, allowed, shares, assigned)
     return edges.astype(np.int8)
+
+
+def _balanced(edges, movable, costs, allowed, shares, assigned):
+    """Move ``movable`` candidates between ``allowed`` edges (in place) while a move brings
+    the counts of all (``assigned`` (4,) and theirs) nearer to ``shares`` (4,): by d, each
+    edge's count less its share of the total, moving one from edge a to edge b gains
+    d_a - d_b - 1 in half the squared distance, so a move is made when d_a - d_b > 1 (the
+    largest gain first; among equal gains, the least added cost). A move is one candidate
+    from a to b, or a chain through the other edges (one from a to c, another from c to b;
+    or through two), when a's candidates cannot go to b: the counts then end nearest the
+    shares that the allowed edges permit (the squared distance is separable and convex, so
+    no chain gaining means no change of the counts gains)."""
+    rows = np.flatnonzero(movable)
+    if not rows.size:
+        return
+    total = assigned.sum() + rows.size
+    for _ in range(rows.size * 4):
+        d = assigned + np.bincount(edges[rows], minlength=4) - shares * total
+        # the cheapest single move from each edge to each other one (extra cost, >= 0)
+        step = np.full((4, 4), np.inf)
+        who = np.full((4, 4), -1)
+        extra = np.maximum(costs[rows] - costs[rows, edges[rows]][:, None], 0.0)
+        extra = np.where(allowed[rows], extra, np.inf)
+        for a in range(4):
+            at = np.flatnonzero(edges[rows] == a)
+            if at.size:
+                best = np.argmin(extra[at], axis=0)
+                step[a] = extra[at][best, np.arange(4)]
+                who[a] = rows[at[best]]
+        np.fill_diagonal(step, np.inf)
+        gain = d[:, None] - d[None, :]
+        best_move = None
+        for a in range(4):
+            for b in range(4):
+                if a == b or gain[a, b] <= 1.0 + 1e-9:
+                    continue
+                others = [c for c in range(4) if c not in (a, b)]
+                paths = [(step[a, b], ((a, b),))]
+                paths += [(step[a, c] + step[c, b], ((a, c), (c, b))) for c in others]
+                paths += [(step[a, c] + step[c, e] + step[e, b], ((a, c), (c, e), (e, b)))
+                          for c in others for e in others if e != c]  # fmt: skip
+                cost, path = min(paths, key=lambda item: item[0])
+                if np.isfinite(cost):
+                    key = (-gain[a, b], cost)
+                    if best_move is None or key < best_move[0]:
+                        best_move = (key, path)
+        if best_move is None:
+            return
+        for a, b in best_move[1]:
+            edges[who[a, b]] = b
 
 
 def _quotas(shares, assigned, count):

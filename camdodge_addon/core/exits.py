@@ -23,9 +23,9 @@ def predicted_exits(points, velocities, gravity, camera, until, samples=EXIT_SAM
     frame (or never is in it) until ``until`` (R,) s, its landing or the horizon.
 
     ``points``, ``velocities`` (R,3), ``gravity`` (3,), ``camera`` a CameraModel. Sampled
-    at ``samples`` times; the face crossed is the one whose violation is largest at the
-    first sample outside, in frame units (x and y beyond +-1; the near face by depth
-    before the clip plane, over the depth at the last sample inside). ``track``: the
+    at ``samples`` times; the face crossed is the one the segment from the last sample
+    inside to the first outside crosses first (``frustum_planes``), as ``core.metrics.
+    exit_edges`` names a baked shot's exits. ``track``: the
     camera's known way on, (times (K,) s from now, positions (K,3)), or None (it holds
     still): it moves along it, its orientation kept (a dolly in, a truck)."""
     points = np.asarray(points, dtype=np.float64)
@@ -39,17 +39,28 @@ def predicted_exits(points, velocities, gravity, camera, until, samples=EXIT_SAM
         times, where = (np.asarray(v, dtype=np.float64) for v in track)
         moved = np.stack([np.interp(t, times, where[:, k]) - where[0, k] for k in range(3)], -1)
         arcs = arcs - moved
-    x, y, depth = (v.reshape(count, samples) for v in project_to_frame(arcs.reshape(-1, 3), camera))
-    clip = max(float(camera.clip_start), 0.0)
-    inside = (depth > clip) & (np.abs(x) <= 1.0) & (np.abs(y) <= 1.0)
+    planes = frustum_planes(arcs.reshape(-1, 3), camera).reshape(count, samples, 5)
+    inside = (planes <= 0.0).all(axis=2)
     leaving = inside[:, :-1] & ~inside[:, 1:]
     left = leaving.any(axis=1)
     step = np.argmax(leaving, axis=1) + 1  # the first sample outside
     rows = np.arange(count)
-    last_depth = np.maximum(depth[rows, step - 1], 1e-9)
-    faces = np.stack(
-        (x[rows, step] - 1.0, -x[rows, step] - 1.0, y[rows, step] - 1.0, -y[rows, step] - 1.0,
-         (clip - depth[rows, step]) / last_depth), axis=1,
-    )  # fmt: skip
-    edge = np.where(left, np.argmax(faces, axis=1), EXIT_NONE).astype(np.int8)
+    before, after = planes[rows, step - 1], planes[rows, step]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        along = np.where(after > 0.0, np.clip(-before / (after - before), 0.0, 1.0), np.inf)
+    edge = np.where(left, np.argmin(along, axis=1), EXIT_NONE).astype(np.int8)
     return edge, np.where(left, t[rows, step], np.inf)
+
+
+def frustum_planes(points, camera):
+    """(R,5) the visible frustum's plane values at ``points`` (R,3), <= 0 inside: right,
+    left, top, bottom (the frame's x and y past +-1, times the depth in perspective), near
+    (the clip distance less the depth); each linear in the point, as ``core.metrics``'s, so
+    the face a segment crosses first is the one whose value turns positive soonest."""
+    x, y, depth = project_to_frame(points, camera)
+    scale = np.ones_like(depth) if camera.type == "ORTHO" else depth
+    clip = max(float(camera.clip_start), 0.0)
+    return np.stack(
+        ((x - 1.0) * scale, (-x - 1.0) * scale, (y - 1.0) * scale, (-y - 1.0) * scale,
+         clip - depth), axis=1,
+    )  # fmt: skip

@@ -10,24 +10,13 @@ within the cap. Only numpy is imported.
 import numpy as np
 
 from .camera import camera_axes
-from .escape import (
-    EscapeMemory,
-    checked_exit_shares,
-    escape_costs,
-    least_push_edges,
-    shared_edges,
-)
+from .escape import EscapeMemory, checked_exit_shares, escape_costs, least_push_edges
+from .exit_mix import ExitMix
 from .exits import predicted_exits
 from .nearclip import clip_candidates
 from .prospect import checked_prospect, ground_time
 from .shortfall import cap_acceleration
 from .steering import checked_edge_weights
-
-#: The exit mix gives a candidate an edge only when the velocity that makes it leave by it is
-#: at most this share of the cap times the time before it leaves on its own (0.5: a steady
-#: push at the cap just makes it). On paper_cube, asking (0.4, 0.4, 0.2, 0): 0.5 gave 0.30,
-#: 0.30, 0.28, 0.13 at 190 m/s, 0.25 gave 0.22, 0.25, 0.35, 0.18 at 107 m/s.
-EXIT_REACH_SHARE = 0.5
 
 
 class LeastPush:
@@ -37,10 +26,10 @@ class LeastPush:
         self.settings = settings
         self.weights = checked_edge_weights(settings.edge_weights)
         self.memory = EscapeMemory(count)
-        #: (4,) the exit mix asked (right, left, top, bottom; summing to 1), or None; (N,)
-        #: bool the fragments whose edge the mix gave (``exit_pushes`` sees them out by it)
+        #: (4,) the exit mix asked (right, left, top, bottom; summing to 1), or None; its
+        #: members and their edges (``core.exit_mix``), or None
         self.shares = checked_exit_shares(settings.exit_shares)
-        self.shared = np.zeros(count, dtype=bool)
+        self.mix = None if self.shares is None else ExitMix(self.shares, count)
         #: this step's prediction (ControlStep.candidates): prospect arguments, slide
         #: friction, camera windows, lowest-point depths, near-clip box, horizon
         self.view = {}
@@ -75,7 +64,7 @@ class LeastPush:
                 hit |= box_hit
             if camera is not None:
                 wanted = which if edges is None else np.asarray(edges)[rows]
-                exits, _ = self._exits(points, velocities, of, camera)
+                exits, _ = self.exits(points, velocities, of, camera)
                 hit |= exits != wanted
             return hit
 
@@ -86,8 +75,9 @@ class LeastPush:
         edge's rule (a near-clip box candidate, ``keep_edge``: the slab is left by its
         nearest side or not at all). Kept from the last step while it still clears
         (``EscapeMemory.kept``), else the least push (``least_push_edges``); with an exit
-        mix asked (``exit_shares``), a candidate pushed for the first time takes the edge
-        ``shared_edges`` gives it.
+        mix asked (``exit_shares``, ``core.exit_mix``), a candidate pushed for the first time
+        takes the edge the mix places it on, and a member of the mix keeps the mix's edge
+        while its escape floor along it is within the cap.
         ``arcs``: the candidates' ``core.steering.Arcs`` or None (no escape floor: every
         edge counts as within the cap); ``blocked`` (C,4) edges into the floor."""
         edges = np.full(len(idx), -1, dtype=np.int8)
@@ -102,68 +92,59 @@ class LeastPush:
         free = ~np.asarray(keep_edge, dtype=bool)
         kept = free & self.memory.kept(idx, needs, limit, closed)
         edges[kept] = self.memory.edge[idx[kept]]
+        if self.mix is not None:  # a member of the exit mix leaves by its edge when it can
+            member = self.mix.edge[idx] >= 0
+            mine = np.maximum(self.mix.edge[idx], 0).astype(np.int64)
+            rows = np.arange(len(idx))
+            by_mix = free & member & ~closed[rows, mine] & (needs[rows, mine] <= limit)
+            edges[by_mix] = self.mix.edge[idx[by_mix]]
+            kept = (kept & ~member) | by_mix
         todo = np.flatnonzero(free & ~kept)
         if todo.size:
             costs = escape_costs(self.enters(positions, idx[todo]), velocities[idx[todo]], axes)
             edges[todo], _ = least_push_edges(
                 costs, needs[todo], limit[todo], closed[todo], self.weights
             )
-            new = self.memory.edge[idx[todo]] < 0
-            if self.shares is not None and new.any():
+            if self.mix is not None:
+                new = (self.memory.edge[idx[todo]] < 0) & (self.mix.edge[idx[todo]] < 0)
+            if self.mix is not None and new.any():
                 # the artist's exit mix, for the candidates pushed for the first time: the
                 # cost of an edge is then what clears the camera and leaves by that edge
                 rows = todo[new]
                 fragments = idx[rows]
-                exit_costs = escape_costs(
-                    self.enters(positions, fragments, camera), velocities[fragments], axes,
-                    per_edge=True,
+                exit_costs, allowed, _, _ = self.mix.options(
+                    self, fragments, positions, velocities, camera, axes, closed[rows],
+                    limit[rows],
                 )  # fmt: skip
-                allowed = ~closed[rows] & (needs[rows] <= limit[rows, None])
-                # what a push within the cap can give before the debris leaves on its own
-                _, when = self._exits(positions[fragments], velocities[fragments], fragments,
-                                      camera)  # fmt: skip
-                left = np.where(np.isfinite(when), when, self.view["horizon"])
-                reach = EXIT_REACH_SHARE * limit[rows] * left
-                allowed &= exit_costs <= reach[:, None]
-                counted = self.memory.edge >= 0
-                edges[rows] = shared_edges(
-                    exit_costs, allowed, self.shares,
-                    np.bincount(self.memory.edge[counted], minlength=4),
-                    fallback=edges[rows],
-                )  # fmt: skip
-                self.shared[fragments] = allowed.any(axis=1)
+                allowed &= needs[rows] <= limit[rows, None]
+                edges[rows] = self.mix.place(fragments, exit_costs, allowed, edges[rows],
+                                             positions, camera)  # fmt: skip
         return edges
 
-    def exit_pushes(self, positions, velocities, camera, grounded):
-        """(N,3) m/s^2: the exit mix's push on the fragments it gave an edge that, in the
-        frame, are predicted to leave it by another edge: along their edge, twice the
-        velocity that makes them leave by it over the time to their predicted exit (at
-        least a frame), within the cap (the least the push along that edge must be)."""
+    def exit_pushes(self, positions, velocities, camera, grounded, blocked):
+        """(N,3) m/s^2: the exit mix's push this step (``core.exit_mix.ExitMix.pushes``;
+        zero without a mix). ``grounded`` (N,) bool debris at rest; ``blocked`` (4,) edges
+        into the floor."""
         accel = np.zeros((len(positions), 3))
-        if self.shares is None or velocities is None or not self.view:
-            return accel
-        idx = np.flatnonzero(self.shared & ~grounded)
-        if not idx.size:
+        if self.mix is None or velocities is None or not self.view:
             return accel
         s = self.settings
-        edge = self.memory.edge[idx].astype(np.int64)
-        exits, when = self._exits(positions[idx], velocities[idx], idx, camera)
-        wrong = (exits != edge) & np.isfinite(when)
-        idx, edge, when = idx[wrong], edge[wrong], when[wrong]
-        if not idx.size:
-            return accel
         right, up, _ = camera_axes(camera)
         axes = np.stack((right, -right, up, -up))
-        costs = escape_costs(
-            self.enters(positions, idx, camera, edge), velocities[idx], axes[edge][:, None],
-            per_edge=True,
-        )[:, 0]  # fmt: skip
-        limit = cap_acceleration(s.cap, s.cap_mode, np.asarray(s.masses, dtype=float)[idx])
-        size = np.minimum(2.0 * costs / np.maximum(when, s.dt), limit)
-        accel[idx] = axes[edge] * np.where(np.isfinite(size), size, 0.0)[:, None]
-        return accel
+        closed = np.asarray(blocked, dtype=bool) | (self.weights == 0.0)
+        limit = np.broadcast_to(
+            cap_acceleration(s.cap, s.cap_mode, np.asarray(s.masses, dtype=float)),
+            (len(positions),),
+        )
+        return self.mix.pushes(self, positions, velocities, camera, axes, closed, limit,
+                               grounded, s.dt)  # fmt: skip
 
-    def _exits(self, points, velocities, fragments, camera):
+    def note_pushed(self, accel):
+        """The fragments this step's push ``accel`` (N,3) m/s^2 moved join the exit mix."""
+        if self.mix is not None:
+            self.mix.pushed |= np.linalg.norm(accel, axis=1) > 0.0
+
+    def exits(self, points, velocities, fragments, camera):
         """``core.exits.predicted_exits`` of the arcs until they land (this step's view)."""
         s, view = self.settings, self.view
         depths = np.broadcast_to(view["depths"], (len(s.radii),))[fragments]

@@ -85,6 +85,7 @@ class Controller:
     def reset(self):
         n = len(self.fragments)
         self.step = control.ControlStep(self.step_settings, n)
+        self.step.actuated = self.actuated  # what a push can move (the exit mix counts it)
         self.last_frame = None
         self.last_positions = None
         self.last_velocities = None
