@@ -97,9 +97,8 @@ class DodgeOptions(_Options):
         (0.0, 0.0, 0.0, 0.0),
         "Exit Shares",
         "Share of the steered debris leaving through the right, left, top and bottom edges, "
-        "at the least push that gives it (least push escape; all 0: the least push alone). "
-        "Not yet the shares asked (docs/RESULTS.md): API, CLI and batch only",
-        panel=False,
+        "at the least push that gives it, within the cap (least push escape; all 0: the "
+        "least push alone)",
         size=4,
         min=0.0,
         soft_max=1.0,

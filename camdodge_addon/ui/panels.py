@@ -143,6 +143,9 @@ class CAMDODGE_PT_dodge_advanced(AdvancedPanel, bpy.types.Panel):
         for name in ("scale_by_mass", "use_impact_point"):
             layout.prop(settings, name)
         layout.prop(settings, "edge_weights", text="Right/Left/Top/Bottom")
+        mix = layout.column()
+        mix.active = settings.escape == "LEAST_PUSH"  # the exit mix is the least push's
+        mix.prop(settings, "exit_shares", text="Exit Shares R/L/T/B")
         for name in ("danger_from", "actuator", "verify"):
             layout.prop(settings, name)
 

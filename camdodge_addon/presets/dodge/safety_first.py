@@ -14,6 +14,7 @@ dodge.cap_policy = "NEVER_HIT"
 dodge.scale_by_mass = True
 dodge.use_impact_point = False
 dodge.edge_weights = (1.0, 1.0, 1.0, 1.0)
+dodge.exit_shares = (0.0, 0.0, 0.0, 0.0)
 dodge.danger_from = "AUTO"
 dodge.actuator = "MOTORS"
 dodge.verify = True
