@@ -278,12 +278,10 @@ class ControlStep:
                 self.escape.memory.note(idx, chosen)
                 self.rescued[idx] = over
         if least and which is None and self.escape.mix is not None:  # the exit mix's push
-            exits = self.escape.exit_pushes(positions, velocities, camera, self.grounded,
-                                            self._ground_blocked(camera))  # fmt: skip
-            size = np.linalg.norm(exits, axis=1)
-            along = np.einsum("ij,ij->i", forces, exits) / np.maximum(size, 1e-12)
-            extra = np.maximum(size * masses - along, 0.0) / np.maximum(size, 1e-12)
-            forces += exits * extra[:, None]
+            blocked = self._ground_blocked(camera)
+            forces = self.escape.with_exit_pushes(
+                forces, positions, velocities, camera, self.grounded, blocked
+            )
         accel = carry_contacts(s, positions, velocities, forces / masses[:, None])
         if self.escape.mix is not None:  # it counts every fragment pushed (with an actuator)
             moved = accel if self.actuated is None else accel * self.actuated[:, None]

@@ -139,6 +139,22 @@ class LeastPush:
         return self.mix.pushes(self, positions, velocities, camera, axes, closed, limit,
                                grounded, s.dt)  # fmt: skip
 
+    def with_exit_pushes(self, forces, positions, velocities, camera, grounded, blocked):
+        """(N,3) ``forces`` (N,3), the escape's pushes of this step (N, or m/s^2 times the
+        mass), raised along the exit mix's push (``exit_pushes``) to at least it, and kept
+        within the cap (or within the escape's own push, past the cap to save the camera)."""
+        exits = self.exit_pushes(positions, velocities, camera, grounded, blocked)
+        masses = np.asarray(self.settings.masses, dtype=float)
+        size = np.linalg.norm(exits, axis=1)
+        before = np.linalg.norm(forces, axis=1)
+        along = np.einsum("ij,ij->i", forces, exits) / np.maximum(size, 1e-12)
+        extra = np.maximum(size * masses - along, 0.0) / np.maximum(size, 1e-12)
+        forces = forces + exits * extra[:, None]
+        s = self.settings
+        cap = np.maximum(cap_acceleration(s.cap, s.cap_mode, masses) * masses, before)
+        after = np.linalg.norm(forces, axis=1)
+        return forces * np.minimum(1.0, cap / np.maximum(after, 1e-12))[:, None]
+
     def note_pushed(self, accel):
         """The fragments this step's push ``accel`` (N,3) m/s^2 moved join the exit mix."""
         if self.mix is not None:
