@@ -26,7 +26,8 @@ EXIT_REACH_SHARE = 0.5
 #: the cap), this many times the least velocity that makes it leave by its edge: spread
 #: over its flight (twice that velocity over the time to its exit), the push comes too late
 #: once a neighbour knocks it, and one that just makes it is undone by the next knock. On
-#: paper_cube, asking (0.4, 0.4, 0.2, 0): 1 gave 0.28, 0.31, 0.30, 0.11 (138 m/s added);
+#: paper_cube, asking (0.4, 0.4, 0.2, 0): spread, 0.21, 0.25, 0.39, 0.14 (134 m/s added);
+#: 1 gave 0.28, 0.31, 0.30, 0.11 (138 m/s);
 #: 1.25 0.35, 0.39, 0.24, 0.02 (136 m/s); 1.5 0.37, 0.39, 0.24, 0 (148); 2 the same (157).
 EXIT_MARGIN = 1.25
 NOT_YET = -1  # ``ExitMix.exited``: still in play
