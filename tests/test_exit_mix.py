@@ -122,3 +122,31 @@ def test_shared_edges_end_nearest_the_shares_the_allowed_edges_permit(seed):
     assert _distance(moved, assigned, shares) == pytest.approx(best)
     if _distance(start, assigned, shares) == pytest.approx(best):
         assert (moved == start).all()
+
+
+def test_the_paper_shot_at_test_size_leaves_by_the_edges_asked(scene):
+    """The paper's shot with 125 fragments in Blender (Bullet's collisions, the motors):
+    asked 40/40/20/0, the dodge's result and ``evaluate`` report the shares asked and the
+    same achieved ones, each within 0.1 of its share, with 0 hits and 0 near-clip
+    intrusions; the least push alone leaves mostly by the top and the bottom."""
+    from helpers_scene import build_paper_shot
+
+    from camdodge_addon import api as cd
+
+    scene, _ = build_paper_shot(count=125, frame_end=48)
+    import paper_cube  # (scenes/, on the path once the shot is built)
+
+    asked = (0.4, 0.4, 0.2, 0.0)
+    result = cd.dodge(scene, exit_shares=asked, **paper_cube.SHOT["dodge"])
+    assert result.hits_before > 0 and result.hits_after == 0 and result.clip_after == 0
+    assert result.exit_shares_asked == pytest.approx(asked)
+    achieved = np.array(result.exit_shares_achieved)
+    assert np.abs(achieved - asked).max() <= 0.1, achieved
+    metrics = cd.evaluate(scene, exit_shares=asked)
+    assert metrics["hits"] == 0 and metrics["clip_intrusions"] == 0
+    assert metrics["exit_shares_asked"] == result.exit_shares_asked
+    assert metrics["exit_shares_achieved"] == result.exit_shares_achieved
+    alone = cd.dodge(scene, **paper_cube.SHOT["dodge"])
+    assert alone.hits_after == 0 and alone.exit_shares_asked is None
+    shares = np.array(alone.exit_shares_achieved)
+    assert shares[2] + shares[3] > 0.5 and np.abs(shares - asked).max() > 0.1

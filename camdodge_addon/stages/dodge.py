@@ -26,7 +26,7 @@ from ..errors import CamDodgeError
 from ..settings import DodgeOptions
 from . import marks
 from .controller import Controller
-from .evaluate import keyed_delta_v, shot_summary
+from .evaluate import exit_mix, keyed_delta_v, shot_summary
 from .live import back_to_plain, launch_velocities, stop_live
 
 # How much the plain bake's danger set over-reaches (radius, camera speed): the steered run
@@ -75,6 +75,10 @@ class DodgeResult:
     cameras: int = 1  # cameras followed (timeline markers' camera cuts)
     cuts: int = 0  # camera cuts in the frame range
     exits: dict = dataclasses.field(default_factory=dict)  # steered fragments per frame edge
+    # the exit mix (exit_shares) summing to 1, None when none is asked; of the steered
+    # fragments leaving by an edge, the share by each (right, left, top, bottom)
+    exit_shares_asked: list | None = None
+    exit_shares_achieved: list | None = None
     warnings: list = dataclasses.field(default_factory=list)
 
     def to_dict(self):
@@ -252,6 +256,9 @@ def dodge_steps(scene=None, *, camera=None, objects=None, progress=True, **setti
         # Where the steered debris left the frame, measured as evaluate measures it.
         keyed = keyed_delta_v(scene, shot.fragments, shot.frames, controlled)
         result.exits = shot_summary(shot, controlled, keyed, options)["steered_exits"]
+        mix = exit_mix(result.exits, options.exit_shares)
+        result.exit_shares_asked = mix["exit_shares_asked"]
+        result.exit_shares_achieved = mix["exit_shares_achieved"]
     except BaseException:
         journal.rollback()
         raise
