@@ -57,7 +57,7 @@ class Cells:
         """The polygons of the cells where ``cell_mask`` (indexed by cell) is True."""
         keep = cell_mask[self.polygon_cell]
         return Cells(
-            self.corners[np.repeat(keep, self.polygon_sizes)],
+            np.compress(np.repeat(keep, self.polygon_sizes), self.corners, axis=0),
             self.polygon_sizes[keep],
             self.polygon_cell[keep],
             self.polygon_tag[keep],
@@ -70,7 +70,7 @@ class Cells:
         corner_index = np.repeat(starts - (np.cumsum(sizes) - sizes), sizes) + np.arange(
             sizes.sum()
         )
-        return Cells(self.corners[corner_index], sizes, self.polygon_cell[order],
+        return Cells(np.take(self.corners, corner_index, axis=0), sizes, self.polygon_cell[order],
                      self.polygon_tag[order])  # fmt: skip
 
     @staticmethod
@@ -112,10 +112,19 @@ def plane_basis(normals):
     """Unit vectors u, v with u x v = normal, for each normal (m, 3)."""
     helper = np.zeros_like(normals)
     helper[np.arange(len(normals)), np.argmin(np.abs(normals), axis=1)] = 1.0
-    u = np.cross(normals, helper)
-    u /= np.linalg.norm(u, axis=1, keepdims=True)
-    v = np.cross(normals, u)
+    u = _cross(normals, helper)
+    u /= np.sqrt(np.einsum("ij,ij->i", u, u))[:, None]
+    v = _cross(normals, u)
     return u, v
+
+
+def _cross(a, b):
+    """Row-wise a x b (n, 3): the products np.cross takes, without its overhead."""
+    out = np.empty_like(a)
+    out[:, 0] = a[:, 1] * b[:, 2] - a[:, 2] * b[:, 1]
+    out[:, 1] = a[:, 2] * b[:, 0] - a[:, 0] * b[:, 2]
+    out[:, 2] = a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0]
+    return out
 
 
 def clip_cells(cells, normals, offsets, tags, active, eps, with_caps=True):
@@ -129,8 +138,11 @@ def clip_cells(cells, normals, offsets, tags, active, eps, with_caps=True):
         return cells
     corner_cell = cells.corner_cell
     xyz = cells.corners
-    n = normals[corner_cell]
-    distance = xyz[:, 0] * n[:, 0] + xyz[:, 1] * n[:, 1] + xyz[:, 2] * n[:, 2]
+    # Row gathers of (n, 3) arrays go through np.take / np.compress: numpy's fancy
+    # indexing costs several times more on arrays this size (same values either way).
+    distance = xyz[:, 0] * normals[:, 0][corner_cell]
+    distance += xyz[:, 1] * normals[:, 1][corner_cell]
+    distance += xyz[:, 2] * normals[:, 2][corner_cell]
     distance -= offsets[corner_cell]
     distance[~active[corner_cell]] = -np.inf
     outside = distance > eps
@@ -143,7 +155,7 @@ def clip_cells(cells, normals, offsets, tags, active, eps, with_caps=True):
     # Work on the polygons of the cut cells only.
     poly_cut = cut[cells.polygon_cell]
     corner_cut = np.repeat(poly_cut, cells.polygon_sizes)
-    xyz = xyz[corner_cut]
+    xyz = np.compress(corner_cut, xyz, axis=0)
     d = distance[corner_cut]
     sizes = cells.polygon_sizes[poly_cut]
     poly_cell = cells.polygon_cell[poly_cut]
@@ -169,19 +181,21 @@ def clip_cells(cells, normals, offsets, tags, active, eps, with_caps=True):
     new_sizes = np.add.reduceat(emitted, starts)[poly_valid]
     position = np.cumsum(emitted) - emitted
     out = np.empty((int(emitted.sum()), 3))
-    out[position[keep]] = xyz[keep]
+    _put_rows(out, position[keep], np.compress(keep, xyz, axis=0))
 
     # Intersection points, always computed from the inside end of the edge.
     ci = np.flatnonzero(crossing)
     cn = following[ci]
     i_first = strictly_in[ci]
-    p_in = np.where(i_first[:, None], xyz[ci], xyz[cn])
-    p_out = np.where(i_first[:, None], xyz[cn], xyz[ci])
-    d_in = np.where(i_first, d[ci], d[cn])
-    d_out = np.where(i_first, d[cn], d[ci])
+    inner = np.where(i_first, ci, cn)
+    outer = np.where(i_first, cn, ci)
+    p_in = np.take(xyz, inner, axis=0)
+    p_out = np.take(xyz, outer, axis=0)
+    d_in = d[inner]
+    d_out = d[outer]
     t = d_in / (d_in - d_out)
     points = p_in + t[:, None] * (p_out - p_in)
-    out[position[ci] + keep[ci]] = points
+    _put_rows(out, position[ci] + keep[ci], points)
 
     clipped = Cells(out, new_sizes, poly_cell[poly_valid], poly_tag[poly_valid])
     if not with_caps:
@@ -189,7 +203,7 @@ def clip_cells(cells, normals, offsets, tags, active, eps, with_caps=True):
 
     # Cap polygon: crossing points plus on-plane corners next to an outside corner.
     on_plane = (np.abs(d) <= eps) & ((d_next > eps) | (d[preceding] > eps))
-    cap_xyz = np.concatenate([points, xyz[on_plane]])
+    cap_xyz = np.concatenate([points, np.compress(on_plane, xyz, axis=0)])
     cap_cell = np.concatenate([corner_cell[ci], corner_cell[on_plane]])
     caps = _cap_polygons(cap_xyz, cap_cell, normals, tags)
     return Cells.concatenate([untouched, clipped, caps])
@@ -199,14 +213,19 @@ def _cap_polygons(xyz, cell, normals, tags):
     if not len(xyz):
         return empty_cells()
     order = np.lexsort((xyz[:, 2], xyz[:, 1], xyz[:, 0], cell))
-    xyz, cell = xyz[order], cell[order]
+    xyz, cell = np.take(xyz, order, axis=0), cell[order]
     first = np.ones(len(cell), bool)
     first[1:] = (cell[1:] != cell[:-1]) | np.any(xyz[1:] != xyz[:-1], axis=1)
-    xyz, cell = xyz[first], cell[first]
-    cap_cells, cap_start, cap_count = np.unique(cell, return_index=True, return_counts=True)
+    xyz, cell = np.compress(first, xyz, axis=0), cell[first]
+    change = np.empty(len(cell), bool)
+    change[0] = True
+    np.not_equal(cell[1:], cell[:-1], out=change[1:])
+    cap_start = np.flatnonzero(change)
+    cap_cells = cell[cap_start]
+    cap_count = np.diff(cap_start, append=len(cell))
     big_enough = cap_count >= 3
     keep = np.repeat(big_enough, cap_count)
-    xyz, cell = xyz[keep], cell[keep]
+    xyz = np.compress(keep, xyz, axis=0)
     cap_cells, cap_count = cap_cells[big_enough], cap_count[big_enough]
     if not len(cap_cells):
         return empty_cells()
@@ -214,19 +233,30 @@ def _cap_polygons(xyz, cell, normals, tags):
     centre = np.zeros((len(cap_cells), 3))
     np.add.at(centre, slot, xyz)
     centre /= cap_count[:, None]
-    u, v = plane_basis(normals[cap_cells])
-    rel = xyz - centre[slot]
-    angle = np.arctan2(np.einsum("ij,ij->i", rel, v[slot]), np.einsum("ij,ij->i", rel, u[slot]))
+    u, v = plane_basis(np.take(normals, cap_cells, axis=0))
+    rel = xyz - np.take(centre, slot, axis=0)
+    angle = np.arctan2(
+        np.einsum("ij,ij->i", rel, np.take(v, slot, axis=0)),
+        np.einsum("ij,ij->i", rel, np.take(u, slot, axis=0)),
+    )
     order = np.lexsort((angle, slot))
-    return Cells(xyz[order], cap_count.astype(np.int64), cap_cells, tags[cap_cells])
+    return Cells(
+        np.take(xyz, order, axis=0), cap_count.astype(np.int64), cap_cells, tags[cap_cells]
+    )
+
+
+def _put_rows(out, rows, values):
+    """``out[rows] = values`` for (n, 3) float arrays, as one gather of 24-byte items."""
+    item = np.dtype((np.void, out.strides[0]))
+    np.put(out.view(item).ravel(), rows, np.ascontiguousarray(values).view(item).ravel())
 
 
 def _farthest_corner_distance(cells, seeds, n_cells):
     corner_cell = cells.corner_cell
-    dist = np.linalg.norm(cells.corners - seeds[corner_cell], axis=1)
-    radius = np.zeros(n_cells)
-    np.maximum.at(radius, corner_cell, dist)
-    return radius
+    rel = cells.corners - np.take(seeds, corner_cell, axis=0)
+    squared = np.zeros(n_cells)
+    np.maximum.at(squared, corner_cell, np.einsum("ij,ij->i", rel, rel))
+    return np.sqrt(squared)
 
 
 def voronoi_cells(seeds, low, high, box_tags, eps, first_k=24, on_round=None, bounds=None):
