@@ -1,8 +1,9 @@
 """Mesh I/O of the fracture: read a source mesh in bulk, write fragment meshes in bulk.
 
 ``SourceMesh`` reads a mesh object's world-space arrays with ``foreach_get``;
-``build_objects`` writes one mesh and object per cell with ``foreach_set``;
-``cut_with_mesh`` intersects cells with a non-convex source by an EXACT Boolean.
+``build_objects_steps`` writes one mesh and object per cell with ``foreach_set``;
+``cut_with_mesh_steps`` intersects cells with a non-convex source by an EXACT Boolean. Both
+are step generators (``core/steps.py``): they yield (done, total) between batches.
 The cell maths itself is in ``core/cells.py`` (no bpy).
 """
 
@@ -172,11 +173,14 @@ def interior_material(given):
     return material
 
 
-def build_objects(
-    names, welded, centroid, materials_list, material, uv, smooth, uv_name, collection, progress,
-    journal,
+def build_objects_steps(
+    names, welded, centroid, materials_list, material, uv, smooth, uv_name, collection, journal,
+    batch=64,
 ):  # fmt: skip
-    """One mesh and object per cell; everything made is noted in ``journal``."""
+    """One mesh and object per cell; everything made is noted in ``journal``.
+
+    A step generator: yields (meshes made, cells) every ``batch`` meshes; returns the objects.
+    """
     vertex_offsets = welded["vertex_offsets"]
     loop_offsets = welded["loop_offsets"]
     polygon_offsets = welded["polygon_offsets"]
@@ -214,8 +218,8 @@ def build_objects(
             mesh.uv_layers.new(name=uv_name).data.foreach_set("uv", uv32[l0:l1].ravel())
         meshes.append(mesh)
         journal.created(mesh)
-        if i % 64 == 0:
-            progress.update(40 + 45 * i // max(len(names), 1))
+        if (i + 1) % batch == 0:
+            yield i + 1, len(names)
     objects = []
     for (cell, name), mesh in zip(names, meshes, strict=True):
         ob = bpy.data.objects.new(name, mesh)
@@ -224,7 +228,6 @@ def build_objects(
         collection.objects.link(ob)
         objects.append(ob)
         journal.created(ob)
-    progress.update(90)
     return objects
 
 
@@ -267,55 +270,64 @@ def operand_object(source, materials, collection, journal, fill_holes=False):
     return operand
 
 
-def cut_with_mesh(objects, source, materials, collection, journal, solid_of_shells=False):
+def cut_with_mesh_steps(
+    objects, source, materials, collection, journal, solid_of_shells=False, batch=8
+):
     """Intersect each (convex) cell object with the source mesh; returns their volumes.
 
-    The operand is the mesh the artist sees (``source``, modifiers applied), in a temporary
-    object removed afterwards. The cell meshes are replaced by the cut ones (removed; the
-    journal skips them). ``solid_of_shells``: the source is open, non-manifold or several
-    shells: its holes are filled in the operand and the Exact solver resolves the shells'
-    intersections (Self Intersection) and open parts (Hole Tolerant), so overlapping shells
-    give their union.
+    A step generator: yields (cells cut, cells) after each ``batch`` of Booleans (one
+    depsgraph update each). The operand is the mesh the artist sees (``source``, modifiers
+    applied), in a temporary hidden object removed at the end. The cell meshes are replaced
+    by the cut ones (the object's data: the journal removes it with the object).
+    ``solid_of_shells``: the source is open, non-manifold or several shells: its holes are
+    filled in the operand and the Exact solver resolves the shells' intersections (Self
+    Intersection) and open parts (Hole Tolerant), so overlapping shells give their union.
     """
     operand = operand_object(source, materials, collection, journal, fill_holes=solid_of_shells)
-    for ob in objects:
-        mod = ob.modifiers.new("CamDodge Cut", "BOOLEAN")
-        mod.operation = "INTERSECT"
-        mod.solver = "EXACT"
-        mod.object = operand
-        mod.material_mode = "TRANSFER"
-        mod.use_self = solid_of_shells
-        mod.use_hole_tolerant = solid_of_shells
-    depsgraph = bpy.context.evaluated_depsgraph_get()
-    old_meshes = []
-    for ob in objects:
-        cut = bpy.data.meshes.new_from_object(ob.evaluated_get(depsgraph))
-        ob.modifiers.clear()
-        old_meshes.append(ob.data)
-        cut.name = ob.data.name
-        ob.data = cut
-    bpy.data.batch_remove(old_meshes)
+    operand.hide_set(True)  # still evaluated: the Booleans read it
+    volumes = []
+    for begin in range(0, len(objects), batch):
+        part = objects[begin : begin + batch]
+        for ob in part:
+            mod = ob.modifiers.new("CamDodge Cut", "BOOLEAN")
+            mod.operation = "INTERSECT"
+            mod.solver = "EXACT"
+            mod.object = operand
+            mod.material_mode = "TRANSFER"
+            mod.use_self = solid_of_shells
+            mod.use_hole_tolerant = solid_of_shells
+        depsgraph = bpy.context.evaluated_depsgraph_get()
+        old_meshes = []
+        for ob in part:
+            cut = bpy.data.meshes.new_from_object(ob.evaluated_get(depsgraph))
+            ob.modifiers.clear()
+            old_meshes.append(ob.data)
+            cut.name = ob.data.name
+            ob.data = cut
+        bpy.data.batch_remove(old_meshes)
+        volumes += [_recentre(ob) for ob in part]
+        yield begin + len(part), len(objects)
     operand_mesh = operand.data
     journal.forget(operand)
     journal.forget(operand_mesh)
     bpy.data.batch_remove([operand])
     bpy.data.batch_remove([operand_mesh])
-    volumes, centroids = [], []
-    for ob in objects:
-        mesh = ob.data
-        co = np.empty(len(mesh.vertices) * 3, np.float32)
-        mesh.vertices.foreach_get("co", co)
-        co = co.reshape(-1, 3).astype(float)
-        sizes = np.empty(len(mesh.polygons), np.int32)
-        mesh.polygons.foreach_get("loop_total", sizes)
-        lv = np.empty(len(mesh.loops), np.int32)
-        mesh.loops.foreach_get("vertex_index", lv)
-        volume, centre = solid.mesh_volume_centroid(co, lv, sizes)
-        if volume > 0:
-            # Move the origin to the piece's own centre of mass.
-            mesh.vertices.foreach_set("co", (co - centre).astype(np.float32).ravel())
-            mesh.update()
-            ob.matrix_world = Matrix.Translation(np.array(ob.location) + centre)
-        volumes.append(volume)
-        centroids.append(centre)
     return np.array(volumes)
+
+
+def _recentre(ob):
+    """The volume of a cut piece; its origin moves to its centre of mass (volume > 0)."""
+    mesh = ob.data
+    co = np.empty(len(mesh.vertices) * 3, np.float32)
+    mesh.vertices.foreach_get("co", co)
+    co = co.reshape(-1, 3).astype(float)
+    sizes = np.empty(len(mesh.polygons), np.int32)
+    mesh.polygons.foreach_get("loop_total", sizes)
+    lv = np.empty(len(mesh.loops), np.int32)
+    mesh.loops.foreach_get("vertex_index", lv)
+    volume, centre = solid.mesh_volume_centroid(co, lv, sizes)
+    if volume > 0:
+        mesh.vertices.foreach_set("co", (co - centre).astype(np.float32).ravel())
+        mesh.update()
+        ob.matrix_world = Matrix.Translation(np.array(ob.location) + centre)
+    return volume

@@ -29,7 +29,8 @@ class Progress:
             self._wm.progress_begin(0, self.total)
         return self
 
-    def update(self, done):
+    def update(self, done, detail=None):
+        """``done`` of ``total``; ``detail``: what is being done now (printed after the label)."""
         if self._wm is not None:
             self._wm.progress_update(done)
             return
@@ -38,7 +39,8 @@ class Progress:
             return
         self._last_print = now
         pct = 100.0 * done / self.total
-        print(f"CamDodge: {self.label} {done}/{self.total} ({pct:.0f}%)", file=sys.stderr)
+        label = f"{self.label} ({detail})" if detail else self.label
+        print(f"CamDodge: {label} {done}/{self.total} ({pct:.0f}%)", file=sys.stderr)
 
     def __exit__(self, *exc):
         if self._wm is not None:

@@ -22,6 +22,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from .neighbours import nearest_neighbours
+from .rows import cross, put_rows
+from .steps import run
 
 INTERIOR = -1
 
@@ -112,19 +114,10 @@ def plane_basis(normals):
     """Unit vectors u, v with u x v = normal, for each normal (m, 3)."""
     helper = np.zeros_like(normals)
     helper[np.arange(len(normals)), np.argmin(np.abs(normals), axis=1)] = 1.0
-    u = _cross(normals, helper)
+    u = cross(normals, helper)
     u /= np.sqrt(np.einsum("ij,ij->i", u, u))[:, None]
-    v = _cross(normals, u)
+    v = cross(normals, u)
     return u, v
-
-
-def _cross(a, b):
-    """Row-wise a x b (n, 3): the products np.cross takes, without its overhead."""
-    out = np.empty_like(a)
-    out[:, 0] = a[:, 1] * b[:, 2] - a[:, 2] * b[:, 1]
-    out[:, 1] = a[:, 2] * b[:, 0] - a[:, 0] * b[:, 2]
-    out[:, 2] = a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0]
-    return out
 
 
 def clip_cells(cells, normals, offsets, tags, active, eps, with_caps=True):
@@ -181,7 +174,7 @@ def clip_cells(cells, normals, offsets, tags, active, eps, with_caps=True):
     new_sizes = np.add.reduceat(emitted, starts)[poly_valid]
     position = np.cumsum(emitted) - emitted
     out = np.empty((int(emitted.sum()), 3))
-    _put_rows(out, position[keep], np.compress(keep, xyz, axis=0))
+    put_rows(out, position[keep], np.compress(keep, xyz, axis=0))
 
     # Intersection points, always computed from the inside end of the edge.
     ci = np.flatnonzero(crossing)
@@ -195,7 +188,7 @@ def clip_cells(cells, normals, offsets, tags, active, eps, with_caps=True):
     d_out = d[outer]
     t = d_in / (d_in - d_out)
     points = p_in + t[:, None] * (p_out - p_in)
-    _put_rows(out, position[ci] + keep[ci], points)
+    put_rows(out, position[ci] + keep[ci], points)
 
     clipped = Cells(out, new_sizes, poly_cell[poly_valid], poly_tag[poly_valid])
     if not with_caps:
@@ -245,12 +238,6 @@ def _cap_polygons(xyz, cell, normals, tags):
     )
 
 
-def _put_rows(out, rows, values):
-    """``out[rows] = values`` for (n, 3) float arrays, as one gather of 24-byte items."""
-    item = np.dtype((np.void, out.strides[0]))
-    np.put(out.view(item).ravel(), rows, np.ascontiguousarray(values).view(item).ravel())
-
-
 def _farthest_corner_distance(cells, seeds, n_cells):
     corner_cell = cells.corner_cell
     rel = cells.corners - np.take(seeds, corner_cell, axis=0)
@@ -259,15 +246,21 @@ def _farthest_corner_distance(cells, seeds, n_cells):
     return np.sqrt(squared)
 
 
-def voronoi_cells(seeds, low, high, box_tags, eps, first_k=24, on_round=None, bounds=None):
+def voronoi_cells(*args, **kwargs):
+    """``voronoi_steps`` run to the end: the ``Cells``."""
+    return run(voronoi_steps(*args, **kwargs))
+
+
+def voronoi_steps(seeds, low, high, box_tags, eps, first_k=24, bounds=None):
     """Voronoi cells of ``seeds`` inside the box [low, high], exact by the security radius.
+
+    A generator: yields (cells finished, cells) after each clipping round; returns ``Cells``.
 
     ``box_tags`` (6,) tags the box faces (-x, +x, -y, +y, -z, +z). ``bounds``: optional
     (normals, offsets) of a convex solid inside the box; the cells still open after
     ``first_k`` rounds (those reaching far into the box's corners) are clipped to it then,
     which shrinks their security radius a lot (clipping order does not change the result);
     the caps take the tags ``bounds[2]`` when given, else the plane index.
-    Returns ``Cells``.
     """
     seeds = np.asarray(seeds, float)
     n = len(seeds)
@@ -307,8 +300,7 @@ def voronoi_cells(seeds, low, high, box_tags, eps, first_k=24, on_round=None, bo
         offsets = np.einsum("ij,ij->i", normals, 0.5 * (seeds + other))
         working = clip_cells(working, normals, offsets, tags, alive, eps)
         round_index += 1
-        if on_round is not None:
-            on_round(round_index, int(alive.sum()))
+        yield n - int(alive.sum()), n
     finished.append(working)
     return Cells.concatenate(finished)
 

@@ -22,6 +22,7 @@ import numpy as np
 
 from .box_pairs import overlapping_pairs
 from .cells import INTERIOR, Cells, _cap_polygons, clip_cells, empty_cells
+from .steps import run
 
 
 def kdop_bounds(points):
@@ -182,10 +183,17 @@ def merge_close_corners(cells, tolerance):
     return Cells(xyz[keep], new_sizes[valid], cells.polygon_cell[valid], cells.polygon_tag[valid])
 
 
-def cut_to_convex_solid(
+def cut_to_convex_solid(*args, **kwargs):
+    """``cut_to_convex_steps`` run to the end: the cut ``Cells``."""
+    return run(cut_to_convex_steps(*args, **kwargs))
+
+
+def cut_to_convex_steps(
     cells, n_cells, triangles, triangle_tags, triangle_plane, inside, eps, snap=None
 ):
     """The convex ``cells`` intersected with the convex solid bounded by ``triangles``.
+
+    A generator: yields (parts done, parts) between its parts; returns the ``Cells``.
 
     ``triangles`` (T, 3, 3): the solid's surface, counter-clockwise seen from outside;
     ``triangle_tags`` (T,) become the tags of the outer faces cut from them;
@@ -214,6 +222,7 @@ def cut_to_convex_solid(
     cell_high = np.maximum.reduceat(corners, start, axis=0) + eps
     a, pair_tri = overlapping_pairs(cell_low, cell_high, triangles.min(1), triangles.max(1))
     pair_cell = present[a]
+    yield 1, 4
 
     # Outer faces: the triangles near each cell clipped by its walls, all pairs at once.
     # Only the walls that cut a pair's triangle can cut what is left of it, so a round
@@ -239,6 +248,7 @@ def cut_to_convex_solid(
         active = n_cuts > r
         w = np.maximum(wall, 0)
         soup = clip_cells(soup, wall_n[w], wall_h[w], no_tags, active, eps, with_caps=False)
+    yield 2, 4
     meeting = np.unique(soup.polygon_cell)  # pairs whose triangle reaches into the cell
 
     # Which wall corners are inside the solid: test them against each plane meeting the cell.
@@ -293,6 +303,7 @@ def cut_to_convex_solid(
     )
     wall_corners = corner_xyz[corner_row]
 
+    yield 3, 4
     # Inner faces: whole walls inside the solid stay; partly inside ones are rebuilt.
     wall_of_corner = np.repeat(np.arange(len(wall_cell)), cells.polygon_sizes)
     starts = cells.polygon_starts

@@ -24,12 +24,10 @@ from ..blender import mesh
 from ..blender.journal import Journal
 from ..blender.progress import Progress
 from ..core import cells as core
-from ..core import solid, surface_cut
+from ..core import solid
 from ..errors import CamDodgeError
 from ..settings import FractureOptions, grid_size
-
-# Convex sources with more face planes than this are cut by their surface triangles.
-SURFACE_CUT_PLANES = 32
+from . import fracture_cells
 
 
 class FragmentList(list):
@@ -93,111 +91,6 @@ def _validate_mesh(obj, source):
     return volume if one_shell else None
 
 
-# --- Geometry ---------------------------------------------------------------------------
-
-
-def _compute(source, method, count, grid, seed, cluster, center, noise, progress):
-    """Cells of the source: (cells, n_cells, volume, centroid, plane data, convex)."""
-    eps = 1e-9 * source.scale
-    normals, offsets, centroids, areas = solid.polygon_planes(
-        source.co, source.loop_vertices, source.sizes
-    )
-    usable = areas > 1e-12 * source.scale**2
-    first, plane_of_polygon = solid.coplanar_groups(normals, offsets, source.scale)
-    plane_n, plane_h = normals[first], offsets[first]
-    plane_ok = np.zeros(len(first), bool)
-    np.logical_or.at(plane_ok, plane_of_polygon, usable)
-    convex = solid.is_convex_surface(
-        source.co, source.loop_vertices, source.loop_edges, source.sizes, normals, offsets,
-        1e-6 * source.scale,
-    )  # fmt: skip
-    if convex:
-        cut_planes = plane_ok
-    else:
-        cut_planes = plane_ok & solid.supporting_planes(
-            source.co, plane_n, plane_h, 1e-6 * source.scale
-        )
-
-    # Box faces lying in a source plane take that plane's tag (an outer face).
-    box_h = np.array([-source.low[0], source.high[0], -source.low[1], source.high[1],
-                      -source.low[2], source.high[2]])  # fmt: skip
-    box_tags = np.full(6, core.INTERIOR, np.int64)
-    for face in range(6):
-        match = cut_planes & (plane_n @ core.BOX_NORMALS[face] > 1 - 1e-9)
-        match &= np.abs(plane_h - box_h[face]) <= 1e-6 * source.scale
-        if match.any():
-            box_tags[face] = int(np.flatnonzero(match)[0])
-
-    rng = np.random.default_rng(seed)
-    # Many faces: cut the cells to the surface triangles near them (cost ~ faces + cells);
-    # the early bounds are then a 26-sided box around the mesh, not its faces.
-    by_surface = convex and int(cut_planes.sum()) > SURFACE_CUT_PLANES
-    if by_surface:
-        bounds = surface_cut.kdop_bounds(source.co)
-    else:
-        bounds = (
-            np.where(cut_planes[:, None], plane_n, 0.0),
-            np.where(cut_planes, plane_h, 1.0),
-        )
-    if method == "GRID":
-        n = grid if grid is not None else grid_size(count)
-        n_cells = n**3
-        reference = core.grid_seeds(source.low, source.high, n, noise, rng)
-        if noise > 0:
-            # Voronoi cells of jittered box centres: even sizes, irregular shapes.
-            cells = core.voronoi_cells(
-                reference, source.low, source.high, box_tags, eps, bounds=bounds
-            )
-        else:
-            cells = core.grid_cells(source.low, source.high, n, box_tags)
-    else:
-        if convex:
-            sel_n, sel_h = plane_n[cut_planes], plane_h[cut_planes]
-
-            def inside(points):
-                return solid.inside_planes(points, sel_n, sel_h)
-        else:
-            triangles = source.co[solid.fan_triangles(source.loop_vertices, source.sizes)]
-
-            def inside(points):
-                return solid.inside_by_winding(points, triangles)
-
-        seeds = solid.sample_seeds(count, rng, source.low, source.high, inside, center, cluster)
-        seeds = np.unique(seeds, axis=0) if len(seeds) else seeds  # sorted by x, y, z
-        n_cells = len(seeds)
-        if n_cells < 2:
-            raise CamDodgeError(
-                f"Could not place seed points inside '{source.name}': it encloses (almost) no "
-                "volume; close it or give it thickness (a Solidify modifier)"
-            )
-
-        def on_round(done_rounds, alive):
-            progress.update(min(done_rounds, 40))
-
-        cells = core.voronoi_cells(
-            seeds, source.low, source.high, box_tags, eps, on_round=on_round, bounds=bounds
-        )
-        reference = seeds
-    if by_surface:
-        polygon = solid.fan_triangle_polygons(source.sizes)
-        triangles = source.co[solid.fan_triangles(source.loop_vertices, source.sizes)]
-        triangle_index = np.flatnonzero(usable[polygon])  # outer faces are tagged with it
-        triangles, polygon = triangles[triangle_index], polygon[triangle_index]
-        sel_n, sel_h = plane_n[cut_planes], plane_h[cut_planes]
-
-        def inside_solid(points):
-            return solid.inside_planes(points, sel_n, sel_h + eps)
-
-        cells = surface_cut.cut_to_convex_solid(
-            cells, n_cells, triangles, triangle_index, plane_of_polygon[polygon], inside_solid, eps
-        )
-    else:
-        cells = core.clip_to_planes(cells, bounds[0], bounds[1], n_cells, eps)
-    volume, centroid = core.volumes_centroids(cells, n_cells, reference)
-    planes = None if by_surface else (plane_n, plane_h, plane_of_polygon, centroids)
-    return cells, n_cells, volume, centroid, planes, convex
-
-
 def fragments_of(source):
     """The fragment objects made from ``source``, by fragment index."""
     found = [
@@ -235,7 +128,8 @@ def fracture(obj, *, center=None, interior_material=None, progress=True, journal
 
     ``settings``: the FractureOptions fields (method, count, seed, cluster, noise, density,
     grid), defaults from there. What it made is noted in ``journal`` when given (a failure
-    takes it back either way).
+    takes it back either way). ``fracture_steps`` run to the end, with a progress bar (a
+    throttled line on stderr in ``blender -b``) unless ``progress`` is False.
 
     method: "VORONOI" (``count`` cells around random seed points inside the mesh, pulled
         toward ``center`` (world point, default the object's bounding-box centre) by
@@ -252,6 +146,30 @@ def fracture(obj, *, center=None, interior_material=None, progress=True, journal
     fracture of ``obj`` is replaced. Cells that come out empty are dropped and listed in
     ``result.warnings``. Limit: ``settings.MAX_FRAGMENTS`` fragments.
     """
+    steps = fracture_steps(
+        obj, center=center, interior_material=interior_material, journal=journal, **settings
+    )
+    next(steps)  # bad input raises here, before anything is shown or changed
+    with Progress("Fracturing", 100, quiet=not progress) as bar:
+        while True:
+            try:
+                label, done, _ = next(steps)
+            except StopIteration as finished:
+                bar.update(100)
+                return finished.value
+            bar.update(done, label)
+
+
+def fracture_steps(obj, *, center=None, interior_material=None, journal=None, **settings):
+    """``fracture`` one batch at a time, for the modal operator: a step generator.
+
+    Each ``next()`` runs a batch (clipping rounds, parts of the surface cut, 64 fragment
+    meshes, a few Booleans) and yields (label, percent done, 100); the first only checks
+    the input (CamDodgeError) and reads the mesh. The FragmentList is the value of the
+    final StopIteration. ``close()`` before the end takes back what was made: no fragment,
+    collection, mesh or material is left, the source is as it was, and an earlier fracture
+    of ``obj`` is still there (it is replaced only in the last step).
+    """
     _validate_object(obj)
     options = FractureOptions.from_values(settings)
     _validate_interior(interior_material)
@@ -262,78 +180,87 @@ def fracture(obj, *, center=None, interior_material=None, progress=True, journal
         center = np.asarray(center, float)
         if center.shape != (3,) or not np.all(np.isfinite(center)):
             raise CamDodgeError("center must be a 3D point (x, y, z)")
+    yield "Reading the mesh", 0, 100
 
-    with Progress("Fracturing", 100, quiet=not progress) as bar:
-        cells, n_cells, volume, centroid, planes, convex = _compute(
-            source, method, count, grid, options.seed, options.cluster, center, options.noise, bar
+    cells, n_cells, volume, centroid, planes, convex = yield from fracture_cells.cells_steps(
+        source, method, count, grid, options.seed, options.cluster, center, options.noise
+    )
+    share = fracture_cells.CELLS_SHARE if convex else fracture_cells.CELLS_SHARE_CUT
+    warnings = []
+    kept = np.flatnonzero(volume > 1e-12 * source.scale**3)
+    requested = (
+        (grid**3 if grid is not None else grid_size(count) ** 3) if method == "GRID" else count
+    )
+    if method == "GRID" and grid is None and requested != count:
+        warnings.append(
+            f"Grid: {count} fragments rounded to {requested} (n = {round(requested ** (1 / 3))})"
         )
-        warnings = []
-        kept = np.flatnonzero(volume > 1e-12 * source.scale**3)
-        requested = (
-            (grid**3 if grid is not None else grid_size(count) ** 3) if method == "GRID" else count
-        )
-        if method == "GRID" and grid is None and requested != count:
-            warnings.append(
-                f"Grid: {count} fragments rounded to {requested} "
-                f"(n = {round(requested ** (1 / 3))})"
-            )
-        if n_cells < requested and method == "VORONOI":
-            warnings.append(f"Only {n_cells} seed points fit inside '{obj.name}'")
-        welded = core.weld(cells, n_cells)
+    if n_cells < requested and method == "VORONOI":
+        warnings.append(f"Only {n_cells} seed points fit inside '{obj.name}'")
+    welded = core.weld(cells, n_cells)
 
-        source_materials = [slot.material for slot in obj.material_slots] or [None]
+    source_materials = [slot.material for slot in obj.material_slots] or [None]
+    material, uv, smooth = mesh.polygon_uv_and_materials(
+        welded, source, planes, len(source_materials), len(source_materials)
+    )
+    yield "Fragment faces", share, 100
+
+    # Everything is computed: now change the scene. The earlier fracture stays until the
+    # last step (Esc keeps it); the new objects take their names then.
+    scene = bpy.context.scene
+    with Journal() as own:
         had_interior = bpy.data.materials.get(mesh.INTERIOR_MATERIAL_NAME)
         interior = mesh.interior_material(interior_material)
-        materials_list = [*source_materials, interior]
-        material, uv, smooth = mesh.polygon_uv_and_materials(
-            welded, source, planes, len(source_materials), len(source_materials)
-        )
-
-        # Everything is computed: now change the scene.
-        scene = bpy.context.scene
-        _remove_fragments(obj)
-        with Journal() as own:
-            if interior not in (interior_material, had_interior):
-                own.created(interior)
-            collection = own.created(bpy.data.collections.new(f"{obj.name} fragments"))
-            collection[tags.FRAGMENTS_OF] = obj
-            _parent_collection(obj, scene).children.link(collection)
-            prefix = f"{obj.name}_frag_" if convex else f"{obj.name}_cut_"
-            names = [(int(c), f"{prefix}{i:04d}") for i, c in enumerate(kept)]
-            objects = mesh.build_objects(
-                names, welded, centroid, materials_list, material, uv, smooth, source.uv_name,
-                collection, bar, own,
-            )  # fmt: skip
-            volumes = volume[kept]
-            if not convex:
-                volumes = mesh.cut_with_mesh(
+        if interior not in (interior_material, had_interior):
+            own.created(interior)
+        collection = own.created(bpy.data.collections.new(f"{obj.name} fragments (new)"))
+        _parent_collection(obj, scene).children.link(collection)
+        names = [(int(c), f"{obj.name}_new_{i:04d}") for i, c in enumerate(kept)]
+        built = share + (97 - share) // (1 if convex else 4)
+        objects = yield from fracture_cells.within(
+            "Fragment objects",
+            mesh.build_objects_steps(
+                names, welded, centroid, [*source_materials, interior], material, uv, smooth,
+                source.uv_name, collection, own,
+            ),
+            share, built,
+        )  # fmt: skip
+        volumes = volume[kept]
+        if not convex:
+            volumes = yield from fracture_cells.within(
+                "Boolean cuts",
+                mesh.cut_with_mesh_steps(
                     objects, source, source_materials, collection, own,
                     solid_of_shells=source_volume is None,
-                )  # fmt: skip
-                empty = [o for o, v in zip(objects, volumes, strict=True) if not v > 0]
-                if empty:
-                    meshes = [o.data for o in empty]
-                    bpy.data.batch_remove(empty)
-                    bpy.data.batch_remove(meshes)
-                objects = [o for o, v in zip(objects, volumes, strict=True) if v > 0]
-                volumes = volumes[volumes > 0]
-                for i, ob in enumerate(objects):
-                    ob.name = ob.data.name = f"{obj.name}_frag_{i:04d}"
-            dropped = n_cells - len(objects)
-            if dropped:
-                warnings.append(f"{dropped} empty cells dropped: {len(objects)} fragments made")
-            for i, (ob, vol) in enumerate(zip(objects, volumes, strict=True)):
-                ob.camdodge.role = "FRAGMENT"
-                ob.camdodge.source = obj
-                ob.camdodge.fragment_index = i
-                ob.camdodge.volume = float(vol)
-                ob[tags.MASS] = float(vol * options.density)
+                ),
+                built, 97,
+            )  # fmt: skip
+            empty = [o for o, v in zip(objects, volumes, strict=True) if not v > 0]
+            if empty:
+                meshes = [o.data for o in empty]
+                bpy.data.batch_remove(empty)
+                bpy.data.batch_remove(meshes)
+            objects = [o for o, v in zip(objects, volumes, strict=True) if v > 0]
+            volumes = volumes[volumes > 0]
+        yield "Replacing the earlier fracture", 97, 100
+        _remove_fragments(obj)
+        collection.name = f"{obj.name} fragments"
+        collection[tags.FRAGMENTS_OF] = obj
+        dropped = n_cells - len(objects)
+        if dropped:
+            warnings.append(f"{dropped} empty cells dropped: {len(objects)} fragments made")
+        for i, (ob, vol) in enumerate(zip(objects, volumes, strict=True)):
+            ob.name = ob.data.name = f"{obj.name}_frag_{i:04d}"
+            ob.camdodge.role = "FRAGMENT"
+            ob.camdodge.source = obj
+            ob.camdodge.fragment_index = i
+            ob.camdodge.volume = float(vol)
+            ob[tags.MASS] = float(vol * options.density)
 
-        obj.camdodge.role = "SOURCE"
-        obj.hide_set(True)
-        obj.hide_viewport = True
-        obj.hide_render = True
-        bar.update(100)
+    obj.camdodge.role = "SOURCE"
+    obj.hide_set(True)
+    obj.hide_viewport = True
+    obj.hide_render = True
     total = float(np.sum(volumes))
     if source_volume is None:
         pass  # open or overlapping shells: no reference volume to compare with

@@ -1,5 +1,7 @@
 """What every CamDodge operator shares: error reporting, result messages, step-wise modals."""
 
+import time
+
 import bpy
 
 from ...errors import CamDodgeError
@@ -25,38 +27,63 @@ class StepRunner:
     """Drives a step generator (``pipeline.camera_safe_steps``) for a modal operator.
 
     Kept apart from the operator so the cancel path can be tested without a window: Blender
-    sends no events in background mode.
+    sends no events in background mode. A generator yields either labels (one per step,
+    ``total`` steps) or (label, done, total) (``stages.fracture.fracture_steps``: many small
+    steps, the progress their own). ``budget_s``: a ``step()`` runs further steps until that
+    much time has passed (many small steps, one timer tick).
     """
 
-    def __init__(self, steps, total, window_manager=None):
+    def __init__(self, steps, total, window_manager=None, budget_s=0.0):
         self.steps = steps
         self.total = total
         self.done = 0
         self.label = ""
+        self.fraction = None  # of the work done, when the steps tell it
         self.window_manager = window_manager
+        self.budget_s = budget_s
 
     def start(self):
         """Check the input (CamDodgeError on bad input); returns the first step's label."""
-        self.label = next(self.steps)
+        self._take(next(self.steps))
         if self.window_manager is not None:
             self.window_manager.progress_begin(0, self.total)
         return self.label
 
     def step(self):
         """Run one step; returns (finished, label of the next step or the final result)."""
-        try:
-            self.label = next(self.steps)
-        except StopIteration as finished:
-            self.done = self.total
-            self.close()
-            return True, finished.value
-        except BaseException:
-            self.close()
-            raise
-        self.done += 1
+        began = time.perf_counter()
+        while True:
+            try:
+                value = next(self.steps)
+            except StopIteration as finished:
+                self.done = self.total
+                self.close()
+                return True, finished.value
+            except BaseException:
+                self.close()
+                raise
+            if self.fraction is None:
+                self.done += 1
+            self._take(value)
+            if time.perf_counter() - began >= self.budget_s:
+                break
         if self.window_manager is not None:
             self.window_manager.progress_update(self.done)
         return False, self.label
+
+    def _take(self, value):
+        if isinstance(value, tuple):
+            self.label, done, total = value
+            self.fraction = done / max(total, 1)
+            self.done = min(int(self.fraction * self.total), self.total)
+        else:
+            self.label = value
+
+    def status(self):
+        """The status line's text: the step and how far the work is."""
+        if self.fraction is not None:
+            return f"{self.label} ({self.fraction:.0%})"
+        return f"{self.label} (step {self.done + 1} of {self.total})"
 
     def cancel(self):
         """Stop before the end: the generator undoes the steps already done."""
@@ -82,13 +109,14 @@ class StepModalMixin:
     _runner = None
     _timer = None
     _cancel_message = "Cancelled: the scene is as it was"
+    _step_budget_s = 0.0  # many small steps: run them for this long per timer tick
 
     def invoke(self, context, event):
         if bpy.app.background or context.window is None:
             return self.execute(context)
         wm = context.window_manager
         steps, total = self._steps(context)
-        self._runner = StepRunner(steps, total, wm)
+        self._runner = StepRunner(steps, total, wm, self._step_budget_s)
         status, label = run_reported(self, self._runner.start)
         if label is None:
             self._runner = None
@@ -135,8 +163,5 @@ class StepModalMixin:
             context.workspace.status_text_set(None)
 
     def _show(self, context, label):
-        runner = self._runner
         if context.workspace is not None:
-            context.workspace.status_text_set(
-                f"CamDodge: {label} (step {runner.done + 1} of {runner.total}), Esc to cancel"
-            )
+            context.workspace.status_text_set(f"CamDodge: {self._runner.status()}, Esc to cancel")

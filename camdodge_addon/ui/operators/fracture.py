@@ -1,8 +1,9 @@
-"""Operators of the fracture step: break the active mesh, or bring the source back."""
+"""Operators of the fracture step: break the active mesh (step by step in the UI, with
+progress; Esc cancels and leaves the scene as it was), or bring the source back."""
 
 import bpy
 
-from .common import run_reported
+from .common import StepModalMixin, run_reported
 
 
 def _fracture_target(context):
@@ -19,13 +20,16 @@ def _fracture_target(context):
     return obj, ""
 
 
-class CAMDODGE_OT_fracture(bpy.types.Operator):
+class CAMDODGE_OT_fracture(StepModalMixin, bpy.types.Operator):
     """Break the active mesh into rigid fragments (the source is hidden, not deleted).
     With a fragment active, its source is fractured again"""
 
     bl_idname = "camdodge.fracture"
     bl_label = "Fracture"
     bl_options = {"REGISTER", "UNDO"}
+
+    _cancel_message = "Fracture cancelled: the scene is as it was"
+    _step_budget_s = 0.1  # batches of cells, meshes and Booleans: a tenth of a second a tick
 
     @classmethod
     def poll(cls, context):
@@ -36,19 +40,34 @@ class CAMDODGE_OT_fracture(bpy.types.Operator):
 
     def execute(self, context):
         from ...stages.fracture import fracture
+
+        target, settings = self._arguments(context)
+        status, fragments = run_reported(self, fracture, target, **settings)
+        if fragments is not None:
+            self._report_done(fragments)
+        return status
+
+    def _steps(self, context):
+        from ...stages.fracture import fracture_steps
+
+        target, settings = self._arguments(context)
+        return fracture_steps(target, **settings), 100
+
+    def _arguments(self, context):
         from ...stages.pipeline import panel_settings
 
         target, _ = _fracture_target(context)
-        settings = panel_settings(context.scene)["fracture"]
-        status, fragments = run_reported(self, fracture, target, **settings)
-        if fragments:
-            # All fragments selected: Explode works on the selection, so the next button
-            # takes the whole set.
-            for fragment in fragments:
-                fragment.select_set(True)
-            context.view_layer.objects.active = fragments[0]
-            self.report({"INFO"}, f"{len(fragments)} fragments")
-        return status
+        return target, panel_settings(context.scene)["fracture"]
+
+    def _report_done(self, fragments):
+        if not fragments:
+            return
+        # All fragments selected: Explode works on the selection, so the next button takes
+        # the whole set.
+        for fragment in fragments:
+            fragment.select_set(True)
+        bpy.context.view_layer.objects.active = fragments[0]
+        self.report({"INFO"}, f"{len(fragments)} fragments")
 
 
 class CAMDODGE_OT_restore_source(bpy.types.Operator):

@@ -1,0 +1,23 @@
+"""Row operations on small (n, 3) float arrays without numpy's per-call overhead.
+
+At the sizes of one clipping round (hundreds to thousands of rows) numpy's fancy indexing
+of 2-D arrays and ``np.cross`` cost several times more than ``np.take``/``np.compress`` or
+the plain products; these give the same values.
+"""
+
+import numpy as np
+
+
+def cross(a, b):
+    """Row-wise a x b (n, 3): the products np.cross takes."""
+    out = np.empty_like(a)
+    out[:, 0] = a[:, 1] * b[:, 2] - a[:, 2] * b[:, 1]
+    out[:, 1] = a[:, 2] * b[:, 0] - a[:, 0] * b[:, 2]
+    out[:, 2] = a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0]
+    return out
+
+
+def put_rows(out, rows, values):
+    """``out[rows] = values`` for C-contiguous (n, 3) float arrays, one item per row."""
+    item = np.dtype((np.void, out.strides[0]))
+    np.put(out.view(item).ravel(), rows, np.ascontiguousarray(values).view(item).ravel())
