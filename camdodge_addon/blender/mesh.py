@@ -11,8 +11,7 @@ import bpy
 import numpy as np
 from mathutils import Matrix
 
-from ..core import cells as core
-from ..core import solid, surface_uv
+from ..core import rows, solid, surface_uv
 from . import compat
 
 INTERIOR_MATERIAL_NAME = "CamDodge Interior"
@@ -133,7 +132,7 @@ def polygon_uv_and_materials(welded, source, planes, n_source_materials, interio
     uv = np.zeros((len(loop_xyz), 2))
     inner_loops = np.flatnonzero(inner[poly])
     if len(inner_loops):
-        u, v = core.plane_basis(normals[poly[inner_loops]])
+        u, v = rows.plane_basis(normals[poly[inner_loops]])
         p = loop_xyz[inner_loops]
         uv[inner_loops] = np.stack([np.einsum("ij,ij->i", p, u), np.einsum("ij,ij->i", p, v)], 1)
     outer_loops = np.flatnonzero(~inner[poly])

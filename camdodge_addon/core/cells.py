@@ -22,7 +22,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .neighbours import nearest_neighbours
-from .rows import cross, put_rows
+from .rows import plane_basis, put_rows
 from .steps import run
 
 INTERIOR = -1
@@ -110,16 +110,6 @@ def box_cells(lows, highs, face_tags):
     )
 
 
-def plane_basis(normals):
-    """Unit vectors u, v with u x v = normal, for each normal (m, 3)."""
-    helper = np.zeros_like(normals)
-    helper[np.arange(len(normals)), np.argmin(np.abs(normals), axis=1)] = 1.0
-    u = cross(normals, helper)
-    u /= np.sqrt(np.einsum("ij,ij->i", u, u))[:, None]
-    v = cross(normals, u)
-    return u, v
-
-
 def clip_cells(cells, normals, offsets, tags, active, eps, with_caps=True):
     """Cut each cell c with ``active[c]`` by the half-space ``normals[c] . x <= offsets[c]``.
 
@@ -195,27 +185,43 @@ def clip_cells(cells, normals, offsets, tags, active, eps, with_caps=True):
         return Cells.concatenate([untouched, clipped])
 
     # Cap polygon: crossing points plus on-plane corners next to an outside corner.
+    # Without on-plane corners each cut edge gives its point once, where the edge leaves
+    # the half-space (its twin in the neighbouring polygon enters it): nothing to merge.
     on_plane = (np.abs(d) <= eps) & ((d_next > eps) | (d[preceding] > eps))
-    cap_xyz = np.concatenate([points, np.compress(on_plane, xyz, axis=0)])
-    cap_cell = np.concatenate([corner_cell[ci], corner_cell[on_plane]])
-    caps = _cap_polygons(cap_xyz, cap_cell, normals, tags)
+    if on_plane.any():
+        cap_xyz = np.concatenate([points, np.compress(on_plane, xyz, axis=0)])
+        cap_cell = np.concatenate([corner_cell[ci], corner_cell[on_plane]])
+        caps = _cap_polygons(cap_xyz, cap_cell, normals, tags)
+    else:
+        leaving = np.flatnonzero(i_first)
+        cap_xyz, cap_cell = np.take(points, leaving, axis=0), corner_cell[ci[leaving]]
+        caps = _cap_polygons(cap_xyz, cap_cell, normals, tags, distinct=True)
     return Cells.concatenate([untouched, clipped, caps])
 
 
-def _cap_polygons(xyz, cell, normals, tags):
+def _cap_polygons(xyz, cell, normals, tags, distinct=False):
+    """One convex polygon per cell of its points ``xyz`` (equal points merged unless
+    ``distinct``), corners in order around ``normals[cell]``."""
     if not len(xyz):
         return empty_cells()
-    order = np.lexsort((xyz[:, 2], xyz[:, 1], xyz[:, 0], cell))
-    xyz, cell = np.take(xyz, order, axis=0), cell[order]
-    first = np.ones(len(cell), bool)
-    first[1:] = (cell[1:] != cell[:-1]) | np.any(xyz[1:] != xyz[:-1], axis=1)
-    xyz, cell = np.compress(first, xyz, axis=0), cell[first]
+    if distinct:
+        order = np.argsort(cell, kind="stable")
+        xyz, cell = np.take(xyz, order, axis=0), cell[order]
+    else:
+        order = np.lexsort((xyz[:, 2], xyz[:, 1], xyz[:, 0], cell))
+        xyz, cell = np.take(xyz, order, axis=0), cell[order]
+        first = np.ones(len(cell), bool)
+        first[1:] = (cell[1:] != cell[:-1]) | np.any(xyz[1:] != xyz[:-1], axis=1)
+        xyz, cell = np.compress(first, xyz, axis=0), cell[first]
     change = np.empty(len(cell), bool)
     change[0] = True
     np.not_equal(cell[1:], cell[:-1], out=change[1:])
     cap_start = np.flatnonzero(change)
     cap_cells = cell[cap_start]
-    cap_count = np.diff(cap_start, append=len(cell))
+    cap_count = np.empty_like(cap_start)
+    cap_count[:-1] = cap_start[1:]
+    cap_count[-1] = len(cell)
+    cap_count -= cap_start
     big_enough = cap_count >= 3
     keep = np.repeat(big_enough, cap_count)
     xyz = np.compress(keep, xyz, axis=0)

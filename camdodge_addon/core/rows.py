@@ -21,3 +21,13 @@ def put_rows(out, rows, values):
     """``out[rows] = values`` for C-contiguous (n, 3) float arrays, one item per row."""
     item = np.dtype((np.void, out.strides[0]))
     np.put(out.view(item).ravel(), rows, np.ascontiguousarray(values).view(item).ravel())
+
+
+def plane_basis(normals):
+    """Unit vectors u, v with u x v = normal, for each normal (m, 3)."""
+    helper = np.zeros_like(normals)
+    helper[np.arange(len(normals)), np.argmin(np.abs(normals), axis=1)] = 1.0
+    u = cross(normals, helper)
+    u /= np.sqrt(np.einsum("ij,ij->i", u, u))[:, None]
+    v = cross(normals, u)
+    return u, v

@@ -2,7 +2,7 @@
 
 import numpy as np
 
-from .cells import plane_basis
+from .rows import plane_basis
 
 
 def fit_uv_maps(co, loop_vertices, polygon_sizes, loop_uv, normals):
