@@ -89,22 +89,22 @@ def _height_over_planes(xyz, cell, plane_cell, plane_n, plane_h):
     return height
 
 
-def _wall_contacts(pair_xyz, pair_cell, table, wall_n, wall_h, eps, chunk=8192):
+def _wall_contacts(pair_xyz, pair_cell, table, wall_n, wall_h, eps):
     """Per pair and wall slot: does the wall cut the triangle, does a corner lie on it; and
-    per pair: is the triangle wholly outside one wall. ``table`` (n_cells, W) the wall ids
-    of each cell, -1 for none. All pairs at once, in chunks."""
+    per pair: is the triangle wholly outside one wall. Pairs sorted by cell; ``table``
+    (n_cells, W) the wall ids of each cell, -1 for none. One matrix product per cell."""
     n_pairs, n_slots = len(pair_cell), table.shape[1]
     cutting = np.zeros((n_pairs, n_slots), bool)
     near = np.zeros((n_pairs, n_slots), bool)
     away = np.zeros(n_pairs, bool)
-    for b in range(0, n_pairs, chunk):
-        walls = table[pair_cell[b : b + chunk]]
-        valid = walls >= 0
-        w = np.maximum(walls, 0)
-        d = np.einsum("pvk,pwk->pvw", pair_xyz[b : b + chunk], wall_n[w]) - wall_h[w][:, None]
-        cutting[b : b + chunk] = (d.max(axis=1) > eps) & valid
-        near[b : b + chunk] = (np.abs(d) <= eps).any(axis=1) & valid
-        away[b : b + chunk] = ((d.min(axis=1) > eps) & valid).any(axis=1)
+    cells, begin, count = np.unique(pair_cell, return_index=True, return_counts=True)
+    for cell, b, k in zip(cells.tolist(), begin.tolist(), count.tolist(), strict=True):
+        slots = np.flatnonzero(table[cell] >= 0)
+        w = table[cell, slots]
+        d = (pair_xyz[b : b + k].reshape(-1, 3) @ wall_n[w].T - wall_h[w]).reshape(k, 3, -1)
+        cutting[b : b + k, slots] = d.max(axis=1) > eps
+        near[b : b + k, slots] = (np.abs(d) <= eps).any(axis=1)
+        away[b : b + k] = (d.min(axis=1) > eps).any(axis=1)
     return cutting, near, away
 
 
