@@ -89,22 +89,25 @@ def _height_over_planes(xyz, cell, plane_cell, plane_n, plane_h):
     return height
 
 
-def _wall_contacts(pair_xyz, pair_cell, table, wall_n, wall_h, eps):
+def _wall_contacts(pair_xyz, pair_cell, table, wall_n, wall_h, eps, chunk=4096):
     """Per pair and wall slot: does the wall cut the triangle, does a corner lie on it; and
-    per pair: is the triangle wholly outside one wall. Pairs sorted by cell; ``table``
-    (n_cells, W) the wall ids of each cell, -1 for none. One matrix product per cell."""
+    per pair: is the triangle wholly outside one wall. ``table`` (n_cells, W) the wall ids
+    of each cell, -1 for none. All pairs at once (a stacked matrix product per chunk), the
+    empty slots padded with a plane that never cuts or touches."""
     n_pairs, n_slots = len(pair_cell), table.shape[1]
-    cutting = np.zeros((n_pairs, n_slots), bool)
-    near = np.zeros((n_pairs, n_slots), bool)
-    away = np.zeros(n_pairs, bool)
-    cells, begin, count = np.unique(pair_cell, return_index=True, return_counts=True)
-    for cell, b, k in zip(cells.tolist(), begin.tolist(), count.tolist(), strict=True):
-        slots = np.flatnonzero(table[cell] >= 0)
-        w = table[cell, slots]
-        d = (pair_xyz[b : b + k].reshape(-1, 3) @ wall_n[w].T - wall_h[w]).reshape(k, 3, -1)
-        cutting[b : b + k, slots] = d.max(axis=1) > eps
-        near[b : b + k, slots] = (np.abs(d) <= eps).any(axis=1)
-        away[b : b + k] = (d.min(axis=1) > eps).any(axis=1)
+    cutting = np.empty((n_pairs, n_slots), bool)
+    near = np.empty((n_pairs, n_slots), bool)
+    away = np.empty(n_pairs, bool)
+    valid = table >= 0
+    w = np.maximum(table, 0)
+    table_n = np.where(valid[..., None], wall_n[w], 0.0).transpose(0, 2, 1).copy()
+    table_h = np.where(valid, wall_h[w], 1.0)  # padding: d = -1
+    for b in range(0, n_pairs, chunk):
+        cell = pair_cell[b : b + chunk]
+        d = np.matmul(pair_xyz[b : b + chunk], table_n[cell]) - table_h[cell][:, None, :]
+        cutting[b : b + chunk] = d.max(axis=1) > eps
+        near[b : b + chunk] = (np.abs(d) <= eps).any(axis=1)
+        away[b : b + chunk] = (d.min(axis=1) > eps).any(axis=1)
     return cutting, near, away
 
 
@@ -115,15 +118,15 @@ def _snap_corners(corners, corner_cell, candidate, points, point_cell, snap):
     moved = np.zeros(len(corners), bool)
     order = np.argsort(point_cell, kind="stable")
     points, point_cell = points[order], point_cell[order]
-    cells, begin, count = np.unique(point_cell, return_index=True, return_counts=True)
+    cells = np.intersect1d(corner_cell[candidate], point_cell)  # only cells with both
+    begin = np.searchsorted(point_cell, cells, side="left")
+    end = np.searchsorted(point_cell, cells, side="right")
     first = np.searchsorted(corner_cell, cells, side="left")
     last = np.searchsorted(corner_cell, cells, side="right")
-    for b, k, c0, c1 in zip(begin.tolist(), count.tolist(), first.tolist(), last.tolist(),
+    for b, e, c0, c1 in zip(begin.tolist(), end.tolist(), first.tolist(), last.tolist(),
                             strict=True):  # fmt: skip
         rows = c0 + np.flatnonzero(candidate[c0:c1])
-        if not len(rows):
-            continue
-        d2 = ((corners[rows, None, :] - points[None, b : b + k, :]) ** 2).sum(axis=2)
+        d2 = ((corners[rows, None, :] - points[None, b:e, :]) ** 2).sum(axis=2)
         nearest = d2.argmin(axis=1)
         close = d2[np.arange(len(rows)), nearest] <= snap * snap
         corners[rows[close]] = points[b + nearest[close]]
@@ -298,8 +301,11 @@ def cut_to_convex_steps(
     # A wall corner within ``snap`` of a clipped triangle's corner on a wall of its cell
     # (the surface passing through the cell's corner, not bitwise) takes that point's
     # coordinates, so the caps and the triangles meet there in one vertex.
+    # Only a corner within ``snap`` of the surface can be that near a point on it: inside
+    # the solid and (p on the plane of its triangle, which meets the cell) height >= -snap.
+    close = ~outside & (np.abs(height) <= snap)
     corner_xyz, moved = _snap_corners(
-        corners, corner_owner, ~outside, on_xyz[0], wall_cell[on_wall], snap
+        corners, corner_owner, close, on_xyz[0], wall_cell[on_wall], snap
     )
     wall_corners = corner_xyz[corner_row]
 
