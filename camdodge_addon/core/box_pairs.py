@@ -21,10 +21,11 @@ def _bucket_entries(lo, hi, shape):
     count = span.prod(axis=1)
     owner = np.repeat(np.arange(len(lo)), count)
     local = np.arange(int(count.sum())) - np.repeat(np.cumsum(count) - count, count)
-    ix = lo[owner, 0] + local % span[owner, 0]
-    rest = local // span[owner, 0]
-    iy = lo[owner, 1] + rest % span[owner, 1]
-    iz = lo[owner, 2] + rest // span[owner, 1]
+    lo, span = np.take(lo, owner, 0), np.take(span, owner, 0)
+    ix = lo[:, 0] + local % span[:, 0]
+    rest = local // span[:, 0]
+    iy = lo[:, 1] + rest % span[:, 1]
+    iz = lo[:, 2] + rest // span[:, 1]
     return owner, (ix * shape[1] + iy) * shape[2] + iz
 
 
@@ -59,9 +60,14 @@ def overlapping_pairs(low_a, high_a, low_b, high_b, max_buckets=128):
     b = owner_b[np.repeat(start, count) + local]
     cell = np.stack([bucket // (shape[1] * shape[2]), bucket // shape[2] % shape[1],
                      bucket % shape[2]], axis=1)  # fmt: skip
-    first = np.all(cell == np.maximum(lo_a[a], lo_b[b]), axis=1)
+    # Rows gathered with np.take: numpy's fancy indexing of (n, 3) arrays costs ~4x.
+    first = np.all(cell == np.maximum(np.take(lo_a, a, 0), np.take(lo_b, b, 0)), axis=1)
     a, b = a[first], b[first]
-    real = np.all((low_a[a] <= high_b[b]) & (low_b[b] <= high_a[a]), axis=1)
+    real = np.all(
+        (np.take(low_a, a, 0) <= np.take(high_b, b, 0))
+        & (np.take(low_b, b, 0) <= np.take(high_a, a, 0)),
+        axis=1,
+    )
     a, b = a[real], b[real]
     order = np.argsort(a, kind="stable")
     return a[order], b[order]

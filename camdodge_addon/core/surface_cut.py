@@ -91,13 +91,25 @@ def _height_over_planes(xyz, cell, plane_cell, plane_n, plane_h):
 
 def _wall_contacts(pair_xyz, pair_cell, table, wall_n, wall_h, eps, chunk=4096):
     """Per pair and wall slot: does the wall cut the triangle, does a corner lie on it; and
-    per pair: is the triangle wholly outside one wall. ``table`` (n_cells, W) the wall ids
-    of each cell, -1 for none. All pairs at once (a stacked matrix product per chunk), the
-    empty slots padded with a plane that never cuts or touches."""
+    per pair: is the triangle wholly outside one wall. Pairs sorted by cell; ``table``
+    (n_cells, W) the wall ids of each cell, -1 for none. Few pairs a cell: all at once (a
+    stacked matrix product per chunk, empty slots padded with a plane that never cuts or
+    touches); many: one matrix product per cell."""
     n_pairs, n_slots = len(pair_cell), table.shape[1]
-    cutting = np.empty((n_pairs, n_slots), bool)
-    near = np.empty((n_pairs, n_slots), bool)
-    away = np.empty(n_pairs, bool)
+    cutting = np.zeros((n_pairs, n_slots), bool)
+    near = np.zeros((n_pairs, n_slots), bool)
+    away = np.zeros(n_pairs, bool)
+    cells, begin, count = np.unique(pair_cell, return_index=True, return_counts=True)
+    if n_pairs > 64 * len(cells):
+        for cell, b, k in zip(cells.tolist(), begin.tolist(), count.tolist(), strict=True):
+            slots = np.flatnonzero(table[cell] >= 0)
+            w = table[cell, slots]
+            d = (pair_xyz[b : b + k].reshape(-1, 3) @ wall_n[w].T - wall_h[w]).reshape(k, 3, -1)
+            most, least, on = _over_corners(d, eps)
+            cutting[b : b + k, slots] = most > eps
+            near[b : b + k, slots] = on
+            away[b : b + k] = (least > eps).any(axis=1)
+        return cutting, near, away
     valid = table >= 0
     w = np.maximum(table, 0)
     table_n = np.where(valid[..., None], wall_n[w], 0.0).transpose(0, 2, 1).copy()
@@ -105,10 +117,21 @@ def _wall_contacts(pair_xyz, pair_cell, table, wall_n, wall_h, eps, chunk=4096):
     for b in range(0, n_pairs, chunk):
         cell = pair_cell[b : b + chunk]
         d = np.matmul(pair_xyz[b : b + chunk], table_n[cell]) - table_h[cell][:, None, :]
-        cutting[b : b + chunk] = d.max(axis=1) > eps
-        near[b : b + chunk] = (np.abs(d) <= eps).any(axis=1)
-        away[b : b + chunk] = (d.min(axis=1) > eps).any(axis=1)
+        most, least, on = _over_corners(d, eps)
+        cutting[b : b + chunk] = most > eps
+        near[b : b + chunk] = on
+        away[b : b + chunk] = (least > eps).any(axis=1)
     return cutting, near, away
+
+
+def _over_corners(d, eps):
+    """Over a triangle's 3 corners (axis 1 of ``d``): the largest and smallest distance, and
+    is one within ``eps`` (elementwise: a reduction over a middle axis of 3 costs more)."""
+    d0, d1, d2 = d[:, 0], d[:, 1], d[:, 2]
+    on = np.abs(d0) <= eps
+    on |= np.abs(d1) <= eps
+    on |= np.abs(d2) <= eps
+    return np.maximum(np.maximum(d0, d1), d2), np.minimum(np.minimum(d0, d1), d2), on
 
 
 def _snap_corners(corners, corner_cell, candidate, points, point_cell, snap):
