@@ -205,17 +205,21 @@ def fracture_steps(obj, *, center=None, interior_material=None, journal=None, **
     )
     yield "Fragment faces", share, 100
 
-    # Everything is computed: now change the scene. The earlier fracture stays until the
-    # last step (Esc keeps it); the new objects take their names then.
+    # Everything is computed: now change the scene. An earlier fracture stays until the
+    # last step (Esc keeps it); the new objects take its names then.
     scene = bpy.context.scene
     with Journal() as own:
         had_interior = bpy.data.materials.get(mesh.INTERIOR_MATERIAL_NAME)
         interior = mesh.interior_material(interior_material)
         if interior not in (interior_material, had_interior):
             own.created(interior)
-        collection = own.created(bpy.data.collections.new(f"{obj.name} fragments (new)"))
+        # Final names at once unless an earlier fracture holds them (or cut pieces may drop).
+        final = convex and not fragments_of(obj)
+        temporary = "" if final else " (new)"
+        collection = own.created(bpy.data.collections.new(f"{obj.name} fragments{temporary}"))
         _parent_collection(obj, scene).children.link(collection)
-        names = [(int(c), f"{obj.name}_new_{i:04d}") for i, c in enumerate(kept)]
+        prefix = "_frag_" if final else "_new_"
+        names = [(int(c), f"{obj.name}{prefix}{i:04d}") for i, c in enumerate(kept)]
         built = share + (97 - share) // (1 if convex else 4)
         objects = yield from fracture_cells.within(
             "Fragment objects",
@@ -244,13 +248,15 @@ def fracture_steps(obj, *, center=None, interior_material=None, journal=None, **
             volumes = volumes[volumes > 0]
         yield "Replacing the earlier fracture", 97, 100
         _remove_fragments(obj)
-        collection.name = f"{obj.name} fragments"
+        if not final:
+            collection.name = f"{obj.name} fragments"
         collection[tags.FRAGMENTS_OF] = obj
         dropped = n_cells - len(objects)
         if dropped:
             warnings.append(f"{dropped} empty cells dropped: {len(objects)} fragments made")
         for i, (ob, vol) in enumerate(zip(objects, volumes, strict=True)):
-            ob.name = ob.data.name = f"{obj.name}_frag_{i:04d}"
+            if not final:
+                ob.name = ob.data.name = f"{obj.name}_frag_{i:04d}"
             ob.camdodge.role = "FRAGMENT"
             ob.camdodge.source = obj
             ob.camdodge.fragment_index = i
