@@ -126,7 +126,7 @@ def polygon_uv_and_materials(welded, source, planes, n_source_materials, interio
         starts = np.cumsum(sizes) - sizes
         following = np.arange(1, len(loop_xyz) + 1)
         following[starts + sizes - 1] = starts
-        newell = np.cross(loop_xyz, loop_xyz[following])
+        newell = rows.cross(loop_xyz, np.take(loop_xyz, following, axis=0))
         normals = np.stack([np.bincount(poly, newell[:, k], len(sizes)) for k in range(3)], 1)
         normals /= np.maximum(np.linalg.norm(normals, axis=1, keepdims=True), 1e-300)
     uv = np.zeros((len(loop_xyz), 2))
@@ -138,10 +138,11 @@ def polygon_uv_and_materials(welded, source, planes, n_source_materials, interio
     outer_loops = np.flatnonzero(~inner[poly])
     if len(outer_loops) and planes is None:
         corner_loops = fan_loops[tags[poly[outer_loops]]]
+        # Row gathers by np.take (numpy's fancy indexing of (n, 3) arrays costs ~4x).
         uv[outer_loops] = surface_uv.barycentric_uv(
-            loop_xyz[outer_loops],
-            source.co[source.loop_vertices[corner_loops]],
-            source.loop_uv[corner_loops],
+            np.take(loop_xyz, outer_loops, axis=0),
+            np.take(source.co, source.loop_vertices[corner_loops], axis=0),
+            np.take(source.loop_uv, corner_loops, axis=0),
         )
     elif len(outer_loops):
         source_normals = solid.polygon_planes(source.co, source.loop_vertices, source.sizes)[0]

@@ -22,6 +22,7 @@ import numpy as np
 
 from .box_pairs import overlapping_pairs
 from .cells import INTERIOR, Cells, _cap_polygons, clip_cells, empty_cells
+from .rows import cross
 from .steps import run
 
 
@@ -44,7 +45,7 @@ def polygon_planes_of(cells):
     poly = np.repeat(np.arange(len(sizes)), sizes)
     following = np.arange(1, len(poly) + 1)
     following[starts + sizes - 1] = starts
-    newell = np.cross(cells.corners, cells.corners[following])
+    newell = cross(cells.corners, np.take(cells.corners, following, axis=0))
     normals = np.stack([np.bincount(poly, newell[:, k], len(sizes)) for k in range(3)], axis=1)
     normals /= np.maximum(np.linalg.norm(normals, axis=1, keepdims=True), 1e-300)
     dots = np.einsum("ij,ij->i", cells.corners, normals[poly])
@@ -52,7 +53,7 @@ def polygon_planes_of(cells):
 
 
 def triangle_planes(triangles):
-    normals = np.cross(triangles[:, 1] - triangles[:, 0], triangles[:, 2] - triangles[:, 0])
+    normals = cross(triangles[:, 1] - triangles[:, 0], triangles[:, 2] - triangles[:, 0])
     normals /= np.maximum(np.linalg.norm(normals, axis=1, keepdims=True), 1e-300)
     return normals, np.einsum("ij,ij->i", normals, triangles[:, 0])
 
