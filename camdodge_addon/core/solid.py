@@ -3,6 +3,7 @@
 import numpy as np
 
 from .cells import _BOX_CORNER_BITS
+from .rows import cross
 
 
 def polygon_planes(co, loop_vertices, polygon_sizes):
@@ -12,9 +13,9 @@ def polygon_planes(co, loop_vertices, polygon_sizes):
     poly = np.repeat(np.arange(len(polygon_sizes)), polygon_sizes)
     following = np.arange(1, len(loop_vertices) + 1)
     following[starts + polygon_sizes - 1] = starts
-    p = co[loop_vertices]
-    q = co[loop_vertices[following]]
-    newell = np.cross(p, q)
+    p = np.take(co, loop_vertices, axis=0)
+    q = np.take(p, following, axis=0)
+    newell = cross(p, q)
     normals = np.stack([np.bincount(poly, newell[:, k], len(starts)) for k in range(3)], axis=1)
     area2 = np.linalg.norm(normals, axis=1)
     normals /= np.where(area2 > 0, area2, 1.0)[:, None]
@@ -31,8 +32,8 @@ def mesh_volume_centroid(co, loop_vertices, polygon_sizes):
         return 0.0, np.zeros(3)
     tri = fan_triangles(np.asarray(loop_vertices), polygon_sizes)
     ref = co.mean(axis=0)
-    a, b, c = co[tri[:, 0]] - ref, co[tri[:, 1]] - ref, co[tri[:, 2]] - ref
-    six_vol = np.einsum("ij,ij->i", a, np.cross(b, c))
+    a, b, c = (np.take(co, tri[:, k], axis=0) - ref for k in range(3))
+    six_vol = np.einsum("ij,ij->i", a, cross(b, c))
     volume = six_vol.sum() / 6.0
     if volume == 0:
         return 0.0, ref
@@ -57,7 +58,11 @@ def is_convex_surface(co, loop_vertices, loop_edges, polygon_sizes, normals, off
     sizes = np.asarray(polygon_sizes)
     starts = np.cumsum(sizes) - sizes
     poly = np.repeat(np.arange(len(sizes)), sizes)
-    height = np.einsum("ij,ij->i", co[loop_vertices], normals[poly]) - offsets[poly]
+    # Row gathers by np.take: numpy's fancy indexing of (n, 3) arrays costs ~4x.
+    height = np.einsum(
+        "ij,ij->i", np.take(co, loop_vertices, axis=0), np.take(normals, poly, axis=0)
+    )
+    height -= offsets[poly]
     if np.abs(height).max(initial=0.0) > eps:
         return False
     if np.any(np.bincount(loop_edges)[loop_edges] != 2):
@@ -72,7 +77,12 @@ def is_convex_surface(co, loop_vertices, loop_edges, polygon_sizes, normals, off
         local = np.arange(int(count.sum())) - np.repeat(np.cumsum(count) - count, count)
         loops = np.repeat(starts[below], count) + local
         plane = np.repeat(above, count)
-        d = np.einsum("ij,ij->i", co[loop_vertices[loops]], normals[plane]) - offsets[plane]
+        d = np.einsum(
+            "ij,ij->i",
+            np.take(co, loop_vertices[loops], axis=0),
+            np.take(normals, plane, axis=0),
+        )
+        d -= offsets[plane]
         if (d > eps).any():
             return False
     return True
