@@ -284,7 +284,8 @@ def cut_with_mesh_steps(
     Intersection) and open parts (Hole Tolerant), so overlapping shells give their union.
     """
     operand = operand_object(source, materials, collection, journal, fill_holes=solid_of_shells)
-    operand.hide_set(True)  # still evaluated: the Booleans read it
+    if operand.name in bpy.context.view_layer.objects:
+        operand.hide_set(True)  # out of sight between steps, still evaluated for the Booleans
     volumes = []
     for begin in range(0, len(objects), batch):
         part = objects[begin : begin + batch]
