@@ -95,7 +95,7 @@ def test_the_steps_make_the_fragments_fracture_makes(scene, make, count):
     assert fragments_state(fragments) == expected
     assert all(is_closed_manifold(o) for o in fragments)
     assert fractions == sorted(fractions) and fractions[0] == 0
-    assert labels[0] == "Reading the mesh" and labels[-1] == "Replacing the earlier fracture"
+    assert labels[0] == "Cells" and labels[-1] == "Replacing the earlier fracture"
     assert any(label.startswith("Voronoi cells") for label in labels)
     if make is torus:  # non-convex: each cell cut by a Boolean, progress between batches
         assert sum(label.startswith("Boolean cuts") for label in labels) >= 2

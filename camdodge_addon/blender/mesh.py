@@ -286,6 +286,7 @@ def cut_with_mesh_steps(
     operand = operand_object(source, materials, collection, journal, fill_holes=solid_of_shells)
     if operand.name in bpy.context.view_layer.objects:
         operand.hide_set(True)  # out of sight between steps, still evaluated for the Booleans
+    yield 0, len(objects)
     volumes = []
     for begin in range(0, len(objects), batch):
         part = objects[begin : begin + batch]

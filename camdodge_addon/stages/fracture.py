@@ -1,9 +1,11 @@
 """Fracture a mesh object into fragment objects: the Blender side of ``core/cells.py``.
 
 ``fracture(obj, ...)`` validates everything first (bad input raises ``CamDodgeError`` and
-changes nothing), computes the cells in numpy, then builds one mesh per fragment with
-``foreach_set`` and links the objects into a new collection ``"<source> fragments"``.
-The source is the mesh the artist sees (modifiers applied); the object is only read.
+changes nothing), computes the cells in numpy (``fracture_cells.py``), then builds one mesh
+per fragment with ``foreach_set`` and links the objects into a new collection
+``"<source> fragments"``. The source is the mesh the artist sees (modifiers applied); the
+object is only read. ``fracture_steps`` does the same one batch at a time (the modal
+Fracture button: progress, Esc takes back what was made); ``fracture`` drives it.
 
 Convex sources are cut exactly. With few face planes (boxes) each cell is clipped by the
 source's face half-spaces; with more (spheres, cylinders, subdivided convex shapes) each
@@ -11,7 +13,7 @@ cell is cut to the source triangles near it (``core/surface_cut.py``), so the co
 with faces plus cells, not their product. Non-convex closed sources are cut in two steps:
 cells of the source's bounding box clipped by the faces that support the whole mesh, then
 each cell intersected with (a temporary copy of) the mesh by an EXACT Boolean modifier
-(all cells in one depsgraph update). That costs roughly 10-40 ms per fragment, so a
+(a few cells per depsgraph update). That costs roughly 10-40 ms per fragment, so a
 non-convex source into 512 fragments takes seconds, and a cell that straddles a hole or
 a notch can come out as two pieces in one fragment.
 """
@@ -180,7 +182,7 @@ def fracture_steps(obj, *, center=None, interior_material=None, journal=None, **
         center = np.asarray(center, float)
         if center.shape != (3,) or not np.all(np.isfinite(center)):
             raise CamDodgeError("center must be a 3D point (x, y, z)")
-    yield "Reading the mesh", 0, 100
+    yield "Cells", 0, 100  # each label names the work of the next step
 
     cells, n_cells, volume, centroid, planes, convex = yield from fracture_cells.cells_steps(
         source, method, count, grid, options.seed, options.cluster, center, options.noise
@@ -203,7 +205,7 @@ def fracture_steps(obj, *, center=None, interior_material=None, journal=None, **
     material, uv, smooth = mesh.polygon_uv_and_materials(
         welded, source, planes, len(source_materials), len(source_materials)
     )
-    yield "Fragment faces", share, 100
+    yield f"Fragment objects 0/{len(kept)}", share, 100
 
     # Everything is computed: now change the scene. An earlier fracture stays until the
     # last step (Esc keeps it); the new objects take its names then.
