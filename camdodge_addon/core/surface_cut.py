@@ -22,6 +22,8 @@ import numpy as np
 
 from .box_pairs import overlapping_pairs
 from .cells import INTERIOR, Cells, _cap_polygons, clip_cells, empty_cells
+from .rows import cross
+from .steps import run
 
 
 def kdop_bounds(points):
@@ -43,7 +45,7 @@ def polygon_planes_of(cells):
     poly = np.repeat(np.arange(len(sizes)), sizes)
     following = np.arange(1, len(poly) + 1)
     following[starts + sizes - 1] = starts
-    newell = np.cross(cells.corners, cells.corners[following])
+    newell = cross(cells.corners, np.take(cells.corners, following, axis=0))
     normals = np.stack([np.bincount(poly, newell[:, k], len(sizes)) for k in range(3)], axis=1)
     normals /= np.maximum(np.linalg.norm(normals, axis=1, keepdims=True), 1e-300)
     dots = np.einsum("ij,ij->i", cells.corners, normals[poly])
@@ -51,7 +53,7 @@ def polygon_planes_of(cells):
 
 
 def triangle_planes(triangles):
-    normals = np.cross(triangles[:, 1] - triangles[:, 0], triangles[:, 2] - triangles[:, 0])
+    normals = cross(triangles[:, 1] - triangles[:, 0], triangles[:, 2] - triangles[:, 0])
     normals /= np.maximum(np.linalg.norm(normals, axis=1, keepdims=True), 1e-300)
     return normals, np.einsum("ij,ij->i", normals, triangles[:, 0])
 
@@ -88,23 +90,49 @@ def _height_over_planes(xyz, cell, plane_cell, plane_n, plane_h):
     return height
 
 
-def _wall_contacts(pair_xyz, pair_cell, table, wall_n, wall_h, eps):
+def _wall_contacts(pair_xyz, pair_cell, table, wall_n, wall_h, eps, chunk=4096):
     """Per pair and wall slot: does the wall cut the triangle, does a corner lie on it; and
     per pair: is the triangle wholly outside one wall. Pairs sorted by cell; ``table``
-    (n_cells, W) the wall ids of each cell, -1 for none. One matrix product per cell."""
+    (n_cells, W) the wall ids of each cell, -1 for none. Few pairs a cell: all at once (a
+    stacked matrix product per chunk, empty slots padded with a plane that never cuts or
+    touches); many: one matrix product per cell."""
     n_pairs, n_slots = len(pair_cell), table.shape[1]
     cutting = np.zeros((n_pairs, n_slots), bool)
     near = np.zeros((n_pairs, n_slots), bool)
     away = np.zeros(n_pairs, bool)
     cells, begin, count = np.unique(pair_cell, return_index=True, return_counts=True)
-    for cell, b, k in zip(cells.tolist(), begin.tolist(), count.tolist(), strict=True):
-        slots = np.flatnonzero(table[cell] >= 0)
-        w = table[cell, slots]
-        d = (pair_xyz[b : b + k].reshape(-1, 3) @ wall_n[w].T - wall_h[w]).reshape(k, 3, -1)
-        cutting[b : b + k, slots] = d.max(axis=1) > eps
-        near[b : b + k, slots] = (np.abs(d) <= eps).any(axis=1)
-        away[b : b + k] = (d.min(axis=1) > eps).any(axis=1)
+    if n_pairs > 64 * len(cells):
+        for cell, b, k in zip(cells.tolist(), begin.tolist(), count.tolist(), strict=True):
+            slots = np.flatnonzero(table[cell] >= 0)
+            w = table[cell, slots]
+            d = (pair_xyz[b : b + k].reshape(-1, 3) @ wall_n[w].T - wall_h[w]).reshape(k, 3, -1)
+            most, least, on = _over_corners(d, eps)
+            cutting[b : b + k, slots] = most > eps
+            near[b : b + k, slots] = on
+            away[b : b + k] = (least > eps).any(axis=1)
+        return cutting, near, away
+    valid = table >= 0
+    w = np.maximum(table, 0)
+    table_n = np.where(valid[..., None], wall_n[w], 0.0).transpose(0, 2, 1).copy()
+    table_h = np.where(valid, wall_h[w], 1.0)  # padding: d = -1
+    for b in range(0, n_pairs, chunk):
+        cell = pair_cell[b : b + chunk]
+        d = np.matmul(pair_xyz[b : b + chunk], table_n[cell]) - table_h[cell][:, None, :]
+        most, least, on = _over_corners(d, eps)
+        cutting[b : b + chunk] = most > eps
+        near[b : b + chunk] = on
+        away[b : b + chunk] = (least > eps).any(axis=1)
     return cutting, near, away
+
+
+def _over_corners(d, eps):
+    """Over a triangle's 3 corners (axis 1 of ``d``): the largest and smallest distance, and
+    is one within ``eps`` (elementwise: a reduction over a middle axis of 3 costs more)."""
+    d0, d1, d2 = d[:, 0], d[:, 1], d[:, 2]
+    on = np.abs(d0) <= eps
+    on |= np.abs(d1) <= eps
+    on |= np.abs(d2) <= eps
+    return np.maximum(np.maximum(d0, d1), d2), np.minimum(np.minimum(d0, d1), d2), on
 
 
 def _snap_corners(corners, corner_cell, candidate, points, point_cell, snap):
@@ -114,15 +142,15 @@ def _snap_corners(corners, corner_cell, candidate, points, point_cell, snap):
     moved = np.zeros(len(corners), bool)
     order = np.argsort(point_cell, kind="stable")
     points, point_cell = points[order], point_cell[order]
-    cells, begin, count = np.unique(point_cell, return_index=True, return_counts=True)
+    cells = np.intersect1d(corner_cell[candidate], point_cell)  # only cells with both
+    begin = np.searchsorted(point_cell, cells, side="left")
+    end = np.searchsorted(point_cell, cells, side="right")
     first = np.searchsorted(corner_cell, cells, side="left")
     last = np.searchsorted(corner_cell, cells, side="right")
-    for b, k, c0, c1 in zip(begin.tolist(), count.tolist(), first.tolist(), last.tolist(),
+    for b, e, c0, c1 in zip(begin.tolist(), end.tolist(), first.tolist(), last.tolist(),
                             strict=True):  # fmt: skip
         rows = c0 + np.flatnonzero(candidate[c0:c1])
-        if not len(rows):
-            continue
-        d2 = ((corners[rows, None, :] - points[None, b : b + k, :]) ** 2).sum(axis=2)
+        d2 = ((corners[rows, None, :] - points[None, b:e, :]) ** 2).sum(axis=2)
         nearest = d2.argmin(axis=1)
         close = d2[np.arange(len(rows)), nearest] <= snap * snap
         corners[rows[close]] = points[b + nearest[close]]
@@ -182,10 +210,17 @@ def merge_close_corners(cells, tolerance):
     return Cells(xyz[keep], new_sizes[valid], cells.polygon_cell[valid], cells.polygon_tag[valid])
 
 
-def cut_to_convex_solid(
+def cut_to_convex_solid(*args, **kwargs):
+    """``cut_to_convex_steps`` run to the end: the cut ``Cells``."""
+    return run(cut_to_convex_steps(*args, **kwargs))
+
+
+def cut_to_convex_steps(
     cells, n_cells, triangles, triangle_tags, triangle_plane, inside, eps, snap=None
 ):
     """The convex ``cells`` intersected with the convex solid bounded by ``triangles``.
+
+    A generator: yields (parts done, parts) between its parts; returns the ``Cells``.
 
     ``triangles`` (T, 3, 3): the solid's surface, counter-clockwise seen from outside;
     ``triangle_tags`` (T,) become the tags of the outer faces cut from them;
@@ -214,6 +249,7 @@ def cut_to_convex_solid(
     cell_high = np.maximum.reduceat(corners, start, axis=0) + eps
     a, pair_tri = overlapping_pairs(cell_low, cell_high, triangles.min(1), triangles.max(1))
     pair_cell = present[a]
+    yield 1, 4
 
     # Outer faces: the triangles near each cell clipped by its walls, all pairs at once.
     # Only the walls that cut a pair's triangle can cut what is left of it, so a round
@@ -239,6 +275,7 @@ def cut_to_convex_solid(
         active = n_cuts > r
         w = np.maximum(wall, 0)
         soup = clip_cells(soup, wall_n[w], wall_h[w], no_tags, active, eps, with_caps=False)
+    yield 2, 4
     meeting = np.unique(soup.polygon_cell)  # pairs whose triangle reaches into the cell
 
     # Which wall corners are inside the solid: test them against each plane meeting the cell.
@@ -288,11 +325,15 @@ def cut_to_convex_solid(
     # A wall corner within ``snap`` of a clipped triangle's corner on a wall of its cell
     # (the surface passing through the cell's corner, not bitwise) takes that point's
     # coordinates, so the caps and the triangles meet there in one vertex.
+    # Only a corner within ``snap`` of the surface can be that near a point on it: inside
+    # the solid and (p on the plane of its triangle, which meets the cell) height >= -snap.
+    close = ~outside & (np.abs(height) <= snap)
     corner_xyz, moved = _snap_corners(
-        corners, corner_owner, ~outside, on_xyz[0], wall_cell[on_wall], snap
+        corners, corner_owner, close, on_xyz[0], wall_cell[on_wall], snap
     )
     wall_corners = corner_xyz[corner_row]
 
+    yield 3, 4
     # Inner faces: whole walls inside the solid stay; partly inside ones are rebuilt.
     wall_of_corner = np.repeat(np.arange(len(wall_cell)), cells.polygon_sizes)
     starts = cells.polygon_starts
