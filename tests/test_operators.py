@@ -196,35 +196,44 @@ def test_explode_in_a_disabled_world_cancels(scene):
 
 
 def _runner(scene, source):
-    from camdodge_addon.stages.pipeline import STEPS, camera_safe_steps
+    from camdodge_addon.stages.pipeline import camera_safe_steps
     from camdodge_addon.ui.operators.common import StepRunner
 
-    return StepRunner(camera_safe_steps(source, scene, progress=False), len(STEPS))
+    return StepRunner(camera_safe_steps(source, scene, progress=False), 100)
 
 
 def test_step_runner_goes_through_the_steps_to_the_same_report(scene):
     source = paper_cube(scene)
     runner = _runner(scene, source)
-    labels = [runner.start()]
+    labels, progress = [runner.start()], [runner.fraction]
     while True:
         finished, value = runner.step()
         if finished:
             break
         labels.append(value)
-    assert labels == ["Fracturing", "Exploding", "Baking", "Dodging"]
+        progress.append(runner.fraction)
+    stages = list(dict.fromkeys(label.split(":")[0] for label in labels))
+    assert stages == ["Fracturing", "Exploding", "Baking", "Dodging"]
+    # the fracture in its own batches (Esc stops it within one), the progress only rising
+    assert any(label.startswith("Fracturing: ") for label in labels)
+    assert progress == sorted(progress) and 0 <= progress[0] < progress[-1] < 1
     assert len(value.fragments) == 27 and value.dodge.hits_after == 0
     assert scene.camdodge.results.valid
 
 
-@pytest.mark.parametrize("steps_done", [0, 1, 2, 3])
-def test_escape_after_any_step_leaves_the_scene_as_it_was(scene, steps_done):
+@pytest.mark.parametrize(
+    "stage", ["Fracturing", "Fracturing: Fragment objects", "Exploding", "Baking", "Dodging"]
+)
+def test_escape_at_any_step_leaves_the_scene_as_it_was(scene, stage):
+    """Esc before the run, half-way through the fracture, and before each later stage."""
     source = paper_cube(scene)
     select_only(source)
     before = scene_signature(scene)
     runner = _runner(scene, source)
-    runner.start()
-    for _ in range(steps_done):
-        assert runner.step()[0] is False
+    label = runner.start()
+    while not label.startswith(stage):
+        finished, label = runner.step()
+        assert finished is False
     # What Blender calls on Esc (or when it ends the operator): the operator's cancel().
     fake_operator = types.SimpleNamespace(_runner=runner, _timer=None)
     fake_operator._cleanup = types.MethodType(
@@ -394,8 +403,11 @@ def test_modal_steps_on_timer_ticks_to_the_finished_shot(scene):
     mouse = types.SimpleNamespace(type="MOUSEMOVE", window_timer=None)
     assert modal(bpy.context, mouse) == {"RUNNING_MODAL"}
     assert fake._runner.done == 0  # only the timer advances the steps
-    states = [modal(bpy.context, tick) for _ in range(4)]
-    assert states == [{"RUNNING_MODAL"}] * 3 + [{"FINISHED"}]
+    states = [modal(bpy.context, tick)]
+    while states[-1] == {"RUNNING_MODAL"} and len(states) < 100:
+        states.append(modal(bpy.context, tick))
+    # the fracture's batches, then explode, bake and dodge: at least a tick each
+    assert states[-1] == {"FINISHED"} and len(states) >= 4
     assert fake._runner is None and scene.camdodge.results.valid
     assert reports[-1][0] == {"INFO"} and "camera hits" in reports[-1][1]
 
@@ -405,8 +417,8 @@ def test_modal_escape_cancels_and_restores(scene):
     before = scene_signature(scene)
     fake, reports, modal = _fake_modal_operator(scene, source)
     tick = types.SimpleNamespace(type="TIMER", window_timer=None)
-    assert modal(bpy.context, tick) == {"RUNNING_MODAL"}  # fractured
-    assert modal(bpy.context, tick) == {"RUNNING_MODAL"}  # exploded
+    assert modal(bpy.context, tick) == {"RUNNING_MODAL"}
+    assert modal(bpy.context, tick) == {"RUNNING_MODAL"}  # the fracture's batches on
     assert modal(bpy.context, types.SimpleNamespace(type="ESC")) == {"CANCELLED"}
     assert scene_signature(scene) == before
     assert reports == [({"WARNING"}, "Make Camera-Safe cancelled: the scene is as it was")]

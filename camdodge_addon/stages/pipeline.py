@@ -13,6 +13,7 @@ import bpy
 
 from ..blender import world
 from ..blender.journal import Journal
+from ..blender.progress import Progress
 from ..errors import CamDodgeError
 from ..settings import STAGES as STAGE_OPTIONS
 from ..settings import DodgeOptions, ExplosionOptions, FractureOptions
@@ -124,6 +125,28 @@ def make_camera_safe(
 
 # The steps of camera_safe_steps, in order; a run without the dodge stops after "Baking".
 STEPS = ("Fracturing", "Exploding", "Baking", "Dodging")
+# Where each step starts in the run's progress (percent; a rough share of a shot's time).
+STEP_STARTS = (0, 30, 35, 65)
+
+
+def _fracture_steps(obj, settings, journal, progress):
+    """``fracture.fracture_steps`` as steps of the whole run ("Fracturing: ..." up to the
+    explosion's start), with the fracture's own progress bar or line unless ``progress`` is
+    False; returns the FragmentList."""
+    steps = fracture.fracture_steps(obj, journal=journal, **settings)
+    next(steps)  # bad input raises here, before anything is changed
+    try:
+        with Progress("Fracturing", 100, quiet=not progress) as bar:
+            while True:
+                try:
+                    label, done, total = next(steps)
+                except StopIteration as finished:
+                    bar.update(100)
+                    return finished.value
+                bar.update(done, label)
+                yield f"{STEPS[0]}: {label}", STEP_STARTS[1] * done // max(total, 1), 100
+    finally:
+        steps.close()  # cancelled half-way: the fracture takes back what it made
 
 
 def camera_safe_steps(
@@ -138,11 +161,13 @@ def camera_safe_steps(
 ):
     """``make_camera_safe`` one step at a time, for a modal operator that can be cancelled.
 
-    A generator: each ``next()`` runs one step and yields the label (from STEPS) of the step
-    it will run next; the first ``next()`` only checks the input (raising CamDodgeError).
-    The ShotReport is the value of the final StopIteration. ``close()`` before the end undoes
-    the steps already done (fragments, and the rigid body world and ground if this run made
-    them), leaving the scene as it was.
+    A generator: each ``next()`` runs one step and yields (label, percent done, 100) of the
+    step it will run next, the label starting with its stage (from STEPS); the fracture
+    comes in its own small steps (``fracture.fracture_steps``: "Fracturing: Cells", ...), so
+    Esc stops it within a batch. The first ``next()`` only checks the input (raising
+    CamDodgeError). The ShotReport is the value of the final StopIteration. ``close()``
+    before the end undoes the steps already done (fragments, and the rigid body world and
+    ground if this run made them), leaving the scene as it was.
     """
     scene = scene or bpy.context.scene
     if run_dodge and scene.camera is None:
@@ -153,29 +178,25 @@ def camera_safe_steps(
         DodgeOptions.from_group(scene.camdodge.dodge, **(dodge_options or {}))
     report = ShotReport(fragments=[])
     panel = panel_settings(scene)
-    yield STEPS[0]
+    yield STEPS[0], 0, 100
     journal = Journal()
     try:
         began = time.perf_counter()
-        fragments = fracture.fracture(
-            obj,
-            **{**panel["fracture"], **(fracture_options or {})},
-            progress=progress,
-            journal=journal,
-        )
+        settings = {**panel["fracture"], **(fracture_options or {})}
+        fragments = yield from _fracture_steps(obj, settings, journal, progress)
         report.fragments = list(fragments)
         report.warnings += list(getattr(fragments, "warnings", []))
         report.fracture_seconds = time.perf_counter() - began
-        yield STEPS[1]
+        yield STEPS[1], STEP_STARTS[1], 100
         began = time.perf_counter()
         options = {**panel["explosion"], **(explosion_options or {})}
         result = explode.explode(report.fragments, scene=scene, journal=journal, **options)
         report.warnings += list(result.warnings)
         report.explode_seconds = time.perf_counter() - began
-        yield STEPS[2]
+        yield STEPS[2], STEP_STARTS[2], 100
         report.bake_seconds = world.bake(scene, progress=progress).seconds
         if run_dodge:
-            yield STEPS[3]
+            yield STEPS[3], STEP_STARTS[3], 100
             began = time.perf_counter()
             report.dodge = dodge_step.dodge(scene, progress=progress, **(dodge_options or {}))
             report.warnings += list(report.dodge.warnings)

@@ -1,7 +1,8 @@
 """The one-click operator: fracture, explode, bake and dodge the selected mesh.
 
-In the UI it runs as a modal operator, one step per timer tick, with the progress cursor and
-a status line; Esc cancels between steps and undoes what was done. ``execute`` (scripts,
+In the UI it runs as a modal operator, step by step on a timer (the fracture in
+small batches), with a progress bar and a status line; Esc cancels between steps and undoes
+what was done. ``execute`` (scripts,
 ``blender -b``) runs the same steps in one blocking call.
 """
 
@@ -18,6 +19,7 @@ class CAMDODGE_OT_make_camera_safe(StepModalMixin, bpy.types.Operator):
     bl_options = {"REGISTER", "UNDO"}
 
     _cancel_message = "Make Camera-Safe cancelled: the scene is as it was"
+    _step_budget_s = 0.1  # the fracture's many small steps, a tenth of a second a tick
 
     @classmethod
     def poll(cls, context):
@@ -42,9 +44,9 @@ class CAMDODGE_OT_make_camera_safe(StepModalMixin, bpy.types.Operator):
         return status
 
     def _steps(self, context):
-        from ...stages.pipeline import STEPS, camera_safe_steps
+        from ...stages.pipeline import camera_safe_steps
 
-        return camera_safe_steps(context.active_object, context.scene), len(STEPS)
+        return camera_safe_steps(context.active_object, context.scene), 100  # (percent)
 
     def _report_done(self, report):
         result = report.dodge
