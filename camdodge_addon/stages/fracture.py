@@ -27,6 +27,7 @@ from ..blender.journal import Journal
 from ..blender.progress import Progress
 from ..core import cells as core
 from ..core import solid
+from ..core.steps import relabel, run
 from ..errors import CamDodgeError
 from ..settings import FractureOptions, grid_size
 from . import fracture_cells
@@ -148,18 +149,28 @@ def fracture(obj, *, center=None, interior_material=None, progress=True, journal
     fracture of ``obj`` is replaced. Cells that come out empty are dropped and listed in
     ``result.warnings``. Limit: ``settings.MAX_FRAGMENTS`` fragments.
     """
-    steps = fracture_steps(
-        obj, center=center, interior_material=interior_material, journal=journal, **settings
-    )
+    return run(
+        shown_fracture_steps(
+            obj, center=center, interior_material=interior_material, journal=journal,
+            progress=progress, **settings,
+        )
+    )  # fmt: skip
+
+
+def shown_fracture_steps(obj, *, progress=True, **arguments):
+    """``fracture_steps`` with a progress bar (a throttled line on stderr in ``blender -b``)
+    unless ``progress`` is False; the steps as they are, after the first (the input check)."""
+    steps = fracture_steps(obj, **arguments)
     next(steps)  # bad input raises here, before anything is shown or changed
     with Progress("Fracturing", 100, quiet=not progress) as bar:
-        while True:
-            try:
-                label, done, _ = next(steps)
-            except StopIteration as finished:
-                bar.update(100)
-                return finished.value
+
+        def shown(label, done, total):
             bar.update(done, label)
+            return label, done, total
+
+        fragments = yield from relabel(steps, shown)
+        bar.update(100)
+    return fragments
 
 
 def fracture_steps(obj, *, center=None, interior_material=None, journal=None, **settings):

@@ -10,6 +10,7 @@ import numpy as np
 
 from ..core import cells as core
 from ..core import solid, surface_cut
+from ..core.steps import relabel
 from ..errors import CamDodgeError
 from ..settings import grid_size
 
@@ -24,12 +25,11 @@ CELLS_SHARE_CUT = 15
 def within(label, steps, low, high):
     """Re-yield a step generator's (done, total) as (``label done/total``, percent, 100), the
     percent going from ``low`` to ``high``; returns the generator's value."""
-    while True:
-        try:
-            done, total = next(steps)
-        except StopIteration as finished:
-            return finished.value
-        yield f"{label} {done}/{total}", low + (high - low) * done // max(total, 1), 100
+
+    def step(done, total):
+        return f"{label} {done}/{total}", low + (high - low) * done // max(total, 1), 100
+
+    return relabel(steps, step)
 
 
 def cells_steps(source, method, count, grid, seed, cluster, center, noise):

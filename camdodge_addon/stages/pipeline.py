@@ -13,7 +13,7 @@ import bpy
 
 from ..blender import world
 from ..blender.journal import Journal
-from ..blender.progress import Progress
+from ..core.steps import relabel
 from ..errors import CamDodgeError
 from ..settings import STAGES as STAGE_OPTIONS
 from ..settings import DodgeOptions, ExplosionOptions, FractureOptions
@@ -129,26 +129,6 @@ STEPS = ("Fracturing", "Exploding", "Baking", "Dodging")
 STEP_STARTS = (0, 30, 35, 65)
 
 
-def _fracture_steps(obj, settings, journal, progress):
-    """``fracture.fracture_steps`` as steps of the whole run ("Fracturing: ..." up to the
-    explosion's start), with the fracture's own progress bar or line unless ``progress`` is
-    False; returns the FragmentList."""
-    steps = fracture.fracture_steps(obj, journal=journal, **settings)
-    next(steps)  # bad input raises here, before anything is changed
-    try:
-        with Progress("Fracturing", 100, quiet=not progress) as bar:
-            while True:
-                try:
-                    label, done, total = next(steps)
-                except StopIteration as finished:
-                    bar.update(100)
-                    return finished.value
-                bar.update(done, label)
-                yield f"{STEPS[0]}: {label}", STEP_STARTS[1] * done // max(total, 1), 100
-    finally:
-        steps.close()  # cancelled half-way: the fracture takes back what it made
-
-
 def camera_safe_steps(
     obj,
     scene=None,
@@ -163,8 +143,8 @@ def camera_safe_steps(
 
     A generator: each ``next()`` runs one step and yields (label, percent done, 100) of the
     step it will run next, the label starting with its stage (from STEPS); the fracture
-    comes in its own small steps (``fracture.fracture_steps``: "Fracturing: Cells", ...), so
-    Esc stops it within a batch. The first ``next()`` only checks the input (raising
+    comes in its own small steps (``fracture.shown_fracture_steps``: "Fracturing: Cells",
+    ...), so Esc stops it within a batch. The first ``next()`` only checks the input (raising
     CamDodgeError). The ShotReport is the value of the final StopIteration. ``close()``
     before the end undoes the steps already done (fragments, and the rigid body world and
     ground if this run made them), leaving the scene as it was.
@@ -183,7 +163,15 @@ def camera_safe_steps(
     try:
         began = time.perf_counter()
         settings = {**panel["fracture"], **(fracture_options or {})}
-        fragments = yield from _fracture_steps(obj, settings, journal, progress)
+        # the fracture's own steps ("Fracturing: ..."), up to the explosion's start
+        fragments = yield from relabel(
+            fracture.shown_fracture_steps(obj, progress=progress, journal=journal, **settings),
+            lambda label, done, total: (
+                f"{STEPS[0]}: {label}",
+                STEP_STARTS[1] * done // max(total, 1),
+                100,
+            ),
+        )
         report.fragments = list(fragments)
         report.warnings += list(getattr(fragments, "warnings", []))
         report.fracture_seconds = time.perf_counter() - began
