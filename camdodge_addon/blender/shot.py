@@ -88,7 +88,7 @@ class Shot:
         offsets = centre_offsets(fragments)
         gravity = colliders.shot_gravity(scene)
         slide, rest = colliders.friction_decelerations(scene, fragments, gravity)
-        return cls(
+        shot = cls(
             scene=scene,
             camera=cameras[int(active[0])],
             cameras=cameras,
@@ -105,12 +105,11 @@ class Shot:
             offsets=offsets,
             support=support_sets(fragments, offsets),
             kinematic_ends=kinematic_ends(scene, fragments, cache.frame_start, cache.frame_end),
-            track=read_camera_track(scene, cameras, active, frames, recording)
-            if with_track
-            else None,
+            track=None,
             slide_deceleration=slide,
             friction_deceleration=rest,
         )
+        return shot.with_camera_track(recording) if with_track else shot
 
     def subset(self, keep):
         """The same shot for some of its fragments (``keep``: (N,) bool), e.g. the ones live
@@ -127,6 +126,12 @@ class Shot:
             slide_deceleration=self.slide_deceleration[keep],
             friction_deceleration=self.friction_deceleration[keep],
         )
+
+    def with_camera_track(self, recording=None):
+        """This shot with its camera track (opened ``with_track=False``): from ``recording``
+        when that holds every camera, else read from the scene."""
+        track = read_camera_track(self.scene, self.cameras, self.active, self.frames, recording)
+        return replace(self, track=track)
 
     def first_free(self):
         """(N,) index into ``frames`` of each body's first state after a free step."""

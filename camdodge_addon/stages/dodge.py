@@ -95,10 +95,10 @@ def shot_metrics(positions, radii, track, protect_radius):
 
 def _baked_states(shot, progress):
     """Bake (a true simulation); returns (seconds, centres (F,N,3), linear parts (F,N,3,3)
-    at the shot's frames)."""
+    at the shot's frames, the bake's recording)."""
     baked = world.bake(shot.scene, progress=progress)
     centres, linear = read_states(shot, recording=baked.recording)
-    return baked.seconds, centres, linear
+    return baked.seconds, centres, linear, baked.recording
 
 
 # What dodge_steps yields before each stage (the modal operator's progress).
@@ -144,9 +144,12 @@ def dodge_steps(scene=None, *, camera=None, objects=None, progress=True, **setti
     scene = scene or bpy.context.scene
     options = DodgeOptions.from_group(scene.camdodge.dodge, **settings)
     objects = chosen_objects(scene, objects, options.selected_only)
+    # The camera track from the cached bake's recording; without one, from the plain bake's
+    # below when there is one (no frame loop over the scene for it), else from the scene.
+    recording = recordings.last_bake(scene)
     shot = Shot.open(
         scene, camera, options.frame_start, options.frame_end, objects=objects,
-        recording=recordings.last_bake(scene),  # (its camera track: no frame loop)
+        recording=recording, with_track=recording is not None,
     )  # fmt: skip
     stop_live(scene)
     result = DodgeResult(fragments=len(shot.fragments), frames=len(shot.frames))
@@ -174,10 +177,13 @@ def dodge_steps(scene=None, *, camera=None, objects=None, progress=True, **setti
         launch = None if from_plain else launch_velocities(scene, shot.fragments)
         plain = plain_linear = None
         if plain_cached:
-            recording = recordings.last_bake(scene)
             plain, plain_linear = read_states(shot, recording=recording)
         elif launch is None:
-            result.plain_bake_seconds, plain, plain_linear = _baked_states(shot, progress)
+            result.plain_bake_seconds, plain, plain_linear, recording = _baked_states(
+                shot, progress
+            )
+        if shot.track is None:
+            shot = shot.with_camera_track(recording)
         yield DODGE_STEPS[1]
         track = shot.track
         camera_speed = options.resolve_camera_speed(shot.measured_camera_speed())
@@ -209,7 +215,7 @@ def dodge_steps(scene=None, *, camera=None, objects=None, progress=True, **setti
                 controller = _arm(shot, danger, options, camera_speed, track)
             session.attach(scene, controller)
             try:
-                seconds, controlled, _ = _baked_states(shot, progress)
+                seconds, controlled, _, _ = _baked_states(shot, progress)
             finally:
                 session.detach(scene)
             if controller.failure is not None:
@@ -237,7 +243,7 @@ def dodge_steps(scene=None, *, camera=None, objects=None, progress=True, **setti
         if options.verify or options.actuator == "FIELDS":
             yield DODGE_STEPS[3]
             # What the re-simulation showed, checked against what the steered pass showed.
-            result.verify_seconds, rebaked, _ = _baked_states(shot, progress)
+            result.verify_seconds, rebaked, _, _ = _baked_states(shot, progress)
             result.rebake_max_deviation_m = float(np.abs(rebaked - controlled).max())
             controlled = rebaked
         result.hits_after, result.clip_after, failed = shot_metrics(
