@@ -179,9 +179,13 @@ def test_modal_fracture_escape_mid_boolean_leaves_the_scene_as_it_was(scene):
     fake, reports, modal = modal_operator(source)
     fake._runner.budget_s = 0.0  # one small step a tick, so that Esc comes mid-way
     tick = types.SimpleNamespace(type="TIMER", window_timer=None)
-    while not fake._runner.label.startswith("Boolean cuts"):
+    label = fake._runner.label
+    while not (label.startswith("Boolean cuts") and not label.startswith("Boolean cuts 0/")):
         assert modal(bpy.context, tick) == {"RUNNING_MODAL"}
-    assert any(o.name.startswith(f"{source.name}_new_") for o in bpy.data.objects)
+        label = fake._runner.label
+    done, classes = map(int, label.split()[-1].split("/"))
+    assert 0 < done < classes  # some classes of cells cut, not all
+    assert any(o.name.startswith("CamDodge Operand") for o in bpy.data.objects)
     assert modal(bpy.context, types.SimpleNamespace(type="ESC")) == {"CANCELLED"}
     assert fake._runner is None
     assert reports == [({"WARNING"}, "Fracture cancelled: the scene is as it was")]

@@ -2,8 +2,8 @@
 
 ``SourceMesh`` reads a mesh object's world-space arrays with ``foreach_get``;
 ``build_objects_steps`` writes one mesh and object per cell with ``foreach_set``;
-``cut_with_mesh_steps`` intersects cells with a non-convex source by an EXACT Boolean. Both
-are step generators (``core/steps.py``): they yield (done, total) between batches.
+``boolean_cut.py`` cuts cells to a non-convex source. Both are step generators
+(``core/steps.py``): they yield (done, total) between batches.
 The cell maths itself is in ``core/cells.py`` (no bpy).
 """
 
@@ -229,107 +229,3 @@ def build_objects_steps(
         objects.append(ob)
         journal.created(ob)
     return objects
-
-
-def operand_object(source, materials, collection, journal, fill_holes=False):
-    """A mesh object of the source's evaluated, world-space mesh (identity transform), with
-    its materials, material indices, smooth flags and UVs (the Boolean transfers them).
-
-    ``fill_holes``: each boundary loop gets a face, so the cut pieces close over the holes.
-    """
-    data = bpy.data.meshes.new("CamDodge Operand")
-    data.vertices.add(len(source.co))
-    data.vertices.foreach_set("co", source.co.astype(np.float32).ravel())
-    data.loops.add(len(source.loop_vertices))
-    data.loops.foreach_set("vertex_index", source.loop_vertices.astype(np.int32))
-    data.polygons.add(len(source.sizes))
-    data.polygons.foreach_set(
-        "loop_start", (np.cumsum(source.sizes) - source.sizes).astype(np.int32)
-    )
-    data.polygons.foreach_set("material_index", source.material_index)
-    data.polygons.foreach_set("use_smooth", source.smooth)
-    if source.loop_uv is not None:
-        layer = data.uv_layers.new(name=source.uv_name)
-        layer.data.foreach_set("uv", source.loop_uv.astype(np.float32).ravel())
-    for material in materials:
-        data.materials.append(material)
-    data.update(calc_edges=True)
-    if fill_holes:
-        import bmesh  # after bpy: the bpy wheel provides it only once bpy is imported
-
-        bm = bmesh.new()
-        bm.from_mesh(data)
-        bmesh.ops.holes_fill(bm, edges=bm.edges[:], sides=0)
-        bm.to_mesh(data)
-        bm.free()
-    operand = bpy.data.objects.new("CamDodge Operand", data)
-    collection.objects.link(operand)
-    operand.hide_render = True
-    journal.created(data)
-    journal.created(operand)
-    return operand
-
-
-def cut_with_mesh_steps(
-    objects, source, materials, collection, journal, solid_of_shells=False, batch=8
-):
-    """Intersect each (convex) cell object with the source mesh; returns their volumes.
-
-    A step generator: yields (cells cut, cells) after each ``batch`` of Booleans (one
-    depsgraph update each). The operand is the mesh the artist sees (``source``, modifiers
-    applied), in a temporary hidden object removed at the end. The cell meshes are replaced
-    by the cut ones (the object's data: the journal removes it with the object).
-    ``solid_of_shells``: the source is open, non-manifold or several shells: its holes are
-    filled in the operand and the Exact solver resolves the shells' intersections (Self
-    Intersection) and open parts (Hole Tolerant), so overlapping shells give their union.
-    """
-    operand = operand_object(source, materials, collection, journal, fill_holes=solid_of_shells)
-    if operand.name in bpy.context.view_layer.objects:
-        operand.hide_set(True)  # out of sight between steps, still evaluated for the Booleans
-    yield 0, len(objects)
-    volumes = []
-    for begin in range(0, len(objects), batch):
-        part = objects[begin : begin + batch]
-        for ob in part:
-            mod = ob.modifiers.new("CamDodge Cut", "BOOLEAN")
-            mod.operation = "INTERSECT"
-            mod.solver = "EXACT"
-            mod.object = operand
-            mod.material_mode = "TRANSFER"
-            mod.use_self = solid_of_shells
-            mod.use_hole_tolerant = solid_of_shells
-        depsgraph = bpy.context.evaluated_depsgraph_get()
-        old_meshes = []
-        for ob in part:
-            cut = bpy.data.meshes.new_from_object(ob.evaluated_get(depsgraph))
-            ob.modifiers.clear()
-            old_meshes.append(ob.data)
-            cut.name = ob.data.name
-            ob.data = cut
-        bpy.data.batch_remove(old_meshes)
-        volumes += [_recentre(ob) for ob in part]
-        yield begin + len(part), len(objects)
-    operand_mesh = operand.data
-    journal.forget(operand)
-    journal.forget(operand_mesh)
-    bpy.data.batch_remove([operand])
-    bpy.data.batch_remove([operand_mesh])
-    return np.array(volumes)
-
-
-def _recentre(ob):
-    """The volume of a cut piece; its origin moves to its centre of mass (volume > 0)."""
-    mesh = ob.data
-    co = np.empty(len(mesh.vertices) * 3, np.float32)
-    mesh.vertices.foreach_get("co", co)
-    co = co.reshape(-1, 3).astype(float)
-    sizes = np.empty(len(mesh.polygons), np.int32)
-    mesh.polygons.foreach_get("loop_total", sizes)
-    lv = np.empty(len(mesh.loops), np.int32)
-    mesh.loops.foreach_get("vertex_index", lv)
-    volume, centre = solid.mesh_volume_centroid(co, lv, sizes)
-    if volume > 0:
-        mesh.vertices.foreach_set("co", (co - centre).astype(np.float32).ravel())
-        mesh.update()
-        ob.matrix_world = Matrix.Translation(np.array(ob.location) + centre)
-    return volume

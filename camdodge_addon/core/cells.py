@@ -67,13 +67,15 @@ class Cells:
 
     def sorted_by_cell(self):
         order = np.argsort(self.polygon_cell, kind="stable")
-        sizes = self.polygon_sizes[order]
-        starts = self.polygon_starts[order]
-        corner_index = np.repeat(starts - (np.cumsum(sizes) - sizes), sizes) + np.arange(
-            sizes.sum()
-        )
-        return Cells(np.take(self.corners, corner_index, axis=0), sizes, self.polygon_cell[order],
+        return Cells(np.take(self.corners, self.corners_of(order), axis=0),
+                     self.polygon_sizes[order], self.polygon_cell[order],
                      self.polygon_tag[order])  # fmt: skip
+
+    def corners_of(self, polygons):
+        """Indices of the corners of ``polygons``, polygon after polygon."""
+        sizes = self.polygon_sizes[polygons]
+        first = self.polygon_starts[polygons] - (np.cumsum(sizes) - sizes)
+        return np.repeat(first, sizes) + np.arange(sizes.sum())
 
     @staticmethod
     def concatenate(parts):

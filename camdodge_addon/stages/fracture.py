@@ -22,11 +22,11 @@ import bpy
 import numpy as np
 
 from .. import tags
-from ..blender import mesh
+from ..blender import boolean_cut, mesh
 from ..blender.journal import Journal
 from ..blender.progress import Progress
+from ..core import cell_colours, solid
 from ..core import cells as core
-from ..core import solid
 from ..core.steps import relabel, run
 from ..errors import CamDodgeError
 from ..settings import FractureOptions, grid_size
@@ -195,70 +195,75 @@ def fracture_steps(obj, *, center=None, interior_material=None, journal=None, **
             raise CamDodgeError("center must be a 3D point (x, y, z)")
     yield "Cells", 0, 100  # each label names the work of the next step
 
-    cells, n_cells, volume, centroid, planes, convex = yield from fracture_cells.cells_steps(
+    (
+        cells,
+        n_cells,
+        volume,
+        centroid,
+        planes,
+        convex,
+        reference,
+    ) = yield from fracture_cells.cells_steps(
         source, method, count, grid, options.seed, options.cluster, center, options.noise
     )
     share = fracture_cells.CELLS_SHARE if convex else fracture_cells.CELLS_SHARE_CUT
     warnings = []
-    kept = np.flatnonzero(volume > 1e-12 * source.scale**3)
-    requested = (
-        (grid**3 if grid is not None else grid_size(count) ** 3) if method == "GRID" else count
-    )
-    if method == "GRID" and grid is None and requested != count:
-        warnings.append(
-            f"Grid: {count} fragments rounded to {requested} (n = {round(requested ** (1 / 3))})"
-        )
-    if n_cells < requested and method == "VORONOI":
-        warnings.append(f"Only {n_cells} seed points fit inside '{obj.name}'")
     welded = core.weld(cells, n_cells)
-
     source_materials = [slot.material for slot in obj.material_slots] or [None]
     material, uv, smooth = mesh.polygon_uv_and_materials(
         welded, source, planes, len(source_materials), len(source_materials)
     )
-    yield f"Fragment objects 0/{len(kept)}", share, 100
-
-    # Everything is computed: now change the scene. An earlier fracture stays until the
-    # last step (Esc keeps it); the new objects take its names then.
     scene = bpy.context.scene
+    # Now change the scene. An earlier fracture stays until the last step (Esc keeps it);
+    # the new objects take its names then.
     with Journal() as own:
         had_interior = bpy.data.materials.get(mesh.INTERIOR_MATERIAL_NAME)
         interior = mesh.interior_material(interior_material)
         if interior not in (interior_material, had_interior):
             own.created(interior)
-        # Final names at once unless an earlier fracture holds them (or cut pieces may drop).
-        final = convex and not fragments_of(obj)
+        # Final names at once unless an earlier fracture holds them.
+        final = not fragments_of(obj)
         temporary = "" if final else " (new)"
         collection = own.created(bpy.data.collections.new(f"{obj.name} fragments{temporary}"))
         _parent_collection(obj, scene).children.link(collection)
+        if not convex:
+            vertex_cell = np.repeat(np.arange(n_cells), np.diff(welded["vertex_offsets"]))
+            pairs = cell_colours.touching_pairs(
+                welded["vertices"], vertex_cell, reference, 1e-6 * source.scale
+            )
+            cells, material, uv, smooth = yield from fracture_cells.within(
+                "Boolean cuts",
+                boolean_cut.cut_classes_steps(
+                    welded, cell_colours.greedy_colours(n_cells, pairs), reference,
+                    (material, uv, smooth), source, [*source_materials, interior], collection,
+                    own, solid_of_shells=source_volume is None,
+                ),
+                share, fracture_cells.CUT_END,
+            )  # fmt: skip
+            share = fracture_cells.CUT_END
+            volume, centroid = core.volumes_centroids(cells, n_cells, reference)
+            welded = core.weld(cells, n_cells)
+        kept = np.flatnonzero(volume > 1e-12 * source.scale**3)
+        requested = (
+            (grid**3 if grid is not None else grid_size(count) ** 3) if method == "GRID" else count
+        )
+        if method == "GRID" and grid is None and requested != count:
+            n = round(requested ** (1 / 3))
+            warnings.append(f"Grid: {count} fragments rounded to {requested} (n = {n})")
+        if n_cells < requested and method == "VORONOI":
+            warnings.append(f"Only {n_cells} seed points fit inside '{obj.name}'")
+        yield f"Fragment objects 0/{len(kept)}", share, 100
         prefix = "_frag_" if final else "_new_"
         names = [(int(c), f"{obj.name}{prefix}{i:04d}") for i, c in enumerate(kept)]
-        built = share + (97 - share) // (1 if convex else 4)
         objects = yield from fracture_cells.within(
             "Fragment objects",
             mesh.build_objects_steps(
                 names, welded, centroid, [*source_materials, interior], material, uv, smooth,
                 source.uv_name, collection, own,
             ),
-            share, built,
+            share, 97,
         )  # fmt: skip
         volumes = volume[kept]
-        if not convex:
-            volumes = yield from fracture_cells.within(
-                "Boolean cuts",
-                mesh.cut_with_mesh_steps(
-                    objects, source, source_materials, collection, own,
-                    solid_of_shells=source_volume is None,
-                ),
-                built, 97,
-            )  # fmt: skip
-            empty = [o for o, v in zip(objects, volumes, strict=True) if not v > 0]
-            if empty:
-                meshes = [o.data for o in empty]
-                bpy.data.batch_remove(empty)
-                bpy.data.batch_remove(meshes)
-            objects = [o for o, v in zip(objects, volumes, strict=True) if v > 0]
-            volumes = volumes[volumes > 0]
         yield "Replacing the earlier fracture", 97, 100
         _remove_fragments(obj)
         if not final:

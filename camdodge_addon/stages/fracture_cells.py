@@ -17,9 +17,10 @@ from ..settings import grid_size
 # Convex sources with more face planes than this are cut by their surface triangles.
 SURFACE_CUT_PLANES = 32
 # Percent of the whole fracture's progress the cells take: convex sources (then the objects
-# are built), non-convex ones (then each cell is cut by a Boolean, the long part).
+# are built), non-convex ones (then the Booleans cut them, the long part, up to CUT_END).
 CELLS_SHARE = 60
 CELLS_SHARE_CUT = 15
+CUT_END = 85
 
 
 def within(label, steps, low, high):
@@ -48,12 +49,7 @@ def cells_steps(source, method, count, grid, seed, cluster, center, noise):
         source.co, source.loop_vertices, source.loop_edges, source.sizes, normals, offsets,
         1e-6 * source.scale,
     )  # fmt: skip
-    if convex:
-        cut_planes = plane_ok
-    else:
-        cut_planes = plane_ok & solid.supporting_planes(
-            source.co, plane_n, plane_h, 1e-6 * source.scale
-        )
+    cut_planes = plane_ok if convex else np.zeros(len(first), bool)
 
     # Box faces lying in a source plane take that plane's tag (an outer face).
     box_h = np.array([-source.low[0], source.high[0], -source.low[1], source.high[1],
@@ -66,6 +62,7 @@ def cells_steps(source, method, count, grid, seed, cluster, center, noise):
             box_tags[face] = int(np.flatnonzero(match)[0])
 
     rng = np.random.default_rng(seed)
+    low, high = source.low, source.high
     # Many faces: cut the cells to the surface triangles near them (cost ~ faces + cells);
     # the early bounds are then a 26-sided box around the mesh, not its faces.
     by_surface = convex and int(cut_planes.sum()) > SURFACE_CUT_PLANES
@@ -74,6 +71,13 @@ def cells_steps(source, method, count, grid, seed, cluster, center, noise):
     voronoi_end = end * 3 // 4 if by_surface else end
     if by_surface:
         bounds = surface_cut.kdop_bounds(source.co)
+    elif not convex:
+        # The Boolean cuts the cells to the surface: the cells only need to hold the mesh,
+        # a little beyond it so that no cell wall lies in a face of the source.
+        margin = 0.01 * source.scale
+        low, high = low - margin, high + margin
+        bounds = surface_cut.kdop_bounds(source.co)
+        bounds = (bounds[0], bounds[1] + margin, bounds[2])
     else:
         bounds = (
             np.where(cut_planes[:, None], plane_n, 0.0),
@@ -82,15 +86,13 @@ def cells_steps(source, method, count, grid, seed, cluster, center, noise):
     if method == "GRID":
         n = grid if grid is not None else grid_size(count)
         n_cells = n**3
-        reference = core.grid_seeds(source.low, source.high, n, noise, rng)
+        reference = core.grid_seeds(low, high, n, noise, rng)
         if noise > 0:
             # Voronoi cells of jittered box centres: even sizes, irregular shapes.
-            steps = core.voronoi_steps(
-                reference, source.low, source.high, box_tags, eps, bounds=bounds
-            )
+            steps = core.voronoi_steps(reference, low, high, box_tags, eps, bounds=bounds)
             cells = yield from within("Voronoi cells", steps, 0, voronoi_end)
         else:
-            cells = core.grid_cells(source.low, source.high, n, box_tags)
+            cells = core.grid_cells(low, high, n, box_tags)
     else:
         if convex:
             sel_n, sel_h = plane_n[cut_planes], plane_h[cut_planes]
@@ -112,7 +114,7 @@ def cells_steps(source, method, count, grid, seed, cluster, center, noise):
                 "volume; close it or give it thickness (a Solidify modifier)"
             )
 
-        steps = core.voronoi_steps(seeds, source.low, source.high, box_tags, eps, bounds=bounds)
+        steps = core.voronoi_steps(seeds, low, high, box_tags, eps, bounds=bounds)
         cells = yield from within("Voronoi cells", steps, 0, voronoi_end)
         reference = seeds
     if by_surface:
@@ -133,8 +135,8 @@ def cells_steps(source, method, count, grid, seed, cluster, center, noise):
             ),
             voronoi_end, end,
         )  # fmt: skip
-    else:
+    elif convex:  # (the Booleans cut the others)
         cells = core.clip_to_planes(cells, bounds[0], bounds[1], n_cells, eps)
     volume, centroid = core.volumes_centroids(cells, n_cells, reference)
     planes = None if by_surface else (plane_n, plane_h, plane_of_polygon, centroids)
-    return cells, n_cells, volume, centroid, planes, convex
+    return cells, n_cells, volume, centroid, planes, convex, reference

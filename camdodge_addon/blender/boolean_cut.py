@@ -1,0 +1,214 @@
+"""Cells cut to a non-convex, open or overlapping source by Blender's Boolean, a class of
+cells per Boolean.
+
+Cells of one colour class (``core/cell_colours.py``) do not touch, so they go into one mesh
+and one Intersect cuts them all; each piece of the result goes back to its cell by the
+nearest seed among the class's. A Boolean's cost grows with the source's faces and the
+crossings, hardly with the cells it is given, so 7-9 Booleans replace one per cell.
+
+The solver: Manifold (Blender 4.5 and newer) where the source is one closed shell, 5-20x
+faster than Exact; else Exact, whose Self Intersection and Hole Tolerant options resolve
+overlapping shells (their union) and open parts (its generalized winding number).
+"""
+
+import bpy
+import numpy as np
+
+from ..core import cell_colours, surface_uv
+from ..core.cells import INTERIOR, Cells
+
+# Face attribute: the source polygon a face of the Boolean's result comes from, -1 for the
+# cells' walls and the faces filling holes. (Exact's own UV interpolation can copy a wrong
+# corner's UV onto an uncut face, so outer faces take theirs from the source polygon.)
+SOURCE_FACE = "camdodge_source_face"
+
+
+def boolean_solver(one_closed_shell):
+    solvers = bpy.types.BooleanModifier.bl_rna.properties["solver"].enum_items.keys()
+    return "MANIFOLD" if one_closed_shell and "MANIFOLD" in solvers else "EXACT"
+
+
+def operand_object(source, materials, collection, journal, fill_holes=False):
+    """A mesh object of the source's evaluated, world-space mesh (identity transform), with
+    its materials, material indices, smooth flags and UVs (the Boolean transfers them).
+
+    ``fill_holes``: each boundary loop gets a face, so the cut pieces close over the holes.
+    """
+    data = _new_mesh("CamDodge Operand", source.co, source.loop_vertices, source.sizes,
+                     source.material_index, source.smooth, source.uv_name, source.loop_uv,
+                     materials)  # fmt: skip
+    if fill_holes:
+        import bmesh  # after bpy: the bpy wheel provides it only once bpy is imported
+
+        bm = bmesh.new()
+        bm.from_mesh(data)
+        bmesh.ops.holes_fill(bm, edges=bm.edges[:], sides=0)
+        bm.to_mesh(data)
+        bm.free()
+    faces = np.full(len(data.polygons), -1, np.int32)
+    faces[: len(source.sizes)] = np.arange(len(source.sizes))  # (filling faces come last)
+    data.attributes.new(SOURCE_FACE, "INT", "FACE").data.foreach_set("value", faces)
+    operand = bpy.data.objects.new("CamDodge Operand", data)
+    collection.objects.link(operand)
+    operand.hide_render = True
+    journal.created(data)
+    journal.created(operand)
+    return operand
+
+
+def _new_mesh(name, co, loop_vertices, sizes, material, smooth, uv_name, uv, materials):
+    data = bpy.data.meshes.new(name)
+    data.vertices.add(len(co))
+    data.vertices.foreach_set("co", np.asarray(co, np.float32).ravel())
+    data.loops.add(len(loop_vertices))
+    data.loops.foreach_set("vertex_index", np.asarray(loop_vertices, np.int32))
+    data.polygons.add(len(sizes))
+    data.polygons.foreach_set("loop_start", (np.cumsum(sizes) - sizes).astype(np.int32))
+    data.polygons.foreach_set("material_index", np.asarray(material, np.int32))
+    data.polygons.foreach_set("use_smooth", np.asarray(smooth, bool))
+    if uv is not None:
+        data.uv_layers.new(name=uv_name).data.foreach_set("uv", np.asarray(uv, np.float32).ravel())
+    for m in materials:
+        data.materials.append(m)
+    data.update(calc_edges=True)
+    return data
+
+
+def _class_object(welded, members, attributes, uv_name, materials, collection, journal):
+    """One object (world space) of the welded cells ``members``, with their attributes."""
+    material, uv, smooth = attributes
+
+    vertex_offsets = welded["vertex_offsets"]
+    loop_offsets = welded["loop_offsets"]
+    polygon_offsets = welded["polygon_offsets"]
+
+    def ranges(offsets):
+        return np.concatenate([np.arange(offsets[c], offsets[c + 1]) for c in members])
+
+    vertices, loops = ranges(vertex_offsets), ranges(loop_offsets)
+    polygons = ranges(polygon_offsets)
+    shift = np.cumsum([0] + [vertex_offsets[c + 1] - vertex_offsets[c] for c in members])
+    loop_shift = np.repeat(shift[:-1], [loop_offsets[c + 1] - loop_offsets[c] for c in members])
+    data = journal.created(_new_mesh(
+        "CamDodge Cells", welded["vertices"][vertices], welded["loop_vertices"][loops] + loop_shift,
+        welded["polygon_sizes"][polygons], material[polygons], smooth[polygons], uv_name,
+        None if uv is None else uv[loops], materials,
+    ))  # fmt: skip
+    faces = np.full(len(polygons), -1, np.int32)
+    data.attributes.new(SOURCE_FACE, "INT", "FACE").data.foreach_set("value", faces)
+    ob = journal.created(bpy.data.objects.new("CamDodge Cells", data))
+    collection.objects.link(ob)
+    return ob
+
+
+def _read_pieces(data, members, reference, source, n_materials):
+    """The cut mesh's polygons as Cells (each to its cell), material, UV and smooth: those
+    from the source take its polygon's material, shading and UVs."""
+    n_vertices, n_loops, n_polygons = len(data.vertices), len(data.loops), len(data.polygons)
+    co = np.empty(n_vertices * 3, np.float32)
+    data.vertices.foreach_get("co", co)
+    loop_vertices = np.empty(n_loops, np.int32)
+    data.loops.foreach_get("vertex_index", loop_vertices)
+    sizes = np.empty(n_polygons, np.int32)
+    data.polygons.foreach_get("loop_total", sizes)
+    material = np.empty(n_polygons, np.int32)
+    data.polygons.foreach_get("material_index", material)
+    smooth = np.empty(n_polygons, bool)
+    data.polygons.foreach_get("use_smooth", smooth)
+    from_source = np.empty(n_polygons, np.int32)
+    data.attributes[SOURCE_FACE].data.foreach_get("value", from_source)
+    uv = None
+    layer = data.uv_layers.get(source.uv_name) if source.uv_name is not None else None
+    if layer is not None:
+        uv = np.empty(n_loops * 2, np.float32)
+        layer.data.foreach_get("uv", uv)
+        uv = uv.reshape(-1, 2).astype(float)
+    corners = co.reshape(-1, 3).astype(float)[loop_vertices]
+    sizes = sizes.astype(np.int64)
+    poly = np.repeat(np.arange(n_polygons), sizes)
+    centre = np.stack([np.bincount(poly, corners[:, k], n_polygons) for k in range(3)], 1)
+    cell = cell_colours.nearest_member(centre / np.maximum(sizes, 1)[:, None], members, reference)
+    outer = np.flatnonzero(from_source >= 0)
+    polygon = from_source[outer]
+    material[outer] = np.minimum(source.material_index[polygon], n_materials - 2)
+    smooth[outer] = source.smooth[polygon]
+    if uv is not None:
+        loops = np.flatnonzero(from_source[poly] >= 0)
+        uv[loops] = surface_uv.uv_on_polygons(
+            corners[loops], from_source[poly[loops]], source.co, source.loop_vertices,
+            source.sizes, source.loop_uv,
+        )  # fmt: skip
+    tag = np.where(from_source >= 0, from_source, INTERIOR)
+    return Cells(corners, sizes, cell, tag.astype(np.int64)), material, uv, smooth
+
+
+def cut_classes_steps(
+    welded, colour, reference, attributes, source, materials, collection, journal,
+    solid_of_shells=False, batch=2,
+):  # fmt: skip
+    """Intersect the welded cells with the source mesh (the mesh the artist sees), one
+    Boolean per colour class, ``batch`` classes per depsgraph update (evaluated in parallel).
+
+    ``attributes``: (material per polygon, UV per loop or None, smooth per polygon) of the
+    cells; ``materials`` the slots (the source's, then the interior material, last).
+    A step generator: yields (classes cut, classes); returns (Cells, material, uv, smooth)
+    of the pieces, polygons grouped by cell. Every temporary object is removed at the end;
+    until then the journal holds them (Esc takes them back).
+    """
+    solver = boolean_solver(not solid_of_shells)
+    operand = operand_object(
+        source, materials[:-1], collection, journal, fill_holes=solid_of_shells
+    )
+    if operand.name in bpy.context.view_layer.objects:
+        operand.hide_set(True)  # out of sight between steps, still evaluated for the Booleans
+    n_classes = int(colour.max()) + 1
+    yield 0, n_classes
+    pieces = []
+    for begin in range(0, n_classes, batch):
+        made = []
+        for c in range(begin, min(begin + batch, n_classes)):
+            members = np.flatnonzero(colour == c)
+            ob = _class_object(welded, members, attributes, source.uv_name, materials,
+                               collection, journal)  # fmt: skip
+            mod = ob.modifiers.new("CamDodge Cut", "BOOLEAN")
+            mod.operation = "INTERSECT"
+            mod.solver = solver
+            mod.object = operand
+            mod.material_mode = "TRANSFER"
+            if solver == "EXACT":
+                mod.use_self = solid_of_shells
+                mod.use_hole_tolerant = solid_of_shells
+            made.append((members, ob))
+        depsgraph = bpy.context.evaluated_depsgraph_get()
+        for members, ob in made:
+            evaluated = ob.evaluated_get(depsgraph)
+            cut = evaluated.to_mesh()
+            try:
+                pieces.append(_read_pieces(cut, members, reference, source, len(materials)))
+            finally:
+                evaluated.to_mesh_clear()
+        _remove(journal, [ob for _, ob in made])
+        yield min(begin + batch, n_classes), n_classes
+    _remove(journal, [operand])
+    return _joined(pieces)
+
+
+def _remove(journal, objects):
+    meshes = [ob.data for ob in objects]
+    for thing in [*objects, *meshes]:
+        journal.forget(thing)
+    bpy.data.batch_remove(objects)
+    bpy.data.batch_remove(meshes)
+
+
+def _joined(pieces):
+    """The pieces' polygons in one Cells, grouped by cell, with their attributes."""
+    cells = Cells.concatenate([p[0] for p in pieces])
+    material = np.concatenate([p[1] for p in pieces])
+    smooth = np.concatenate([p[3] for p in pieces])
+    uv = None if pieces[0][2] is None else np.concatenate([p[2] for p in pieces])
+    order = np.argsort(cells.polygon_cell, kind="stable")
+    corner = cells.corners_of(order)
+    cells = Cells(cells.corners[corner], cells.polygon_sizes[order], cells.polygon_cell[order],
+                  cells.polygon_tag[order])  # fmt: skip
+    return cells, material[order], None if uv is None else uv[corner], smooth[order]
