@@ -1,7 +1,7 @@
-"""Time fracture(): the default cube, and spheres of 320 to 500,000 faces against Cell Fracture.
+"""Time fracture(): the default cube; spheres, tori and Suzanne against Cell Fracture.
 
     .venv/bin/python scripts/bench_fracture.py [--repeat 3] [--only cube|sources]
-        [--cell-fracture-max-faces 41000] [--out figures.json]
+        [--cases torus,Suzanne] [--cell-fracture-max-faces 41000] [--out figures.json]
 
 Cube cases run in a fresh empty file each; the best and median of the repeats are printed
 (the machine is shared, so the best is the figure to compare with the targets: 512 Voronoi
@@ -43,7 +43,9 @@ CUBE_CASES = (
     ("VORONOI", {"count": 512, "cluster": 1.0}),
 )
 
-# (label, kind, size, cells): kind "ico" (subdivisions) or "uv" (segments, rings).
+# (label, kind, size, cells): kind "ico" (subdivisions), "uv" (segments, rings), "torus"
+# (major, minor segments; non-convex) or "monkey" (Suzanne subdivided: open, overlapping
+# shells; the Subdivision modifier applied so both tools cut the same mesh).
 SOURCE_CASES = (
     ("ico sphere, 3 subdivisions", "ico", 3, 64),
     ("ico sphere, 4 subdivisions", "ico", 4, 64),
@@ -51,6 +53,12 @@ SOURCE_CASES = (
     ("UV sphere 256 x 160", "uv", (256, 160), 64),
     ("ico sphere, 7 subdivisions", "ico", 7, 512),
     ("UV sphere 1000 x 500", "uv", (1000, 500), 512),
+    ("torus 48 x 16", "torus", (48, 16), 64),
+    ("torus 128 x 48", "torus", (128, 48), 64),
+    ("torus 512 x 128", "torus", (512, 128), 64),
+    ("torus 1024 x 256", "torus", (1024, 256), 512),
+    ("Suzanne", "monkey", 0, 64),
+    ("Suzanne, subdivided twice", "monkey", 2, 64),
 )
 # A git directory of blender-addons (its object_fracture_cell/ is read at run time).
 CELL_FRACTURE_REPO = os.environ.get("CELL_FRACTURE_REPO")
@@ -99,6 +107,16 @@ def make_source(kind, size):
     if kind == "ico":
         bpy.ops.mesh.primitive_ico_sphere_add(subdivisions=size, radius=1.0)
         return bpy.context.active_object
+    if kind == "torus":
+        bpy.ops.mesh.primitive_torus_add(major_segments=size[0], minor_segments=size[1])
+        return bpy.context.active_object
+    if kind == "monkey":
+        bpy.ops.mesh.primitive_monkey_add()
+        obj = bpy.context.active_object
+        if size:
+            obj.modifiers.new("Subdivision", "SUBSURF").levels = size
+            bpy.ops.object.modifier_apply(modifier="Subdivision")
+        return obj
     if size[0] * size[1] <= 50_000:
         bpy.ops.mesh.primitive_uv_sphere_add(segments=size[0], ring_count=size[1], radius=1.0)
         return bpy.context.active_object
@@ -212,9 +230,11 @@ def cube_cases(repeat):
 
 
 def source_cases(args):
-    print(f"Blender {bpy.app.version_string}, spheres of radius 1 (Voronoi, seed 1)")
+    print(f"Blender {bpy.app.version_string}, spheres of radius 1, tori, Suzanne (Voronoi, seed 1)")
     results = []
     for index, (label, _, _, _) in enumerate(SOURCE_CASES):
+        if args.cases and not any(part in label for part in args.cases.split(",")):
+            continue
         command = [sys.executable, __file__, "--child", str(index), "--repeat", str(args.repeat),
                    "--cell-fracture-max-faces", str(args.cell_fracture_max_faces),
                    "--cell-fracture-repo", args.cell_fracture_repo or ""]  # fmt: skip
@@ -253,6 +273,11 @@ def main():
         "Cell Fracture is not timed",
     )  # fmt: skip
     parser.add_argument("--out", help="write the source cases' figures as JSON")
+    parser.add_argument(
+        "--cases",
+        help="only the source cases whose label holds one of "
+        "these comma-separated words (e.g. torus,Suzanne)",
+    )
     parser.add_argument("--child", type=int, help=argparse.SUPPRESS)
     args = parser.parse_args()
     if args.child is not None:

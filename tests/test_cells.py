@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from camdodge_addon.core import cells as core
-from camdodge_addon.core import neighbours, solid, surface_uv
+from camdodge_addon.core import neighbours, solid, surface_uv, winding
 from camdodge_addon.settings import grid_size
 
 LOW = np.array([-1.0, -1.0, -1.0])
@@ -184,8 +184,9 @@ def test_mesh_helpers_on_a_cube():
     assert solid.supporting_planes(co, normals, offsets, 1e-9).all()
     triangles = co[solid.fan_triangles(lv, sizes)]
     points = np.array([[0.5, 0.5, 0.5], [0.1, 0.9, 0.2], [1.5, 0.5, 0.5], [0.5, -0.1, 0.5]])
-    assert solid.inside_by_winding(points, triangles).tolist() == [True, True, False, False]
-    np.testing.assert_allclose(solid.winding_numbers(points, triangles), [1, 1, 0, 0], atol=1e-12)
+    assert winding.inside_by_winding(points, triangles).tolist() == [True, True, False, False]
+    winding_numbers = winding.exact_winding_numbers(points, triangles)
+    np.testing.assert_allclose(winding_numbers, [1, 1, 0, 0], atol=1e-12)
 
 
 def test_seed_sampling_is_reproducible_and_clusters():

@@ -6,7 +6,7 @@ import pytest
 
 from camdodge_addon import api
 from camdodge_addon.blender.mesh import SourceMesh
-from camdodge_addon.core import solid
+from camdodge_addon.core import solid, winding
 from camdodge_addon.errors import CamDodgeError
 from tests.test_fracture import blender_volume, is_closed_manifold, mesh_arrays, snapshot
 
@@ -49,7 +49,7 @@ def winding_volume(obj, samples=15_000, seed=0):
     source = SourceMesh(obj)
     triangles = source.co[solid.fan_triangles(source.loop_vertices, source.sizes)]
     points = np.random.default_rng(seed).uniform(source.low, source.high, (samples, 3))
-    inside = solid.inside_by_winding(points, triangles)
+    inside = winding.inside_by_winding(points, triangles)
     return inside.mean() * np.prod(source.high - source.low), inside.std() / np.sqrt(samples)
 
 
@@ -84,7 +84,7 @@ def test_suzanne_is_fractured_into_closed_pieces_covering_her_surface(scene):
     middles = (source.co[source.loop_vertices] + source.co[source.loop_vertices[following]]) / 2
     outward = np.repeat(normals, source.sizes, axis=0)
     source_triangles = source.co[solid.fan_triangles(source.loop_vertices, source.sizes)]
-    visible = solid.winding_numbers(middles + 1e-3 * outward, source_triangles) < 0.1
+    visible = winding.exact_winding_numbers(middles + 1e-3 * outward, source_triangles) < 0.1
     assert visible.mean() > 0.8
     triangles = np.concatenate([world_triangles(o) for o in fragments])
     assert distance_to_triangles(middles[visible], triangles).max() < 1e-3
@@ -207,3 +207,40 @@ def test_two_cubes_sharing_one_edge(scene):
         edges = np.empty(len(o.data.loops), np.int32)
         o.data.loops.foreach_get("edge_index", edges)
         assert np.bincount(edges).min() >= 2, o.name
+
+
+def inside_out_cube():
+    co = [(x, y, z) for z in (0, 1) for y in (0, 1) for x in (0, 1)]
+    quads = [[0, 2, 3, 1], [4, 5, 7, 6], [0, 1, 5, 4], [2, 6, 7, 3], [0, 4, 6, 2], [5, 7, 3, 1]]
+    mesh = bpy.data.meshes.new("Flipped")  # closed, one shell, its +x face inside out
+    mesh.from_pydata(co, [], quads)
+    flipped = bpy.data.objects.new("Flipped", mesh)
+    bpy.context.scene.collection.objects.link(flipped)
+    return flipped
+
+
+def test_a_face_turned_inside_out_is_turned_back(scene):
+    flipped = inside_out_cube()
+    source = SourceMesh(flipped)
+    assert not solid.consistently_oriented(source.loop_vertices, source.sizes)
+    fragments = api.fracture(flipped, count=10, seed=2, progress=False)
+    assert sum(blender_volume(o) for o in fragments) == pytest.approx(1.0, rel=1e-5)
+    assert all(is_closed_manifold(o) for o in fragments)
+
+
+@pytest.mark.skipif(bpy.app.version < (4, 5, 0), reason="no Manifold solver before 4.5")
+def test_cells_manifold_gives_back_uncut_are_cut_by_exact(scene, monkeypatch):
+    """Were a shell Manifold refuses taken for a sound one, Exact still cuts it."""
+    from camdodge_addon.stages import fracture
+
+    flipped = inside_out_cube()
+    monkeypatch.setattr(fracture, "_validate_mesh", lambda obj, source: 1.0)
+    fragments = api.fracture(flipped, count=10, seed=2, progress=False)
+    assert sum(blender_volume(o) for o in fragments) == pytest.approx(1.0, rel=1e-5)
+
+
+def test_the_solver_is_manifold_from_blender_4_5_for_one_closed_shell():
+    from camdodge_addon.blender.boolean_cut import boolean_solver
+
+    assert boolean_solver(False) == "EXACT"
+    assert boolean_solver(True) == ("MANIFOLD" if bpy.app.version >= (4, 5, 0) else "EXACT")

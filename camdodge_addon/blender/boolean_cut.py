@@ -14,7 +14,7 @@ overlapping shells (their union) and open parts (its generalized winding number)
 import bpy
 import numpy as np
 
-from ..core import cell_colours, surface_uv
+from ..core import cell_colours, solid, surface_uv
 from ..core.cells import INTERIOR, Cells
 
 # Face attribute: the source polygon a face of the Boolean's result comes from, -1 for the
@@ -32,7 +32,8 @@ def operand_object(source, materials, collection, journal, fill_holes=False):
     """A mesh object of the source's evaluated, world-space mesh (identity transform), with
     its materials, material indices, smooth flags and UVs (the Boolean transfers them).
 
-    ``fill_holes``: each boundary loop gets a face, so the cut pieces close over the holes.
+    ``fill_holes``: each boundary loop gets a face, so the cut pieces close over the holes,
+    and faces turned inside out against their neighbours are turned back.
     """
     data = _new_mesh("CamDodge Operand", source.co, source.loop_vertices, source.sizes,
                      source.material_index, source.smooth, source.uv_name, source.loop_uv,
@@ -43,6 +44,8 @@ def operand_object(source, materials, collection, journal, fill_holes=False):
         bm = bmesh.new()
         bm.from_mesh(data)
         bmesh.ops.holes_fill(bm, edges=bm.edges[:], sides=0)
+        if not solid.consistently_oriented(source.loop_vertices, source.sizes):
+            bmesh.ops.recalc_face_normals(bm, faces=bm.faces[:])
         bm.to_mesh(data)
         bm.free()
     faces = np.full(len(data.polygons), -1, np.int32)
@@ -51,6 +54,8 @@ def operand_object(source, materials, collection, journal, fill_holes=False):
     operand = bpy.data.objects.new("CamDodge Operand", data)
     collection.objects.link(operand)
     operand.hide_render = True
+    if operand.name in bpy.context.view_layer.objects:
+        operand.hide_set(True)  # out of sight between steps, still evaluated for the Booleans
     journal.created(data)
     journal.created(operand)
     return operand
@@ -156,41 +161,60 @@ def cut_classes_steps(
     until then the journal holds them (Esc takes them back).
     """
     solver = boolean_solver(not solid_of_shells)
-    operand = operand_object(
-        source, materials[:-1], collection, journal, fill_holes=solid_of_shells
-    )
-    if operand.name in bpy.context.view_layer.objects:
-        operand.hide_set(True)  # out of sight between steps, still evaluated for the Booleans
+    operand = operand_object(source, materials[:-1], collection, journal, solid_of_shells)
     n_classes = int(colour.max()) + 1
+    # A cell reaching out of the source's box crosses its surface: its piece must hold some
+    # of the source's faces. None there means Manifold refused the source (a face turned
+    # inside out, say) and gave the cells back uncut: then Exact cuts them, and the rest.
+    vertex_cell = np.repeat(np.arange(len(colour)), np.diff(welded["vertex_offsets"]))
+    outside = np.any((welded["vertices"] < source.low) | (welded["vertices"] > source.high), 1)
+    reaches_out = np.bincount(vertex_cell[outside], minlength=len(colour)) > 0
     yield 0, n_classes
     pieces = []
-    for begin in range(0, n_classes, batch):
+    begin = 0
+    while begin < n_classes:
         made = []
         for c in range(begin, min(begin + batch, n_classes)):
             members = np.flatnonzero(colour == c)
             ob = _class_object(welded, members, attributes, source.uv_name, materials,
                                collection, journal)  # fmt: skip
-            mod = ob.modifiers.new("CamDodge Cut", "BOOLEAN")
-            mod.operation = "INTERSECT"
-            mod.solver = solver
-            mod.object = operand
-            mod.material_mode = "TRANSFER"
-            if solver == "EXACT":
-                mod.use_self = solid_of_shells
-                mod.use_hole_tolerant = solid_of_shells
+            _add_boolean(ob, operand, solver, solid_of_shells)
             made.append((members, ob))
         depsgraph = bpy.context.evaluated_depsgraph_get()
+        cut = []
         for members, ob in made:
             evaluated = ob.evaluated_get(depsgraph)
-            cut = evaluated.to_mesh()
+            data = evaluated.to_mesh()
             try:
-                pieces.append(_read_pieces(cut, members, reference, source, len(materials)))
+                cut.append(_read_pieces(data, members, reference, source, len(materials)))
             finally:
                 evaluated.to_mesh_clear()
         _remove(journal, [ob for _, ob in made])
-        yield min(begin + batch, n_classes), n_classes
+        refused = any(
+            reaches_out[members].any() and not (piece[0].polygon_tag >= 0).any()
+            for (members, _), piece in zip(made, cut, strict=True)
+        )
+        if refused and solver == "MANIFOLD":
+            solver, solid_of_shells = "EXACT", True  # its most tolerant mode
+            _remove(journal, [operand])
+            operand = operand_object(source, materials[:-1], collection, journal, True)
+            continue
+        pieces += cut
+        begin += len(made)
+        yield begin, n_classes
     _remove(journal, [operand])
     return _joined(pieces)
+
+
+def _add_boolean(ob, operand, solver, solid_of_shells):
+    mod = ob.modifiers.new("CamDodge Cut", "BOOLEAN")
+    mod.operation = "INTERSECT"
+    mod.solver = solver
+    mod.object = operand
+    mod.material_mode = "TRANSFER"
+    if solver == "EXACT":
+        mod.use_self = solid_of_shells
+        mod.use_hole_tolerant = solid_of_shells
 
 
 def _remove(journal, objects):

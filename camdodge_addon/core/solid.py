@@ -133,31 +133,16 @@ def inside_planes(points, normals, offsets, chunk=4096):
     return inside
 
 
-def winding_numbers(points, triangles_xyz, budget=1 << 22):
-    """Generalized winding number of each point: the solid angle of the oriented triangles
-    seen from it over 4 pi (Van Oosterom-Strackee per triangle). 1 inside a closed shell,
-    0 outside, their sum where shells overlap, about 1/2 across a hole's opening."""
-    points = np.asarray(points, float)
-    total = np.zeros(len(points))
-    chunk = max(1, budget // max(len(triangles_xyz), 1))
-    for begin in range(0, len(points), chunk):
-        p = points[begin : begin + chunk, None, None, :]
-        rel = triangles_xyz[None] - p  # (P, T, 3 corners, 3)
-        a, b, c = rel[:, :, 0], rel[:, :, 1], rel[:, :, 2]
-        la, lb, lc = (np.linalg.norm(x, axis=2) for x in (a, b, c))
-        det = np.einsum("ptk,ptk->pt", a, np.cross(b, c))
-        dot_ab = np.einsum("ptk,ptk->pt", a, b)
-        dot_bc = np.einsum("ptk,ptk->pt", b, c)
-        dot_ca = np.einsum("ptk,ptk->pt", c, a)
-        denominator = la * lb * lc + dot_ab * lc + dot_bc * la + dot_ca * lb
-        total[begin : begin + chunk] = 2.0 * np.arctan2(det, denominator).sum(axis=1)
-    return total / (4.0 * np.pi)
-
-
-def inside_by_winding(points, triangles_xyz):
-    """Points inside the solid the artist sees: winding number at least 1/2 (robust to
-    holes, separate and overlapping shells; the union of overlapping shells is inside)."""
-    return winding_numbers(points, triangles_xyz) >= 0.5
+def consistently_oriented(loop_vertices, polygon_sizes):
+    """Whether no two polygons run along an edge in the same direction (no face turned
+    inside out against its neighbours)."""
+    loop_vertices = np.asarray(loop_vertices, np.int64)
+    sizes = np.asarray(polygon_sizes)
+    starts = np.cumsum(sizes) - sizes
+    following = np.arange(1, len(loop_vertices) + 1)
+    following[starts + sizes - 1] = starts
+    directed = loop_vertices * (int(loop_vertices.max(initial=0)) + 1) + loop_vertices[following]
+    return len(np.unique(directed)) == len(directed)
 
 
 def shell_count(loop_vertices, polygon_sizes):

@@ -91,9 +91,16 @@ def uv_on_polygons(points, polygon, co, loop_vertices, sizes, loop_uv):
         half_tan = np.where(on_edge, 0.0, sine / (r * r_next + cosine))
         previous = group[pair_point] + (local - 1) % k[pair_point]
         weight = (half_tan[previous] + half_tan) / r
-        uv = np.stack(
-            [np.bincount(pair_point, weight * loop_uv[loop][:, j], len(points)) for j in (0, 1)], 1
-        ) / np.bincount(pair_point, weight, len(points))[:, None]
+        uv = (
+            np.stack(
+                [
+                    np.bincount(pair_point, weight * loop_uv[loop][:, j], len(points))
+                    for j in (0, 1)
+                ],
+                1,
+            )
+            / np.bincount(pair_point, weight, len(points))[:, None]
+        )
     # On an edge: along it; at a corner: its UV (mean value weights are singular there).
     edge = np.flatnonzero(on_edge & (r > tiny) & (r_next > tiny))
     t = (r[edge] / (r[edge] + r_next[edge]))[:, None]

@@ -74,7 +74,8 @@ def _validate_interior(interior_material):
 
 def _validate_mesh(obj, source):
     """The source's volume when it is one closed, outward shell, else None (open, several
-    or overlapping shells: the solid is what its winding number encloses)."""
+    or overlapping shells, faces turned inside out: the solid is what its winding number
+    encloses, its normals made consistent)."""
     if not len(source.sizes):
         raise CamDodgeError(f"'{obj.name}' has no faces: nothing to fracture")
     if (source.high - source.low).min() <= 1e-6 * source.scale:
@@ -91,7 +92,11 @@ def _validate_mesh(obj, source):
             "normals (Mesh > Normals > Recalculate Outside)"
         )
     one_shell = closed and solid.shell_count(source.loop_vertices, source.sizes) == 1
-    return volume if one_shell else None
+    return (
+        volume
+        if one_shell and solid.consistently_oriented(source.loop_vertices, source.sizes)
+        else None
+    )
 
 
 def fragments_of(source):

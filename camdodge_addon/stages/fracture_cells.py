@@ -9,7 +9,7 @@ fracture's modal operator shows progress and Esc stops it; it changes no Blender
 import numpy as np
 
 from ..core import cells as core
-from ..core import solid, surface_cut
+from ..core import solid, surface_cut, winding
 from ..core.steps import relabel
 from ..errors import CamDodgeError
 from ..settings import grid_size
@@ -103,7 +103,7 @@ def cells_steps(source, method, count, grid, seed, cluster, center, noise):
             triangles = source.co[solid.fan_triangles(source.loop_vertices, source.sizes)]
 
             def inside(points):
-                return solid.inside_by_winding(points, triangles)
+                return winding.inside_by_winding(points, triangles)
 
         seeds = solid.sample_seeds(count, rng, source.low, source.high, inside, center, cluster)
         seeds = np.unique(seeds, axis=0) if len(seeds) else seeds  # sorted by x, y, z

@@ -1,0 +1,110 @@
+"""Generalized winding numbers: exact, and in time ~ points x (clusters + nearby triangles).
+
+The exact sum over every triangle (``exact_winding_numbers``) costs points x triangles. Here
+the triangles are grouped into spatial clusters; a cluster far from a point (beyond
+``far`` times its radius) counts as one dipole, its area vector seen from the point
+(the first term of Barill et al.'s fast winding numbers, 2018); near clusters count
+triangle by triangle. The inside test only needs the side of 1/2, so the points the
+approximation leaves near 1/2 are summed exactly.
+"""
+
+import numpy as np
+
+from .rows import cross
+
+# Below this many point-triangle pairs the exact sum is as fast.
+EXACT_PAIRS = 1 << 18
+
+
+def _clusters(triangles, per_cluster):
+    """Triangles ordered by cluster (a grid over their centres), and each cluster's start,
+    centre, radius and area vector."""
+    centres = triangles.mean(axis=1)
+    low, high = centres.min(axis=0), centres.max(axis=0)
+    # A surface fills ~n^2 of an n^3 grid's boxes: n ~ sqrt(T / per_cluster).
+    n = max(1, int(np.sqrt(len(triangles) / per_cluster)))
+    box = np.minimum(((centres - low) / np.maximum(high - low, 1e-300) * n).astype(np.int64), n - 1)
+    key = (box[:, 0] * n + box[:, 1]) * n + box[:, 2]
+    order = np.argsort(key, kind="stable")
+    key = key[order]
+    triangles = triangles[order]
+    start = np.flatnonzero(np.r_[True, key[1:] != key[:-1]])
+    area = 0.5 * cross(triangles[:, 1] - triangles[:, 0], triangles[:, 2] - triangles[:, 0])
+    weight = np.linalg.norm(area, axis=1) + 1e-300
+    centre = (
+        np.add.reduceat(triangles.mean(axis=1) * weight[:, None], start)
+        / np.add.reduceat(weight, start)[:, None]
+    )
+    cluster = np.repeat(np.arange(len(start)), np.diff(np.r_[start, len(triangles)]))
+    reach = np.linalg.norm(triangles - centre[cluster][:, None, :], axis=2).max(axis=1)
+    radius = np.maximum.reduceat(reach, start)
+    return triangles, start, centre, radius, np.add.reduceat(area, start)
+
+
+def _pair_solid_angles(points, triangles):
+    """Solid angle of each triangle (n, 3, 3) seen from each point (n, 3): Van Oosterom-
+    Strackee, pairwise."""
+    a, b, c = (triangles[:, k] - points for k in range(3))
+    la, lb, lc = (np.sqrt(np.einsum("ij,ij->i", x, x)) for x in (a, b, c))
+    det = np.einsum("ij,ij->i", a, cross(b, c))
+    dot_ab, dot_bc, dot_ca = (np.einsum("ij,ij->i", x, y) for x, y in ((a, b), (b, c), (c, a)))
+    return 2.0 * np.arctan2(det, la * lb * lc + dot_ab * lc + dot_bc * la + dot_ca * lb)
+
+
+def exact_winding_numbers(points, triangles, budget=1 << 21):
+    """Generalized winding number of each point: the solid angle of the oriented triangles
+    seen from it over 4 pi. 1 inside a closed shell, 0 outside, their sum where shells
+    overlap, about 1/2 across a hole's opening."""
+    points = np.asarray(points, float)
+    triangles = np.asarray(triangles, float)
+    total = np.zeros(len(points))
+    chunk = max(1, budget // max(len(triangles), 1))
+    for begin in range(0, len(points), chunk):
+        p = points[begin : begin + chunk]
+        pair_point = np.repeat(np.arange(len(p)), len(triangles))
+        angles = _pair_solid_angles(p[pair_point], np.tile(triangles, (len(p), 1, 1)))
+        total[begin : begin + chunk] = angles.reshape(len(p), -1).sum(axis=1)
+    return total / (4.0 * np.pi)
+
+
+def winding_numbers(points, triangles, per_cluster=32, far=3.0, budget=1 << 21):
+    """Approximate generalized winding numbers (see the module's text)."""
+    points = np.asarray(points, float)
+    triangles = np.asarray(triangles, float)
+    if len(points) * len(triangles) <= EXACT_PAIRS or len(triangles) < 4 * per_cluster:
+        return exact_winding_numbers(points, triangles)
+    triangles, start, centre, radius, area = _clusters(triangles, per_cluster)
+    count = np.diff(np.r_[start, len(triangles)])
+    total = np.zeros(len(points))
+    chunk = max(1, budget // len(start))
+    for begin in range(0, len(points), chunk):
+        p = points[begin : begin + chunk]
+        offset = centre[None, :, :] - p[:, None, :]  # (P, K, 3)
+        distance = np.sqrt(np.einsum("pkj,pkj->pk", offset, offset))
+        near = distance <= far * radius[None, :]
+        with np.errstate(divide="ignore", invalid="ignore"):
+            dipole = np.einsum("pkj,kj->pk", offset, area) / distance**3
+        total[begin : begin + chunk] = np.where(near, 0.0, dipole).sum(axis=1)
+        point, cluster = np.nonzero(near)
+        repeats = count[cluster]
+        pair_point = np.repeat(point, repeats)
+        first = np.repeat(start[cluster] - (np.cumsum(repeats) - repeats), repeats)
+        pair_triangle = first + np.arange(len(pair_point))
+        for lo in range(0, len(pair_point), budget):
+            sl = slice(lo, lo + budget)
+            angles = _pair_solid_angles(p[pair_point[sl]], triangles[pair_triangle[sl]])
+            total[begin : begin + chunk] += np.bincount(pair_point[sl], angles, len(p))
+    return total / (4.0 * np.pi)
+
+
+def inside_by_winding(points, triangles, doubt=0.2):
+    """Points inside the solid the artist sees: winding number at least 1/2 (robust to
+    holes, separate and overlapping shells); those within ``doubt`` of 1/2 after the
+    approximation are decided by the exact sum."""
+    points = np.asarray(points, float)
+    triangles = np.asarray(triangles, float)
+    w = winding_numbers(points, triangles)
+    unsure = np.flatnonzero(np.abs(w - 0.5) < doubt)
+    if len(unsure):
+        w[unsure] = exact_winding_numbers(points[unsure], triangles)
+    return w >= 0.5

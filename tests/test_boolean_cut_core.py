@@ -1,0 +1,96 @@
+"""The bpy-free parts of the non-convex fracture: fast winding numbers, colour classes of
+cells, and UVs on source polygons by mean value coordinates."""
+
+import numpy as np
+import pytest
+
+from camdodge_addon.core import cell_colours, solid, surface_uv, winding
+from camdodge_addon.core import cells as core
+
+
+def sphere_triangles(segments, rings, radius=1.0, centre=(0, 0, 0), inward=False):
+    """A closed UV sphere as triangles, outward (counter-clockwise seen from outside)."""
+    theta = np.pi * np.arange(rings + 1) / rings
+    phi = 2 * np.pi * np.arange(segments) / segments
+    grid = np.stack([np.outer(np.sin(theta), np.cos(phi)), np.outer(np.sin(theta), np.sin(phi)),
+                     np.outer(np.cos(theta), np.ones(segments))], axis=2)  # fmt: skip
+    grid = radius * grid + np.asarray(centre, float)
+    a, b = grid[:-1], grid[1:]
+    a2, b2 = np.roll(a, -1, axis=1), np.roll(b, -1, axis=1)
+    triangles = np.concatenate([np.stack([a, b, b2], 2).reshape(-1, 3, 3),
+                                np.stack([a, b2, a2], 2).reshape(-1, 3, 3)])  # fmt: skip
+    area = np.linalg.norm(np.cross(triangles[:, 1] - triangles[:, 0],
+                                   triangles[:, 2] - triangles[:, 0]), axis=1)  # fmt: skip
+    triangles = triangles[area > 1e-12]  # the poles' degenerate ones
+    return triangles[:, ::-1] if inward else triangles
+
+
+def test_fast_winding_numbers_match_the_exact_sum():
+    # Two overlapping spheres (winding 2 in the overlap) and an open one (its cap cut off).
+    left = sphere_triangles(96, 48, centre=(-0.4, 0, 0))
+    right = sphere_triangles(96, 48, centre=(0.4, 0, 0))
+    bowl = sphere_triangles(64, 32, 0.5, centre=(0, 0, 1.2))
+    bowl = bowl[bowl[:, :, 2].max(axis=1) < 1.5]
+    triangles = np.concatenate([left, right, bowl])
+    assert len(triangles) > 20_000  # above the exact-sum threshold
+    rng = np.random.default_rng(3)
+    points = rng.uniform([-1.6, -1.2, -1.2], [1.6, 1.2, 1.9], size=(300, 3))
+    exact = winding.exact_winding_numbers(points, triangles)
+    fast = winding.winding_numbers(points, triangles)
+    assert np.abs(fast - exact).max() < 0.03
+    assert (exact > 1.5).any() and ((exact > 0.2) & (exact < 0.8)).any()  # overlap, opening
+    assert winding.inside_by_winding(points, triangles).tolist() == (exact >= 0.5).tolist()
+
+
+def test_colour_classes_keep_touching_cells_apart():
+    rng = np.random.default_rng(5)
+    seeds = np.unique(rng.uniform(-1, 1, size=(60, 3)), axis=0)
+    n = len(seeds)
+    cells = core.voronoi_cells(seeds, -np.ones(3), np.ones(3), np.full(6, core.INTERIOR), 1e-9)
+    pairs = cell_colours.touching_pairs(cells.corners, cells.corner_cell, seeds, 1e-9)
+    # Brute force: two cells touch when some corner of one is a corner of the other.
+    corner_cell = cells.corner_cell
+    d = np.linalg.norm(cells.corners[:, None] - cells.corners[None], axis=2)
+    i, j = np.nonzero(d < 1e-9)
+    brute = {(a, b) for a, b in zip(corner_cell[i], corner_cell[j], strict=True) if a < b}
+    assert {tuple(p) for p in pairs.tolist()} == brute
+    colour = cell_colours.greedy_colours(n, pairs)
+    assert (colour[pairs[:, 0]] != colour[pairs[:, 1]]).all()
+    assert colour.max() + 1 <= 12  # a few classes, not one per cell
+    # A point inside a cell goes back to that cell among its class's members.
+    for c in range(colour.max() + 1):
+        members = np.flatnonzero(colour == c)
+        inside = seeds[members] + 1e-3 * rng.normal(size=(len(members), 3))
+        assert cell_colours.nearest_member(inside, members, seeds).tolist() == members.tolist()
+
+
+def test_uvs_on_polygons_by_mean_value_coordinates():
+    # A concave, planar L-shaped hexagon with an affine UV map, and a bent quad.
+    l_shape = np.array([[0, 0, 0], [2, 0, 0], [2, 1, 0], [1, 1, 0], [1, 2, 0], [0, 2, 0]], float)
+    bent = np.array([[3, 0, 0], [4, 0, 0.3], [4, 1, 0], [3, 1, 0.3]])
+    co = np.concatenate([l_shape, bent])
+    loop_vertices = np.arange(10)
+    sizes = np.array([6, 4])
+    affine = np.array([[0.3, -0.1], [0.2, 0.5]])
+    loop_uv = co[:, :2] @ affine + [0.1, 0.2]
+    loop_uv[6:] = [[0, 0], [1, 0], [1, 1], [0, 1]]
+    # Points in the L (one in its notch-side arm, one on an edge), its corners, the quad's.
+    points = np.array([[0.5, 1.5, 0], [1.5, 0.5, 0], [1.5, 0, 0], *l_shape, *bent])
+    polygon = np.array([0, 0, 0, 0, 0, 0, 0, 0, 0, 1, 1, 1, 1])
+    uv = surface_uv.uv_on_polygons(points, polygon, co, loop_vertices, sizes, loop_uv)
+    np.testing.assert_allclose(uv[:9], points[:9, :2] @ affine + [0.1, 0.2], atol=1e-12)
+    np.testing.assert_allclose(uv[9:], loop_uv[6:], atol=1e-12)
+
+
+@pytest.mark.parametrize("shape", ["cube", "sphere"])
+def test_fast_winding_inside_a_closed_shell(shape):
+    if shape == "cube":
+        co = np.array([[x, y, z] for z in (0, 1) for y in (0, 1) for x in (0, 1)], float)
+        faces = [[0, 2, 3, 1], [4, 5, 7, 6], [0, 1, 5, 4], [2, 6, 7, 3], [0, 4, 6, 2], [1, 3, 7, 5]]
+        triangles = co[solid.fan_triangles(np.array(faces).ravel(), np.full(6, 4))]
+        points, expected = np.array([[0.5, 0.5, 0.5], [1.5, 0.5, 0.5]]), [True, False]
+    else:
+        triangles = sphere_triangles(200, 100)
+        points = np.array([[0, 0, 0], [0.99, 0, 0], [1.01, 0, 0], [0, 0, 3]])
+        expected = [True, True, False, False]
+    assert winding.inside_by_winding(points, triangles).tolist() == expected
