@@ -192,13 +192,17 @@ def run_source_case(index, repeat, cell_fracture_max_faces, repo):
     }  # fmt: skip
     if faces <= cell_fracture_max_faces and load_cell_fracture(repo) is not None:
         cf_times = []
-        for _ in range(repeat):
-            obj = make_source(kind, size)
-            seconds, cf_made = time_cell_fracture(obj, min(cells, 64))
-            cf_times.append(seconds)
-        result["cell_fracture_cells"] = min(cells, 64)
-        result["cell_fracture_fragments"] = cf_made
-        result["cell_fracture_best_s"] = min(cf_times)
+        try:
+            for _ in range(repeat):
+                obj = make_source(kind, size)
+                seconds, cf_made = time_cell_fracture(obj, min(cells, 64))
+                cf_times.append(seconds)
+        except RuntimeError as error:  # Cell Fracture's own error (it fails on some meshes)
+            result["cell_fracture_error"] = str(error).strip().splitlines()[-1]
+        else:
+            result["cell_fracture_cells"] = min(cells, 64)
+            result["cell_fracture_fragments"] = cf_made
+            result["cell_fracture_best_s"] = min(cf_times)
     print("RESULT " + json.dumps(result), flush=True)
 
 
@@ -257,6 +261,8 @@ def source_cases(args):
             )
             if r["cells"] == r["cell_fracture_cells"]:
                 line += f"  {r['cell_fracture_best_s'] / r['camdodge_best_s']:5.1f}x"
+        elif "cell_fracture_error" in r:
+            line += f"  Cell Fracture failed: {r['cell_fracture_error']}"
         print(line, flush=True)
     if args.out:
         Path(args.out).write_text(json.dumps(results, indent=1))

@@ -160,8 +160,10 @@ def cut_classes_steps(
     of the pieces, polygons grouped by cell. Every temporary object is removed at the end;
     until then the journal holds them (Esc takes them back).
     """
-    solver = boolean_solver(not solid_of_shells)
     operand = operand_object(source, materials[:-1], collection, journal, solid_of_shells)
+    if solid_of_shells and _resolved(operand, journal):
+        solid_of_shells = False  # one Exact self-union made it a sound solid for every class
+    solver = boolean_solver(not solid_of_shells)
     n_classes = int(colour.max()) + 1
     # A cell reaching out of the source's box crosses its surface: its piece must hold some
     # of the source's faces. None there means Manifold refused the source (a face turned
@@ -204,6 +206,41 @@ def cut_classes_steps(
         yield begin, n_classes
     _remove(journal, [operand])
     return _joined(pieces)
+
+
+def _resolved(operand, journal):
+    """Resolve the operand's overlapping shells and open parts once, by Exact's self-union
+    (an empty collection as the other operand); True when that leaves a closed, consistently
+    oriented mesh, which the class Booleans then take as it is (Manifold where there is one)."""
+    union = bpy.data.collections.new("CamDodge Empty")
+    try:
+        mod = operand.modifiers.new("CamDodge Self Union", "BOOLEAN")
+        mod.operation = "UNION"
+        mod.solver = "EXACT"
+        mod.operand_type = "COLLECTION"
+        mod.collection = union
+        mod.use_self = True
+        mod.use_hole_tolerant = True
+        evaluated = operand.evaluated_get(bpy.context.evaluated_depsgraph_get())
+        data = bpy.data.meshes.new_from_object(evaluated)
+    finally:
+        operand.modifiers.clear()
+        bpy.data.collections.remove(union)
+    loop_vertices = np.empty(len(data.loops), np.int32)
+    data.loops.foreach_get("vertex_index", loop_vertices)
+    loop_edges = np.empty(len(data.loops), np.int32)
+    data.loops.foreach_get("edge_index", loop_edges)
+    sizes = np.empty(len(data.polygons), np.int32)
+    data.polygons.foreach_get("loop_total", sizes)
+    sound = len(sizes) > 0 and (np.bincount(loop_edges, minlength=len(data.edges)) == 2).all()
+    if not (sound and solid.consistently_oriented(loop_vertices, sizes)):
+        bpy.data.meshes.remove(data)
+        return False
+    old, operand.data = operand.data, journal.created(data)
+    data.name = old.name
+    journal.forget(old)
+    bpy.data.meshes.remove(old)
+    return True
 
 
 def _add_boolean(ob, operand, solver, solid_of_shells):

@@ -13,7 +13,7 @@ import numpy as np
 from .rows import cross
 
 # Below this many point-triangle pairs the exact sum is as fast.
-EXACT_PAIRS = 1 << 18
+EXACT_PAIRS = 1 << 16
 
 
 def _clusters(triangles, per_cluster):
