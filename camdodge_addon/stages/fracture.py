@@ -10,12 +10,11 @@ Fracture button: progress, Esc takes back what was made); ``fracture`` drives it
 Convex sources are cut exactly. With few face planes (boxes) each cell is clipped by the
 source's face half-spaces; with more (spheres, cylinders, subdivided convex shapes) each
 cell is cut to the source triangles near it (``core/surface_cut.py``), so the cost grows
-with faces plus cells, not their product. Non-convex closed sources are cut in two steps:
-cells of the source's bounding box clipped by the faces that support the whole mesh, then
-each cell intersected with (a temporary copy of) the mesh by an EXACT Boolean modifier
-(a few cells per depsgraph update). That costs roughly 10-40 ms per fragment, so a
-non-convex source into 512 fragments takes seconds, and a cell that straddles a hole or
-a notch can come out as two pieces in one fragment.
+with faces plus cells, not their product. Non-convex, open and overlapping sources: the
+cells, bounded by a box a little beyond the mesh, are cut by Blender's Boolean one colour
+class at a time (``blender/boolean_cut.py``; cells of a class do not touch), 7-9 Booleans
+whatever the count. A cell that straddles a hole or a notch can come out as two pieces in
+one fragment.
 """
 
 import bpy
