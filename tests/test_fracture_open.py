@@ -68,6 +68,9 @@ def test_suzanne_is_fractured_into_closed_pieces_covering_her_surface(scene):
     assert (np.bincount(source.loop_edges) == 1).sum() > 0  # open: eyes and their holes
     fragments = api.fracture(suzanne, count=8, seed=1, progress=False)
     assert len(fragments) == 8
+    # The Booleans' temporary data (operand, shells, classes of cells) is all gone.
+    for blocks in (bpy.data.objects, bpy.data.meshes, bpy.data.collections):
+        assert not [b.name for b in blocks if b.name.startswith("CamDodge")]
     assert all(is_closed_manifold(o) for o in fragments)
     total = sum(blender_volume(o) for o in fragments)
     expected, error = winding_volume(suzanne)

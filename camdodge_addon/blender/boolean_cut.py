@@ -6,9 +6,10 @@ and one Intersect cuts them all; each piece of the result goes back to its cell 
 nearest seed among the class's. A Boolean's cost grows with the source's faces and the
 crossings, hardly with the cells it is given, so 7-9 Booleans replace one per cell.
 
-The solver: Manifold (Blender 4.5 and newer) where the source is one closed shell, 5-20x
-faster than Exact; else Exact, whose Self Intersection and Hole Tolerant options resolve
-overlapping shells (their union) and open parts (its generalized winding number).
+The solver: Manifold (Blender 4.5 and newer), 5-20x faster than Exact, where the source is
+a sound solid: one closed shell, or open and overlapping shells made one once (holes
+filled, then the shells united: by Manifold where each shell is closed, else by Exact's
+self-union with Self Intersection and Hole Tolerant). Exact otherwise, and before 4.5.
 """
 
 import bpy
@@ -209,31 +210,23 @@ def cut_classes_steps(
 
 
 def _resolved(operand, journal):
-    """Resolve the operand's overlapping shells and open parts once, by Exact's self-union
-    (an empty collection as the other operand); True when that leaves a closed, consistently
-    oriented mesh, which the class Booleans then take as it is (Manifold where there is one)."""
-    union = bpy.data.collections.new("CamDodge Empty")
-    try:
-        mod = operand.modifiers.new("CamDodge Self Union", "BOOLEAN")
-        mod.operation = "UNION"
-        mod.solver = "EXACT"
-        mod.operand_type = "COLLECTION"
-        mod.collection = union
-        mod.use_self = True
-        mod.use_hole_tolerant = True
-        evaluated = operand.evaluated_get(bpy.context.evaluated_depsgraph_get())
-        data = bpy.data.meshes.new_from_object(evaluated)
-    finally:
-        operand.modifiers.clear()
-        bpy.data.collections.remove(union)
-    loop_vertices = np.empty(len(data.loops), np.int32)
-    data.loops.foreach_get("vertex_index", loop_vertices)
-    loop_edges = np.empty(len(data.loops), np.int32)
-    data.loops.foreach_get("edge_index", loop_edges)
-    sizes = np.empty(len(data.polygons), np.int32)
-    data.polygons.foreach_get("loop_total", sizes)
-    sound = len(sizes) > 0 and (np.bincount(loop_edges, minlength=len(data.edges)) == 2).all()
-    if not (sound and solid.consistently_oriented(loop_vertices, sizes)):
+    """Make the operand (holes filled) a sound solid once: closed, consistently oriented,
+    its overlapping shells united. True when that worked; the class Booleans then take it as
+    it is (Manifold where there is one), else each resolves it again (Exact's options).
+
+    Its shells closed and oriented (Suzanne once her holes are filled): Manifold unites them,
+    each shell its own object (it refuses a mesh whose shells overlap). Otherwise, or before
+    4.5, Exact's self-union (an empty collection as the other operand): the same result,
+    10-60x slower."""
+    mesh = _MeshArrays(operand.data)
+    if mesh.sound() and boolean_solver(True) == "MANIFOLD":
+        shells = solid.shell_labels(mesh.loop_vertices, mesh.sizes)
+        if shells.max() == 0:
+            return True
+        data = _manifold_union(mesh, shells, operand.data.materials, journal)
+    else:
+        data = _exact_self_union(operand)
+    if not _MeshArrays(data).sound():
         bpy.data.meshes.remove(data)
         return False
     old, operand.data = operand.data, journal.created(data)
@@ -241,6 +234,100 @@ def _resolved(operand, journal):
     journal.forget(old)
     bpy.data.meshes.remove(old)
     return True
+
+
+class _MeshArrays:
+    """A mesh's arrays, read in bulk, the Boolean's face attribute included."""
+
+    def __init__(self, data):
+        n_loops, n_polygons = len(data.loops), len(data.polygons)
+        self.co = np.empty(len(data.vertices) * 3, np.float32)
+        data.vertices.foreach_get("co", self.co)
+        self.co = self.co.reshape(-1, 3)
+        self.loop_vertices = np.empty(n_loops, np.int32)
+        data.loops.foreach_get("vertex_index", self.loop_vertices)
+        self.loop_edges = np.empty(n_loops, np.int32)
+        data.loops.foreach_get("edge_index", self.loop_edges)
+        self.n_edges = len(data.edges)
+        self.sizes = np.empty(n_polygons, np.int32)
+        data.polygons.foreach_get("loop_total", self.sizes)
+        self.material = np.empty(n_polygons, np.int32)
+        data.polygons.foreach_get("material_index", self.material)
+        self.smooth = np.empty(n_polygons, bool)
+        data.polygons.foreach_get("use_smooth", self.smooth)
+        self.from_source = np.empty(n_polygons, np.int32)
+        data.attributes[SOURCE_FACE].data.foreach_get("value", self.from_source)
+        layer = data.uv_layers.active
+        self.uv_name, self.uv = None, None
+        if layer is not None:
+            self.uv_name, self.uv = layer.name, np.empty(n_loops * 2, np.float32)
+            layer.data.foreach_get("uv", self.uv)
+            self.uv = self.uv.reshape(-1, 2)
+
+    def sound(self):
+        uses = np.bincount(self.loop_edges, minlength=self.n_edges)
+        return (
+            len(self.sizes) > 0
+            and (uses == 2).all()
+            and (solid.consistently_oriented(self.loop_vertices, self.sizes))
+        )
+
+    def part(self, polygons, materials):
+        """A new mesh of ``polygons`` (a mask), with their attributes."""
+        loops = np.repeat(polygons, self.sizes)
+        used, loop_vertices = np.unique(self.loop_vertices[loops], return_inverse=True)
+        uv = None if self.uv is None else self.uv[loops]
+        data = _new_mesh("CamDodge Shell", self.co[used], loop_vertices.ravel(),
+                         self.sizes[polygons], self.material[polygons], self.smooth[polygons],
+                         self.uv_name, uv, materials)  # fmt: skip
+        data.attributes.new(SOURCE_FACE, "INT", "FACE").data.foreach_set(
+            "value", self.from_source[polygons]
+        )
+        return data
+
+
+def _manifold_union(mesh, shells, materials, journal):
+    """The union of the mesh's shells by Manifold: the first shell's object, the others in a
+    collection as the Boolean's operand. Returns the new mesh; the temporary data is gone."""
+    objects = []
+    union = journal.created(bpy.data.collections.new("CamDodge Shells"))
+    bpy.context.scene.collection.children.link(union)
+    try:
+        for shell in range(int(shells.max()) + 1):
+            data = journal.created(mesh.part(shells == shell, materials))
+            objects.append(journal.created(bpy.data.objects.new("CamDodge Shell", data)))
+            union.objects.link(objects[-1])
+        first = objects[0]
+        union.objects.unlink(first)
+        bpy.context.scene.collection.objects.link(first)
+        mod = first.modifiers.new("CamDodge Union", "BOOLEAN")
+        mod.operation = "UNION"
+        mod.solver = "MANIFOLD"
+        mod.operand_type = "COLLECTION"
+        mod.collection = union
+        evaluated = first.evaluated_get(bpy.context.evaluated_depsgraph_get())
+        return bpy.data.meshes.new_from_object(evaluated)
+    finally:
+        _remove(journal, objects)
+        journal.forget(union)
+        bpy.data.collections.remove(union)
+
+
+def _exact_self_union(operand):
+    empty = bpy.data.collections.new("CamDodge Empty")
+    try:
+        mod = operand.modifiers.new("CamDodge Self Union", "BOOLEAN")
+        mod.operation = "UNION"
+        mod.solver = "EXACT"
+        mod.operand_type = "COLLECTION"
+        mod.collection = empty
+        mod.use_self = True
+        mod.use_hole_tolerant = True
+        evaluated = operand.evaluated_get(bpy.context.evaluated_depsgraph_get())
+        return bpy.data.meshes.new_from_object(evaluated)
+    finally:
+        operand.modifiers.clear()
+        bpy.data.collections.remove(empty)
 
 
 def _add_boolean(ob, operand, solver, solid_of_shells):

@@ -146,11 +146,17 @@ def consistently_oriented(loop_vertices, polygon_sizes):
 
 
 def shell_count(loop_vertices, polygon_sizes):
-    """Number of edge-connected pieces of a polygon mesh (label propagation, pointer jumps)."""
+    """Number of edge-connected pieces of a polygon mesh."""
+    return len(np.unique(shell_labels(loop_vertices, polygon_sizes))) if len(loop_vertices) else 0
+
+
+def shell_labels(loop_vertices, polygon_sizes):
+    """The edge-connected piece of each polygon, numbered from 0 (label propagation, pointer
+    jumps)."""
     loop_vertices = np.asarray(loop_vertices)
-    if not len(loop_vertices):
-        return 0
     sizes = np.asarray(polygon_sizes)
+    if not len(loop_vertices):
+        return np.zeros(len(sizes), np.int64)
     starts = np.cumsum(sizes) - sizes
     following = np.arange(1, len(loop_vertices) + 1)
     following[starts + sizes - 1] = starts
@@ -165,7 +171,7 @@ def shell_count(loop_vertices, polygon_sizes):
         np.minimum.at(new, v, low)
         new = new[new]
         if np.array_equal(new, label):
-            return len(np.unique(label))
+            return np.unique(label[u[starts]], return_inverse=True)[1].ravel()
         label = new
 
 
