@@ -67,7 +67,12 @@ def test_suzanne_is_fractured_into_closed_pieces_covering_her_surface(scene):
     source = SourceMesh(suzanne)
     assert (np.bincount(source.loop_edges) == 1).sum() > 0  # open: eyes and their holes
     fragments = api.fracture(suzanne, count=8, seed=1, progress=False)
-    assert len(fragments) == 8
+    # One cell holds two pieces apart (across her face): each is a fragment of its own.
+    assert len(fragments) == 9
+    assert "1 cell holds pieces apart" in " ".join(fragments.warnings)
+    for o in fragments:
+        co, lv, sizes = mesh_arrays(o)
+        assert solid.shell_count(lv, sizes) == 1, o.name
     # The Booleans' temporary data (operand, shells, classes of cells) is all gone.
     for blocks in (bpy.data.objects, bpy.data.meshes, bpy.data.collections):
         assert not [b.name for b in blocks if b.name.startswith("CamDodge")]
@@ -247,3 +252,22 @@ def test_the_solver_is_manifold_from_blender_4_5_for_one_closed_shell():
 
     assert boolean_solver(False) == "EXACT"
     assert boolean_solver(True) == ("MANIFOLD" if bpy.app.version >= (4, 5, 0) else "EXACT")
+
+
+def test_a_box_across_a_slot_gives_one_fragment_per_piece(scene):
+    """A U of three overlapping boxes (a slot x in [0.4, 0.6], z in [1, 2]) cut by a 2 x 2 x 2
+    grid: the two upper boxes on the left reach across the slot, so each holds two pieces."""
+    parts = []
+    for low, high in (((0, 0, 0), (0.4, 1, 2)), ((0.6, 0, 0), (2, 1, 2)), ((0, 0, 0), (2, 1, 1))):
+        low, high = np.array(low, float), np.array(high, float)
+        bpy.ops.mesh.primitive_cube_add(size=1.0, location=(low + high) / 2, scale=high - low)
+        parts.append(bpy.context.active_object)
+    slot = join(parts)
+    bpy.ops.object.transform_apply(location=False, scale=True, rotation=False)
+    fragments = api.fracture(slot, method="GRID", grid=2, progress=False)
+    assert len(fragments) == 10
+    assert "2 cells hold pieces apart" in " ".join(fragments.warnings)
+    assert sum(blender_volume(o) for o in fragments) == pytest.approx(3.8, rel=1e-6)
+    for o in fragments:
+        assert is_closed_manifold(o), o.name
+        assert solid.shell_count(*mesh_arrays(o)[1:]) == 1, o.name

@@ -13,8 +13,8 @@ cell is cut to the source triangles near it (``core/surface_cut.py``), so the co
 with faces plus cells, not their product. Non-convex, open and overlapping sources: the
 cells, bounded by a box a little beyond the mesh, are cut by Blender's Boolean one colour
 class at a time (``blender/boolean_cut.py``; cells of a class do not touch), 7-9 Booleans
-whatever the count. A cell that straddles a hole or a notch can come out as two pieces in
-one fragment.
+whatever the count. A cell that straddles a hole or a notch gives a fragment per piece
+(``core/islands.py``).
 """
 
 import bpy
@@ -24,7 +24,7 @@ from .. import tags
 from ..blender import boolean_cut, mesh
 from ..blender.journal import Journal
 from ..blender.progress import Progress
-from ..core import cell_colours, solid
+from ..core import cell_colours, islands, solid
 from ..core import cells as core
 from ..core.steps import relabel, run
 from ..errors import CamDodgeError
@@ -213,6 +213,7 @@ def fracture_steps(obj, *, center=None, interior_material=None, journal=None, **
     share = fracture_cells.CELLS_SHARE if convex else fracture_cells.CELLS_SHARE_CUT
     warnings = []
     welded = core.weld(cells, n_cells)
+    piece_cell = np.arange(n_cells)  # the cell of each piece (a Boolean can split cells)
     source_materials = [slot.material for slot in obj.material_slots] or [None]
     material, uv, smooth = mesh.polygon_uv_and_materials(
         welded, source, planes, len(source_materials), len(source_materials)
@@ -245,8 +246,20 @@ def fracture_steps(obj, *, center=None, interior_material=None, journal=None, **
                 share, fracture_cells.CUT_END,
             )  # fmt: skip
             share = fracture_cells.CUT_END
-            volume, centroid = core.volumes_centroids(cells, n_cells, reference)
             welded = core.weld(cells, n_cells)
+            cells, piece_cell, order, corner = islands.split_islands(cells, welded)
+            material, smooth = material[order], smooth[order]
+            uv = None if uv is None else uv[corner]
+            split = int((np.bincount(piece_cell) > 1).sum())
+            if split:
+                held = "1 cell holds" if split == 1 else f"{split} cells hold"
+                warnings.append(
+                    f"{held} pieces apart (across a hole or a notch): each piece is a "
+                    "fragment of its own"
+                )
+            reference = reference[piece_cell]
+            volume, centroid = core.volumes_centroids(cells, len(piece_cell), reference)
+            welded = core.weld(cells, len(piece_cell))
         kept = np.flatnonzero(volume > 1e-12 * source.scale**3)
         requested = (
             (grid**3 if grid is not None else grid_size(count) ** 3) if method == "GRID" else count
@@ -273,7 +286,7 @@ def fracture_steps(obj, *, center=None, interior_material=None, journal=None, **
         if not final:
             collection.name = f"{obj.name} fragments"
         collection[tags.FRAGMENTS_OF] = obj
-        dropped = n_cells - len(objects)
+        dropped = n_cells - len(np.unique(piece_cell[kept]))
         if dropped:
             warnings.append(f"{dropped} empty cells dropped: {len(objects)} fragments made")
         for i, (ob, vol) in enumerate(zip(objects, volumes, strict=True)):
