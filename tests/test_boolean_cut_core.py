@@ -4,7 +4,7 @@ cells, and UVs on source polygons by mean value coordinates."""
 import numpy as np
 import pytest
 
-from camdodge_addon.core import cell_colours, solid, surface_uv, winding
+from camdodge_addon.core import cell_colours, solid, surface_uv, voronoi, winding
 from camdodge_addon.core import cells as core
 
 
@@ -46,7 +46,7 @@ def test_colour_classes_keep_touching_cells_apart():
     rng = np.random.default_rng(5)
     seeds = np.unique(rng.uniform(-1, 1, size=(60, 3)), axis=0)
     n = len(seeds)
-    cells = core.voronoi_cells(seeds, -np.ones(3), np.ones(3), np.full(6, core.INTERIOR), 1e-9)
+    cells = voronoi.voronoi_cells(seeds, -np.ones(3), np.ones(3), np.full(6, core.INTERIOR), 1e-9)
     pairs = cell_colours.touching_pairs(cells.corners, cells.corner_cell, seeds, 1e-9)
     # Brute force: two cells touch when some corner of one is a corner of the other.
     corner_cell = cells.corner_cell

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from camdodge_addon.core import cells as core
-from camdodge_addon.core import neighbours, solid, surface_uv, winding
+from camdodge_addon.core import neighbours, solid, surface_uv, voronoi, winding
 from camdodge_addon.settings import grid_size
 
 LOW = np.array([-1.0, -1.0, -1.0])
@@ -85,7 +85,7 @@ def test_octahedron_by_plane_clipping():
 def test_voronoi_cells_are_exact_closed_and_partition_the_box(n):
     rng = np.random.default_rng(n)
     seeds = rng.uniform(LOW, HIGH, (n, 3))
-    cells = core.voronoi_cells(seeds, LOW, HIGH, np.arange(6), EPS, first_k=4)
+    cells = voronoi.voronoi_cells(seeds, LOW, HIGH, np.arange(6), EPS, first_k=4)
     volume, centroid = core.volumes_centroids(cells, n, seeds)
     assert volume.sum() == pytest.approx(8.0, rel=1e-10)
     assert (volume > 0).all()
@@ -115,11 +115,11 @@ def test_early_clip_to_bounds_gives_the_same_cells():
     seeds = seeds[np.abs(seeds).sum(axis=1) < 1][:150]  # inside the octahedron
     n = len(seeds)
     late = core.clip_to_planes(
-        core.voronoi_cells(seeds, LOW, HIGH, np.arange(6) + 8, EPS, first_k=4),
+        voronoi.voronoi_cells(seeds, LOW, HIGH, np.arange(6) + 8, EPS, first_k=4),
         normals, offsets, n, EPS,
     )  # fmt: skip
     early = core.clip_to_planes(
-        core.voronoi_cells(seeds, LOW, HIGH, np.arange(6) + 8, EPS, first_k=4,
+        voronoi.voronoi_cells(seeds, LOW, HIGH, np.arange(6) + 8, EPS, first_k=4,
                            bounds=(normals, offsets)),
         normals, offsets, n, EPS,
     )  # fmt: skip
@@ -133,8 +133,8 @@ def test_early_clip_to_bounds_gives_the_same_cells():
 
 def test_voronoi_is_deterministic():
     seeds = np.random.default_rng(3).uniform(LOW, HIGH, (100, 3))
-    a = core.weld(core.voronoi_cells(seeds, LOW, HIGH, np.arange(6), EPS), 100)
-    b = core.weld(core.voronoi_cells(seeds, LOW, HIGH, np.arange(6), EPS), 100)
+    a = core.weld(voronoi.voronoi_cells(seeds, LOW, HIGH, np.arange(6), EPS), 100)
+    b = core.weld(voronoi.voronoi_cells(seeds, LOW, HIGH, np.arange(6), EPS), 100)
     assert np.array_equal(a["vertices"], b["vertices"])
     assert np.array_equal(a["loop_vertices"], b["loop_vertices"])
 

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from camdodge_addon.core import cells as core
-from camdodge_addon.core import solid, surface_cut
+from camdodge_addon.core import solid, surface_cut, voronoi
 from camdodge_addon.core.box_pairs import overlapping_pairs
 from tests.test_cells import edge_use_and_euler
 
@@ -45,7 +45,7 @@ def triangles_of(co, faces):
 
 def voronoi_in_box(seeds, low, high, box_tags=None):
     tags = np.full(6, core.INTERIOR) if box_tags is None else box_tags
-    return core.voronoi_cells(seeds, low, high, tags, EPS)
+    return voronoi.voronoi_cells(seeds, low, high, tags, EPS)
 
 
 def cut(cells, n, triangles, inside):

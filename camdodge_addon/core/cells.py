@@ -21,9 +21,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .neighbours import nearest_neighbours
 from .rows import plane_basis, put_rows
-from .steps import run
 
 INTERIOR = -1
 
@@ -244,73 +242,6 @@ def _cap_polygons(xyz, cell, normals, tags, distinct=False):
     return Cells(
         np.take(xyz, order, axis=0), cap_count.astype(np.int64), cap_cells, tags[cap_cells]
     )
-
-
-def _farthest_corner_distance(cells, seeds, n_cells):
-    corner_cell = cells.corner_cell
-    rel = cells.corners - np.take(seeds, corner_cell, axis=0)
-    squared = np.zeros(n_cells)
-    np.maximum.at(squared, corner_cell, np.einsum("ij,ij->i", rel, rel))
-    return np.sqrt(squared)
-
-
-def voronoi_cells(*args, **kwargs):
-    """``voronoi_steps`` run to the end: the ``Cells``."""
-    return run(voronoi_steps(*args, **kwargs))
-
-
-def voronoi_steps(seeds, low, high, box_tags, eps, first_k=24, bounds=None):
-    """Voronoi cells of ``seeds`` inside the box [low, high], exact by the security radius.
-
-    A generator: yields (cells finished, cells) after each clipping round; returns ``Cells``.
-
-    ``box_tags`` (6,) tags the box faces (-x, +x, -y, +y, -z, +z). ``bounds``: optional
-    (normals, offsets) of a convex solid inside the box; the cells still open after
-    ``first_k`` rounds (those reaching far into the box's corners) are clipped to it then,
-    which shrinks their security radius a lot (clipping order does not change the result);
-    the caps take the tags ``bounds[2]`` when given, else the plane index.
-    """
-    seeds = np.asarray(seeds, float)
-    n = len(seeds)
-    bound_tags = bounds[2] if bounds is not None and len(bounds) > 2 else None
-    working = box_cells(np.tile(low, (n, 1)), np.tile(high, (n, 1)), np.tile(box_tags, (n, 1)))
-    if n == 1:
-        return working
-    finished = []
-    alive = np.ones(n, bool)
-    k = min(first_k, n - 1)
-    neighbours, neighbour_distance = nearest_neighbours(seeds, np.arange(n), k)
-    tags = np.full(n, INTERIOR, np.int64)
-    round_index = 0
-    while alive.any():
-        if round_index == neighbours.shape[1]:
-            if round_index >= n - 1:
-                break  # every other seed has been used
-            if bounds is not None and round_index == first_k:
-                working = clip_to_planes(working, *bounds[:2], n, eps, plane_tags=bound_tags)
-            k = min(2 * k, n - 1)
-            rows = np.flatnonzero(alive)
-            more, more_distance = nearest_neighbours(seeds, rows, k)
-            neighbours = np.zeros((n, k), np.int64)
-            neighbour_distance = np.full((n, k), np.inf)
-            neighbours[rows], neighbour_distance[rows] = more, more_distance
-        radius = _farthest_corner_distance(working, seeds, n)
-        done = alive & (neighbour_distance[:, round_index] >= 2.0 * radius)
-        if done.any():
-            finished.append(working.select(done))
-            working = working.select(~done)
-            alive &= ~done
-        other = seeds[neighbours[:, round_index]]
-        normals = other - seeds
-        length = np.linalg.norm(normals, axis=1)
-        length[length == 0] = 1.0
-        normals /= length[:, None]
-        offsets = np.einsum("ij,ij->i", normals, 0.5 * (seeds + other))
-        working = clip_cells(working, normals, offsets, tags, alive, eps)
-        round_index += 1
-        yield n - int(alive.sum()), n
-    finished.append(working)
-    return Cells.concatenate(finished)
 
 
 def clip_to_planes(cells, plane_normals, plane_offsets, n_cells, eps, chunk=16, plane_tags=None):

@@ -9,7 +9,7 @@ fracture's modal operator shows progress and Esc stops it; it changes no Blender
 import numpy as np
 
 from ..core import cells as core
-from ..core import solid, surface_cut, winding
+from ..core import solid, surface_cut, voronoi, winding
 from ..core.steps import relabel
 from ..errors import CamDodgeError
 from ..settings import grid_size
@@ -89,7 +89,7 @@ def cells_steps(source, method, count, grid, seed, cluster, center, noise):
         reference = core.grid_seeds(low, high, n, noise, rng)
         if noise > 0:
             # Voronoi cells of jittered box centres: even sizes, irregular shapes.
-            steps = core.voronoi_steps(reference, low, high, box_tags, eps, bounds=bounds)
+            steps = voronoi.voronoi_steps(reference, low, high, box_tags, eps, bounds=bounds)
             cells = yield from within("Voronoi cells", steps, 0, voronoi_end)
         else:
             cells = core.grid_cells(low, high, n, box_tags)
@@ -114,7 +114,7 @@ def cells_steps(source, method, count, grid, seed, cluster, center, noise):
                 "volume; close it or give it thickness (a Solidify modifier)"
             )
 
-        steps = core.voronoi_steps(seeds, low, high, box_tags, eps, bounds=bounds)
+        steps = voronoi.voronoi_steps(seeds, low, high, box_tags, eps, bounds=bounds)
         cells = yield from within("Voronoi cells", steps, 0, voronoi_end)
         reference = seeds
     if by_surface:
