@@ -198,7 +198,9 @@ def run_source_case(index, repeat, cell_fracture_max_faces, repo):
                 seconds, cf_made = time_cell_fracture(obj, min(cells, 64))
                 cf_times.append(seconds)
         except RuntimeError as error:  # Cell Fracture's own error (it fails on some meshes)
-            result["cell_fracture_error"] = str(error).strip().splitlines()[-1]
+            lines = [ln.strip() for ln in str(error).splitlines() if "Error:" in ln]
+            result["cell_fracture_error"] = lines[-1] if lines else str(error).strip()[-200:]
+            result["cell_fracture_runs_before_error"] = len(cf_times)
         else:
             result["cell_fracture_cells"] = min(cells, 64)
             result["cell_fracture_fragments"] = cf_made
