@@ -17,6 +17,7 @@ import numpy as np
 
 from ..core import cell_colours, solid, surface_uv
 from ..core.cells import INTERIOR, Cells
+from . import mesh as mesh_io
 
 # Face attribute: the source polygon a face of the Boolean's result comes from, -1 for the
 # cells' walls and the faces filling holes. (Exact's own UV interpolation can copy a wrong
@@ -110,27 +111,12 @@ def _class_object(welded, members, attributes, uv_name, materials, collection, j
 def _read_pieces(data, members, reference, source, n_materials):
     """The cut mesh's polygons as Cells (each to its cell), material, UV and smooth: those
     from the source take its polygon's material, shading and UVs."""
-    n_vertices, n_loops, n_polygons = len(data.vertices), len(data.loops), len(data.polygons)
-    co = np.empty(n_vertices * 3, np.float32)
-    data.vertices.foreach_get("co", co)
-    loop_vertices = np.empty(n_loops, np.int32)
-    data.loops.foreach_get("vertex_index", loop_vertices)
-    sizes = np.empty(n_polygons, np.int32)
-    data.polygons.foreach_get("loop_total", sizes)
-    material = np.empty(n_polygons, np.int32)
-    data.polygons.foreach_get("material_index", material)
-    smooth = np.empty(n_polygons, bool)
-    data.polygons.foreach_get("use_smooth", smooth)
-    from_source = np.empty(n_polygons, np.int32)
-    data.attributes[SOURCE_FACE].data.foreach_get("value", from_source)
-    uv = None
-    layer = data.uv_layers.get(source.uv_name) if source.uv_name is not None else None
-    if layer is not None:
-        uv = np.empty(n_loops * 2, np.float32)
-        layer.data.foreach_get("uv", uv)
-        uv = uv.reshape(-1, 2).astype(float)
-    corners = co.reshape(-1, 3).astype(float)[loop_vertices]
-    sizes = sizes.astype(np.int64)
+    mesh = _MeshArrays(data, source.uv_name)
+    n_polygons, from_source = len(mesh.sizes), mesh.from_source
+    material, smooth = mesh.material, mesh.smooth
+    uv = None if mesh.uv is None else mesh.uv.astype(float)
+    corners = mesh.co.astype(float)[mesh.loop_vertices]
+    sizes = mesh.sizes.astype(np.int64)
     poly = np.repeat(np.arange(n_polygons), sizes)
     centre = np.stack([np.bincount(poly, corners[:, k], n_polygons) for k in range(3)], 1)
     cell = cell_colours.nearest_member(centre / np.maximum(sizes, 1)[:, None], members, reference)
@@ -239,30 +225,20 @@ def _resolved(operand, journal):
 class _MeshArrays:
     """A mesh's arrays, read in bulk, the Boolean's face attribute included."""
 
-    def __init__(self, data):
-        n_loops, n_polygons = len(data.loops), len(data.polygons)
-        self.co = np.empty(len(data.vertices) * 3, np.float32)
-        data.vertices.foreach_get("co", self.co)
-        self.co = self.co.reshape(-1, 3)
-        self.loop_vertices = np.empty(n_loops, np.int32)
-        data.loops.foreach_get("vertex_index", self.loop_vertices)
-        self.loop_edges = np.empty(n_loops, np.int32)
-        data.loops.foreach_get("edge_index", self.loop_edges)
+    def __init__(self, data, uv_name=None):
+        """``uv_name``: the UV map to read (default: the active one)."""
+        self.co = mesh_io.bulk(data.vertices, "co", np.float32, 3)
+        self.loop_vertices = mesh_io.bulk(data.loops, "vertex_index", np.int32)
+        self.loop_edges = mesh_io.bulk(data.loops, "edge_index", np.int32)
         self.n_edges = len(data.edges)
-        self.sizes = np.empty(n_polygons, np.int32)
-        data.polygons.foreach_get("loop_total", self.sizes)
-        self.material = np.empty(n_polygons, np.int32)
-        data.polygons.foreach_get("material_index", self.material)
-        self.smooth = np.empty(n_polygons, bool)
-        data.polygons.foreach_get("use_smooth", self.smooth)
-        self.from_source = np.empty(n_polygons, np.int32)
-        data.attributes[SOURCE_FACE].data.foreach_get("value", self.from_source)
-        layer = data.uv_layers.active
+        self.sizes = mesh_io.bulk(data.polygons, "loop_total", np.int32)
+        self.material = mesh_io.bulk(data.polygons, "material_index", np.int32)
+        self.smooth = mesh_io.bulk(data.polygons, "use_smooth", bool)
+        self.from_source = mesh_io.bulk(data.attributes[SOURCE_FACE].data, "value", np.int32)
+        layer = data.uv_layers.get(uv_name) if uv_name else data.uv_layers.active
         self.uv_name, self.uv = None, None
         if layer is not None:
-            self.uv_name, self.uv = layer.name, np.empty(n_loops * 2, np.float32)
-            layer.data.foreach_get("uv", self.uv)
-            self.uv = self.uv.reshape(-1, 2)
+            self.uv_name, self.uv = layer.name, mesh_io.bulk(layer.data, "uv", np.float32, 2)
 
     def sound(self):
         uses = np.bincount(self.loop_edges, minlength=self.n_edges)

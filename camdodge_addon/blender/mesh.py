@@ -17,6 +17,13 @@ from . import compat
 INTERIOR_MATERIAL_NAME = "CamDodge Interior"
 
 
+def bulk(sequence, name, dtype, width=1):
+    """One property of every item of a bpy collection, by ``foreach_get``: (n,) or (n, width)."""
+    values = np.empty(len(sequence) * width, dtype)
+    sequence.foreach_get(name, values)
+    return values.reshape(-1, width) if width > 1 else values
+
+
 class SourceMesh:
     """World-space arrays (float64) of the mesh the artist sees, read in bulk.
 
@@ -47,29 +54,20 @@ class SourceMesh:
 
     def _read(self, mesh, matrix):
         n_vertices, n_loops, n_polygons = len(mesh.vertices), len(mesh.loops), len(mesh.polygons)
-        co = np.empty(n_vertices * 3, np.float32)
-        mesh.vertices.foreach_get("co", co)
-        self.co = co.reshape(-1, 3).astype(float) @ matrix[:3, :3].T + matrix[:3, 3]
-        self.sizes = np.empty(n_polygons, np.int32)
-        mesh.polygons.foreach_get("loop_total", self.sizes)
-        self.sizes = self.sizes.astype(np.int64)
-        self.loop_vertices = np.empty(n_loops, np.int32)
-        mesh.loops.foreach_get("vertex_index", self.loop_vertices)
-        self.loop_edges = np.empty(n_loops, np.int32)
-        mesh.loops.foreach_get("edge_index", self.loop_edges)
-        self.material_index = np.empty(n_polygons, np.int32)
-        mesh.polygons.foreach_get("material_index", self.material_index)
-        self.smooth = np.empty(n_polygons, bool)
-        mesh.polygons.foreach_get("use_smooth", self.smooth)
+        co = bulk(mesh.vertices, "co", np.float32, 3).astype(float)
+        self.co = co @ matrix[:3, :3].T + matrix[:3, 3]
+        self.sizes = bulk(mesh.polygons, "loop_total", np.int32).astype(np.int64)
+        self.loop_vertices = bulk(mesh.loops, "vertex_index", np.int32)
+        self.loop_edges = bulk(mesh.loops, "edge_index", np.int32)
+        self.material_index = bulk(mesh.polygons, "material_index", np.int32)
+        self.smooth = bulk(mesh.polygons, "use_smooth", bool)
         self.n_edges = len(mesh.edges)
         self.uv_name = None
         self.loop_uv = None
         uv_layer = mesh.uv_layers.active
         if uv_layer is not None and n_loops:
             self.uv_name = uv_layer.name
-            uv = np.empty(n_loops * 2, np.float32)
-            uv_layer.data.foreach_get("uv", uv)
-            self.loop_uv = uv.reshape(-1, 2).astype(float)
+            self.loop_uv = bulk(uv_layer.data, "uv", np.float32, 2).astype(float)
         # A mirroring transform turns faces inside out: reverse the loop order to match.
         if n_loops and np.linalg.det(matrix[:3, :3]) < 0:
             starts = np.cumsum(self.sizes) - self.sizes
