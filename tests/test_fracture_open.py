@@ -271,3 +271,23 @@ def test_a_box_across_a_slot_gives_one_fragment_per_piece(scene):
     for o in fragments:
         assert is_closed_manifold(o), o.name
         assert solid.shell_count(*mesh_arrays(o)[1:]) == 1, o.name
+
+
+def test_a_union_that_gave_back_the_first_shell_alone_is_seen():
+    import types
+
+    from camdodge_addon.blender.boolean_cut import _refused
+
+    # Two unit squares' worth of quads: shell 0 at x in [0, 1], shell 1 at x in [0.5, 1.5].
+    co = np.array([[0, 0, 0], [1, 0, 0], [1, 1, 0], [0, 1, 0],
+                   [0.5, 0, 0], [1.5, 0, 0], [1.5, 1, 0], [0.5, 1, 0]], float)  # fmt: skip
+    mesh = types.SimpleNamespace(co=co, loop_vertices=np.arange(8), sizes=np.array([4, 4]))
+    shells = np.array([0, 1])
+    first_alone = types.SimpleNamespace(polygons=[0])
+    united = types.SimpleNamespace(polygons=[0, 1, 2])
+    assert _refused(first_alone, mesh, shells)
+    assert not _refused(united, mesh, shells)
+    inside = types.SimpleNamespace(co=co * [0.5, 1, 1] + [0.25, 0, 0], loop_vertices=np.arange(8),
+                                   sizes=np.array([4, 4]))  # fmt: skip
+    inside.co[:4] = co[:4] * [2, 1, 1] - [0.5, 0, 0]  # shell 0 holds shell 1: nothing lost
+    assert not _refused(first_alone, inside, shells)

@@ -149,7 +149,7 @@ def cut_classes_steps(
     """
     operand = operand_object(source, materials[:-1], collection, journal, solid_of_shells)
     if solid_of_shells and _resolved(operand, journal):
-        solid_of_shells = False  # one Exact self-union made it a sound solid for every class
+        solid_of_shells = False  # made one sound solid, once, for every class
     solver = boolean_solver(not solid_of_shells)
     n_classes = int(colour.max()) + 1
     # A cell reaching out of the source's box crosses its surface: its piece must hold some
@@ -205,12 +205,17 @@ def _resolved(operand, journal):
     4.5, Exact's self-union (an empty collection as the other operand): the same result,
     10-60x slower."""
     mesh = _MeshArrays(operand.data)
-    if mesh.sound() and boolean_solver(True) == "MANIFOLD":
-        shells = solid.shell_labels(mesh.loop_vertices, mesh.sizes)
-        if shells.max() == 0:
-            return True
+    sound = mesh.sound()
+    shells = solid.shell_labels(mesh.loop_vertices, mesh.sizes)
+    if sound and shells.max() == 0:
+        return True
+    data = None
+    if sound and boolean_solver(True) == "MANIFOLD":
         data = _manifold_union(mesh, shells, operand.data.materials, journal)
-    else:
+        if _refused(data, mesh, shells):
+            bpy.data.meshes.remove(data)
+            data = None
+    if data is None:
         data = _exact_self_union(operand)
     if not _MeshArrays(data).sound():
         bpy.data.meshes.remove(data)
@@ -220,6 +225,19 @@ def _resolved(operand, journal):
     journal.forget(old)
     bpy.data.meshes.remove(old)
     return True
+
+
+def _refused(data, mesh, shells):
+    """Whether Manifold gave the first shell back alone (it refuses a shell with a
+    non-manifold vertex, say) while another shell reaches out of it: a lost shell."""
+    first = shells == 0
+    if len(data.polygons) != int(first.sum()):
+        return False
+    corners = mesh.co[mesh.loop_vertices]
+    in_first = np.repeat(first, mesh.sizes)
+    low, high = corners[in_first].min(axis=0), corners[in_first].max(axis=0)
+    others = corners[~in_first]
+    return bool(np.any((others < low) | (others > high)))
 
 
 class _MeshArrays:
