@@ -181,7 +181,6 @@ def test_mesh_helpers_on_a_cube():
     assert volume == pytest.approx(8.0) and np.allclose(centroid, 1.0)
     normals, offsets, _, areas = solid.polygon_planes(co, lv, sizes)
     assert np.allclose(areas, 1.0) and np.allclose(np.abs(normals).sum(1), 1.0)
-    assert solid.supporting_planes(co, normals, offsets, 1e-9).all()
     triangles = co[solid.fan_triangles(lv, sizes)]
     points = np.array([[0.5, 0.5, 0.5], [0.1, 0.9, 0.2], [1.5, 0.5, 0.5], [0.5, -0.1, 0.5]])
     assert winding.inside_by_winding(points, triangles).tolist() == [True, True, False, False]

@@ -88,16 +88,6 @@ def is_convex_surface(co, loop_vertices, loop_edges, polygon_sizes, normals, off
     return True
 
 
-def supporting_planes(co, normals, offsets, eps):
-    """Mask of the polygon planes that have the whole mesh on their inner side."""
-    co = np.asarray(co, float)
-    mask = np.empty(len(normals), bool)
-    for begin in range(0, len(normals), 256):
-        d = co @ normals[begin : begin + 256].T - offsets[begin : begin + 256]
-        mask[begin : begin + 256] = (d <= eps).all(axis=0)
-    return mask
-
-
 def coplanar_groups(normals, offsets, scale):
     """Plane id per polygon: polygons in the same plane (to 1e-6 relative) share one."""
     key = np.round(np.concatenate([normals, (offsets / scale)[:, None]], axis=1) * 1e6)
