@@ -135,11 +135,12 @@ def _read_pieces(data, members, reference, source, n_materials):
 
 
 def cut_classes_steps(
-    welded, colour, reference, attributes, source, materials, collection, journal,
+    welded, reference, attributes, source, materials, collection, journal,
     solid_of_shells=False, batch=2,
 ):  # fmt: skip
     """Intersect the welded cells with the source mesh (the mesh the artist sees), one
     Boolean per colour class, ``batch`` classes per depsgraph update (evaluated in parallel).
+    ``reference``: each cell's seed (or box centre).
 
     ``attributes``: (material per polygon, UV per loop or None, smooth per polygon) of the
     cells; ``materials`` the slots (the source's, then the interior material, last).
@@ -151,13 +152,18 @@ def cut_classes_steps(
     if solid_of_shells and _resolved(operand, journal):
         solid_of_shells = False  # made one sound solid, once, for every class
     solver = boolean_solver(not solid_of_shells)
+    n_cells = len(reference)
+    vertex_cell = np.repeat(np.arange(n_cells), np.diff(welded["vertex_offsets"]))
+    pairs = cell_colours.touching_pairs(
+        welded["vertices"], vertex_cell, reference, 1e-6 * source.scale
+    )
+    colour = cell_colours.greedy_colours(n_cells, pairs)
     n_classes = int(colour.max()) + 1
     # A cell reaching out of the source's box crosses its surface: its piece must hold some
     # of the source's faces. None there means Manifold refused the source (a face turned
     # inside out, say) and gave the cells back uncut: then Exact cuts them, and the rest.
-    vertex_cell = np.repeat(np.arange(len(colour)), np.diff(welded["vertex_offsets"]))
     outside = np.any((welded["vertices"] < source.low) | (welded["vertices"] > source.high), 1)
-    reaches_out = np.bincount(vertex_cell[outside], minlength=len(colour)) > 0
+    reaches_out = np.bincount(vertex_cell[outside], minlength=n_cells) > 0
     yield 0, n_classes
     pieces = []
     begin = 0

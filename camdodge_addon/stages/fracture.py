@@ -24,8 +24,8 @@ from .. import tags
 from ..blender import boolean_cut, mesh
 from ..blender.journal import Journal
 from ..blender.progress import Progress
-from ..core import cell_colours, islands, solid
 from ..core import cells as core
+from ..core import islands, solid
 from ..core.steps import relabel, run
 from ..errors import CamDodgeError
 from ..settings import FractureOptions, grid_size
@@ -232,16 +232,12 @@ def fracture_steps(obj, *, center=None, interior_material=None, journal=None, **
         collection = own.created(bpy.data.collections.new(f"{obj.name} fragments{temporary}"))
         _parent_collection(obj, scene).children.link(collection)
         if not convex:
-            vertex_cell = np.repeat(np.arange(n_cells), np.diff(welded["vertex_offsets"]))
-            pairs = cell_colours.touching_pairs(
-                welded["vertices"], vertex_cell, reference, 1e-6 * source.scale
-            )
             cells, material, uv, smooth = yield from fracture_cells.within(
                 "Boolean cuts",
                 boolean_cut.cut_classes_steps(
-                    welded, cell_colours.greedy_colours(n_cells, pairs), reference,
-                    (material, uv, smooth), source, [*source_materials, interior], collection,
-                    own, solid_of_shells=source_volume is None,
+                    welded, reference, (material, uv, smooth), source,
+                    [*source_materials, interior], collection, own,
+                    solid_of_shells=source_volume is None,
                 ),
                 share, fracture_cells.CUT_END,
             )  # fmt: skip
