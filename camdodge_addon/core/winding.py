@@ -12,6 +12,8 @@ import numpy as np
 
 from .rows import cross
 
+# Triangles per cluster (a grid box holds about this many).
+PER_CLUSTER = 32
 # Below this many point-triangle pairs the exact sum is as fast.
 EXACT_PAIRS = 1 << 16
 
@@ -67,13 +69,16 @@ def exact_winding_numbers(points, triangles, budget=1 << 21):
     return total / (4.0 * np.pi)
 
 
-def winding_numbers(points, triangles, per_cluster=32, far=3.0, budget=1 << 21):
-    """Approximate generalized winding numbers (see the module's text)."""
+def winding_numbers(
+    points, triangles, per_cluster=PER_CLUSTER, far=3.0, budget=1 << 21, clusters=None
+):
+    """Approximate generalized winding numbers (see the module's text). ``clusters``: those
+    of ``triangles`` (``_clusters``) when the caller keeps them between calls."""
     points = np.asarray(points, float)
     triangles = np.asarray(triangles, float)
     if len(points) * len(triangles) <= EXACT_PAIRS or len(triangles) < 4 * per_cluster:
         return exact_winding_numbers(points, triangles)
-    triangles, start, centre, radius, area = _clusters(triangles, per_cluster)
+    triangles, start, centre, radius, area = clusters or _clusters(triangles, per_cluster)
     count = np.diff(np.r_[start, len(triangles)])
     total = np.zeros(len(points))
     chunk = max(1, budget // len(start))
@@ -101,10 +106,20 @@ def inside_by_winding(points, triangles, doubt=0.2):
     """Points inside the solid the artist sees: winding number at least 1/2 (robust to
     holes, separate and overlapping shells); those within ``doubt`` of 1/2 after the
     approximation are decided by the exact sum."""
-    points = np.asarray(points, float)
+    return inside_test(triangles, doubt)(points)
+
+
+def inside_test(triangles, doubt=0.2):
+    """``inside_by_winding`` for one mesh and many calls: its clusters are made once."""
     triangles = np.asarray(triangles, float)
-    w = winding_numbers(points, triangles)
-    unsure = np.flatnonzero(np.abs(w - 0.5) < doubt)
-    if len(unsure):
-        w[unsure] = exact_winding_numbers(points[unsure], triangles)
-    return w >= 0.5
+    clusters = _clusters(triangles, PER_CLUSTER) if len(triangles) >= 4 * PER_CLUSTER else None
+
+    def inside(points):
+        points = np.asarray(points, float)
+        w = winding_numbers(points, triangles, clusters=clusters)
+        unsure = np.flatnonzero(np.abs(w - 0.5) < doubt)
+        if len(unsure):
+            w[unsure] = exact_winding_numbers(points[unsure], triangles)
+        return w >= 0.5
+
+    return inside

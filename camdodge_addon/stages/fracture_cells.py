@@ -101,9 +101,7 @@ def cells_steps(source, method, count, grid, seed, cluster, center, noise):
                 return solid.inside_planes(points, sel_n, sel_h)
         else:
             triangles = source.co[solid.fan_triangles(source.loop_vertices, source.sizes)]
-
-            def inside(points):
-                return winding.inside_by_winding(points, triangles)
+            inside = winding.inside_test(triangles)
 
         seeds = solid.sample_seeds(count, rng, source.low, source.high, inside, center, cluster)
         seeds = np.unique(seeds, axis=0) if len(seeds) else seeds  # sorted by x, y, z
