@@ -94,3 +94,47 @@ def test_fast_winding_inside_a_closed_shell(shape):
         points = np.array([[0, 0, 0], [0.99, 0, 0], [1.01, 0, 0], [0, 0, 3]])
         expected = [True, True, False, False]
     assert winding.inside_by_winding(points, triangles).tolist() == expected
+
+
+def unwelded_cube():
+    """A 2 m cube as six quads that share no vertex (as text, curves and STL files come)."""
+    corners = np.array([[x, y, z] for x in (-1, 1) for y in (-1, 1) for z in (-1, 1)], float)
+    quads = [[0, 1, 3, 2], [4, 6, 7, 5], [0, 4, 5, 1], [2, 3, 7, 6], [0, 2, 6, 4], [1, 5, 7, 3]]
+    return corners[np.array(quads).ravel()], np.arange(24), np.full(6, 4)
+
+
+def test_welding_closes_faces_that_meet_without_sharing_vertices():
+    co, loops, sizes = unwelded_cube()
+    edges, n_edges = solid.edge_indices(loops, sizes)
+    assert n_edges == 24 and (np.bincount(edges) == 1).all()  # every edge open
+    co_w, loops_w, sizes_w, kept_loops, kept_polygons = solid.weld_coincident(co, loops, sizes)
+    assert len(co_w) == 8 and np.array_equal(sizes_w, sizes)
+    assert np.array_equal(co_w[loops_w], co)  # every corner where it was
+    assert np.array_equal(kept_loops, np.arange(24)) and np.array_equal(kept_polygons, np.arange(6))
+    edges, n_edges = solid.edge_indices(loops_w, sizes_w)
+    assert n_edges == 12 and (np.bincount(edges) == 2).all()
+    assert solid.consistently_oriented(loops_w, sizes_w)
+    assert solid.mesh_volume(co_w, loops_w, sizes_w) == pytest.approx(8.0, rel=1e-12)
+
+
+def test_welding_drops_collapsed_corners_and_faces_and_unused_vertices():
+    # A quad with two corners at one point (a triangle), a triangle with two (nothing), a
+    # vertex no face uses, and -0.0 against 0.0.
+    co = np.array([[0, 0, 0], [1, 0, 0], [1, 0, 0], [0, 1, 0], [-0.0, 0, 0], [5, 5, 5],
+                   [2, 2, 2], [3, 2, 2], [3, 2, 2]], float)  # fmt: skip
+    loops = np.array([0, 1, 2, 3, 6, 7, 8, 4, 1, 3])
+    sizes = np.array([4, 3, 3])
+    co_w, loops_w, sizes_w, kept_loops, kept_polygons = solid.weld_coincident(co, loops, sizes)
+    assert np.array_equal(sizes_w, [3, 3]) and np.array_equal(kept_polygons, [0, 2])
+    assert np.array_equal(kept_loops, [0, 2, 3, 7, 8, 9])  # of corners 1 and 2, 2 is kept
+    assert np.array_equal(co_w[loops_w], co[loops[kept_loops]])
+    assert len(co_w) == 3  # no face uses (5, 5, 5), nor the collapsed triangle's corners
+    assert loops_w[0] == loops_w[3]  # 0.0 and -0.0 are one vertex
+
+
+def test_shells_meeting_at_one_vertex_are_apart():
+    # Two tetrahedra sharing vertex 0: one piece by vertices, two by edges.
+    loops = np.array([0, 2, 1, 0, 1, 3, 1, 2, 3, 0, 3, 2, 0, 5, 4, 0, 4, 6, 4, 5, 6, 0, 6, 5])
+    sizes = np.full(8, 3)
+    assert np.array_equal(solid.shell_labels(loops, sizes), [0, 0, 0, 0, 1, 1, 1, 1])
+    assert solid.shell_count(loops, sizes) == 2

@@ -433,7 +433,7 @@ def test_linked_library_object_is_refused(scene, tmp_path):
     assert snapshot() == before
 
 
-def test_inside_out_mesh_is_refused(scene):
+def test_inside_out_mesh_is_fractured_as_the_solid_it_encloses(scene):
     import bmesh
 
     cube = add_cube()
@@ -443,9 +443,24 @@ def test_inside_out_mesh_is_refused(scene):
     bm.to_mesh(cube.data)
     bm.free()
     assert blender_volume(cube) == pytest.approx(-8.0)
+    fragments = api.fracture(cube, count=27, seed=1, progress=False)
+    assert len(fragments) == 27
+    assert sum(blender_volume(o) for o in fragments) == pytest.approx(8.0, rel=1e-9)
+    assert all(is_closed_manifold(o) for o in fragments)
+    assert any("normals point inward" in w for w in fragments.warnings)
+    assert blender_volume(cube) == pytest.approx(-8.0)  # the source is as it was
+
+
+def test_a_closed_mesh_enclosing_nothing_is_refused(scene):
+    # Two copies of a slanted triangle, back to back: closed, not flat in x, y or z, and no
+    # volume.
+    mesh = bpy.data.meshes.new("Folded")
+    mesh.from_pydata([(0, 0, 0), (1, 0, 0), (0, 1, 1)], [], [(0, 1, 2), (2, 1, 0)])
+    folded = bpy.data.objects.new("Folded", mesh)
+    bpy.context.scene.collection.objects.link(folded)
     before = snapshot()
-    with pytest.raises(CamDodgeError, match="normals point inward"):
-        api.fracture(cube, progress=False)
+    with pytest.raises(CamDodgeError, match="encloses no volume: its faces fold"):
+        api.fracture(folded, progress=False)
     assert snapshot() == before
 
 

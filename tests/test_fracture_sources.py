@@ -7,7 +7,8 @@ import pytest
 from camdodge_addon import api
 from camdodge_addon.blender.mesh import SourceMesh
 from camdodge_addon.core import solid
-from tests.test_fracture import blender_volume, is_closed_manifold
+from camdodge_addon.errors import CamDodgeError
+from tests.test_fracture import blender_volume, is_closed_manifold, snapshot
 
 
 def evaluated_volume(obj):
@@ -125,3 +126,58 @@ def test_grid_planes_through_the_sphere_s_vertices(scene, shape):
         fragments = api.fracture(sphere, method="GRID", grid=n, progress=False)
         assert sum(blender_volume(o) for o in fragments) == pytest.approx(seen, rel=1e-6)
         assert all(is_closed_manifold(o) for o in fragments)
+
+
+@pytest.mark.parametrize("kind", ["text", "curve", "metaball"])
+def test_text_curves_and_metaballs_are_fractured_as_seen(scene, kind):
+    # Their evaluated mesh is the solid: extruded text, a bevelled curve, a metaball. Text
+    # and curves come as faces that meet without sharing vertices: welded, not hole-filled.
+    if kind == "text":
+        bpy.ops.object.text_add()
+        bpy.context.active_object.data.extrude = 0.1
+    elif kind == "curve":
+        bpy.ops.curve.primitive_bezier_circle_add()
+        bpy.context.active_object.data.bevel_depth = 0.2
+    else:
+        bpy.ops.object.metaball_add()
+    obj = bpy.context.active_object
+    seen = evaluated_volume(obj)
+    fragments = api.fracture(obj, count=12, seed=1, progress=False)
+    assert len(fragments) >= 12
+    # The metaball's quads are bent: their volume depends on the diagonal (see above).
+    bent = 1e-4 if kind == "metaball" else 1e-6
+    assert sum(blender_volume(o) for o in fragments) == pytest.approx(seen, rel=bent)
+    assert all(is_closed_manifold(o) for o in fragments)
+    assert obj.hide_viewport and obj.camdodge.role == "SOURCE"
+    api.restore_source(obj)
+    assert [o.name for o in bpy.data.objects] == [obj.name] and not obj.hide_viewport
+    # The panel's buttons take it too.
+    obj.select_set(True)
+    assert bpy.ops.camdodge.fracture.poll()
+
+
+def test_a_curve_without_depth_says_what_to_do(scene):
+    bpy.ops.curve.primitive_bezier_curve_add()
+    curve = bpy.context.active_object
+    before = snapshot()
+    with pytest.raises(CamDodgeError, match="has no faces.*Extrude or Bevel Depth"):
+        api.fracture(curve, progress=False)
+    assert snapshot() == before
+
+
+def test_triangle_soup_is_one_closed_solid(scene):
+    # An STL-like cube: twelve triangles, no vertex shared. Welded, it is a convex solid,
+    # cut exactly as a cube is.
+    corners = [(x, y, z) for x in (-1, 1) for y in (-1, 1) for z in (-1, 1)]
+    quads = [(0, 1, 3, 2), (4, 6, 7, 5), (0, 4, 5, 1), (2, 3, 7, 6), (0, 2, 6, 4), (1, 5, 7, 3)]
+    triangles = [t for a, b, c, d in quads for t in ((a, b, c), (a, c, d))]
+    vertices = [corners[i] for t in triangles for i in t]
+    mesh = bpy.data.meshes.new("Soup")
+    mesh.from_pydata(vertices, [], [(3 * i, 3 * i + 1, 3 * i + 2) for i in range(12)])
+    soup = bpy.data.objects.new("Soup", mesh)
+    scene.collection.objects.link(soup)
+    fragments = api.fracture(soup, count=27, seed=1, progress=False)
+    assert len(fragments) == 27 and fragments.warnings == []
+    assert sum(blender_volume(o) for o in fragments) == pytest.approx(8.0, rel=1e-9)
+    assert all(is_closed_manifold(o) for o in fragments)
+    assert len(mesh.vertices) == 36  # the source is not welded

@@ -53,33 +53,41 @@ class SourceMesh:
                 bpy.context.view_layer.update()
 
     def _read(self, mesh, matrix):
-        n_vertices, n_loops, n_polygons = len(mesh.vertices), len(mesh.loops), len(mesh.polygons)
-        co = bulk(mesh.vertices, "co", np.float32, 3).astype(float)
-        self.co = co @ matrix[:3, :3].T + matrix[:3, 3]
-        self.sizes = bulk(mesh.polygons, "loop_total", np.int32).astype(np.int64)
-        self.loop_vertices = bulk(mesh.loops, "vertex_index", np.int32)
-        self.loop_edges = bulk(mesh.loops, "edge_index", np.int32)
-        self.material_index = bulk(mesh.polygons, "material_index", np.int32)
-        self.smooth = bulk(mesh.polygons, "use_smooth", bool)
-        self.n_edges = len(mesh.edges)
+        co = bulk(mesh.vertices, "co", np.float32, 3)
+        sizes = bulk(mesh.polygons, "loop_total", np.int32)
+        co, self.loop_vertices, self.sizes, kept_loops, kept_polygons = solid.weld_coincident(
+            co, bulk(mesh.loops, "vertex_index", np.int32), sizes
+        )
+        self.co = co.astype(float) @ matrix[:3, :3].T + matrix[:3, 3]
+        n_loops = len(self.loop_vertices)
+        self.material_index = bulk(mesh.polygons, "material_index", np.int32)[kept_polygons]
+        self.smooth = bulk(mesh.polygons, "use_smooth", bool)[kept_polygons]
         self.uv_name = None
         self.loop_uv = None
         uv_layer = mesh.uv_layers.active
         if uv_layer is not None and n_loops:
             self.uv_name = uv_layer.name
-            self.loop_uv = bulk(uv_layer.data, "uv", np.float32, 2).astype(float)
+            self.loop_uv = bulk(uv_layer.data, "uv", np.float32, 2).astype(float)[kept_loops]
         # A mirroring transform turns faces inside out: reverse the loop order to match.
         if n_loops and np.linalg.det(matrix[:3, :3]) < 0:
-            starts = np.cumsum(self.sizes) - self.sizes
-            poly = np.repeat(np.arange(n_polygons), self.sizes)
-            local = np.arange(n_loops) - starts[poly]
-            order = starts[poly] + (self.sizes[poly] - 1 - local)
-            self.loop_vertices = self.loop_vertices[order]
-            if self.loop_uv is not None:
-                self.loop_uv = self.loop_uv[order]
-        self.low = self.co.min(axis=0) if n_vertices else np.zeros(3)
-        self.high = self.co.max(axis=0) if n_vertices else np.zeros(3)
+            self.reverse_faces()
+        else:
+            self.loop_edges, self.n_edges = solid.edge_indices(self.loop_vertices, self.sizes)
+        self.low = self.co.min(axis=0) if len(self.co) else np.zeros(3)
+        self.high = self.co.max(axis=0) if len(self.co) else np.zeros(3)
         self.scale = float(np.linalg.norm(self.high - self.low))
+        self.turned_outward = False  # the fracture's check turns an inside-out solid outward
+
+    def reverse_faces(self):
+        """Turn every face the other way round (each polygon's loops in reverse order)."""
+        starts = np.cumsum(self.sizes) - self.sizes
+        poly = np.repeat(np.arange(len(self.sizes)), self.sizes)
+        local = np.arange(len(self.loop_vertices)) - starts[poly]
+        order = starts[poly] + (self.sizes[poly] - 1 - local)
+        self.loop_vertices = self.loop_vertices[order]
+        if self.loop_uv is not None:
+            self.loop_uv = self.loop_uv[order]
+        self.loop_edges, self.n_edges = solid.edge_indices(self.loop_vertices, self.sizes)
 
 
 def polygon_uv_and_materials(welded, source, planes, n_source_materials, interior_index):

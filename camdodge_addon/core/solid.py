@@ -123,6 +123,49 @@ def inside_planes(points, normals, offsets, chunk=4096):
     return inside
 
 
+def weld_coincident(co, loop_vertices, polygon_sizes):
+    """Merge vertices at exactly the same coordinates and drop unused ones.
+
+    Text, curves and imported STL/OBJ often come as faces that meet without sharing
+    vertices: closed to the eye, open to the topology (and then holes would be filled that
+    are not there). Returns (co, loop_vertices, sizes, kept_loops, kept_polygons): a corner
+    welded onto the next corner of its polygon is dropped, and so is a polygon left with
+    fewer than 3 corners; ``kept_*`` index the input's loops and polygons, to carry their
+    UVs, materials and shading along."""
+    co = np.asarray(co)
+    loop_vertices = np.asarray(loop_vertices, np.int64)
+    sizes = np.asarray(polygon_sizes, np.int64)
+    # Equal floats have equal bytes once -0.0 is +0.0.
+    keys = np.ascontiguousarray(co + co.dtype.type(0)).view(np.dtype((np.void, 3 * co.itemsize)))
+    _, first, vertex_key = np.unique(keys.ravel(), return_index=True, return_inverse=True)
+    welded = vertex_key.ravel()[loop_vertices]
+    starts = np.cumsum(sizes) - sizes
+    following = np.arange(1, len(welded) + 1)
+    following[starts + sizes - 1] = starts
+    kept_loops = welded != welded[following]
+    new_sizes = np.add.reduceat(kept_loops, starts) if len(sizes) else sizes
+    kept_polygons = new_sizes >= 3
+    kept_loops &= np.repeat(kept_polygons, sizes)
+    kept_loops = np.flatnonzero(kept_loops)
+    used, loops = np.unique(welded[kept_loops], return_inverse=True)
+    return (co[first[used]], loops.ravel(), new_sizes[kept_polygons], kept_loops,
+            np.flatnonzero(kept_polygons))  # fmt: skip
+
+
+def edge_indices(loop_vertices, polygon_sizes):
+    """Each loop's edge (to the next corner of its polygon), numbered from 0, and the number
+    of edges: the topology of polygons alone, without the mesh's own edges."""
+    loop_vertices = np.asarray(loop_vertices, np.int64)
+    sizes = np.asarray(polygon_sizes)
+    starts = np.cumsum(sizes) - sizes
+    following = np.arange(1, len(loop_vertices) + 1)
+    following[starts + sizes - 1] = starts
+    a, b = loop_vertices, loop_vertices[following]
+    key = np.minimum(a, b) * (int(loop_vertices.max(initial=0)) + 1) + np.maximum(a, b)
+    unique, edges = np.unique(key, return_inverse=True)
+    return edges.ravel(), len(unique)
+
+
 def consistently_oriented(loop_vertices, polygon_sizes):
     """Whether no two polygons run along an edge in the same direction (no face turned
     inside out against its neighbours)."""
@@ -142,18 +185,17 @@ def shell_count(loop_vertices, polygon_sizes):
 
 def shell_labels(loop_vertices, polygon_sizes):
     """The edge-connected piece of each polygon, numbered from 0 (label propagation, pointer
-    jumps)."""
-    loop_vertices = np.asarray(loop_vertices)
+    jumps). Pieces that meet at a vertex alone are apart (Suzanne's eyes touch her head at
+    one vertex each, and overlap it)."""
     sizes = np.asarray(polygon_sizes)
     if not len(loop_vertices):
         return np.zeros(len(sizes), np.int64)
-    starts = np.cumsum(sizes) - sizes
-    following = np.arange(1, len(loop_vertices) + 1)
-    following[starts + sizes - 1] = starts
-    used, u = np.unique(loop_vertices, return_inverse=True)
-    u = u.ravel()
-    v = u[following]
-    label = np.arange(len(used))
+    edges, _ = edge_indices(loop_vertices, sizes)
+    polygon = np.repeat(np.arange(len(sizes)), sizes)
+    order = np.argsort(edges, kind="stable")
+    same = edges[order[1:]] == edges[order[:-1]]
+    u, v = polygon[order[:-1]][same], polygon[order[1:]][same]
+    label = np.arange(len(sizes))
     while True:
         low = np.minimum(label[u], label[v])
         new = label.copy()
@@ -161,7 +203,7 @@ def shell_labels(loop_vertices, polygon_sizes):
         np.minimum.at(new, v, low)
         new = new[new]
         if np.array_equal(new, label):
-            return np.unique(label[u[starts]], return_inverse=True)[1].ravel()
+            return np.unique(label, return_inverse=True)[1].ravel()
         label = new
 
 

@@ -42,20 +42,32 @@ class FragmentList(list):
 
 # --- Reading and validating the source ---------------------------------------------------
 
+# Object types whose evaluated geometry is a mesh: text, curves and metaballs are fractured
+# as the mesh the viewport shows (extruded, bevelled), like a mesh's modifiers.
+SOLID_TYPES = ("MESH", "CURVE", "SURFACE", "FONT", "META")
+
+
+def is_solid_type(obj):
+    """Whether ``obj`` is of a type the fracture takes (its geometry may still be unusable)."""
+    return obj is not None and obj.type in SOLID_TYPES
+
 
 def _validate_object(obj):
     if obj is None:
         raise CamDodgeError("Nothing to fracture: select a mesh object")
     if not isinstance(obj, bpy.types.Object):
         raise CamDodgeError(f"Cannot fracture {obj!r}: it is not a Blender object")
-    if obj.type != "MESH":
-        raise CamDodgeError(f"'{obj.name}' is a {obj.type.lower()}, not a mesh: select a mesh")
+    if not is_solid_type(obj):
+        raise CamDodgeError(
+            f"'{obj.name}' is a {obj.type.lower()}, not a mesh: select a mesh (or a curve, "
+            "text or metaball)"
+        )
     if obj.library is not None or obj.data.library is not None:
         raise CamDodgeError(
             f"'{obj.name}' is linked from a library file: make it local first (Object > "
             "Relations > Make Local)"
         )
-    if obj.mode == "EDIT" or obj.data.is_editmode:
+    if obj.mode == "EDIT" or getattr(obj.data, "is_editmode", False):
         raise CamDodgeError(f"'{obj.name}' is in Edit Mode: switch to Object Mode first")
     if obj.camdodge.role == "FRAGMENT":
         raise CamDodgeError(
@@ -74,9 +86,13 @@ def _validate_interior(interior_material):
 def _validate_mesh(obj, source):
     """The source's volume when it is one closed, outward shell, else None (open, several
     or overlapping shells, faces turned inside out: the solid is what its winding number
-    encloses, its normals made consistent)."""
+    encloses, its normals made consistent). A closed mesh whose every face points inward
+    is turned outward (``source.turned_outward``): the viewport shows the same solid."""
     if not len(source.sizes):
-        raise CamDodgeError(f"'{obj.name}' has no faces: nothing to fracture")
+        hint = ""
+        if obj.type in ("CURVE", "FONT"):
+            hint = ": give it depth (Object Data > Geometry > Extrude or Bevel Depth)"
+        raise CamDodgeError(f"'{obj.name}' has no faces: nothing to fracture{hint}")
     if (source.high - source.low).min() <= 1e-6 * source.scale:
         raise CamDodgeError(
             f"'{obj.name}' is flat: it encloses no volume to fracture; give it thickness "
@@ -85,10 +101,15 @@ def _validate_mesh(obj, source):
     uses = np.bincount(source.loop_edges, minlength=source.n_edges)
     closed = not (uses == 1).any() and not (uses > 2).any()
     volume = solid.mesh_volume(source.co, source.loop_vertices, source.sizes)
+    source.turned_outward = closed and volume < -1e-9 * source.scale**3
+    if source.turned_outward:
+        source.reverse_faces()
+        volume = -volume
     if closed and not volume > 1e-9 * source.scale**3:
         raise CamDodgeError(
-            f"'{obj.name}' encloses no volume or its normals point inward: recalculate "
-            "normals (Mesh > Normals > Recalculate Outside)"
+            f"'{obj.name}' encloses no volume: its faces fold onto each other; check the "
+            "mesh (Mesh > Clean Up), then recalculate normals (Mesh > Normals > Recalculate "
+            "Outside)"
         )
     one_shell = closed and solid.shell_count(source.loop_vertices, source.sizes) == 1
     return (
@@ -212,6 +233,11 @@ def fracture_steps(obj, *, center=None, interior_material=None, journal=None, **
     )
     share = fracture_cells.CELLS_SHARE if convex else fracture_cells.CELLS_SHARE_CUT
     warnings = []
+    if source.turned_outward:
+        warnings.append(
+            f"'{obj.name}''s normals point inward: fractured as the solid they enclose (the "
+            "source is unchanged; Mesh > Normals > Recalculate Outside fixes it)"
+        )
     welded = core.weld(cells, n_cells)
     piece_cell = np.arange(n_cells)  # the cell of each piece (a Boolean can split cells)
     source_materials = [slot.material for slot in obj.material_slots] or [None]

@@ -152,7 +152,7 @@ def camera_safe_steps(
     scene = scene or bpy.context.scene
     if run_dodge and scene.camera is None:
         raise CamDodgeError("The scene has no active camera to protect")
-    if obj is None or obj.type != "MESH":
+    if not fracture.is_solid_type(obj):
         raise CamDodgeError("Select the mesh object to destroy")
     if run_dodge:  # bad dodge settings must stop the run before anything is fractured
         DodgeOptions.from_group(scene.camdodge.dodge, **(dodge_options or {}))

@@ -5,6 +5,7 @@ import textwrap
 import bpy
 
 from .. import session
+from ..stages.fracture import is_solid_type
 
 
 class CamDodgePanel:
@@ -22,7 +23,7 @@ class CAMDODGE_PT_main(CamDodgePanel, bpy.types.Panel):
         row = layout.row()
         row.scale_y = 1.4
         row.operator("camdodge.make_camera_safe", icon="OUTLINER_OB_CAMERA")
-        if obj is None or obj.type != "MESH":
+        if not is_solid_type(obj):
             layout.label(text="Select a mesh to destroy", icon="INFO")
 
 

@@ -3,6 +3,7 @@ progress; Esc cancels and leaves the scene as it was), or bring the source back.
 
 import bpy
 
+from ...stages.fracture import is_solid_type
 from .common import StepModalMixin, run_reported
 
 
@@ -13,8 +14,8 @@ def _fracture_target(context):
         return None, "Select a mesh object to fracture"
     if obj.camdodge.role == "FRAGMENT" and obj.camdodge.source is not None:
         return obj.camdodge.source, ""  # fracture its source again, with new settings
-    if obj.type != "MESH":
-        return None, f"'{obj.name}' is not a mesh"
+    if not is_solid_type(obj):
+        return None, f"'{obj.name}' is not a mesh, curve, text or metaball"
     if context.mode != "OBJECT":
         return None, "Switch to Object Mode first"
     return obj, ""

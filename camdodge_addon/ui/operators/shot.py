@@ -8,6 +8,7 @@ what was done. ``execute`` (scripts,
 
 import bpy
 
+from ...stages.fracture import is_solid_type
 from .common import StepModalMixin, run_reported
 
 
@@ -24,7 +25,7 @@ class CAMDODGE_OT_make_camera_safe(StepModalMixin, bpy.types.Operator):
     @classmethod
     def poll(cls, context):
         obj = context.active_object
-        if obj is None or obj.type != "MESH" or not obj.select_get():
+        if not is_solid_type(obj) or not obj.select_get():
             cls.poll_message_set("Select the mesh object to destroy")
             return False
         if context.mode != "OBJECT":
