@@ -181,3 +181,56 @@ def test_triangle_soup_is_one_closed_solid(scene):
     assert sum(blender_volume(o) for o in fragments) == pytest.approx(8.0, rel=1e-9)
     assert all(is_closed_manifold(o) for o in fragments)
     assert len(mesh.vertices) == 36  # the source is not welded
+
+
+def outer_edges(fragment):
+    """Each edge between two outer faces of a fragment: (midpoint in world space, sharp)."""
+    mesh = fragment.data
+    interior = len(mesh.materials) - 1  # the last slot (the source has none)
+    sharp = np.zeros(len(mesh.edges), bool)
+    if "sharp_edge" in mesh.attributes:
+        mesh.attributes["sharp_edge"].data.foreach_get("value", sharp)
+    faces = {}
+    for poly in mesh.polygons:
+        for loop in poly.loop_indices:
+            faces.setdefault(mesh.loops[loop].edge_index, []).append(poly.material_index)
+    found = []
+    for edge, materials in faces.items():
+        if len(materials) == 2 and interior not in materials:
+            a, b = (fragment.matrix_world @ mesh.vertices[v].co for v in mesh.edges[edge].vertices)
+            found.append((np.array((a + b) / 2), sharp[edge]))
+    return found
+
+
+def distance_to_segments(points, a, b):
+    """Distance of each point to the nearest segment, and that segment's index."""
+    ab = b - a
+    t = np.einsum("psk,sk->ps", points[:, None] - a, ab) / np.maximum((ab * ab).sum(1), 1e-30)
+    foot = a + np.clip(t, 0, 1)[..., None] * ab
+    d = np.linalg.norm(points[:, None] - foot, axis=2)
+    return d.min(axis=1), d.argmin(axis=1)
+
+
+@pytest.mark.parametrize("shape", ["cylinder", "fine cylinder", "Suzanne"])
+def test_sharp_edges_of_smooth_by_angle_are_kept(scene, shape):
+    # Shade Smooth by Angle (30 degrees) marks the rims of a cylinder and Suzanne's creases.
+    # Three ways to cut: a few planes, the surface cut (many faces), the Boolean (open).
+    if shape == "Suzanne":
+        bpy.ops.mesh.primitive_monkey_add()
+    else:
+        bpy.ops.mesh.primitive_cylinder_add(vertices=16 if shape == "cylinder" else 256)
+    obj = bpy.context.active_object
+    bpy.ops.object.shade_smooth_by_angle(angle=np.radians(30.0))
+    source = obj.data
+    ends = np.array([[source.vertices[v].co for v in e.vertices] for e in source.edges])
+    marked = np.zeros(len(source.edges), bool)
+    source.attributes["sharp_edge"].data.foreach_get("value", marked)
+    fragments = api.fracture(obj, count=12, seed=1, progress=False)
+    edges = [e for o in fragments for e in outer_edges(o)]
+    middle = np.array([m for m, _ in edges])
+    sharp = np.array([s for _, s in edges])
+    distance, nearest = distance_to_segments(middle, ends[:, 0], ends[:, 1])
+    # A fragment edge on a source edge is sharp exactly where the source edge is.
+    on_edge = distance < 1e-5
+    assert np.array_equal(sharp[on_edge], marked[nearest[on_edge]])
+    assert sharp[on_edge].sum() > 20 and (~sharp[on_edge]).sum() > 20

@@ -11,7 +11,7 @@ import bpy
 import numpy as np
 from mathutils import Matrix
 
-from ..core import rows, solid, surface_uv
+from ..core import rows, sharp_edges, solid, surface_uv
 from . import compat
 
 INTERIOR_MATERIAL_NAME = "CamDodge Interior"
@@ -58,6 +58,15 @@ class SourceMesh:
         co, self.loop_vertices, self.sizes, kept_loops, kept_polygons = solid.weld_coincident(
             co, bulk(mesh.loops, "vertex_index", np.int32), sizes
         )
+        # Per loop, whether the edge to the next corner is sharp: marked so (Shade Auto
+        # Smooth, Smooth by Angle), or a seam between faces that share no vertex there
+        # until welded (Blender shades those split).
+        loop_edge = bulk(mesh.loops, "edge_index", np.int32)
+        sharp_edge = np.bincount(loop_edge, minlength=len(mesh.edges)) == 1
+        marked = mesh.attributes.get("sharp_edge")
+        if marked is not None and marked.domain == "EDGE" and marked.data_type == "BOOLEAN":
+            sharp_edge |= bulk(marked.data, "value", bool)
+        self.loop_sharp = sharp_edge[loop_edge][kept_loops]
         self.co = co.astype(float) @ matrix[:3, :3].T + matrix[:3, 3]
         n_loops = len(self.loop_vertices)
         self.material_index = bulk(mesh.polygons, "material_index", np.int32)[kept_polygons]
@@ -78,6 +87,10 @@ class SourceMesh:
         self.scale = float(np.linalg.norm(self.high - self.low))
         self.turned_outward = False  # the fracture's check turns an inside-out solid outward
 
+    def smooth_pairs(self):
+        """The pairs of polygons shaded smoothly across an edge (``sharp_edges``)."""
+        return sharp_edges.smooth_polygon_pairs(self.loop_vertices, self.sizes, self.loop_sharp)
+
     def reverse_faces(self):
         """Turn every face the other way round (each polygon's loops in reverse order)."""
         starts = np.cumsum(self.sizes) - self.sizes
@@ -87,12 +100,17 @@ class SourceMesh:
         self.loop_vertices = self.loop_vertices[order]
         if self.loop_uv is not None:
             self.loop_uv = self.loop_uv[order]
+        # Loop j's edge now runs back to the corner before it: the previous loop's edge.
+        following = np.arange(1, len(order) + 1)
+        following[starts + self.sizes - 1] = starts
+        self.loop_sharp = self.loop_sharp[order[following]]
         self.loop_edges, self.n_edges = solid.edge_indices(self.loop_vertices, self.sizes)
 
 
 def polygon_uv_and_materials(welded, source, planes, n_source_materials, interior_index):
     """Material index and smooth flag per fragment polygon, UV per loop (None without a UV
-    map): outer faces take their source polygon's, inner faces the interior material, flat.
+    map), and the source polygon of each (-1 for inner faces): outer faces take their
+    source polygon's material, shading and UVs, inner faces the interior material, flat.
 
     ``planes`` (normals, offsets, plane of each source polygon, their centroids): outer faces
     are tagged with their source plane. ``planes`` None: they are tagged with the source's
@@ -124,7 +142,7 @@ def polygon_uv_and_materials(welded, source, planes, n_source_materials, interio
     smooth = np.zeros(len(sizes), bool)
     smooth[outer] = source.smooth[source_polygon[outer]]
     if source.loop_uv is None:
-        return material, None, smooth
+        return material, None, smooth, source_polygon
     # Interior faces: a planar projection in world units; outer faces: the source's UVs.
     normals = np.zeros((len(sizes), 3))
     inner = tags < 0
@@ -158,7 +176,7 @@ def polygon_uv_and_materials(welded, source, planes, n_source_materials, interio
         uv[outer_loops] = surface_uv.evaluate_uv(
             loop_xyz[outer_loops], source_polygon[poly[outer_loops]], maps
         )
-    return material, uv, smooth
+    return material, uv, smooth, source_polygon
 
 
 # --- Scene changes -----------------------------------------------------------------------
@@ -181,9 +199,10 @@ def interior_material(given):
 
 def build_objects_steps(
     names, welded, centroid, materials_list, material, uv, smooth, uv_name, collection, journal,
-    batch=64,
+    sharp=None, batch=64,
 ):  # fmt: skip
-    """One mesh and object per cell; everything made is noted in ``journal``.
+    """One mesh and object per cell; everything made is noted in ``journal``. ``sharp``: per
+    loop, whether the edge to its next corner is sharp (the ``sharp_edge`` attribute).
 
     A step generator: yields (meshes made, cells) every ``batch`` meshes; returns the objects.
     """
@@ -218,6 +237,12 @@ def build_objects_steps(
         mesh.polygons.foreach_set("material_index", material[p0:p1])
         mesh.polygons.foreach_set("use_smooth", smooth[p0:p1])
         mesh.update(calc_edges=True)
+        if sharp is not None and sharp[l0:l1].any():
+            edge_sharp = np.zeros(len(mesh.edges), bool)
+            edge_sharp[bulk(mesh.loops, "edge_index", np.int32)[sharp[l0:l1]]] = True
+            mesh.attributes.new("sharp_edge", "BOOLEAN", "EDGE").data.foreach_set(
+                "value", edge_sharp
+            )
         for mat in materials_list:
             mesh.materials.append(mat)
         if uv32 is not None:

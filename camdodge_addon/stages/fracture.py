@@ -25,7 +25,7 @@ from ..blender import boolean_cut, mesh
 from ..blender.journal import Journal
 from ..blender.progress import Progress
 from ..core import cells as core
-from ..core import islands, solid
+from ..core import islands, sharp_edges, solid
 from ..core.steps import relabel, run
 from ..errors import CamDodgeError
 from ..settings import FractureOptions, grid_size
@@ -241,7 +241,7 @@ def fracture_steps(obj, *, center=None, interior_material=None, journal=None, **
     welded = core.weld(cells, n_cells)
     piece_cell = np.arange(n_cells)  # the cell of each piece (a Boolean can split cells)
     source_materials = [slot.material for slot in obj.material_slots] or [None]
-    material, uv, smooth = mesh.polygon_uv_and_materials(
+    material, uv, smooth, source_polygon = mesh.polygon_uv_and_materials(
         welded, source, planes, len(source_materials), len(source_materials)
     )
     scene = bpy.context.scene
@@ -291,6 +291,14 @@ def fracture_steps(obj, *, center=None, interior_material=None, journal=None, **
             warnings.append(f"Grid: {count} fragments rounded to {requested} (n = {n})")
         if n_cells < requested and method == "VORONOI":
             warnings.append(f"Only {n_cells} seed points fit inside '{obj.name}'")
+        if not convex:  # the Boolean's pieces are tagged with their source polygon
+            source_polygon = np.where(welded["polygon_tags"] >= 0, welded["polygon_tags"], -1)
+        sharp = None  # (flat faces part the shading by themselves)
+        if source.smooth.any():
+            sharp = sharp_edges.fragment_sharp_loops(
+                welded["loop_vertices"], welded["loop_offsets"], welded["polygon_sizes"],
+                source_polygon, source.smooth_pairs(), len(source.sizes),
+            )  # fmt: skip
         yield f"Fragment objects 0/{len(kept)}", share, 100
         prefix = "_frag_" if final else "_new_"
         names = [(int(c), f"{obj.name}{prefix}{i:04d}") for i, c in enumerate(kept)]
@@ -298,7 +306,7 @@ def fracture_steps(obj, *, center=None, interior_material=None, journal=None, **
             "Fragment objects",
             mesh.build_objects_steps(
                 names, welded, centroid, [*source_materials, interior], material, uv, smooth,
-                source.uv_name, collection, own,
+                source.uv_name, collection, own, sharp,
             ),
             share, 97,
         )  # fmt: skip
