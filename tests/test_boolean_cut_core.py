@@ -80,6 +80,9 @@ def test_uvs_on_polygons_by_mean_value_coordinates():
     uv = surface_uv.uv_on_polygons(points, polygon, co, loop_vertices, sizes, loop_uv)
     np.testing.assert_allclose(uv[:9], points[:9, :2] @ affine + [0.1, 0.2], atol=1e-12)
     np.testing.assert_allclose(uv[9:], loop_uv[6:], atol=1e-12)
+    # A class of cells none of which reaches the surface has no outer face to map.
+    nothing = surface_uv.uv_on_polygons(points[:0], polygon[:0], co, loop_vertices, sizes, loop_uv)
+    assert nothing.shape == (0, 2) and nothing.dtype == float
 
 
 @pytest.mark.parametrize("shape", ["cube", "sphere"])

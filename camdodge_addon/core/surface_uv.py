@@ -67,6 +67,8 @@ def uv_on_polygons(points, polygon, co, loop_vertices, sizes, loop_uv):
     interpolation Blender's own Boolean uses: a polygon's corners get their UVs exactly,
     and concave or bent polygons need no choice of diagonal."""
     points = np.asarray(points, float)
+    if not len(points):
+        return np.zeros((0, 2))
     sizes = np.asarray(sizes)
     k = sizes[polygon]
     pair_point = np.repeat(np.arange(len(points)), k)
