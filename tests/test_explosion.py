@@ -143,6 +143,18 @@ def test_ground_plane_top_is_at_ground_height(scene):
     assert positions[0, 0, 2] == pytest.approx(0.4, abs=0.01)
 
 
+def test_fragments_below_the_ground_are_counted_and_the_fix_named(scene):
+    # Blender's default cube straddles z = 0, where the ground goes by default.
+    fragments = make_grid_fragments(n=2, size=2.0, center=(0, 0, 0))
+    result = api.explode(fragments, speed=1.0)
+    below = [w for w in result.warnings if "below the ground" in w]
+    assert len(below) == 1
+    assert below[0].startswith("4 of 8 fragments start below the ground height 0 m")  # the lower
+    assert "Ground Height (Explosion > Advanced) to the object's base, -1 m" in below[0]
+    resting = make_grid_fragments(n=2, size=2.0, center=(5, 0, 1.0), name="Resting")
+    assert not any("below the ground" in w for w in api.explode(resting, speed=1.0).warnings)
+
+
 def test_re_explode_replaces_keys_and_settings(scene):
     scene.frame_end = 20
     fragments = make_grid_fragments(n=2, size=0.5, center=(0, 0, 2))

@@ -330,8 +330,15 @@ def explode(
             )
         _setup_bodies(scene, fragments, world, masses, options.collision_shape, own)
         ground_z = _ground(scene, world, fragments, options.add_ground, ground_z, own, warnings)
-        if _world_z_extents(fragments)[0].min() < ground_z - 1e-6:
-            warnings.append(f"Some fragments start below the ground height {ground_z:g} m")
+        lowest = _world_z_extents(fragments)[0]
+        below = int((lowest < ground_z - 1e-6).sum())
+        if below:
+            warnings.append(
+                f"{below} of {len(fragments)} fragments start below the ground height "
+                f"{ground_z:g} m: the ground pushes them out at the first frame; set Ground "
+                f"Height (Explosion > Advanced) to the object's base, {lowest.min():.3g} m, "
+                "or move the object up"
+            )
 
         if options.method == "HANDOFF":
             remove_helper(scene, tags.BLAST_FIELD)
