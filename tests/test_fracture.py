@@ -59,6 +59,14 @@ def snapshot():
     }
 
 
+def assert_refused(obj, match, **settings):
+    """The fracture of ``obj`` raises CamDodgeError matching ``match`` and changes nothing."""
+    before = snapshot()
+    with pytest.raises(CamDodgeError, match=match):
+        api.fracture(obj, progress=False, **settings)
+    assert snapshot() == before
+
+
 def test_voronoi_cube_fragments_are_exact(scene):
     cube = add_cube()
     fragments = api.fracture(cube, count=64, seed=1, density=500.0, progress=False)
@@ -394,10 +402,7 @@ def non_mesh_object():
 )
 def test_bad_input_leaves_the_scene_unchanged(scene, make, kwargs, message):
     obj = make()
-    before = snapshot()
-    with pytest.raises(CamDodgeError, match=message):
-        api.fracture(obj, progress=False, **kwargs)
-    assert snapshot() == before
+    assert_refused(obj, message, **kwargs)
 
 
 def test_two_cubes_on_one_edge_really_share_it(scene):
@@ -410,10 +415,7 @@ def test_two_cubes_on_one_edge_really_share_it(scene):
 def test_edit_mode_is_refused(scene):
     cube = add_cube()
     bpy.ops.object.mode_set(mode="EDIT")
-    before = snapshot()
-    with pytest.raises(CamDodgeError, match="Edit Mode"):
-        api.fracture(cube, progress=False)
-    assert snapshot() == before
+    assert_refused(cube, "Edit Mode")
     bpy.ops.object.mode_set(mode="OBJECT")
 
 
@@ -427,10 +429,7 @@ def test_linked_library_object_is_refused(scene, tmp_path):
     linked = data_to.objects[0]
     bpy.context.scene.collection.objects.link(linked)
     assert linked.library is not None
-    before = snapshot()
-    with pytest.raises(CamDodgeError, match="linked from a library"):
-        api.fracture(linked, progress=False)
-    assert snapshot() == before
+    assert_refused(linked, "linked from a library")
 
 
 def test_inside_out_mesh_is_fractured_as_the_solid_it_encloses(scene):
@@ -458,10 +457,7 @@ def test_a_closed_mesh_enclosing_nothing_is_refused(scene):
     mesh.from_pydata([(0, 0, 0), (1, 0, 0), (0, 1, 1)], [], [(0, 1, 2), (2, 1, 0)])
     folded = bpy.data.objects.new("Folded", mesh)
     bpy.context.scene.collection.objects.link(folded)
-    before = snapshot()
-    with pytest.raises(CamDodgeError, match="encloses no volume: its faces fold"):
-        api.fracture(folded, progress=False)
-    assert snapshot() == before
+    assert_refused(folded, "encloses no volume: its faces fold")
 
 
 # --- Operators ------------------------------------------------------------------------

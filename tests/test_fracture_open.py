@@ -7,8 +7,7 @@ import pytest
 from camdodge_addon import api
 from camdodge_addon.blender.mesh import SourceMesh
 from camdodge_addon.core import solid, winding
-from camdodge_addon.errors import CamDodgeError
-from tests.test_fracture import blender_volume, is_closed_manifold, mesh_arrays, snapshot
+from tests.test_fracture import assert_refused, blender_volume, is_closed_manifold, mesh_arrays
 
 
 def world_triangles(obj):
@@ -146,10 +145,7 @@ def test_thin_wall_and_a_flat_plane(scene):
     assert all(is_closed_manifold(o) for o in fragments)
     bpy.ops.mesh.primitive_plane_add(size=2.0, location=(5, 0, 0))
     plane = bpy.context.active_object
-    before = snapshot()
-    with pytest.raises(CamDodgeError, match="is flat: it encloses no volume.*Solidify"):
-        api.fracture(plane, progress=False)
-    assert snapshot() == before
+    assert_refused(plane, "is flat: it encloses no volume.*Solidify")
 
 
 def test_suzanne_keeps_uvs_materials_and_shading_on_her_outer_faces(scene):

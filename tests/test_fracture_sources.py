@@ -7,8 +7,7 @@ import pytest
 from camdodge_addon import api
 from camdodge_addon.blender.mesh import SourceMesh
 from camdodge_addon.core import solid
-from camdodge_addon.errors import CamDodgeError
-from tests.test_fracture import blender_volume, is_closed_manifold, snapshot
+from tests.test_fracture import assert_refused, blender_volume, is_closed_manifold
 
 
 def evaluated_volume(obj):
@@ -159,10 +158,7 @@ def test_text_curves_and_metaballs_are_fractured_as_seen(scene, kind):
 def test_a_curve_without_depth_says_what_to_do(scene):
     bpy.ops.curve.primitive_bezier_curve_add()
     curve = bpy.context.active_object
-    before = snapshot()
-    with pytest.raises(CamDodgeError, match="has no faces.*Extrude or Bevel Depth"):
-        api.fracture(curve, progress=False)
-    assert snapshot() == before
+    assert_refused(curve, "has no faces.*Extrude or Bevel Depth")
 
 
 def test_triangle_soup_is_one_closed_solid(scene):
