@@ -203,6 +203,21 @@ def test_seed_sampling_is_reproducible_and_clusters():
     assert near_cluster < 0.6 * near_uniform
 
 
+def test_seeds_cluster_toward_a_centre_outside_the_solid():
+    # A ring around the z axis, the centre in its hole: pulled toward it, the points must
+    # be taken from the whole box, or none lands inside.
+    def inside(points):
+        r = np.linalg.norm(points[:, :2], axis=1)
+        return (np.abs(r - 0.75) <= 0.25) & (np.abs(points[:, 2]) <= 0.25)
+
+    low, high = np.array([-1.0, -1.0, -0.25]), np.array([1.0, 1.0, 0.25])
+    uniform = solid.sample_seeds(300, np.random.default_rng(3), low, high, inside)
+    pulled = solid.sample_seeds(300, np.random.default_rng(3), low, high, inside, np.zeros(3), 1.0)
+    assert pulled.shape == (300, 3) and inside(pulled).all()
+    radius = np.linalg.norm(pulled[:, :2], axis=1)
+    assert radius.mean() < np.linalg.norm(uniform[:, :2], axis=1).mean() - 0.05
+
+
 def test_affine_uv_maps_are_exact_for_affine_uvs():
     co, lv, sizes = unit_cube_mesh()
     normals = solid.polygon_planes(co, lv, sizes)[0]

@@ -287,3 +287,23 @@ def test_a_union_that_gave_back_the_first_shell_alone_is_seen():
                                    sizes=np.array([4, 4]))  # fmt: skip
     inside.co[:4] = co[:4] * [2, 1, 1] - [0.5, 0, 0]  # shell 0 holds shell 1: nothing lost
     assert not _refused(first_alone, inside, shells)
+
+
+@pytest.mark.parametrize("settings", [{"method": "GRID", "grid": 3},
+                                      {"method": "GRID", "grid": 4, "noise": 0.5},
+                                      {"count": 27, "cluster": 1.0}])  # fmt: skip
+def test_a_torus_by_grid_or_clustered_toward_its_hole(scene, settings):
+    # The grid's middle box lies in the hole: its Boolean comes back empty (no attribute,
+    # no UV map), which is no refusal. Clustered toward the object's centre, in the hole:
+    # seeds are still found (none were).
+    bpy.ops.mesh.primitive_torus_add()
+    torus = bpy.context.active_object
+    source = SourceMesh(torus)
+    seen = solid.mesh_volume(source.co, source.loop_vertices, source.sizes)
+    fragments = api.fracture(torus, seed=1, progress=False, **settings)
+    assert sum(blender_volume(o) for o in fragments) == pytest.approx(seen, rel=1e-6)
+    assert all(is_closed_manifold(o) for o in fragments)
+    if settings.get("grid") == 3:
+        assert len(fragments) == 24 and "3 empty cells dropped" in " ".join(fragments.warnings)
+    if "cluster" in settings:  # (test_cells checks the pull toward a centre outside)
+        assert len(fragments) == 27

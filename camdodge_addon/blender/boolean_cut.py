@@ -115,6 +115,8 @@ def _read_pieces(data, members, reference, source, n_materials):
     n_polygons, from_source = len(mesh.sizes), mesh.from_source
     material, smooth = mesh.material, mesh.smooth
     uv = None if mesh.uv is None else mesh.uv.astype(float)
+    if uv is None and source.loop_uv is not None:  # an empty result has no UV map either
+        uv = np.zeros((len(mesh.loop_vertices), 2))
     corners = mesh.co.astype(float)[mesh.loop_vertices]
     sizes = mesh.sizes.astype(np.int64)
     poly = np.repeat(np.arange(n_polygons), sizes)
@@ -186,7 +188,7 @@ def cut_classes_steps(
                 evaluated.to_mesh_clear()
         _remove(journal, [ob for _, ob in made])
         refused = any(
-            reaches_out[members].any() and not (piece[0].polygon_tag >= 0).any()
+            _uncut(piece[0], members, reaches_out)
             for (members, _), piece in zip(made, cut, strict=True)
         )
         if refused and solver == "MANIFOLD":
@@ -199,6 +201,17 @@ def cut_classes_steps(
         yield begin, n_classes
     _remove(journal, [operand])
     return _joined(pieces)
+
+
+def _uncut(pieces, members, reaches_out):
+    """Whether a cell reaching out of the source's box came back with faces but none of
+    the source's: a convex cell with points outside the solid and inside it crosses its
+    surface, so Manifold refused the source and gave the cells back uncut. (A cell that
+    misses the solid, in a torus's hole say, comes back empty.)"""
+    n = len(reaches_out)
+    faces = np.bincount(pieces.polygon_cell, minlength=n)
+    outer = np.bincount(pieces.polygon_cell[pieces.polygon_tag >= 0], minlength=n)
+    return bool(np.any(reaches_out[members] & (faces[members] > 0) & (outer[members] == 0)))
 
 
 def _resolved(operand, journal):
@@ -258,7 +271,13 @@ class _MeshArrays:
         self.sizes = mesh_io.bulk(data.polygons, "loop_total", np.int32)
         self.material = mesh_io.bulk(data.polygons, "material_index", np.int32)
         self.smooth = mesh_io.bulk(data.polygons, "use_smooth", bool)
-        self.from_source = mesh_io.bulk(data.attributes[SOURCE_FACE].data, "value", np.int32)
+        faces = data.attributes.get(SOURCE_FACE)
+        if faces is not None:
+            self.from_source = mesh_io.bulk(faces.data, "value", np.int32)
+        elif not len(self.sizes):  # Manifold's empty result (cells that miss the mesh)
+            self.from_source = np.zeros(0, np.int32)
+        else:
+            raise RuntimeError(f"The Boolean's result lost its '{SOURCE_FACE}' face attribute")
         layer = data.uv_layers.get(uv_name) if uv_name else data.uv_layers.active
         self.uv_name, self.uv = None, None
         if layer is not None:

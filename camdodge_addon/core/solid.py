@@ -211,19 +211,23 @@ def sample_seeds(count, rng, low, high, inside, center=None, cluster=0.0, max_tr
     """``count`` points inside a solid: uniform, or pulled toward ``center`` by ``cluster``.
 
     ``inside(points) -> bool mask``. Clustering maps a uniform point at distance r from the
-    centre to distance R (r/R)^(1 + 2*cluster) (R: farthest box corner), then keeps it only
-    if it is still inside, so the density grows toward the centre.
+    centre to distance R (r/R)^(1 + 2*cluster) (R: farthest box corner), so the density
+    grows toward the centre, and keeps it if it lands inside. With the centre inside the
+    solid, only points inside are mapped (fewer tests); with it outside (a torus's hole,
+    the cursor beside the object), every point of the box is, or none would land inside.
     """
     low, high = np.asarray(low, float), np.asarray(high, float)
     center = (low + high) / 2 if center is None else np.asarray(center, float)
     corners = np.where(_BOX_CORNER_BITS == 1, high, low)
     reach = np.linalg.norm(corners - center, axis=1).max()
     exponent = 1.0 + 2.0 * float(cluster)
+    filter_first = cluster <= 0 or bool(inside(center[None])[0])
     found = []
     total = 0
     for _ in range(max_tries):
         batch = rng.uniform(low, high, size=(max(2 * (count - total), 64), 3))
-        batch = batch[inside(batch)]
+        if filter_first:
+            batch = batch[inside(batch)]
         if cluster > 0 and len(batch):
             offset = batch - center
             r = np.linalg.norm(offset, axis=1)
