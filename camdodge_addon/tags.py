@@ -17,6 +17,8 @@ MASS = "camdodge_mass"  # kg: volume x density, read by explode
 REST_LOCATION = "camdodge_rest_location"  # the pose before the blast (explode)
 REST_ROTATION = "camdodge_rest_rotation"  # its quaternion, w first
 FRAGMENTS_OF = "camdodge_fragments_of"  # on a fragment collection: its source object
+# On a source that was a rigid body: the world's collection it left while fractured.
+LEFT_SIMULATION = "camdodge_left_simulation"
 
 # Helpers CamDodge made: HELPER names the job.
 HELPER = "camdodge_helper"

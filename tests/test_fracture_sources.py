@@ -8,6 +8,7 @@ from camdodge_addon import api
 from camdodge_addon.blender.mesh import SourceMesh
 from camdodge_addon.core import solid
 from tests.test_fracture import assert_refused, blender_volume, is_closed_manifold
+from tests.test_round_trips import BakeWatch
 
 
 def evaluated_volume(obj):
@@ -230,3 +231,32 @@ def test_sharp_edges_of_smooth_by_angle_are_kept(scene, shape):
     on_edge = distance < 1e-5
     assert np.array_equal(sharp[on_edge], marked[nearest[on_edge]])
     assert sharp[on_edge].sum() > 20 and (~sharp[on_edge]).sum() > 20
+
+
+def test_a_source_that_is_a_rigid_body_leaves_the_simulation_until_restored(scene):
+    # Hidden, it would still collide with its own fragments (75 m apart at frame 60).
+    def shot(as_body):
+        for o in list(bpy.data.objects):
+            bpy.data.objects.remove(o)
+        bpy.ops.mesh.primitive_cube_add(size=1.0, location=(0, 0, 2.0))
+        cube = bpy.context.active_object
+        if as_body:
+            bpy.ops.rigidbody.object_add(type="PASSIVE")
+            cube.rigid_body.friction = 0.25
+        fragments = api.fracture(cube, count=8, seed=1, progress=False)
+        api.explode(fragments, speed=3.0, seed=1)
+        with BakeWatch(scene).watching() as watch:
+            api.bake(scene, progress=False)
+        watch.assert_resimulated(1)  # (a playback of the first shot's cache would match it)
+        positions, _ = api.read_transforms(fragments, [10, 30], scene=scene)
+        return cube, positions
+
+    _, free = shot(as_body=False)
+    cube, positions = shot(as_body=True)
+    bodies = scene.rigidbody_world.collection
+    assert cube.name not in bodies.objects
+    np.testing.assert_allclose(positions, free, atol=1e-6)
+    api.restore_source(cube)
+    assert cube.name in bodies.objects
+    assert (cube.rigid_body.type, cube.rigid_body.friction) == ("PASSIVE", pytest.approx(0.25))
+    assert "camdodge_left_simulation" not in cube

@@ -332,6 +332,7 @@ def fracture_steps(obj, *, center=None, interior_material=None, journal=None, **
     obj.hide_set(True)
     obj.hide_viewport = True
     obj.hide_render = True
+    _leave_simulation(obj, scene)
     total = float(np.sum(volumes))
     if source_volume is None:
         pass  # open or overlapping shells: no reference volume to compare with
@@ -342,6 +343,16 @@ def fracture_steps(obj, *, center=None, interior_material=None, journal=None, **
     if journal is not None:  # the caller's run may still take it all back
         journal.add(lambda: undo_fracture(obj))
     return FragmentList(objects, warnings)
+
+
+def _leave_simulation(source, scene):
+    """A source that is a rigid body would still collide, hidden, with its own fragments:
+    it leaves the rigid body world's collection until Restore Source puts it back."""
+    world = scene.rigidbody_world
+    bodies = world.collection if world is not None else None
+    if bodies is not None and source.name in bodies.objects:
+        bodies.objects.unlink(source)
+        source[tags.LEFT_SIMULATION] = bodies
 
 
 def undo_fracture(obj):
@@ -367,6 +378,11 @@ def restore_source(obj):
     if source.camdodge.role != "SOURCE" and not fragments_of(source):
         raise CamDodgeError(f"'{source.name}' has not been fractured")
     _remove_fragments(source)
+    bodies = source.get(tags.LEFT_SIMULATION)
+    if bodies is not None:
+        if source.name not in bodies.objects:
+            bodies.objects.link(source)
+        del source[tags.LEFT_SIMULATION]
     source.camdodge.role = "NONE"
     source.hide_viewport = False
     source.hide_render = False
