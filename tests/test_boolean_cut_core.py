@@ -141,3 +141,29 @@ def test_shells_meeting_at_one_vertex_are_apart():
     sizes = np.full(8, 3)
     assert np.array_equal(solid.shell_labels(loops, sizes), [0, 0, 0, 0, 1, 1, 1, 1])
     assert solid.shell_count(loops, sizes) == 2
+
+
+def test_a_wall_inside_a_box_is_internal_and_a_cavity_has_negative_volume():
+    # A 2 m box split by a face at x = 0 (its four edges there have three faces each).
+    co = np.array([[x, y, z] for x in (-1, 0, 1) for y in (-1, 1) for z in (-1, 1)], float)
+    at = {tuple(v): i for i, v in enumerate(co)}
+    faces = [[(-1, -1, -1), (-1, -1, 1), (-1, 1, 1), (-1, 1, -1)],
+             [(1, -1, -1), (1, 1, -1), (1, 1, 1), (1, -1, 1)]]  # fmt: skip
+    for x0, x1 in ((-1, 0), (0, 1)):
+        faces += [[(x0, -1, -1), (x1, -1, -1), (x1, -1, 1), (x0, -1, 1)],
+                  [(x0, 1, -1), (x0, 1, 1), (x1, 1, 1), (x1, 1, -1)],
+                  [(x0, -1, -1), (x0, 1, -1), (x1, 1, -1), (x1, -1, -1)],
+                  [(x0, -1, 1), (x1, -1, 1), (x1, 1, 1), (x0, 1, 1)]]  # fmt: skip
+    faces.append([(0, -1, -1), (0, 1, -1), (0, 1, 1), (0, -1, 1)])
+    loops = np.array([[at[c] for c in face] for face in faces]).ravel()
+    sizes = np.full(len(faces), 4)
+    edges, n_edges = solid.edge_indices(loops, sizes)
+    internal = winding.internal_faces(co, loops, sizes, edges, n_edges)
+    assert np.array_equal(np.flatnonzero(internal), [10])
+    # The box's own ten faces: one shell of 8 m^3. Doubled and shrunk inward: a cavity.
+    outer = loops[:40]
+    cavity = (outer.reshape(10, 4)[:, ::-1] + len(co)).ravel()
+    both = np.concatenate([co, 0.5 * co])
+    shells = np.repeat([0, 1], 10)
+    volumes = solid.shell_volumes(both, np.concatenate([outer, cavity]), np.full(20, 4), shells)
+    np.testing.assert_allclose(volumes, [8.0, -1.0], atol=1e-12)

@@ -307,3 +307,38 @@ def test_a_torus_by_grid_or_clustered_toward_its_hole(scene, settings):
         assert len(fragments) == 24 and "3 empty cells dropped" in " ".join(fragments.warnings)
     if "cluster" in settings:  # (test_cells checks the pull toward a centre outside)
         assert len(fragments) == 27
+
+
+def bmesh_object(name, build):
+    import bmesh
+
+    bm = bmesh.new()
+    build(bm)
+    mesh = bpy.data.meshes.new(name)
+    bm.to_mesh(mesh)
+    bm.free()
+    obj = bpy.data.objects.new(name, mesh)
+    bpy.context.scene.collection.objects.link(obj)
+    return obj
+
+
+def test_a_hollow_box_and_a_box_with_a_wall_inside(scene):
+    import bmesh
+
+    def hollow(bm):  # a 2 m box with a 1 m cavity: its inner shell turned inward
+        bmesh.ops.create_cube(bm, size=2.0)
+        inner = bmesh.ops.create_cube(bm, size=1.0)["verts"]
+        bmesh.ops.reverse_faces(bm, faces=list({f for v in inner for f in v.link_faces}))
+
+    def walled(bm):  # a 2 m box split by a face at x = 0: its edges have three faces
+        bmesh.ops.create_cube(bm, size=2.0)
+        geom = bm.verts[:] + bm.edges[:] + bm.faces[:]
+        bmesh.ops.bisect_plane(bm, geom=geom, plane_co=(0, 0, 0), plane_no=(1, 0, 0))
+        middle = [e for e in bm.edges if all(abs(v.co.x) < 1e-6 for v in e.verts)]
+        bmesh.ops.contextual_create(bm, geom=middle)
+
+    for build, volume in ((hollow, 7.0), (walled, 8.0)):
+        obj = bmesh_object(build.__name__, build)
+        fragments = api.fracture(obj, count=27, seed=1, progress=False)
+        assert sum(blender_volume(o) for o in fragments) == pytest.approx(volume, rel=1e-6)
+        assert all(is_closed_manifold(o) for o in fragments), build.__name__

@@ -15,7 +15,7 @@ self-union with Self Intersection and Hole Tolerant). Exact otherwise, and befor
 import bpy
 import numpy as np
 
-from ..core import cell_colours, solid, surface_uv
+from ..core import cell_colours, solid, surface_uv, winding
 from ..core.cells import INTERIOR, Cells
 from . import mesh as mesh_io
 
@@ -34,24 +34,33 @@ def operand_object(source, materials, collection, journal, fill_holes=False):
     """A mesh object of the source's evaluated, world-space mesh (identity transform), with
     its materials, material indices, smooth flags and UVs (the Boolean transfers them).
 
-    ``fill_holes``: each boundary loop gets a face, so the cut pieces close over the holes,
-    and faces turned inside out against their neighbours are turned back.
+    ``fill_holes``: faces inside the solid on an edge of three or more faces are left out
+    (``winding.internal_faces``), each boundary loop gets a face, so the cut pieces close
+    over the holes, and faces turned inside out against their neighbours are turned back.
     """
-    data = _new_mesh("CamDodge Operand", source.co, source.loop_vertices, source.sizes,
-                     source.material_index, source.smooth, source.uv_name, source.loop_uv,
-                     materials)  # fmt: skip
+    kept = np.arange(len(source.sizes))
+    loops = np.arange(len(source.loop_vertices))
+    if fill_holes:
+        internal = winding.internal_faces(
+            source.co, source.loop_vertices, source.sizes, source.loop_edges, source.n_edges
+        )
+        kept, loops = np.flatnonzero(~internal), np.flatnonzero(~np.repeat(internal, source.sizes))
+    uv = None if source.loop_uv is None else source.loop_uv[loops]
+    data = _new_mesh("CamDodge Operand", source.co, source.loop_vertices[loops],
+                     source.sizes[kept], source.material_index[kept], source.smooth[kept],
+                     source.uv_name, uv, materials)  # fmt: skip
     if fill_holes:
         import bmesh  # after bpy: the bpy wheel provides it only once bpy is imported
 
         bm = bmesh.new()
         bm.from_mesh(data)
         bmesh.ops.holes_fill(bm, edges=bm.edges[:], sides=0)
-        if not solid.consistently_oriented(source.loop_vertices, source.sizes):
+        if not solid.consistently_oriented(source.loop_vertices[loops], source.sizes[kept]):
             bmesh.ops.recalc_face_normals(bm, faces=bm.faces[:])
         bm.to_mesh(data)
         bm.free()
     faces = np.full(len(data.polygons), -1, np.int32)
-    faces[: len(source.sizes)] = np.arange(len(source.sizes))  # (filling faces come last)
+    faces[: len(kept)] = kept  # (filling faces come last)
     data.attributes.new(SOURCE_FACE, "INT", "FACE").data.foreach_set("value", faces)
     operand = bpy.data.objects.new("CamDodge Operand", data)
     collection.objects.link(operand)
@@ -229,7 +238,12 @@ def _resolved(operand, journal):
     if sound and shells.max() == 0:
         return True
     data = None
-    if sound and boolean_solver(True) == "MANIFOLD":
+    # A shell turned inward is a cavity: united alone it would be nothing, so Exact (which
+    # follows the winding number: 0 in the cavity) does it.
+    cavity = (
+        sound and (solid.shell_volumes(mesh.co, mesh.loop_vertices, mesh.sizes, shells) < 0).any()
+    )
+    if sound and not cavity and boolean_solver(True) == "MANIFOLD":
         data = _manifold_union(mesh, shells, operand.data.materials, journal)
         if _refused(data, mesh, shells):
             bpy.data.meshes.remove(data)

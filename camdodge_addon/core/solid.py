@@ -46,6 +46,17 @@ def mesh_volume(co, loop_vertices, polygon_sizes):
     return mesh_volume_centroid(co, loop_vertices, polygon_sizes)[0]
 
 
+def shell_volumes(co, loop_vertices, polygon_sizes, shells):
+    """Signed volume of each closed shell (``shells``: each polygon's, from 0): negative for
+    one turned inward, a cavity in a hollow solid."""
+    co = np.asarray(co, float)
+    tri = fan_triangles(np.asarray(loop_vertices), polygon_sizes)
+    a, b, c = (np.take(co, tri[:, k], axis=0) for k in range(3))
+    six_vol = np.einsum("ij,ij->i", a, cross(b, c))
+    shell = np.asarray(shells)[fan_triangle_polygons(polygon_sizes)]
+    return np.bincount(shell, six_vol, int(np.max(shells, initial=-1)) + 1) / 6.0
+
+
 def is_convex_surface(co, loop_vertices, loop_edges, polygon_sizes, normals, offsets, eps):
     """Convexity of a closed manifold mesh by local tests, in time ~ its loops.
 

@@ -11,6 +11,7 @@ approximation leaves near 1/2 are summed exactly.
 import numpy as np
 
 from .rows import cross
+from .solid import fan_triangle_polygons, fan_triangles
 
 # Triangles per cluster (a grid box holds about this many).
 PER_CLUSTER = 32
@@ -123,3 +124,38 @@ def inside_test(triangles, doubt=0.2):
         return w >= 0.5
 
     return inside
+
+
+def internal_faces(co, loop_vertices, polygon_sizes, loop_edges, n_edges):
+    """Faces inside the solid on an edge with three or more faces: the wall modelled inside
+    a box, which no Boolean's union removes (each side of it is inside). Its own winding
+    jump cancels in the mean of the winding numbers just in front of and behind it (at its
+    largest fan triangle's centre): about 1 for such a face, 1/2 for a face of the surface,
+    0 for a fin outside; it jumps by 1 across such a face, by 2 across two shells' faces
+    lying in one plane."""
+    sizes = np.asarray(polygon_sizes)
+    uses = np.bincount(loop_edges, minlength=n_edges)
+    polygon = np.repeat(np.arange(len(sizes)), sizes)
+    suspects = np.unique(polygon[uses[loop_edges] >= 3])
+    internal = np.zeros(len(sizes), bool)
+    if not len(suspects):
+        return internal
+    co = np.asarray(co, float)
+    triangles = co[fan_triangles(np.asarray(loop_vertices), sizes)]
+    owner = fan_triangle_polygons(sizes)
+    n = cross(triangles[:, 1] - triangles[:, 0], triangles[:, 2] - triangles[:, 0])
+    area = np.linalg.norm(n, axis=1)
+    largest = np.zeros(len(sizes), np.int64)
+    order = np.lexsort((area, owner))  # by polygon, largest last
+    largest[owner[order]] = order
+    t = largest[suspects]
+    centre = triangles[t].mean(axis=1)
+    normal = n[t] / np.maximum(area[t], 1e-300)[:, None]
+    step = 1e-4 * float(np.linalg.norm(co.max(axis=0) - co.min(axis=0)))
+    around = winding_numbers(np.concatenate([centre + step * normal, centre - step * normal]),
+                             triangles)  # fmt: skip
+    front, back = around[: len(suspects)], around[len(suspects) :]
+    # Two shells' faces in one plane (boxes sharing a side) jump by 2 there, from outside
+    # both to inside both: not a wall inside.
+    internal[suspects] = (np.abs(0.5 * (front + back) - 1.0) < 0.25) & (np.abs(front - back) < 1.5)
+    return internal
