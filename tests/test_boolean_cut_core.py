@@ -167,3 +167,20 @@ def test_a_wall_inside_a_box_is_internal_and_a_cavity_has_negative_volume():
     shells = np.repeat([0, 1], 10)
     volumes = solid.shell_volumes(both, np.concatenate([outer, cavity]), np.full(20, 4), shells)
     np.testing.assert_allclose(volumes, [8.0, -1.0], atol=1e-12)
+
+
+def test_repeated_faces_are_dropped_and_opposite_ones_cancel():
+    co, loops, sizes = unwelded_cube()
+    # Face 0 twice more the same way round, face 1 once the other way round.
+    loops = np.concatenate([loops, loops[:4], loops[:4], loops[4:8][::-1]])
+    sizes = np.full(9, 4)
+    co_w, loops_w, sizes_w, kept_loops, kept_polygons = solid.weld_coincident(co, loops, sizes)
+    assert np.array_equal(kept_polygons, [0, 2, 3, 4, 5])  # face 1 and its opposite cancel
+    edges, n_edges = solid.edge_indices(loops_w, sizes_w)
+    assert np.bincount(edges, minlength=n_edges).max() == 2  # an open box, no face doubled
+    # Two unit cubes side by side, their shared sides welded: one 2 m^3 box.
+    a = unwelded_cube()[0] * 0.5 + [0.5, 0.5, 0.5]
+    both = np.concatenate([a, a + [1, 0, 0]])
+    co_w, loops_w, sizes_w, _, _ = solid.weld_coincident(both, np.arange(48), np.full(12, 4))
+    assert len(sizes_w) == 10
+    assert solid.mesh_volume(co_w, loops_w, sizes_w) == pytest.approx(2.0, rel=1e-12)

@@ -322,7 +322,7 @@ def bmesh_object(name, build):
     return obj
 
 
-def test_a_hollow_box_and_a_box_with_a_wall_inside(scene):
+def test_a_hollow_box_a_box_with_a_wall_inside_and_one_with_a_side_twice(scene):
     import bmesh
 
     def hollow(bm):  # a 2 m box with a 1 m cavity: its inner shell turned inward
@@ -337,7 +337,12 @@ def test_a_hollow_box_and_a_box_with_a_wall_inside(scene):
         middle = [e for e in bm.edges if all(abs(v.co.x) < 1e-6 for v in e.verts)]
         bmesh.ops.contextual_create(bm, geom=middle)
 
-    for build, volume in ((hollow, 7.0), (walled, 8.0)):
+    def doubled(bm):  # a 2 m box with one side twice (on vertices of its own, welded)
+        bmesh.ops.create_cube(bm, size=2.0)
+        bm.faces.ensure_lookup_table()
+        bm.faces.new([bm.verts.new(v.co) for v in bm.faces[0].verts])
+
+    for build, volume in ((hollow, 7.0), (walled, 8.0), (doubled, 8.0)):
         obj = bmesh_object(build.__name__, build)
         fragments = api.fracture(obj, count=27, seed=1, progress=False)
         assert sum(blender_volume(o) for o in fragments) == pytest.approx(volume, rel=1e-6)

@@ -135,7 +135,8 @@ def inside_planes(points, normals, offsets, chunk=4096):
 
 
 def weld_coincident(co, loop_vertices, polygon_sizes):
-    """Merge vertices at exactly the same coordinates and drop unused ones.
+    """Merge vertices at exactly the same coordinates and drop unused ones, and faces that
+    repeat others (``_repeated_faces``).
 
     Text, curves and imported STL/OBJ often come as faces that meet without sharing
     vertices: closed to the eye, open to the topology (and then holes would be filled that
@@ -157,10 +158,41 @@ def weld_coincident(co, loop_vertices, polygon_sizes):
     new_sizes = np.add.reduceat(kept_loops, starts) if len(sizes) else sizes
     kept_polygons = new_sizes >= 3
     kept_loops &= np.repeat(kept_polygons, sizes)
+    kept_polygons &= ~_repeated_faces(welded[kept_loops], new_sizes, kept_polygons)
+    kept_loops &= np.repeat(kept_polygons, sizes)
     kept_loops = np.flatnonzero(kept_loops)
     used, loops = np.unique(welded[kept_loops], return_inverse=True)
     return (co[first[used]], loops.ravel(), new_sizes[kept_polygons], kept_loops,
             np.flatnonzero(kept_polygons))  # fmt: skip
+
+
+def _repeated_faces(loop_vertices, sizes, polygons):
+    """Of the ``polygons`` (a mask; ``loop_vertices`` are theirs, ``sizes`` all polygons'),
+    those to drop as repeats: faces on the same corners count +1 each way round, -1 the
+    other, and one is kept when they do not cancel (a face doubled by mistake; the shared
+    side of two boxes welded together, one each way round, goes: they are one solid)."""
+    repeated = np.zeros(len(sizes), bool)
+    index = np.flatnonzero(polygons)
+    k = sizes[index]
+    edges, n_edges = edge_indices(loop_vertices, k)
+    if not (np.bincount(edges, minlength=n_edges) > 2).any():
+        return repeated  # a face repeated puts three or more faces on its edges
+    starts = np.cumsum(k) - k
+    for size in np.unique(k):
+        rows = np.flatnonzero(k == size)
+        cycle = loop_vertices[starts[rows][:, None] + np.arange(size)]
+        m = np.argmin(cycle, axis=1)
+        at = np.arange(len(rows))
+        way = cycle[at, (m + 1) % size] < cycle[at, (m - 1) % size]
+        _, group = np.unique(np.sort(cycle, axis=1), axis=0, return_inverse=True)
+        group = group.ravel()
+        net = np.bincount(group, np.where(way, 1, -1))
+        # Keep the first face of each group that goes the net way round, if any.
+        keeper = np.full(len(net), len(rows))
+        wanted = np.flatnonzero(np.where(net[group] > 0, way, ~way) & (net[group] != 0))
+        np.minimum.at(keeper, group[wanted], wanted)
+        repeated[index[rows]] = keeper[group] != at
+    return repeated
 
 
 def edge_indices(loop_vertices, polygon_sizes):
