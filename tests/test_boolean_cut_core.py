@@ -124,14 +124,14 @@ def test_welding_drops_collapsed_corners_and_faces_and_unused_vertices():
     # A quad with two corners at one point (a triangle), a triangle with two (nothing), a
     # vertex no face uses, and -0.0 against 0.0.
     co = np.array([[0, 0, 0], [1, 0, 0], [1, 0, 0], [0, 1, 0], [-0.0, 0, 0], [5, 5, 5],
-                   [2, 2, 2], [3, 2, 2], [3, 2, 2]], float)  # fmt: skip
-    loops = np.array([0, 1, 2, 3, 6, 7, 8, 4, 1, 3])
+                   [2, 2, 2], [3, 2, 2], [3, 2, 2], [0, 0, 1]], float)  # fmt: skip
+    loops = np.array([0, 1, 2, 3, 6, 7, 8, 4, 1, 9])
     sizes = np.array([4, 3, 3])
     co_w, loops_w, sizes_w, kept_loops, kept_polygons = solid.weld_coincident(co, loops, sizes)
     assert np.array_equal(sizes_w, [3, 3]) and np.array_equal(kept_polygons, [0, 2])
     assert np.array_equal(kept_loops, [0, 2, 3, 7, 8, 9])  # of corners 1 and 2, 2 is kept
     assert np.array_equal(co_w[loops_w], co[loops[kept_loops]])
-    assert len(co_w) == 3  # no face uses (5, 5, 5), nor the collapsed triangle's corners
+    assert len(co_w) == 4  # no face uses (5, 5, 5), nor the collapsed triangle's corners
     assert loops_w[0] == loops_w[3]  # 0.0 and -0.0 are one vertex
 
 

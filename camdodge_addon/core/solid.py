@@ -161,8 +161,10 @@ def weld_coincident(co, loop_vertices, polygon_sizes):
     kept_polygons &= ~_repeated_faces(welded[kept_loops], new_sizes, kept_polygons)
     kept_loops &= np.repeat(kept_polygons, sizes)
     kept_loops = np.flatnonzero(kept_loops)
-    used, loops = np.unique(welded[kept_loops], return_inverse=True)
-    return (co[first[used]], loops.ravel(), new_sizes[kept_polygons], kept_loops,
+    used = np.zeros(len(first), bool)
+    used[welded[kept_loops]] = True
+    loops = (np.cumsum(used) - 1)[welded[kept_loops]]  # (a sort-free np.unique)
+    return (co[first[used]], loops, new_sizes[kept_polygons], kept_loops,
             np.flatnonzero(kept_polygons))  # fmt: skip
 
 
@@ -174,12 +176,20 @@ def _repeated_faces(loop_vertices, sizes, polygons):
     repeated = np.zeros(len(sizes), bool)
     index = np.flatnonzero(polygons)
     k = sizes[index]
-    edges, n_edges = edge_indices(loop_vertices, k)
-    if not (np.bincount(edges, minlength=n_edges) > 2).any():
-        return repeated  # a face repeated puts three or more faces on its edges
+    if not len(k):
+        return repeated
     starts = np.cumsum(k) - k
-    for size in np.unique(k):
-        rows = np.flatnonzero(k == size)
+    # Only faces alike in size, lowest and highest corner and corner sum can repeat.
+    lowest = np.minimum.reduceat(loop_vertices, starts)
+    highest = np.maximum.reduceat(loop_vertices, starts)
+    total = np.add.reduceat(loop_vertices.astype(np.int64), starts)
+    # One int64 of the four (wrapping: a collision only costs an exact check).
+    with np.errstate(over="ignore"):
+        key = ((k * 1_000_003 + lowest) * 1_000_033 + highest) * 1_000_037 + total
+    _, alike, count = np.unique(key, return_inverse=True, return_counts=True)
+    suspects = count[alike.ravel()] > 1
+    for size in np.unique(k[suspects]):
+        rows = np.flatnonzero(suspects & (k == size))
         cycle = loop_vertices[starts[rows][:, None] + np.arange(size)]
         m = np.argmin(cycle, axis=1)
         at = np.arange(len(rows))
