@@ -451,13 +451,18 @@ def test_inside_out_mesh_is_fractured_as_the_solid_it_encloses(scene):
 
 
 def test_a_closed_mesh_enclosing_nothing_is_refused(scene):
-    # Two copies of a slanted triangle, back to back: closed, not flat in x, y or z, and no
-    # volume.
-    mesh = bpy.data.meshes.new("Folded")
-    mesh.from_pydata([(0, 0, 0), (1, 0, 0), (0, 1, 1)], [], [(0, 1, 2), (2, 1, 0)])
-    folded = bpy.data.objects.new("Folded", mesh)
-    bpy.context.scene.collection.objects.link(folded)
-    assert_refused(folded, "encloses no volume: its faces fold")
+    # A slanted square as a quad on one side and two triangles on the other: closed, not
+    # flat in x, y or z, and no volume. The same as two triangles back to back: they cancel.
+    square = [(0, 0, 0), (1, 0, 0), (1, 1, 1), (0, 1, 1)]
+    for name, faces in (("Folded", [(0, 1, 2, 3), (0, 3, 2), (0, 2, 1)]),
+                        ("Doubled", [(0, 1, 2), (2, 1, 0)])):  # fmt: skip
+        mesh = bpy.data.meshes.new(name)
+        mesh.from_pydata(square, [], faces)
+        folded = bpy.data.objects.new(name, mesh)
+        bpy.context.scene.collection.objects.link(folded)
+        assert_refused(
+            folded, "encloses no volume: its faces fold" if name == "Folded" else "turned opposite"
+        )
 
 
 # --- Operators ------------------------------------------------------------------------

@@ -55,6 +55,7 @@ class SourceMesh:
     def _read(self, mesh, matrix):
         co = bulk(mesh.vertices, "co", np.float32, 3)
         sizes = bulk(mesh.polygons, "loop_total", np.int32)
+        self.read_polygons = len(sizes)  # before the weld drops repeated and collapsed ones
         co, self.loop_vertices, self.sizes, kept_loops, kept_polygons = solid.weld_coincident(
             co, bulk(mesh.loops, "vertex_index", np.int32), sizes
         )

@@ -90,7 +90,9 @@ def _validate_mesh(obj, source):
     is turned outward (``source.turned_outward``): the viewport shows the same solid."""
     if not len(source.sizes):
         hint = ""
-        if obj.type in ("CURVE", "FONT"):
+        if source.read_polygons:
+            hint = ": its faces lie on each other, each pair turned opposite ways (no volume)"
+        elif obj.type in ("CURVE", "FONT"):
             hint = ": give it depth (Object Data > Geometry > Extrude or Bevel Depth)"
         raise CamDodgeError(f"'{obj.name}' has no faces: nothing to fracture{hint}")
     if (source.high - source.low).min() <= 1e-6 * source.scale:
