@@ -118,6 +118,9 @@ def test_welding_closes_faces_that_meet_without_sharing_vertices():
     assert n_edges == 12 and (np.bincount(edges) == 2).all()
     assert solid.consistently_oriented(loops_w, sizes_w)
     assert solid.mesh_volume(co_w, loops_w, sizes_w) == pytest.approx(8.0, rel=1e-12)
+    # Nothing left to weld: the mesh comes back as it was, its numbering too.
+    again = solid.weld_coincident(co_w, loops_w, sizes_w)
+    assert np.array_equal(again[0], co_w) and np.array_equal(again[1], loops_w)
 
 
 def test_welding_drops_collapsed_corners_and_faces_and_unused_vertices():

@@ -150,7 +150,13 @@ def weld_coincident(co, loop_vertices, polygon_sizes):
     # Equal floats have equal bytes once -0.0 is +0.0.
     keys = np.ascontiguousarray(co + co.dtype.type(0)).view(np.dtype((np.void, 3 * co.itemsize)))
     _, first, vertex_key = np.unique(keys.ravel(), return_index=True, return_inverse=True)
-    welded = vertex_key.ravel()[loop_vertices]
+    # Number the welded vertices in the order they first come (a mesh with nothing to weld
+    # keeps its own numbering).
+    order = np.argsort(first)
+    rank = np.empty_like(order)
+    rank[order] = np.arange(len(order))
+    first = first[order]
+    welded = rank[vertex_key.ravel()][loop_vertices]
     starts = np.cumsum(sizes) - sizes
     following = np.arange(1, len(welded) + 1)
     following[starts + sizes - 1] = starts
