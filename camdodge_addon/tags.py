@@ -19,6 +19,8 @@ REST_ROTATION = "camdodge_rest_rotation"  # its quaternion, w first
 FRAGMENTS_OF = "camdodge_fragments_of"  # on a fragment collection: its source object
 # On a source that was a rigid body: the world's collection it left while fractured.
 LEFT_SIMULATION = "camdodge_left_simulation"
+# On a source: its (hide_viewport, hide_render, hidden) before the fracture hid it.
+SOURCE_VISIBILITY = "camdodge_source_visibility"
 
 # Helpers CamDodge made: HELPER names the job.
 HELPER = "camdodge_helper"

@@ -260,3 +260,18 @@ def test_a_source_that_is_a_rigid_body_leaves_the_simulation_until_restored(scen
     assert cube.name in bodies.objects
     assert (cube.rigid_body.type, cube.rigid_body.friction) == ("PASSIVE", pytest.approx(0.25))
     assert "camdodge_left_simulation" not in cube
+
+
+def test_restore_source_gives_back_its_visibility(scene):
+    # A stand-in the artist keeps out of renders, and one hidden in the viewport.
+    for render, hidden in ((True, False), (False, True)):
+        bpy.ops.mesh.primitive_cube_add()
+        cube = bpy.context.active_object
+        cube.hide_render = render
+        cube.hide_set(hidden)
+        api.fracture(cube, count=4, seed=1, progress=False)
+        assert cube.hide_viewport and cube.hide_render and cube.hide_get()
+        api.fracture(cube, count=6, seed=2, progress=False)  # again: still as it first was
+        api.restore_source(cube)
+        assert (cube.hide_viewport, cube.hide_render, cube.hide_get()) == (False, render, hidden)
+        assert "camdodge_source_visibility" not in cube

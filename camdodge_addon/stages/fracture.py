@@ -330,6 +330,9 @@ def fracture_steps(obj, *, center=None, interior_material=None, journal=None, **
             ob.camdodge.volume = float(vol)
             ob[tags.MASS] = float(vol * options.density)
 
+    if obj.camdodge.role != "SOURCE":  # (a fracture again: the source is hidden already)
+        obj[tags.SOURCE_VISIBILITY] = [int(obj.hide_viewport), int(obj.hide_render),
+                                       int(obj.hide_get())]  # fmt: skip
     obj.camdodge.role = "SOURCE"
     obj.hide_set(True)
     obj.hide_viewport = True
@@ -371,7 +374,8 @@ def undo_fracture(obj):
 
 
 def restore_source(obj):
-    """Delete the fragments of ``obj`` (a source or one of its fragments); show the source."""
+    """Delete the fragments of ``obj`` (a source or one of its fragments); the source as it
+    was before its fracture: shown or hidden as it was, back in the simulation if it was."""
     if obj is None:
         raise CamDodgeError("Nothing selected: select a fractured object or a fragment")
     source = obj.camdodge.source if obj.camdodge.role == "FRAGMENT" else obj
@@ -386,7 +390,9 @@ def restore_source(obj):
             bodies.objects.link(source)
         del source[tags.LEFT_SIMULATION]
     source.camdodge.role = "NONE"
-    source.hide_viewport = False
-    source.hide_render = False
+    viewport, render, hidden = source.get(tags.SOURCE_VISIBILITY, (0, 0, 0))
+    source.pop(tags.SOURCE_VISIBILITY, None)
+    source.hide_viewport = bool(viewport)
+    source.hide_render = bool(render)
     if source.name in bpy.context.view_layer.objects:
-        source.hide_set(False)
+        source.hide_set(bool(hidden))
