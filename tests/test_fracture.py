@@ -460,9 +460,8 @@ def test_a_closed_mesh_enclosing_nothing_is_refused(scene):
         mesh.from_pydata(square, [], faces)
         folded = bpy.data.objects.new(name, mesh)
         bpy.context.scene.collection.objects.link(folded)
-        assert_refused(
-            folded, "encloses no volume: its faces fold" if name == "Folded" else "turned opposite"
-        )
+        fold = "encloses no volume: its faces fold"
+        assert_refused(folded, fold if name == "Folded" else "opposite.*Solidify")
 
 
 # --- Operators ------------------------------------------------------------------------

@@ -54,19 +54,28 @@ def _pair_solid_angles(points, triangles):
     return 2.0 * np.arctan2(det, la * lb * lc + dot_ab * lc + dot_bc * la + dot_ca * lb)
 
 
-def exact_winding_numbers(points, triangles, budget=1 << 21):
+def exact_winding_numbers(points, triangles, budget=1 << 20):
     """Generalized winding number of each point: the solid angle of the oriented triangles
     seen from it over 4 pi. 1 inside a closed shell, 0 outside, their sum where shells
-    overlap, about 1/2 across a hole's opening."""
+    overlap, about 1/2 across a hole's opening. (Van Oosterom-Strackee on (points,
+    triangles) blocks, coordinate by coordinate: no pair lists, no copies of either.)"""
     points = np.asarray(points, float)
-    triangles = np.asarray(triangles, float)
+    corner = [[np.ascontiguousarray(t) for t in np.asarray(triangles, float)[:, k].T]
+              for k in range(3)]  # fmt: skip
     total = np.zeros(len(points))
-    chunk = max(1, budget // max(len(triangles), 1))
+    chunk = max(1, budget // max(len(corner[0][0]), 1))
     for begin in range(0, len(points), chunk):
-        p = points[begin : begin + chunk]
-        pair_point = np.repeat(np.arange(len(p)), len(triangles))
-        angles = _pair_solid_angles(p[pair_point], np.tile(triangles, (len(p), 1, 1)))
-        total[begin : begin + chunk] = angles.reshape(len(p), -1).sum(axis=1)
+        p = points[begin : begin + chunk].T[:, :, None]  # (3, P, 1)
+        (ax, ay, az), (bx, by, bz), (cx, cy, cz) = ([c[j] - p[j] for j in range(3)] for c in corner)
+        la = np.sqrt(ax * ax + ay * ay + az * az)
+        lb = np.sqrt(bx * bx + by * by + bz * bz)
+        lc = np.sqrt(cx * cx + cy * cy + cz * cz)
+        det = ax * (by * cz - bz * cy) + ay * (bz * cx - bx * cz) + az * (bx * cy - by * cx)
+        den = la * lb * lc
+        den += (ax * bx + ay * by + az * bz) * lc
+        den += (bx * cx + by * cy + bz * cz) * la
+        den += (cx * ax + cy * ay + cz * az) * lb
+        total[begin : begin + chunk] = 2.0 * np.arctan2(det, den).sum(axis=1)
     return total / (4.0 * np.pi)
 
 

@@ -91,7 +91,10 @@ def _validate_mesh(obj, source):
     if not len(source.sizes):
         hint = ""
         if source.read_polygons:
-            hint = ": its faces lie on each other, each pair turned opposite ways (no volume)"
+            hint = (
+                ": its faces lie on each other, each pair turned opposite ways (no volume); "
+                "give it thickness (a Solidify modifier) or model a closed solid"
+            )
         elif obj.type in ("CURVE", "FONT"):
             hint = ": give it depth (Object Data > Geometry > Extrude or Bevel Depth)"
         raise CamDodgeError(f"'{obj.name}' has no faces: nothing to fracture{hint}")
