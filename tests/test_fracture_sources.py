@@ -275,3 +275,29 @@ def test_restore_source_gives_back_its_visibility(scene):
         api.restore_source(cube)
         assert (cube.hide_viewport, cube.hide_render, cube.hide_get()) == (False, render, hidden)
         assert "camdodge_source_visibility" not in cube
+
+
+def test_geometry_nodes_instances_are_named_and_realized_ones_fractured(scene):
+    # A cube's 8 corners instancing 0.3 m cubes: the evaluated mesh holds none of them.
+    bpy.ops.mesh.primitive_cube_add()
+    obj = bpy.context.active_object
+    tree = bpy.data.node_groups.new("Corners", "GeometryNodeTree")
+    tree.interface.new_socket("Geometry", in_out="INPUT", socket_type="NodeSocketGeometry")
+    tree.interface.new_socket("Geometry", in_out="OUTPUT", socket_type="NodeSocketGeometry")
+    given, result = tree.nodes.new("NodeGroupInput"), tree.nodes.new("NodeGroupOutput")
+    instance, cube = (
+        tree.nodes.new("GeometryNodeInstanceOnPoints"),
+        tree.nodes.new("GeometryNodeMeshCube"),
+    )
+    cube.inputs["Size"].default_value = (0.3, 0.3, 0.3)
+    tree.links.new(given.outputs[0], instance.inputs["Points"])
+    tree.links.new(cube.outputs[0], instance.inputs["Instance"])
+    link = tree.links.new(instance.outputs[0], result.inputs[0])
+    obj.modifiers.new("Corners", "NODES").node_group = tree
+    assert_refused(obj, "instances are not its mesh.*Realize Instances")
+    tree.links.remove(link)
+    realize = tree.nodes.new("GeometryNodeRealizeInstances")
+    tree.links.new(instance.outputs[0], realize.inputs[0])
+    tree.links.new(realize.outputs[0], result.inputs[0])
+    fragments = api.fracture(obj, count=8, seed=1, progress=False)
+    assert sum(blender_volume(o) for o in fragments) == pytest.approx(8 * 0.3**3, rel=1e-6)

@@ -95,6 +95,11 @@ def _validate_mesh(obj, source):
                 ": its faces lie on each other, each pair turned opposite ways (no volume); "
                 "give it thickness (a Solidify modifier) or model a closed solid"
             )
+        elif any(m.type == "NODES" and m.show_viewport for m in obj.modifiers):
+            hint = (
+                ": a Geometry Nodes modifier's instances are not its mesh; end the tree with "
+                "a Realize Instances node"
+            )
         elif obj.type in ("CURVE", "FONT"):
             hint = ": give it depth (Object Data > Geometry > Extrude or Bevel Depth)"
         raise CamDodgeError(f"'{obj.name}' has no faces: nothing to fracture{hint}")
