@@ -95,10 +95,10 @@ def _validate_mesh(obj, source):
                 ": its faces lie on each other, each pair turned opposite ways (no volume); "
                 "give it thickness (a Solidify modifier) or model a closed solid"
             )
-        elif any(m.type == "NODES" and m.show_viewport for m in obj.modifiers):
+        elif source.instances:
             hint = (
-                ": a Geometry Nodes modifier's instances are not its mesh; end the tree with "
-                "a Realize Instances node"
+                f": its {source.instances} instances (Geometry Nodes, particles) are not its "
+                "mesh; end the node tree with a Realize Instances node"
             )
         elif obj.type in ("CURVE", "FONT"):
             hint = ": give it depth (Object Data > Geometry > Extrude or Bevel Depth)"
@@ -243,6 +243,11 @@ def fracture_steps(obj, *, center=None, interior_material=None, journal=None, **
     )
     share = fracture_cells.CELLS_SHARE if convex else fracture_cells.CELLS_SHARE_CUT
     warnings = []
+    if source.instances:
+        warnings.append(
+            f"'{obj.name}''s {source.instances} instances (Geometry Nodes, particles) are not "
+            "fractured, only its mesh: end the node tree with a Realize Instances node"
+        )
     if source.turned_outward:
         warnings.append(
             f"'{obj.name}''s normals point inward: fractured as the solid they enclose (the "
