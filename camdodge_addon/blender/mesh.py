@@ -43,10 +43,13 @@ class SourceMesh:
             depsgraph = bpy.context.evaluated_depsgraph_get()
             evaluated = obj.evaluated_get(depsgraph)
             # Instances (Geometry Nodes, particles) are drawn with it but are not its mesh.
-            self.instances = sum(
-                1 for i in depsgraph.object_instances
-                if i.is_instance and i.parent is not None and i.parent.original == obj
-            )  # fmt: skip
+            # (Only a modifier makes them: the scene's instances are not walked otherwise.)
+            self.instances = 0
+            if obj.modifiers:
+                self.instances = sum(
+                    1 for i in depsgraph.object_instances
+                    if i.is_instance and i.parent is not None and i.parent.original == obj
+                )  # fmt: skip
             matrix = np.array(evaluated.matrix_world, dtype=float)
             mesh = evaluated.to_mesh()
             try:
