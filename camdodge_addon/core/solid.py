@@ -246,24 +246,33 @@ def shell_labels(loop_vertices, polygon_sizes):
     """The edge-connected piece of each polygon, numbered from 0 (label propagation, pointer
     jumps). Pieces that meet at a vertex alone are apart (Suzanne's eyes touch her head at
     one vertex each, and overlap it)."""
+    loop_vertices = np.asarray(loop_vertices, np.int64)
     sizes = np.asarray(polygon_sizes)
     if not len(loop_vertices):
         return np.zeros(len(sizes), np.int64)
-    edges, _ = edge_indices(loop_vertices, sizes)
+    starts = np.cumsum(sizes) - sizes
+    following = np.arange(1, len(loop_vertices) + 1)
+    following[starts + sizes - 1] = starts
+    a, b = loop_vertices, loop_vertices[following]
+    edge = np.minimum(a, b) * (int(loop_vertices.max()) + 1) + np.maximum(a, b)
     polygon = np.repeat(np.arange(len(sizes)), sizes)
-    order = np.argsort(edges, kind="stable")
-    same = edges[order[1:]] == edges[order[:-1]]
+    order = np.argsort(edge)
+    same = edge[order[1:]] == edge[order[:-1]]
     u, v = polygon[order[:-1]][same], polygon[order[1:]][same]
-    label = np.arange(len(sizes))
+    # Hook each pair's larger root under its smaller, then follow parents to the roots,
+    # until every pair shares one root (a handful of rounds).
+    parent = np.arange(len(sizes))
     while True:
-        low = np.minimum(label[u], label[v])
-        new = label.copy()
-        np.minimum.at(new, u, low)
-        np.minimum.at(new, v, low)
-        new = new[new]
-        if np.array_equal(new, label):
-            return np.unique(label, return_inverse=True)[1].ravel()
-        label = new
+        ru, rv = parent[u], parent[v]
+        apart = ru != rv
+        if not apart.any():
+            return np.unique(parent, return_inverse=True)[1].ravel()
+        np.minimum.at(parent, np.maximum(ru, rv)[apart], np.minimum(ru, rv)[apart])
+        while True:
+            jumped = parent[parent]
+            if np.array_equal(jumped, parent):
+                break
+            parent = jumped
 
 
 def sample_seeds(count, rng, low, high, inside, center=None, cluster=0.0, max_tries=200):
