@@ -446,7 +446,7 @@ def test_inside_out_mesh_is_fractured_as_the_solid_it_encloses(scene):
     assert len(fragments) == 27
     assert sum(blender_volume(o) for o in fragments) == pytest.approx(8.0, rel=1e-9)
     assert all(is_closed_manifold(o) for o in fragments)
-    assert any("normals point inward" in w for w in fragments.warnings)
+    assert any("normals of 'Cube' point inward" in w for w in fragments.warnings)
     assert blender_volume(cube) == pytest.approx(-8.0)  # the source is as it was
 
 

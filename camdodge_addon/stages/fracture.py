@@ -245,13 +245,14 @@ def fracture_steps(obj, *, center=None, interior_material=None, journal=None, **
     warnings = []
     if source.instances:
         warnings.append(
-            f"'{obj.name}''s {source.instances} instances (Geometry Nodes, particles) are not "
-            "fractured, only its mesh: end the node tree with a Realize Instances node"
+            f"The {source.instances} instances drawn with '{obj.name}' (Geometry Nodes, "
+            "particles) are not fractured, only its mesh: end the node tree with a Realize "
+            "Instances node"
         )
     if source.turned_outward:
         warnings.append(
-            f"'{obj.name}''s normals point inward: fractured as the solid they enclose (the "
-            "source is unchanged; Mesh > Normals > Recalculate Outside fixes it)"
+            f"The normals of '{obj.name}' point inward: fractured as the solid they enclose "
+            "(the source is unchanged; Mesh > Normals > Recalculate Outside fixes it)"
         )
     welded = core.weld(cells, n_cells)
     piece_cell = np.arange(n_cells)  # the cell of each piece (a Boolean can split cells)
