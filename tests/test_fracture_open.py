@@ -289,9 +289,9 @@ def test_a_union_that_gave_back_the_first_shell_alone_is_seen():
     assert not _refused(first_alone, inside, shells)
 
 
-@pytest.mark.parametrize("settings", [{"method": "GRID", "grid": 3},
-                                      {"method": "GRID", "grid": 4, "noise": 0.5},
-                                      {"count": 27, "cluster": 1.0}])  # fmt: skip
+@pytest.mark.parametrize("settings", [{"method": "GRID", "grid": 3, "seed": 1},
+                                      {"method": "GRID", "grid": 4, "noise": 0.5, "seed": 0},
+                                      {"count": 27, "cluster": 1.0, "seed": 1}])  # fmt: skip
 def test_a_torus_by_grid_or_clustered_toward_its_hole(scene, settings):
     # The grid's middle box lies in the hole: its Boolean comes back empty (no attribute,
     # no UV map), which is no refusal. Clustered toward the object's centre, in the hole:
@@ -300,7 +300,7 @@ def test_a_torus_by_grid_or_clustered_toward_its_hole(scene, settings):
     torus = bpy.context.active_object
     source = SourceMesh(torus)
     seen = solid.mesh_volume(source.co, source.loop_vertices, source.sizes)
-    fragments = api.fracture(torus, seed=1, progress=False, **settings)
+    fragments = api.fracture(torus, progress=False, **settings)
     assert sum(blender_volume(o) for o in fragments) == pytest.approx(seen, rel=1e-6)
     assert all(is_closed_manifold(o) for o in fragments)
     if settings.get("grid") == 3:
