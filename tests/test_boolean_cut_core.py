@@ -187,3 +187,17 @@ def test_repeated_faces_are_dropped_and_opposite_ones_cancel():
     co_w, loops_w, sizes_w, _, _ = solid.weld_coincident(both, np.arange(48), np.full(12, 4))
     assert len(sizes_w) == 10
     assert solid.mesh_volume(co_w, loops_w, sizes_w) == pytest.approx(2.0, rel=1e-12)
+
+
+def test_open_edges_a_few_float_steps_apart_are_welded_within_the_tolerance():
+    co, loops, sizes = unwelded_cube()
+    noisy = co + np.where(np.arange(24) >= 20, 1e-9, 0.0)[:, None]  # the last side's corners
+    exact = solid.weld_coincident(noisy, loops, sizes)
+    edges, n_edges = solid.edge_indices(exact[1], exact[2])
+    assert (np.bincount(edges, minlength=n_edges) == 1).sum() == 8  # that side is apart
+    co_w, loops_w, sizes_w, _, _ = solid.weld_coincident(noisy, loops, sizes, tolerance=1e-7)
+    edges, n_edges = solid.edge_indices(loops_w, sizes_w)
+    assert len(co_w) == 8 and (np.bincount(edges, minlength=n_edges) == 2).all()
+    # A closed mesh is welded exactly: a box 1e-8 thin keeps both of its sides.
+    thin = co * [1.0, 1.0, 5e-9]
+    assert len(solid.weld_coincident(thin, loops, sizes, tolerance=1e-7)[0]) == 8

@@ -310,3 +310,15 @@ def test_geometry_nodes_instances_are_named_and_realized_ones_fractured(scene):
     fragments = api.fracture(obj, count=8, seed=1, progress=False)
     assert sum(blender_volume(o) for o in fragments) == pytest.approx(8.0, rel=1e-6)
     assert any("8 instances" in w and "not fractured" in w for w in fragments.warnings)
+
+
+def test_a_nurbs_sphere_whose_seam_and_poles_are_float_steps_apart(scene):
+    # Its evaluated mesh meets itself at the seam and the poles a few float steps apart:
+    # welded within a millionth of its size, it is one closed, convex solid.
+    bpy.ops.surface.primitive_nurbs_surface_sphere_add()
+    sphere = bpy.context.active_object
+    fragments = api.fracture(sphere, count=12, seed=1, progress=False)
+    assert sum(blender_volume(o) for o in fragments) == pytest.approx(
+        evaluated_volume(sphere), rel=1e-6
+    )
+    assert all(is_closed_manifold(o) for o in fragments)

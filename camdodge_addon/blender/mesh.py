@@ -65,8 +65,10 @@ class SourceMesh:
         co = bulk(mesh.vertices, "co", np.float32, 3)
         sizes = bulk(mesh.polygons, "loop_total", np.int32)
         self.read_polygons = len(sizes)  # before the weld drops repeated and collapsed ones
+        # A millionth of the mesh's size: float noise (a NURBS seam), far below sight.
+        tolerance = 1e-6 * float(np.linalg.norm(np.ptp(co, axis=0))) if len(co) else 0.0
         co, self.loop_vertices, self.sizes, kept_loops, kept_polygons = solid.weld_coincident(
-            co, bulk(mesh.loops, "vertex_index", np.int32), sizes
+            co, bulk(mesh.loops, "vertex_index", np.int32), sizes, tolerance
         )
         # Per loop, whether the edge to the next corner is sharp: marked so (Shade Auto
         # Smooth, Smooth by Angle), or a seam between faces that share no vertex there

@@ -134,16 +134,67 @@ def inside_planes(points, normals, offsets, chunk=4096):
     return inside
 
 
-def weld_coincident(co, loop_vertices, polygon_sizes):
+def weld_coincident(co, loop_vertices, polygon_sizes, tolerance=0.0):
     """Merge vertices at exactly the same coordinates and drop unused ones, and faces that
-    repeat others (``_repeated_faces``).
+    repeat others (``_repeated_faces``); then, where edges are still open or have three or
+    more faces, the vertices on them closer than ``tolerance`` (a NURBS sphere's seam and
+    poles are a few float steps apart).
 
     Text, curves and imported STL/OBJ often come as faces that meet without sharing
     vertices: closed to the eye, open to the topology (and then holes would be filled that
     are not there). Returns (co, loop_vertices, sizes, kept_loops, kept_polygons): a corner
     welded onto the next corner of its polygon is dropped, and so is a polygon left with
     fewer than 3 corners; ``kept_*`` index the input's loops and polygons, to carry their
-    UVs, materials and shading along."""
+    UVs, materials and shading along. Only those edges' vertices ever move (to the first of
+    their group), so a closed, manifold mesh is welded exactly."""
+    welded = _weld_exact(co, loop_vertices, polygon_sizes)
+    if tolerance <= 0:
+        return welded
+    co, loop_vertices, sizes, kept_loops, kept_polygons = welded
+    edges, n_edges = edge_indices(loop_vertices, sizes)
+    starts = np.cumsum(sizes) - sizes
+    following = np.arange(1, len(loop_vertices) + 1)
+    following[starts + sizes - 1] = starts
+    # Open edges, and edges of three or more faces (a pole of quads on a zero-length edge).
+    odd = np.flatnonzero(np.bincount(edges, minlength=n_edges)[edges] != 2)
+    rim = np.unique(np.concatenate([loop_vertices[odd], loop_vertices[following[odd]]]))
+    if len(rim) < 2:
+        return welded
+    group = _close_groups(np.asarray(co[rim], float), tolerance)
+    if np.array_equal(group, np.arange(len(rim))):
+        return welded
+    snapped = co.copy()
+    snapped[rim] = co[rim[group]]
+    co, loop_vertices, sizes, again_loops, again_polygons = _weld_exact(
+        snapped, loop_vertices, sizes
+    )
+    return co, loop_vertices, sizes, kept_loops[again_loops], kept_polygons[again_polygons]
+
+
+def _close_groups(points, tolerance):
+    """Each point's group (its first member's index): points closer than ``tolerance``
+    share a box of edge 2 ``tolerance`` in one of 8 grids offset by 0 or ``tolerance`` along
+    each axis, and points sharing a box are joined (hooked under the smaller index)."""
+    parent = np.arange(len(points))
+    origin = points.min(axis=0)
+    for offset in np.array([[i & 1, (i >> 1) & 1, (i >> 2) & 1] for i in range(8)]):
+        box = np.floor((points - origin + offset * tolerance) / (2.0 * tolerance))
+        order = np.lexsort(box.T[::-1])
+        same = np.flatnonzero(np.all(box[order[1:]] == box[order[:-1]], axis=1))
+        a, b = order[same], order[same + 1]
+        while len(a):
+            ra, rb = parent[a], parent[b]
+            apart = ra != rb
+            if not apart.any():
+                break
+            np.minimum.at(parent, np.maximum(ra, rb)[apart], np.minimum(ra, rb)[apart])
+            while not np.array_equal(parent[parent], parent):
+                parent = parent[parent]
+    return parent
+
+
+def _weld_exact(co, loop_vertices, polygon_sizes):
+    """``weld_coincident`` without a tolerance."""
     co = np.asarray(co)
     loop_vertices = np.asarray(loop_vertices, np.int64)
     sizes = np.asarray(polygon_sizes, np.int64)
