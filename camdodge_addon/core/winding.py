@@ -44,21 +44,32 @@ def _clusters(triangles, per_cluster):
     return triangles, start, centre, radius, np.add.reduceat(area, start)
 
 
+def _solid_angles(a, b, c):
+    """Solid angle of triangles seen from points (Van Oosterom-Strackee): ``a``, ``b``,
+    ``c`` are the (x, y, z) components of the corners relative to the points, any shape
+    that broadcasts."""
+    (ax, ay, az), (bx, by, bz), (cx, cy, cz) = a, b, c
+    la = np.sqrt(ax * ax + ay * ay + az * az)
+    lb = np.sqrt(bx * bx + by * by + bz * bz)
+    lc = np.sqrt(cx * cx + cy * cy + cz * cz)
+    det = ax * (by * cz - bz * cy) + ay * (bz * cx - bx * cz) + az * (bx * cy - by * cx)
+    den = la * lb * lc
+    den += (ax * bx + ay * by + az * bz) * lc
+    den += (bx * cx + by * cy + bz * cz) * la
+    den += (cx * ax + cy * ay + cz * az) * lb
+    return 2.0 * np.arctan2(det, den)
+
+
 def _pair_solid_angles(points, triangles):
-    """Solid angle of each triangle (n, 3, 3) seen from each point (n, 3): Van Oosterom-
-    Strackee, pairwise."""
-    a, b, c = (triangles[:, k] - points for k in range(3))
-    la, lb, lc = (np.sqrt(np.einsum("ij,ij->i", x, x)) for x in (a, b, c))
-    det = np.einsum("ij,ij->i", a, cross(b, c))
-    dot_ab, dot_bc, dot_ca = (np.einsum("ij,ij->i", x, y) for x, y in ((a, b), (b, c), (c, a)))
-    return 2.0 * np.arctan2(det, la * lb * lc + dot_ab * lc + dot_bc * la + dot_ca * lb)
+    """Solid angle of each triangle (n, 3, 3) seen from each point (n, 3), pairwise."""
+    return _solid_angles(*((triangles[:, k] - points).T for k in range(3)))
 
 
 def exact_winding_numbers(points, triangles, budget=1 << 20):
     """Generalized winding number of each point: the solid angle of the oriented triangles
     seen from it over 4 pi. 1 inside a closed shell, 0 outside, their sum where shells
-    overlap, about 1/2 across a hole's opening. (Van Oosterom-Strackee on (points,
-    triangles) blocks, coordinate by coordinate: no pair lists, no copies of either.)"""
+    overlap, about 1/2 across a hole's opening. (On (points, triangles) blocks, coordinate
+    by coordinate: no pair lists, no copies of either.)"""
     points = np.asarray(points, float)
     corner = [[np.ascontiguousarray(t) for t in np.asarray(triangles, float)[:, k].T]
               for k in range(3)]  # fmt: skip
@@ -66,16 +77,8 @@ def exact_winding_numbers(points, triangles, budget=1 << 20):
     chunk = max(1, budget // max(len(corner[0][0]), 1))
     for begin in range(0, len(points), chunk):
         p = points[begin : begin + chunk].T[:, :, None]  # (3, P, 1)
-        (ax, ay, az), (bx, by, bz), (cx, cy, cz) = ([c[j] - p[j] for j in range(3)] for c in corner)
-        la = np.sqrt(ax * ax + ay * ay + az * az)
-        lb = np.sqrt(bx * bx + by * by + bz * bz)
-        lc = np.sqrt(cx * cx + cy * cy + cz * cz)
-        det = ax * (by * cz - bz * cy) + ay * (bz * cx - bx * cz) + az * (bx * cy - by * cx)
-        den = la * lb * lc
-        den += (ax * bx + ay * by + az * bz) * lc
-        den += (bx * cx + by * cy + bz * cz) * la
-        den += (cx * ax + cy * ay + cz * az) * lb
-        total[begin : begin + chunk] = 2.0 * np.arctan2(det, den).sum(axis=1)
+        angles = _solid_angles(*([c[j] - p[j] for j in range(3)] for c in corner))
+        total[begin : begin + chunk] = angles.sum(axis=1)
     return total / (4.0 * np.pi)
 
 
