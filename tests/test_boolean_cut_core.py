@@ -110,12 +110,15 @@ def test_welding_closes_faces_that_meet_without_sharing_vertices():
     co, loops, sizes = unwelded_cube()
     edges, n_edges = solid.edge_indices(loops, sizes)
     assert n_edges == 24 and (np.bincount(edges) == 1).all()  # every edge open
-    co_w, loops_w, sizes_w, kept_loops, kept_polygons = solid.weld_coincident(co, loops, sizes)
+    co_w, loops_w, sizes_w, kept_loops, kept_polygons, welded_edges = solid.weld_coincident(
+        co, loops, sizes
+    )
     assert len(co_w) == 8 and np.array_equal(sizes_w, sizes)
     assert np.array_equal(co_w[loops_w], co)  # every corner where it was
     assert np.array_equal(kept_loops, np.arange(24)) and np.array_equal(kept_polygons, np.arange(6))
     edges, n_edges = solid.edge_indices(loops_w, sizes_w)
     assert n_edges == 12 and (np.bincount(edges) == 2).all()
+    assert np.array_equal(welded_edges[0], edges) and welded_edges[1] == n_edges
     assert solid.consistently_oriented(loops_w, sizes_w)
     assert solid.mesh_volume(co_w, loops_w, sizes_w) == pytest.approx(8.0, rel=1e-12)
     # Nothing left to weld: the mesh comes back as it was, its numbering too.
@@ -130,7 +133,7 @@ def test_welding_drops_collapsed_corners_and_faces_and_unused_vertices():
                    [2, 2, 2], [3, 2, 2], [3, 2, 2], [0, 0, 1]], float)  # fmt: skip
     loops = np.array([0, 1, 2, 3, 6, 7, 8, 4, 1, 9])
     sizes = np.array([4, 3, 3])
-    co_w, loops_w, sizes_w, kept_loops, kept_polygons = solid.weld_coincident(co, loops, sizes)
+    co_w, loops_w, sizes_w, kept_loops, kept_polygons, _ = solid.weld_coincident(co, loops, sizes)
     assert np.array_equal(sizes_w, [3, 3]) and np.array_equal(kept_polygons, [0, 2])
     assert np.array_equal(kept_loops, [0, 2, 3, 7, 8, 9])  # of corners 1 and 2, 2 is kept
     assert np.array_equal(co_w[loops_w], co[loops[kept_loops]])
@@ -177,14 +180,14 @@ def test_repeated_faces_are_dropped_and_opposite_ones_cancel():
     # Face 0 twice more the same way round, face 1 once the other way round.
     loops = np.concatenate([loops, loops[:4], loops[:4], loops[4:8][::-1]])
     sizes = np.full(9, 4)
-    co_w, loops_w, sizes_w, kept_loops, kept_polygons = solid.weld_coincident(co, loops, sizes)
+    co_w, loops_w, sizes_w, kept_loops, kept_polygons, _ = solid.weld_coincident(co, loops, sizes)
     assert np.array_equal(kept_polygons, [0, 2, 3, 4, 5])  # face 1 and its opposite cancel
     edges, n_edges = solid.edge_indices(loops_w, sizes_w)
     assert np.bincount(edges, minlength=n_edges).max() == 2  # an open box, no face doubled
     # Two unit cubes side by side, their shared sides welded: one 2 m^3 box.
     a = unwelded_cube()[0] * 0.5 + [0.5, 0.5, 0.5]
     both = np.concatenate([a, a + [1, 0, 0]])
-    co_w, loops_w, sizes_w, _, _ = solid.weld_coincident(both, np.arange(48), np.full(12, 4))
+    co_w, loops_w, sizes_w, _, _, _ = solid.weld_coincident(both, np.arange(48), np.full(12, 4))
     assert len(sizes_w) == 10
     assert solid.mesh_volume(co_w, loops_w, sizes_w) == pytest.approx(2.0, rel=1e-12)
 
@@ -195,7 +198,7 @@ def test_open_edges_a_few_float_steps_apart_are_welded_within_the_tolerance():
     exact = solid.weld_coincident(noisy, loops, sizes)
     edges, n_edges = solid.edge_indices(exact[1], exact[2])
     assert (np.bincount(edges, minlength=n_edges) == 1).sum() == 8  # that side is apart
-    co_w, loops_w, sizes_w, _, _ = solid.weld_coincident(noisy, loops, sizes, tolerance=1e-7)
+    co_w, loops_w, sizes_w, _, _, _ = solid.weld_coincident(noisy, loops, sizes, tolerance=1e-7)
     edges, n_edges = solid.edge_indices(loops_w, sizes_w)
     assert len(co_w) == 8 and (np.bincount(edges, minlength=n_edges) == 2).all()
     # A closed mesh is welded exactly: a box 1e-8 thin keeps both of its sides.

@@ -67,9 +67,10 @@ class SourceMesh:
         self.read_polygons = len(sizes)  # before the weld drops repeated and collapsed ones
         # A millionth of the mesh's size: float noise (a NURBS seam), far below sight.
         tolerance = 1e-6 * float(np.linalg.norm(np.ptp(co, axis=0))) if len(co) else 0.0
-        co, self.loop_vertices, self.sizes, kept_loops, kept_polygons = solid.weld_coincident(
-            co, bulk(mesh.loops, "vertex_index", np.int32), sizes, tolerance
+        co, self.loop_vertices, self.sizes, kept_loops, kept_polygons, edges = (
+            solid.weld_coincident(co, bulk(mesh.loops, "vertex_index", np.int32), sizes, tolerance)
         )
+        self.loop_edges, self.n_edges = edges
         # Per loop, whether the edge to the next corner is sharp: marked so (Shade Auto
         # Smooth, Smooth by Angle), or a seam between faces that share no vertex there
         # until welded (Blender shades those split).
@@ -92,8 +93,6 @@ class SourceMesh:
         # A mirroring transform turns faces inside out: reverse the loop order to match.
         if n_loops and np.linalg.det(matrix[:3, :3]) < 0:
             self.reverse_faces()
-        else:
-            self.loop_edges, self.n_edges = solid.edge_indices(self.loop_vertices, self.sizes)
         self.low = self.co.min(axis=0) if len(self.co) else np.zeros(3)
         self.high = self.co.max(axis=0) if len(self.co) else np.zeros(3)
         self.scale = float(np.linalg.norm(self.high - self.low))
@@ -113,10 +112,9 @@ class SourceMesh:
         if self.loop_uv is not None:
             self.loop_uv = self.loop_uv[order]
         # Loop j's edge now runs back to the corner before it: the previous loop's edge.
-        following = np.arange(1, len(order) + 1)
-        following[starts + self.sizes - 1] = starts
-        self.loop_sharp = self.loop_sharp[order[following]]
-        self.loop_edges, self.n_edges = solid.edge_indices(self.loop_vertices, self.sizes)
+        previous_edge = order[rows.next_loops(self.sizes)]
+        self.loop_sharp = self.loop_sharp[previous_edge]
+        self.loop_edges = self.loop_edges[previous_edge]
 
 
 def polygon_uv_and_materials(welded, source, planes, n_source_materials, interior_index):
@@ -159,9 +157,7 @@ def polygon_uv_and_materials(welded, source, planes, n_source_materials, interio
     normals = np.zeros((len(sizes), 3))
     inner = tags < 0
     if inner.any():
-        starts = np.cumsum(sizes) - sizes
-        following = np.arange(1, len(loop_xyz) + 1)
-        following[starts + sizes - 1] = starts
+        following = rows.next_loops(sizes)
         newell = rows.cross(loop_xyz, np.take(loop_xyz, following, axis=0))
         normals = np.stack([np.bincount(poly, newell[:, k], len(sizes)) for k in range(3)], 1)
         normals /= np.maximum(np.linalg.norm(normals, axis=1, keepdims=True), 1e-300)

@@ -21,7 +21,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .rows import plane_basis, put_rows
+from .rows import next_loops, plane_basis, put_rows
 
 INTERIOR = -1
 
@@ -146,8 +146,7 @@ def clip_cells(cells, normals, offsets, tags, active, eps, with_caps=True):
     corner_cell = corner_cell[corner_cut]
     starts = np.cumsum(sizes) - sizes
     count = len(d)
-    following = np.arange(1, count + 1)
-    following[starts + sizes - 1] = starts
+    following = next_loops(sizes)
     preceding = np.empty(count, np.int64)
     preceding[following] = np.arange(count)
 

@@ -17,6 +17,15 @@ def cross(a, b):
     return out
 
 
+def next_loops(polygon_sizes):
+    """Each loop's next loop around its polygon (the last one's is its polygon's first)."""
+    sizes = np.asarray(polygon_sizes)
+    starts = np.cumsum(sizes) - sizes
+    following = np.arange(1, int(sizes.sum()) + 1)
+    following[starts + sizes - 1] = starts
+    return following
+
+
 def put_rows(out, rows, values):
     """``out[rows] = values`` for C-contiguous (n, 3) float arrays, one item per row."""
     item = np.dtype((np.void, out.strides[0]))

@@ -11,12 +11,8 @@ and a flat face splits the shading by itself.
 
 import numpy as np
 
-
-def _following(sizes):
-    starts = np.cumsum(sizes) - sizes
-    following = np.arange(1, int(np.sum(sizes)) + 1)
-    following[starts + sizes - 1] = starts
-    return following
+from .rows import next_loops
+from .solid import edge_keys
 
 
 def smooth_polygon_pairs(loop_vertices, polygon_sizes, loop_sharp):
@@ -27,9 +23,7 @@ def smooth_polygon_pairs(loop_vertices, polygon_sizes, loop_sharp):
     sizes = np.asarray(polygon_sizes, np.int64)
     if not len(loop_vertices):
         return np.zeros(0, np.int64)
-    a, b = loop_vertices, loop_vertices[_following(sizes)]
-    n = int(loop_vertices.max()) + 1
-    edge = np.minimum(a, b) * n + np.maximum(a, b)
+    edge = edge_keys(loop_vertices, sizes)
     polygon = np.repeat(np.arange(len(sizes)), sizes)
     smooth = ~np.isin(edge, edge[np.asarray(loop_sharp, bool)])
     order = np.lexsort((polygon[smooth], edge[smooth]))
@@ -59,7 +53,7 @@ def fragment_sharp_loops(loop_vertices, loop_offsets, polygon_sizes, source_poly
     fragment = np.repeat(np.arange(len(loop_offsets) - 1), np.diff(loop_offsets))
     # Vertex ids unique over all fragments: a fragment's loops never reach another's.
     vertex = np.asarray(loop_vertices, np.int64) * len(loop_offsets) + fragment
-    a, b = vertex, vertex[_following(sizes)]
+    a, b = vertex, vertex[next_loops(sizes)]
     n = int(vertex.max()) + 1
     directed, reverse = a * n + b, b * n + a
     order = np.argsort(directed)

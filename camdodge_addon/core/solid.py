@@ -3,7 +3,7 @@
 import numpy as np
 
 from .cells import _BOX_CORNER_BITS
-from .rows import cross
+from .rows import cross, next_loops
 
 
 def polygon_planes(co, loop_vertices, polygon_sizes):
@@ -11,8 +11,7 @@ def polygon_planes(co, loop_vertices, polygon_sizes):
     co = np.asarray(co, float)
     starts = np.cumsum(polygon_sizes) - polygon_sizes
     poly = np.repeat(np.arange(len(polygon_sizes)), polygon_sizes)
-    following = np.arange(1, len(loop_vertices) + 1)
-    following[starts + polygon_sizes - 1] = starts
+    following = next_loops(polygon_sizes)
     p = np.take(co, loop_vertices, axis=0)
     q = np.take(p, following, axis=0)
     newell = cross(p, q)
@@ -142,33 +141,32 @@ def weld_coincident(co, loop_vertices, polygon_sizes, tolerance=0.0):
 
     Text, curves and imported STL/OBJ often come as faces that meet without sharing
     vertices: closed to the eye, open to the topology (and then holes would be filled that
-    are not there). Returns (co, loop_vertices, sizes, kept_loops, kept_polygons): a corner
-    welded onto the next corner of its polygon is dropped, and so is a polygon left with
-    fewer than 3 corners; ``kept_*`` index the input's loops and polygons, to carry their
-    UVs, materials and shading along. Only those edges' vertices ever move (to the first of
-    their group), so a closed, manifold mesh is welded exactly."""
-    welded = _weld_exact(co, loop_vertices, polygon_sizes)
+    are not there). Returns (co, loop_vertices, sizes, kept_loops, kept_polygons, edges):
+    a corner welded onto the next corner of its polygon is dropped, and so is a polygon left
+    with fewer than 3 corners; ``kept_*`` index the input's loops and polygons, to carry
+    their UVs, materials and shading along; ``edges`` is ``edge_indices`` of the result.
+    Only those edges' vertices ever move (to the first of their group), so a closed,
+    manifold mesh is welded exactly."""
+    co, loop_vertices, sizes, kept_loops, kept_polygons = _weld_exact(
+        co, loop_vertices, polygon_sizes
+    )
+    edges = edge_indices(loop_vertices, sizes)
     if tolerance <= 0:
-        return welded
-    co, loop_vertices, sizes, kept_loops, kept_polygons = welded
-    edges, n_edges = edge_indices(loop_vertices, sizes)
-    starts = np.cumsum(sizes) - sizes
-    following = np.arange(1, len(loop_vertices) + 1)
-    following[starts + sizes - 1] = starts
+        return co, loop_vertices, sizes, kept_loops, kept_polygons, edges
+    loop_edges, n_edges = edges
     # Open edges, and edges of three or more faces (a pole of quads on a zero-length edge).
-    odd = np.flatnonzero(np.bincount(edges, minlength=n_edges)[edges] != 2)
-    rim = np.unique(np.concatenate([loop_vertices[odd], loop_vertices[following[odd]]]))
-    if len(rim) < 2:
-        return welded
+    odd = np.flatnonzero(np.bincount(loop_edges, minlength=n_edges)[loop_edges] != 2)
+    rim = np.unique(np.concatenate([loop_vertices[odd], loop_vertices[next_loops(sizes)[odd]]]))
     group = _close_groups(np.asarray(co[rim], float), tolerance)
     if np.array_equal(group, np.arange(len(rim))):
-        return welded
+        return co, loop_vertices, sizes, kept_loops, kept_polygons, edges
     snapped = co.copy()
     snapped[rim] = co[rim[group]]
     co, loop_vertices, sizes, again_loops, again_polygons = _weld_exact(
         snapped, loop_vertices, sizes
     )
-    return co, loop_vertices, sizes, kept_loops[again_loops], kept_polygons[again_polygons]
+    return (co, loop_vertices, sizes, kept_loops[again_loops], kept_polygons[again_polygons],
+            edge_indices(loop_vertices, sizes))  # fmt: skip
 
 
 def _close_groups(points, tolerance):
@@ -176,20 +174,14 @@ def _close_groups(points, tolerance):
     share a box of edge 2 ``tolerance`` in one of 8 grids offset by 0 or ``tolerance`` along
     each axis, and points sharing a box are joined (hooked under the smaller index)."""
     parent = np.arange(len(points))
+    if len(points) < 2:
+        return parent
     origin = points.min(axis=0)
     for offset in np.array([[i & 1, (i >> 1) & 1, (i >> 2) & 1] for i in range(8)]):
         box = np.floor((points - origin + offset * tolerance) / (2.0 * tolerance))
         order = np.lexsort(box.T[::-1])
         same = np.flatnonzero(np.all(box[order[1:]] == box[order[:-1]], axis=1))
-        a, b = order[same], order[same + 1]
-        while len(a):
-            ra, rb = parent[a], parent[b]
-            apart = ra != rb
-            if not apart.any():
-                break
-            np.minimum.at(parent, np.maximum(ra, rb)[apart], np.minimum(ra, rb)[apart])
-            while not np.array_equal(parent[parent], parent):
-                parent = parent[parent]
+        parent = join_roots(parent, order[same], order[same + 1])
     return parent
 
 
@@ -209,8 +201,7 @@ def _weld_exact(co, loop_vertices, polygon_sizes):
     first = first[order]
     welded = rank[vertex_key.ravel()][loop_vertices]
     starts = np.cumsum(sizes) - sizes
-    following = np.arange(1, len(welded) + 1)
-    following[starts + sizes - 1] = starts
+    following = next_loops(sizes)
     kept_loops = welded != welded[following]
     new_sizes = np.add.reduceat(kept_loops, starts) if len(sizes) else sizes
     kept_polygons = new_sizes >= 3
@@ -262,17 +253,18 @@ def _repeated_faces(loop_vertices, sizes, polygons):
     return repeated
 
 
+def edge_keys(loop_vertices, polygon_sizes):
+    """Per loop, one int64 for its edge (to the next corner of its polygon), the same both
+    ways round."""
+    loop_vertices = np.asarray(loop_vertices, np.int64)
+    a, b = loop_vertices, loop_vertices[next_loops(polygon_sizes)]
+    return np.minimum(a, b) * (int(loop_vertices.max(initial=0)) + 1) + np.maximum(a, b)
+
+
 def edge_indices(loop_vertices, polygon_sizes):
     """Each loop's edge (to the next corner of its polygon), numbered from 0, and the number
     of edges: the topology of polygons alone, without the mesh's own edges."""
-    loop_vertices = np.asarray(loop_vertices, np.int64)
-    sizes = np.asarray(polygon_sizes)
-    starts = np.cumsum(sizes) - sizes
-    following = np.arange(1, len(loop_vertices) + 1)
-    following[starts + sizes - 1] = starts
-    a, b = loop_vertices, loop_vertices[following]
-    key = np.minimum(a, b) * (int(loop_vertices.max(initial=0)) + 1) + np.maximum(a, b)
-    unique, edges = np.unique(key, return_inverse=True)
+    unique, edges = np.unique(edge_keys(loop_vertices, polygon_sizes), return_inverse=True)
     return edges.ravel(), len(unique)
 
 
@@ -280,10 +272,7 @@ def consistently_oriented(loop_vertices, polygon_sizes):
     """Whether no two polygons run along an edge in the same direction (no face turned
     inside out against its neighbours)."""
     loop_vertices = np.asarray(loop_vertices, np.int64)
-    sizes = np.asarray(polygon_sizes)
-    starts = np.cumsum(sizes) - sizes
-    following = np.arange(1, len(loop_vertices) + 1)
-    following[starts + sizes - 1] = starts
+    following = next_loops(polygon_sizes)
     directed = loop_vertices * (int(loop_vertices.max(initial=0)) + 1) + loop_vertices[following]
     return len(np.unique(directed)) == len(directed)
 
@@ -294,36 +283,34 @@ def shell_count(loop_vertices, polygon_sizes):
 
 
 def shell_labels(loop_vertices, polygon_sizes):
-    """The edge-connected piece of each polygon, numbered from 0 (label propagation, pointer
-    jumps). Pieces that meet at a vertex alone are apart (Suzanne's eyes touch her head at
-    one vertex each, and overlap it)."""
-    loop_vertices = np.asarray(loop_vertices, np.int64)
+    """The edge-connected piece of each polygon, numbered from 0. Pieces that meet at a
+    vertex alone are apart (Suzanne's eyes touch her head at one vertex each, and overlap
+    it)."""
     sizes = np.asarray(polygon_sizes)
     if not len(loop_vertices):
         return np.zeros(len(sizes), np.int64)
-    starts = np.cumsum(sizes) - sizes
-    following = np.arange(1, len(loop_vertices) + 1)
-    following[starts + sizes - 1] = starts
-    a, b = loop_vertices, loop_vertices[following]
-    edge = np.minimum(a, b) * (int(loop_vertices.max()) + 1) + np.maximum(a, b)
+    edge = edge_keys(loop_vertices, sizes)
     polygon = np.repeat(np.arange(len(sizes)), sizes)
     order = np.argsort(edge)
     same = edge[order[1:]] == edge[order[:-1]]
-    u, v = polygon[order[:-1]][same], polygon[order[1:]][same]
-    # Hook each pair's larger root under its smaller, then follow parents to the roots,
-    # until every pair shares one root (a handful of rounds).
-    parent = np.arange(len(sizes))
-    while True:
-        ru, rv = parent[u], parent[v]
-        apart = ru != rv
+    parent = join_roots(np.arange(len(sizes)), polygon[order[:-1]][same], polygon[order[1:]][same])
+    return np.unique(parent, return_inverse=True)[1].ravel()
+
+
+def join_roots(parent, a, b):
+    """Union-find in bulk: ``parent`` (each item's parent, never above it) with every pair
+    ``a[i]``, ``b[i]`` joined, each item pointing at its group's smallest member. Each
+    round hooks the larger root of every pair still apart under the smaller, then follows
+    parents to the roots (a handful of rounds)."""
+    while len(a):
+        ra, rb = parent[a], parent[b]
+        apart = ra != rb
         if not apart.any():
-            return np.unique(parent, return_inverse=True)[1].ravel()
-        np.minimum.at(parent, np.maximum(ru, rv)[apart], np.minimum(ru, rv)[apart])
-        while True:
-            jumped = parent[parent]
-            if np.array_equal(jumped, parent):
-                break
-            parent = jumped
+            break
+        np.minimum.at(parent, np.maximum(ra, rb)[apart], np.minimum(ra, rb)[apart])
+        while not np.array_equal(parent[parent], parent):
+            parent = parent[parent]
+    return parent
 
 
 def sample_seeds(count, rng, low, high, inside, center=None, cluster=0.0, max_tries=200):

@@ -22,7 +22,7 @@ import numpy as np
 
 from .box_pairs import overlapping_pairs
 from .cells import INTERIOR, Cells, _cap_polygons, clip_cells, empty_cells
-from .rows import cross
+from .rows import cross, next_loops
 from .steps import run
 
 
@@ -41,10 +41,8 @@ def kdop_bounds(points):
 def polygon_planes_of(cells):
     """Unit normal (Newell) and offset of each polygon of ``cells``."""
     sizes = cells.polygon_sizes
-    starts = cells.polygon_starts
     poly = np.repeat(np.arange(len(sizes)), sizes)
-    following = np.arange(1, len(poly) + 1)
-    following[starts + sizes - 1] = starts
+    following = next_loops(sizes)
     newell = cross(cells.corners, np.take(cells.corners, following, axis=0))
     normals = np.stack([np.bincount(poly, newell[:, k], len(sizes)) for k in range(3)], axis=1)
     normals /= np.maximum(np.linalg.norm(normals, axis=1, keepdims=True), 1e-300)
@@ -201,8 +199,7 @@ def merge_close_corners(cells, tolerance):
     xyz = points[corner_label]
     sizes = cells.polygon_sizes
     starts = cells.polygon_starts
-    following = np.arange(1, len(xyz) + 1)
-    following[starts + sizes - 1] = starts
+    following = next_loops(sizes)
     keep = corner_label != corner_label[following]  # drop a corner repeated by the next
     new_sizes = np.add.reduceat(keep.astype(np.int64), starts)
     valid = new_sizes >= 3
