@@ -124,8 +124,6 @@ def _read_pieces(data, members, reference, source, n_materials):
     n_polygons, from_source = len(mesh.sizes), mesh.from_source
     material, smooth = mesh.material, mesh.smooth
     uv = None if mesh.uv is None else mesh.uv.astype(float)
-    if uv is None and source.loop_uv is not None:  # an empty result has no UV map either
-        uv = np.zeros((len(mesh.loop_vertices), 2))
     corners = mesh.co.astype(float)[mesh.loop_vertices]
     sizes = mesh.sizes.astype(np.int64)
     poly = np.repeat(np.arange(n_polygons), sizes)
@@ -286,16 +284,18 @@ class _MeshArrays:
         self.material = mesh_io.bulk(data.polygons, "material_index", np.int32)
         self.smooth = mesh_io.bulk(data.polygons, "use_smooth", bool)
         faces = data.attributes.get(SOURCE_FACE)
-        if faces is not None:
-            self.from_source = mesh_io.bulk(faces.data, "value", np.int32)
-        elif not len(self.sizes):  # Manifold's empty result (cells that miss the mesh)
-            self.from_source = np.zeros(0, np.int32)
-        else:
-            raise RuntimeError(f"The Boolean's result lost its '{SOURCE_FACE}' face attribute")
         layer = data.uv_layers.get(uv_name) if uv_name else data.uv_layers.active
         self.uv_name, self.uv = None, None
         if layer is not None:
             self.uv_name, self.uv = layer.name, mesh_io.bulk(layer.data, "uv", np.float32, 2)
+        if faces is not None:
+            self.from_source = mesh_io.bulk(faces.data, "value", np.int32)
+        elif not len(self.sizes):  # Manifold's empty result (cells that miss the mesh) has
+            self.from_source = np.zeros(0, np.int32)  # no attributes, and no UV map either
+            if uv_name:
+                self.uv_name, self.uv = uv_name, np.zeros((0, 2), np.float32)
+        else:
+            raise RuntimeError(f"The Boolean's result lost its '{SOURCE_FACE}' face attribute")
 
     def sound(self):
         uses = np.bincount(self.loop_edges, minlength=self.n_edges)
